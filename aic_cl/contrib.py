@@ -1,0 +1,125 @@
+"""Contributions of VPLs at receiver points (kernels in ``cl/contrib.cl``).
+
+The unoccluded contribution of VPL j at receiver i, towards the viewer, is
+
+    C_ij = W_j * G_ij * f_i          (RGB; W: VPL weight, f: receiver BRDF, see points.py)
+
+with the bounded geometry term G of ``cl/geometry.h`` (bound: :class:`aic_cl.points.Clamp`).
+The full contribution is C_ij * V_ij with V from Embree shadow rays.
+
+Launchers take numpy arrays, run on the queue the caller gives, and return numpy arrays.
+VPLs are uploaded once (:class:`DeviceVPLs`) and reused for every tile of receivers.
+Each launcher has a float64 numpy twin (``*_np``) written for clarity; tests compare them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pyopencl as cl
+import pyopencl.array as cla
+
+from . import opencl
+from .points import Clamp, Receivers, VPLs
+
+__all__ = ["DeviceVPLs", "contrib_lum", "contrib_visible_sum", "contrib_lum_np", "contrib_visible_sum_np",
+           "geometry_term_np", "LUMINANCE"]
+
+LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
+
+
+def _columns(queue, a):
+    """(n, 3) float32 -> three contiguous device columns."""
+    return [cla.to_device(queue, np.ascontiguousarray(a[:, k])) for k in range(3)]
+
+
+def _features(clamp: Clamp, omni: bool) -> tuple[str, ...]:
+    return opencl.flags_from_features({**clamp.features, "omni_vpls": bool(omni)})
+
+
+class DeviceVPLs:
+    """VPL arrays on the device, plus the build flags their kernels need.
+
+    ``omni`` kernels are built only when some VPL is omnidirectional (a point light).
+    """
+
+    def __init__(self, queue: cl.CommandQueue, vpls: VPLs, clamp: Clamp):
+        self.queue = queue
+        self.n = len(vpls)
+        self.clamp = clamp
+        self.flags = _features(clamp, vpls.has_omni)
+        cols = _columns(queue, vpls.position) + _columns(queue, vpls.normal) + _columns(queue, vpls.weight)
+        omni = cla.to_device(queue, vpls.omni.astype(np.uint8) if self.n else np.zeros(1, np.uint8))
+        self._args = [np.int32(self.n)] + [c.data for c in cols] + [omni.data]
+        self._keep = cols + [omni]
+
+    def args(self):
+        return self._args
+
+
+def _point_args(queue, pts: Receivers):
+    cols = _columns(queue, pts.position) + _columns(queue, pts.normal) + _columns(queue, pts.brdf)
+    return cols, [np.int32(len(pts))] + [c.data for c in cols]
+
+
+def contrib_lum(queue: cl.CommandQueue, pts: Receivers, dv: DeviceVPLs) -> np.ndarray:
+    """Unoccluded luminance contributions Y(C_ij), (len(pts), dv.n) float32."""
+    n, m = len(pts), dv.n
+    out = cla.empty(queue, (max(n * m, 1),), np.float32)
+    if n and m:
+        keep, pargs = _point_args(queue, pts)
+        k = opencl.kernel(queue.context, "contrib", "contrib_lum", dv.flags)
+        k.set_args(*pargs, *dv.args(), out.data)
+        cl.enqueue_nd_range_kernel(queue, k, (m, n), None)
+    return out.get()[: n * m].reshape(n, m)
+
+
+def contrib_visible_sum(queue: cl.CommandQueue, pts: Receivers, dv: DeviceVPLs, vis: np.ndarray) -> np.ndarray:
+    """Sum over VPLs of C_ij * V_ij, (len(pts), 3) float32; ``vis`` is (len(pts), dv.n) uint8/bool."""
+    n, m = len(pts), dv.n
+    if vis.shape != (n, m):
+        raise ValueError(f"visibility shape {vis.shape} != ({n}, {m})")
+    if not (n and m):
+        return np.zeros((n, 3), np.float32)
+    keep, pargs = _point_args(queue, pts)
+    vis_d = cla.to_device(queue, np.ascontiguousarray(vis, dtype=np.uint8).reshape(-1))
+    out = cla.empty(queue, (3 * n,), np.float32)
+    k = opencl.kernel(queue.context, "contrib", "contrib_visible_sum", dv.flags)
+    k.set_args(*pargs, *dv.args(), vis_d.data, out.data)
+    cl.enqueue_nd_range_kernel(queue, k, (n,), None)
+    return out.get().reshape(n, 3)
+
+
+# {{{ numpy twins (float64)
+
+def geometry_term_np(p, n, q, m, omni, clamp: Clamp) -> np.ndarray:
+    """Bounded geometry term G (len(p), len(q)) float64, as ``cl/geometry.h``."""
+    p, n, q, m = (np.asarray(a, np.float64) for a in (p, n, q, m))
+    d = q[None, :, :] - p[:, None, :]
+    r2 = np.einsum("ijk,ijk->ij", d, d)
+    cx = np.einsum("ik,ijk->ij", n, d)
+    cy = np.where(np.asarray(omni, bool)[None, :], np.sqrt(r2), -np.einsum("jk,ijk->ij", m, d))
+    ok = (cx > 0) & (cy > 0) & (r2 > np.finfo(np.float32).tiny)
+    r2s = np.where(ok, r2, 1.0)
+    if clamp.mode == "rmin":
+        g = (cx / r2s) * (cy / np.maximum(r2s, float(np.float32(clamp.value) ** 2)))
+    elif clamp.mode == "gmax":
+        g = np.minimum((cx / r2s) * (cy / r2s), float(np.float32(clamp.value)))
+    else:
+        g = (cx / r2s) * (cy / r2s)
+    return np.where(ok, g, 0.0)
+
+
+def contrib_lum_np(pts: Receivers, vpls: VPLs, clamp: Clamp) -> np.ndarray:
+    """Twin of :func:`contrib_lum`, float64."""
+    g = geometry_term_np(pts.position, pts.normal, vpls.position, vpls.normal, vpls.omni, clamp)
+    wf = np.einsum("jc,ic,c->ij", vpls.weight.astype(np.float64), pts.brdf.astype(np.float64), LUMINANCE)
+    return g * wf
+
+
+def contrib_visible_sum_np(pts: Receivers, vpls: VPLs, clamp: Clamp, vis: np.ndarray) -> np.ndarray:
+    """Twin of :func:`contrib_visible_sum`, float64."""
+    g = geometry_term_np(pts.position, pts.normal, vpls.position, vpls.normal, vpls.omni, clamp)
+    s = (g * np.asarray(vis, np.float64)) @ vpls.weight.astype(np.float64)
+    return s * pts.brdf.astype(np.float64)
+
+# }}}

@@ -1,0 +1,156 @@
+"""The ray tracer: Embree (through embreex) on the host, in batches, on every core.
+
+This is the only module that imports embreex.  Rays are (n, 3) float32 arrays; large
+batches are split into chunks traced on a thread pool (embreex releases the GIL while
+Embree runs), so both cores of a small machine work on one batch.
+
+Self-intersection: embreex has no ``tnear``, so ray origins are pushed off their
+surface along the oriented geometric normal by :attr:`Tracer.eps`, a length that
+scales with the scene: ``eps = 1e-5 * extent + 8 ulp(max |coordinate|)``.  The first
+term keeps the offset a fixed fraction of the scene whatever its units (1e-3 or 1e4);
+the second keeps it above float32 rounding for scenes far from the origin.
+Shadow rays run between two such offset points and stop ``eps`` short of the target.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+from embreex import rtcore_scene
+from embreex.mesh_construction import TriangleMesh
+
+__all__ = ["Tracer", "Hits", "offset_eps"]
+
+_CHUNK = 1 << 16
+
+
+def _buf(a, n=None) -> np.ndarray:
+    """A C-contiguous, writable float32 array (embreex rejects read-only buffers)."""
+    if n is not None:
+        a = np.broadcast_to(np.asarray(a, np.float32), (n,))
+    out = np.require(a, dtype=np.float32, requirements=("C", "W"))
+    return out
+
+
+def offset_eps(lo: np.ndarray, hi: np.ndarray) -> float:
+    """Ray-offset length for a scene with bounding box ``lo, hi``."""
+    extent = float(np.linalg.norm(np.asarray(hi, np.float64) - np.asarray(lo, np.float64)))
+    mag = float(max(np.abs(lo).max(), np.abs(hi).max(), 1e-30))
+    return 1e-5 * extent + 8.0 * float(np.spacing(np.float32(mag)))
+
+
+@dataclass(frozen=True, repr=False)
+class Hits:
+    """Closest hits of a batch: ``prim`` (n,) int32 triangle index or -1 for a miss,
+    barycentrics ``u, v`` (n,) float32 (p = (1-u-v) p0 + u p1 + v p2), distance ``t`` (n,) float32."""
+
+    prim: np.ndarray
+    u: np.ndarray
+    v: np.ndarray
+    t: np.ndarray
+
+    def __repr__(self):
+        return f"Hits(n={self.prim.size}, hit={int((self.prim >= 0).sum())})"
+
+    @property
+    def hit(self) -> np.ndarray:
+        return self.prim >= 0
+
+
+class Tracer:
+    """Closest-hit and occlusion queries over one scene's triangles.
+
+    Parameters
+    ----------
+    positions : (V, 3) float array, world space
+    triangles : (T, 3) int array
+    threads : worker threads for large batches (default: every core)
+    """
+
+    def __init__(self, positions: np.ndarray, triangles: np.ndarray, threads: int | None = None):
+        pos = np.ascontiguousarray(positions, dtype=np.float32)
+        tri = np.ascontiguousarray(triangles, dtype=np.int32)
+        self._scene = rtcore_scene.EmbreeScene()
+        TriangleMesh(self._scene, pos, tri)
+        lo = pos.min(axis=0) if len(pos) else np.zeros(3)
+        hi = pos.max(axis=0) if len(pos) else np.ones(3)
+        self.eps = offset_eps(lo, hi)
+        self.threads = max(1, int(threads or os.cpu_count() or 1))
+        self._pool = ThreadPoolExecutor(self.threads) if self.threads > 1 else None
+        self._lock = threading.Lock()
+        self.rays = {"closest": 0, "shadow": 0}
+
+    def __repr__(self):
+        return f"Tracer(eps={self.eps:.3g}, threads={self.threads})"
+
+    def close(self):
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None
+
+    def _map(self, fn, n: int):
+        """Run ``fn(slice)`` over chunks of [0, n), in parallel when worthwhile."""
+        if self._pool is None or n <= _CHUNK:
+            fn(slice(0, n))
+            return
+        step = max(_CHUNK, -(-n // (self.threads * 4)))
+        list(self._pool.map(fn, [slice(s, min(s + step, n)) for s in range(0, n, step)]))
+
+    def intersect(self, origins: np.ndarray, directions: np.ndarray, tfar: np.ndarray | None = None) -> Hits:
+        """Closest hits of rays ``origins + t * directions`` (directions need not be unit; t in their units)."""
+        o, d = _buf(origins), _buf(directions)
+        n = o.shape[0]
+        prim = np.empty(n, np.int32)
+        u = np.empty(n, np.float32)
+        v = np.empty(n, np.float32)
+        t = np.empty(n, np.float32)
+        far = None if tfar is None else _buf(tfar, n)
+
+        def run(s):
+            r = self._scene.run(o[s], d[s], dists=None if far is None else far[s], output=1)
+            prim[s] = np.where(r["geomID"] >= 0, r["primID"], -1)
+            u[s], v[s], t[s] = r["u"], r["v"], r["tfar"]
+
+        if n:
+            self._map(run, n)
+        with self._lock:
+            self.rays["closest"] += n
+        return Hits(prim, u, v, t)
+
+    def occluded(self, origins: np.ndarray, directions: np.ndarray, tfar: np.ndarray) -> np.ndarray:
+        """(n,) bool: whether anything lies on ``origins + t * directions`` for 0 < t < tfar."""
+        o, d = _buf(origins), _buf(directions)
+        n = o.shape[0]
+        far = _buf(tfar, n)
+        out = np.empty(n, bool)
+
+        def run(s):
+            # embreex answers -1 where the ray is free, 0 where something blocks it
+            out[s] = self._scene.run(o[s], d[s], dists=far[s], query="OCCLUDED") != -1
+
+        if n:
+            self._map(run, n)
+        with self._lock:
+            self.rays["shadow"] += n
+        return out
+
+    def visible(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """(n,) bool: whether the segment from offset point ``a`` to offset point ``b`` is free.
+
+        Both ends are already pushed off their surfaces (``ray_origin`` / ``ray_target``);
+        the ray stops ``eps`` short of ``b``.  Coincident ends count as visible.
+        """
+        a = np.asarray(a, np.float32)
+        d = np.asarray(b, np.float32) - a
+        dist = np.sqrt(np.einsum("ij,ij->i", d, d))
+        ok = dist > self.eps
+        inv = np.where(ok, 1.0 / np.where(ok, dist, 1.0), 0.0).astype(np.float32)
+        vis = np.ones(a.shape[0], bool)
+        if ok.any():
+            idx = np.flatnonzero(ok) if not ok.all() else slice(None)
+            vis[idx] = ~self.occluded(a[idx], d[idx] * inv[idx, None], dist[idx] - self.eps)
+        return vis

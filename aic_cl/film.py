@@ -1,0 +1,120 @@
+"""Images in and out: OpenImageIO for EXR/PNG, sRGB previews, the JSON sidecar.
+
+The only module that imports OpenImageIO.  Every file is first written under a
+temporary name in the same folder and then renamed, so an interrupted or failed write
+never leaves a half-written output behind.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import tempfile
+
+import numpy as np
+import OpenImageIO as oiio
+
+from .errors import AicError
+
+__all__ = ["write_image", "read_image", "srgb_encode", "write_outputs", "output_paths", "atomic_path"]
+
+
+def srgb_encode(linear: np.ndarray) -> np.ndarray:
+    """Linear RGB -> sRGB-encoded values in [0, 1] (clipped; NaN -> 0)."""
+    x = np.clip(np.nan_to_num(np.asarray(linear, np.float64), nan=0.0, posinf=1.0, neginf=0.0), 0.0, 1.0)
+    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
+
+
+@contextlib.contextmanager
+def atomic_path(path: str):
+    """Yield a temporary path beside ``path`` (same extension); rename it to ``path`` on success."""
+    folder, base = os.path.split(os.path.abspath(path))
+    stem, ext = os.path.splitext(base)
+    fd, tmp = tempfile.mkstemp(prefix=f".{stem}.", suffix=ext, dir=folder)
+    os.close(fd)
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+def _write_oiio(path: str, data: np.ndarray, fmt: str):
+    h, w, c = data.shape
+    out = oiio.ImageOutput.create(path)
+    if out is None:
+        raise AicError(f"{path}: OpenImageIO cannot write this format ({oiio.geterror()})")
+    spec = oiio.ImageSpec(w, h, c, fmt)
+    if not out.open(path, spec):
+        raise AicError(f"{path}: cannot open for writing ({out.geterror()})")
+    ok = out.write_image(np.ascontiguousarray(data))
+    out.close()
+    if not ok:
+        raise AicError(f"{path}: write failed ({out.geterror()})")
+
+
+def write_image(path: str, image: np.ndarray) -> None:
+    """Write an (H, W, 3) linear image: float32 for ``.exr`` / ``.hdr``, sRGB 8-bit for ``.png`` / ``.jpg``."""
+    img = np.asarray(image)
+    if img.ndim != 3 or img.shape[2] not in (1, 3, 4):
+        raise ValueError(f"image must be (H, W, 3), got {img.shape}")
+    ext = os.path.splitext(path)[1].lower()
+    with atomic_path(path) as tmp:
+        if ext in (".exr", ".hdr", ".tif", ".tiff", ".pfm"):
+            _write_oiio(tmp, img.astype(np.float32), "float")
+        elif ext in (".png", ".jpg", ".jpeg"):
+            _write_oiio(tmp, np.round(srgb_encode(img) * 255).astype(np.uint8), "uint8")
+        else:
+            raise AicError(f"{path}: unknown image extension {ext!r} (use .exr or .png)")
+
+
+def read_image(path: str) -> np.ndarray:
+    """Read an image as (H, W, C) float32 (linear for EXR; 8-bit files are decoded from sRGB)."""
+    inp = oiio.ImageInput.open(path)
+    if inp is None:
+        raise AicError(f"{path}: cannot read image ({oiio.geterror()})")
+    try:
+        spec = inp.spec()
+        data = inp.read_image(oiio.FLOAT)
+    finally:
+        inp.close()
+    data = np.asarray(data, np.float32).reshape(spec.height, spec.width, spec.nchannels)
+    if spec.format == oiio.UINT8 or spec.format == oiio.UINT16:
+        data = np.where(data <= 0.04045, data / 12.92, ((data + 0.055) / 1.055) ** 2.4).astype(np.float32)
+    return data
+
+
+def output_paths(out: str) -> dict:
+    """The three outputs of a render named ``out`` (``OUT.exr``): exr, png preview, json sidecar."""
+    stem, ext = os.path.splitext(out)
+    if ext.lower() != ".exr":
+        raise AicError(f"output {out!r}: the output name must end in .exr (the PNG and JSON are written beside it)")
+    return {"exr": out, "png": stem + ".png", "json": stem + ".json"}
+
+
+def write_outputs(out: str, image: np.ndarray, stats: dict) -> dict:
+    """Write ``OUT.exr``, ``OUT.png`` and ``OUT.json``; all three or none (temporary names, then renames)."""
+    paths = output_paths(out)
+    tmps = {}
+    try:
+        for key, path in paths.items():
+            folder, base = os.path.split(os.path.abspath(path))
+            stem, ext = os.path.splitext(base)
+            fd, tmp = tempfile.mkstemp(prefix=f".{stem}.", suffix=ext, dir=folder)
+            os.close(fd)
+            tmps[key] = tmp
+        _write_oiio(tmps["exr"], np.asarray(image, np.float32), "float")
+        _write_oiio(tmps["png"], np.round(srgb_encode(image) * 255).astype(np.uint8), "uint8")
+        with open(tmps["json"], "w", encoding="utf-8") as fh:
+            json.dump(stats, fh, indent=2, sort_keys=True)
+            fh.write("\n")
+        for key, path in paths.items():
+            os.replace(tmps.pop(key), path)
+    finally:
+        for tmp in tmps.values():
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+    return paths

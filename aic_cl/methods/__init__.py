@@ -1,0 +1,28 @@
+"""Rendering methods, built by name from one registry.
+
+A method decides how a receiver's radiance is estimated from the VPLs: where cache
+points go, how a receiver's distribution is interpolated from them, and how VPLs are
+drawn and weighted.  Each method is a class with a ``name`` and
+``run(job) -> (n_receivers, 3) float32 radiance`` (see :class:`aic_cl.render.RenderJob`).
+"""
+
+from __future__ import annotations
+
+from ..errors import SettingsError
+from .reference import Reference
+
+__all__ = ["METHODS", "get_method", "method_names"]
+
+METHODS = {cls.name: cls for cls in (Reference,)}
+
+
+def method_names() -> list[str]:
+    return sorted(METHODS)
+
+
+def get_method(name: str):
+    """A new instance of the method ``name``; unknown names are a :class:`SettingsError`."""
+    try:
+        return METHODS[name]()
+    except KeyError:
+        raise SettingsError(f"unknown method {name!r}; known methods: {', '.join(method_names())}") from None

@@ -1,0 +1,112 @@
+"""OpenCL plumbing: the context and queue, and programs built from ``cl/`` with feature flags.
+
+This is the only module that knows where the kernel sources live.  Programs are built
+once per (context, source stem, flags) and memoised; launchers fetch kernels through
+:func:`kernel`, which also memoises the kernel object.
+
+By default the context is PoCL's CPU device (the ``Portable Computing Language``
+platform).  ``PYOPENCL_CTX`` chooses another one, as in pyopencl.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import threading
+from importlib import resources
+
+import pyopencl as cl
+
+from .errors import AicError
+
+__all__ = ["cl_dir", "get_context", "get_queue", "build_program", "kernel", "flags_from_features"]
+
+_POCL = "Portable Computing Language"
+_lock = threading.Lock()
+
+
+def cl_dir() -> str:
+    """Folder of the ``*.cl`` / ``*.h`` kernel sources: inside the installed package, or
+    the checkout's ``cl/`` when the package is imported from a source tree."""
+    try:
+        return str(resources.files("aic_cl.cl"))
+    except ModuleNotFoundError:
+        return os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "cl")
+
+
+@functools.lru_cache(maxsize=None)
+def get_context() -> cl.Context:
+    """The process-wide OpenCL context: PoCL's CPU device unless ``PYOPENCL_CTX`` says otherwise."""
+    if os.environ.get("PYOPENCL_CTX"):
+        return cl.create_some_context(interactive=False)
+    try:
+        platforms = cl.get_platforms()
+    except cl.Error as exc:  # no ICD loader / no platform
+        raise AicError(f"no OpenCL platform found ({exc}); install PoCL with `pip install pyopencl[pocl]`") from None
+    for p in platforms:
+        if _POCL in p.name and p.get_devices():
+            return cl.Context(p.get_devices()[:1])
+    for p in platforms:
+        devs = p.get_devices(device_type=cl.device_type.CPU) or p.get_devices()
+        if devs:
+            return cl.Context(devs[:1])
+    raise AicError("no OpenCL device found; install PoCL with `pip install pyopencl[pocl]`")
+
+
+@functools.lru_cache(maxsize=None)
+def get_queue(ctx: cl.Context | None = None) -> cl.CommandQueue:
+    """One in-order queue per context."""
+    return cl.CommandQueue(ctx or get_context())
+
+
+def flags_from_features(features: dict) -> tuple[str, ...]:
+    """``-D`` flags for the truthy entries of a feature dict: ``{"omni_vpls": True}`` -> ``("-DAIC_OMNI_VPLS",)``.
+
+    Non-boolean values become ``-DAIC_NAME=value``.  Sorted, so equal feature sets give
+    equal flags (and hit the same memoised program).
+    """
+    out = []
+    for name, value in sorted(features.items()):
+        macro = "AIC_" + name.upper()
+        if value is True:
+            out.append(f"-D{macro}")
+        elif value is False or value is None:
+            continue
+        else:
+            out.append(f"-D{macro}={value}")
+    return tuple(out)
+
+
+_programs: dict = {}
+
+
+def build_program(ctx: cl.Context, stem: str, flags: tuple[str, ...] = ()) -> cl.Program:
+    """Build ``cl/<stem>.cl`` with ``-I cl/`` and ``flags``; memoised per (context, stem, flags)."""
+    key = (ctx.int_ptr, stem, tuple(flags))
+    with _lock:
+        prg = _programs.get(key)
+        if prg is None:
+            path = os.path.join(cl_dir(), stem + ".cl")
+            with open(path, encoding="utf-8") as fh:
+                src = fh.read()
+            options = ["-I", cl_dir(), *flags]
+            prg = cl.Program(ctx, src).build(options=options)
+            _programs[key] = prg
+        return prg
+
+
+_kernels: dict = {}
+
+
+def kernel(ctx: cl.Context, stem: str, name: str, flags: tuple[str, ...] = ()) -> cl.Kernel:
+    """The kernel ``name`` of ``cl/<stem>.cl`` built with ``flags``, fetched once and reused.
+
+    A kernel object holds its arguments, so callers that may run on several threads
+    must not share it: the cache is per thread.
+    """
+    key = (ctx.int_ptr, stem, name, tuple(flags), threading.get_ident())
+    k = _kernels.get(key)
+    if k is None:
+        k = cl.Kernel(build_program(ctx, stem, flags), name)
+        _kernels[key] = k
+    return k

@@ -1,0 +1,163 @@
+"""The driver: from a loaded scene to an image, one named stage at a time.
+
+    settings  = RenderSettings(...).resolve(scene)         # checked before any work
+    tracer    = Tracer(scene)                               # Embree BVH
+    receivers = shading_points(scene, tracer)               # one camera ray per pixel
+    vpls      = trace_vpls(scene, tracer, settings.vpls)    # light paths, --vpl-seed
+    radiance  = method.run(job)                             # reference / sampled methods
+    image     = emitted + radiance scattered to pixels
+
+The features a scene calls for (point-light VPLs, bounces, textures) decide which
+kernels are built (``-D`` flags) and which stages run; they are listed in the stats.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import __version__, opencl
+from .contrib import DeviceVPLs
+from .embree import Tracer
+from .methods import get_method
+from .points import Clamp, VPLs
+from .scene import Scene
+from .settings import RenderSettings
+from .surface import SurfaceCache, shading_points
+from .vpl import light_table, trace_vpls
+
+__all__ = ["render", "RenderResult", "RenderJob"]
+
+
+@dataclass(frozen=True, repr=False)
+class RenderResult:
+    """``image`` (H, W, 3) float32 linear RGB; ``stats`` the JSON sidecar's dict."""
+
+    image: np.ndarray
+    stats: dict
+    vpls: VPLs | None = None
+
+    def __repr__(self):
+        h, w = self.image.shape[:2]
+        return f"RenderResult({self.stats.get('method')!r}, {w}x{h}, time_s={self.stats.get('time_s', 0):.3f})"
+
+
+@dataclass
+class RenderJob:
+    """What a method's ``run`` sees: the scene, settings and every shared stage's output."""
+
+    scene: Scene
+    settings: RenderSettings
+    clamp: Clamp
+    tracer: Tracer
+    queue: object
+    receivers: object = None
+    vpls: VPLs | None = None
+    device_vpls: DeviceVPLs | None = None
+    stages: dict = field(default_factory=dict)
+
+    @contextlib.contextmanager
+    def stage(self, name: str):
+        """Time a block and add its wall seconds to ``stages[name]``."""
+        t0 = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.stages[name] = self.stages.get(name, 0.0) + time.perf_counter() - t0
+
+    def progress(self, iterable, **kw):
+        """A progress bar over ``iterable`` unless the settings say quiet."""
+        if self.settings.quiet:
+            return iterable
+        from tqdm import tqdm
+        return tqdm(iterable, leave=False, **kw)
+
+
+def scene_features(scene: Scene, vpls: VPLs | None, clamp: Clamp, flags=()) -> dict:
+    """What this scene makes the renderer simulate (recorded as ``features`` in the stats)."""
+    feats = {
+        "materials": sorted({m.kind for m in scene.materials}),
+        "textures": any(m.texture is not None for m in scene.materials),
+        "area_lights": bool(scene.emissive_mask.any()),
+        "point_lights": bool(scene.point_lights),
+        "bounces": int(vpls.depth.max(initial=0)) if vpls is not None and len(vpls) else 0,
+        "clamp": clamp.mode,
+    }
+    feats["kernel_flags"] = list(flags)
+    return feats
+
+
+def render(scene: Scene, method: str = "reference", settings: RenderSettings | None = None, **overrides) -> RenderResult:
+    """Render ``scene`` with ``method``.
+
+    Parameters
+    ----------
+    scene : from :func:`aic_cl.load_scene`
+    method : a registered method name (``aic_cl.methods.method_names()``)
+    settings : a :class:`RenderSettings`; keyword ``overrides`` replace its fields
+        (``render(scene, vpls=4096, width=128, height=128)``)
+
+    Returns
+    -------
+    RenderResult with ``.image`` (H, W, 3) float32 and ``.stats`` (see DESIGN.md)
+    """
+    settings = (settings or RenderSettings()).replace(**overrides) if overrides else (settings or RenderSettings())
+    meth = get_method(method)
+    s = settings.resolve(scene)
+    if (s.width, s.height) != (scene.camera.width, scene.camera.height):
+        scene = scene.replace(camera=scene.camera.with_resolution(s.width, s.height))
+    clamp = Clamp(s.clamp_mode, s.clamp or 0.0)
+    if scene.max_depth < 0 or scene.max_depth >= 2:
+        light_table(scene, SurfaceCache(scene))  # fails early on lights without power
+
+    t_start = time.perf_counter()
+    ctx = opencl.get_context()
+    job = RenderJob(scene=scene, settings=s, clamp=clamp, tracer=None, queue=opencl.get_queue(ctx))
+    with job.stage("bvh"):
+        job.tracer = Tracer(scene.positions, scene.triangles, threads=s.threads)
+        cache = SurfaceCache(scene)
+    try:
+        with job.stage("shading_points"):
+            job.receivers, emitted = shading_points(scene, job.tracer, cache)
+        direct_or_more = scene.max_depth < 0 or scene.max_depth >= 2
+        if direct_or_more:
+            with job.stage("vpls"):
+                job.vpls = trace_vpls(scene, job.tracer, s.vpls, seed=s.vpl_seed, cache=cache)
+                job.device_vpls = DeviceVPLs(job.queue, job.vpls, clamp)
+            radiance = meth.run(job)
+        else:
+            radiance = np.zeros((len(job.receivers), 3), np.float32)
+        with job.stage("film"):
+            pixels = emitted if scene.max_depth != 0 else np.zeros_like(emitted)
+            pixels[job.receivers.pixel] += radiance
+            image = pixels.reshape(s.height, s.width, 3).astype(np.float32)
+        rays = dict(job.tracer.rays)
+    finally:
+        job.tracer.close()
+    elapsed = time.perf_counter() - t_start
+
+    stats = {
+        "method": meth.name,
+        "scene": scene.path or scene.name,
+        "width": s.width,
+        "height": s.height,
+        "vpls": len(job.vpls) if job.vpls is not None else 0,
+        "vpl_paths": job.vpls.paths if job.vpls is not None else 0,
+        "cache_points": s.cache_points if getattr(meth, "uses_cache", False) else 0,
+        "spp": s.spp if meth.name != "reference" else len(job.vpls or ()),
+        "seed": s.seed,
+        "vpl_seed": s.vpl_seed,
+        "max_depth": scene.max_depth,
+        "clamp": {"mode": clamp.mode, "value": clamp.value},
+        "features": scene_features(scene, job.vpls, clamp, job.device_vpls.flags if job.device_vpls else ()),
+        "triangles": scene.triangle_count,
+        "time_s": elapsed,
+        "stages": {k: round(v, 6) for k, v in job.stages.items()},
+        "rays": rays,
+        "device": job.queue.device.name.strip(),
+        "version": __version__,
+    }
+    return RenderResult(image=image, stats=stats, vpls=job.vpls)

@@ -1,0 +1,131 @@
+"""Render settings: one frozen dataclass, validated before any work starts.
+
+``None`` defers to the scene: ``vpls`` and ``cache_points`` come from the scene file's
+``$vpls`` / ``$cache_points`` parameters when it has them, then from the defaults
+here; ``width`` / ``height`` from the scene's film.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from dataclasses import dataclass
+
+from .errors import SettingsError
+from .scene import Scene
+
+__all__ = ["RenderSettings", "DEFAULT_VPLS", "DEFAULT_CACHE_POINTS", "DEFAULT_SPP", "DEFAULT_RMIN_FRACTION"]
+
+DEFAULT_VPLS = 1024
+DEFAULT_CACHE_POINTS = 1024
+DEFAULT_SPP = 16
+#: default r_min of the geometry-term bound, as a fraction of the scene's bounding-box
+#: diagonal (0.1 for a Cornell box of size 2, where it costs under 0.5 % of the energy)
+DEFAULT_RMIN_FRACTION = 0.03
+#: largest image side and VPL count accepted (beyond them memory and time are absurd here)
+MAX_SIDE = 1 << 14
+MAX_VPLS = 1 << 22
+
+
+def _positive_int(name, value, upper=None):
+    if isinstance(value, bool) or not isinstance(value, (int,)) and not (isinstance(value, float) and value.is_integer()):
+        raise SettingsError(f"setting {name}={value!r} must be a whole number")
+    value = int(value)
+    if value < 1:
+        raise SettingsError(f"setting {name}={value} must be at least 1")
+    if upper is not None and value > upper:
+        raise SettingsError(f"setting {name}={value} is larger than the supported maximum {upper}")
+    return value
+
+
+def _scene_int(scene: Scene, key: str, default: int) -> int:
+    raw = scene.params.get(key)
+    if raw is None:
+        return default
+    try:
+        val = float(raw)
+    except (TypeError, ValueError):
+        raise SettingsError(f"scene parameter {key}={raw!r} is not a number") from None
+    if not val.is_integer():
+        raise SettingsError(f"scene parameter {key}={raw!r} must be a whole number")
+    return int(val)
+
+
+@dataclass(frozen=True)
+class RenderSettings:
+    """Everything a render needs besides the scene and the method.
+
+    width, height : film size in pixels (None: the scene's film)
+    vpls : number of VPLs (None: the scene's ``$vpls``, else 1024)
+    vpl_seed : decides the VPL set alone
+    seed : decides cache placement and pixel sampling (not the VPL set)
+    cache_points, spp, time_budget : used by the sampled methods
+    clamp_mode, clamp : geometry-term bound (see :class:`aic_cl.points.Clamp`); clamp None
+        means r_min = 0.03 x the scene diagonal for ``rmin`` (no default for ``gmax``)
+    tile_entries : receivers x VPLs evaluated per tile (bounds memory)
+    threads : Embree threads (None: every core)
+    quiet : no progress bars
+    """
+
+    width: int | None = None
+    height: int | None = None
+    vpls: int | None = None
+    vpl_seed: int = 0
+    seed: int = 0
+    cache_points: int | None = None
+    spp: int | None = None
+    time_budget: float | None = None
+    clamp_mode: str = "rmin"
+    clamp: float | None = None
+    tile_entries: int = 1 << 20
+    threads: int | None = None
+    quiet: bool = True
+
+    def __post_init__(self):
+        for name in ("width", "height"):
+            v = getattr(self, name)
+            if v is not None:
+                object.__setattr__(self, name, _positive_int(name, v, MAX_SIDE))
+        for name, upper in (("vpls", MAX_VPLS), ("cache_points", None), ("spp", None), ("threads", 1024)):
+            v = getattr(self, name)
+            if v is not None:
+                object.__setattr__(self, name, _positive_int(name, v, upper))
+        object.__setattr__(self, "tile_entries", _positive_int("tile_entries", self.tile_entries))
+        for name in ("seed", "vpl_seed"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                raise SettingsError(f"setting {name}={v!r} must be a non-negative whole number")
+        if self.time_budget is not None:
+            if not (isinstance(self.time_budget, (int, float)) and math.isfinite(self.time_budget) and self.time_budget > 0):
+                raise SettingsError(f"setting time_budget={self.time_budget!r} must be a positive number of seconds")
+            if self.spp is not None:
+                raise SettingsError("settings spp and time_budget exclude each other: give one")
+        if self.clamp_mode not in ("rmin", "gmax", "none"):
+            raise SettingsError(f"setting clamp_mode={self.clamp_mode!r} is not one of rmin, gmax, none")
+        if self.clamp is not None and not (math.isfinite(self.clamp) and self.clamp > 0):
+            raise SettingsError(f"setting clamp={self.clamp!r} must be a positive number")
+        if self.clamp_mode == "gmax" and self.clamp is None:
+            raise SettingsError("setting clamp_mode=gmax needs clamp=G_MAX (there is no scale-free default)")
+
+    def replace(self, **changes) -> "RenderSettings":
+        return dataclasses.replace(self, **changes)
+
+    def resolve(self, scene: Scene) -> "RenderSettings":
+        """A copy with every ``None`` filled in from the scene or the defaults, checked against it."""
+        cam = scene.camera
+        width = self.width or cam.width
+        height = self.height or cam.height
+        vpls = self.vpls or _scene_int(scene, "vpls", DEFAULT_VPLS)
+        cache_points = self.cache_points or _scene_int(scene, "cache_points", DEFAULT_CACHE_POINTS)
+        spp = self.spp if (self.spp or self.time_budget) else DEFAULT_SPP
+        clamp = self.clamp
+        if clamp is None and self.clamp_mode == "rmin":
+            clamp = DEFAULT_RMIN_FRACTION * scene.extent
+        out = self.replace(width=width, height=height, vpls=vpls, cache_points=cache_points, spp=spp, clamp=clamp,
+                           threads=self.threads or os.cpu_count() or 1)
+        if width > MAX_SIDE or height > MAX_SIDE:
+            raise SettingsError(f"film size {width}x{height} from the scene exceeds {MAX_SIDE} pixels a side")
+        if not 1 <= vpls <= MAX_VPLS:
+            raise SettingsError(f"scene parameter vpls={vpls} must lie in [1, {MAX_VPLS}]")
+        return out

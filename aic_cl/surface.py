@@ -1,0 +1,124 @@
+"""Surface queries on the host: what a ray hit, and the camera's shading points.
+
+:class:`SurfaceCache` holds per-triangle data derived once from a :class:`Scene`
+(unit geometric normals, areas, material tables).  :func:`surface_at` turns Embree hits
+into positions, oriented normals, albedo (textures looked up here, on the host, so no
+kernel ever needs them) and emitted radiance.  :func:`shading_points` traces one camera
+ray per pixel through its centre.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .points import Receivers
+from .scene import Scene
+
+__all__ = ["SurfaceCache", "SurfaceHits", "surface_at", "shading_points"]
+
+
+class SurfaceCache:
+    """Per-triangle tables of a scene, computed once."""
+
+    def __init__(self, scene: Scene):
+        self.scene = scene
+        p = scene.positions.astype(np.float64)
+        tri = scene.triangles
+        self.p0, self.e1, self.e2 = p[tri[:, 0]], p[tri[:, 1]] - p[tri[:, 0]], p[tri[:, 2]] - p[tri[:, 0]]
+        cross = np.cross(self.e1, self.e2)
+        norm = np.linalg.norm(cross, axis=1)
+        self.area = 0.5 * norm
+        # Degenerate triangles get a zero normal: nothing reflects or emits from them
+        self.ng = cross / np.where(norm > 0, norm, 1.0)[:, None]
+        self.albedo = np.stack([m.reflectance for m in scene.materials]).astype(np.float64) if scene.materials \
+            else np.zeros((1, 3))
+        self.twosided = np.array([m.twosided for m in scene.materials] or [False])
+        self.textured = [i for i, m in enumerate(scene.materials) if m.texture is not None]
+
+
+@dataclass(frozen=True, repr=False)
+class SurfaceHits:
+    """Surface data at hit points, oriented towards the incoming ray's origin.
+
+    position (n, 3) float64; ng, ns (n, 3) unit geometric / shading normals on the side
+    the ray came from; albedo (n, 3) (zero on the back of one-sided materials);
+    emission (n, 3) radiance towards the ray origin (zero from an emitter's back).
+    """
+
+    position: np.ndarray
+    ng: np.ndarray
+    ns: np.ndarray
+    albedo: np.ndarray
+    emission: np.ndarray
+
+    def __repr__(self):
+        return f"SurfaceHits(n={len(self.position)})"
+
+
+def surface_at(cache: SurfaceCache, prim: np.ndarray, u: np.ndarray, v: np.ndarray,
+               direction: np.ndarray) -> SurfaceHits:
+    """Surface data at the hits ``prim, u, v`` of rays travelling along ``direction`` (n, 3)."""
+    scene = cache.scene
+    u = u.astype(np.float64)[:, None]
+    v = v.astype(np.float64)[:, None]
+    w = 1.0 - u - v
+    pos = cache.p0[prim] + u * cache.e1[prim] + v * cache.e2[prim]
+    tri = scene.triangles[prim]
+    ns = (w * scene.normals[tri[:, 0]] + u * scene.normals[tri[:, 1]] + v * scene.normals[tri[:, 2]]).astype(np.float64)
+    ng = cache.ng[prim]
+    # Interpolated normals can be zero or point below the surface: fall back to ng
+    ns_len = np.linalg.norm(ns, axis=1)
+    bad = ~(ns_len > 1e-12)
+    ns = np.where(bad[:, None], ng, ns / np.where(bad, 1.0, ns_len)[:, None])
+    ns = np.where((np.einsum("ij,ij->i", ns, ng) < 0)[:, None], -ns, ns)
+
+    front = np.einsum("ij,ij->i", ng, np.asarray(direction, np.float64)) < 0
+    sign = np.where(front, 1.0, -1.0)[:, None]
+    mat = scene.tri_material[prim]
+    albedo = cache.albedo[mat].copy()
+    for mi in cache.textured:
+        sel = mat == mi
+        if sel.any():
+            uvs = scene.uvs[tri[sel]].astype(np.float64)
+            uv = w[sel] * uvs[:, 0] + u[sel] * uvs[:, 1] + v[sel] * uvs[:, 2]
+            albedo[sel] = scene.materials[mi].texture.lookup(uv)
+    albedo[~(front | cache.twosided[mat])] = 0.0
+    emission = np.where(front[:, None], scene.tri_emission[prim], 0.0)
+    return SurfaceHits(pos, ng * sign, ns * sign, albedo, emission)
+
+
+def shading_points(scene: Scene, tracer, cache: SurfaceCache | None = None):
+    """Shading points of the scene's camera, one ray per pixel through its centre.
+
+    Returns
+    -------
+    receivers : :class:`Receivers` for the pixels whose ray hit a surface
+    emitted : (H * W, 3) float32, radiance of emitters seen directly (zero elsewhere)
+    """
+    cache = cache or SurfaceCache(scene)
+    cam = scene.camera
+    py, px = np.mgrid[0:cam.height, 0:cam.width]
+    d = cam.ray_directions(px.ravel() + 0.5, py.ravel() + 0.5)
+    o = np.broadcast_to(cam.origin, d.shape)
+    # Start rays at the near clip plane: t is measured along unit directions
+    cos_axis = d @ cam.to_world[:3, 2] / np.linalg.norm(cam.to_world[:3, 2])
+    tnear = cam.near / np.maximum(cos_axis, 1e-6)
+    o_near = o + d * tnear[:, None]
+    far = np.maximum(cam.far / np.maximum(cos_axis, 1e-6) - tnear, 0.0)
+    hits = tracer.intersect(o_near, d, far)
+    emitted = np.zeros((d.shape[0], 3), np.float32)
+    idx = np.flatnonzero(hits.hit)
+    if idx.size == 0:
+        return Receivers(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)), emitted
+    s = surface_at(cache, hits.prim[idx], hits.u[idx], hits.v[idx], d[idx])
+    emitted[idx] = s.emission
+    rec = Receivers(
+        position=s.position,
+        normal=s.ns,
+        ray_origin=s.position + tracer.eps * s.ng,
+        brdf=s.albedo / np.pi,
+        pixel=idx,
+    )
+    return rec, emitted

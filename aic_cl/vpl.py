@@ -1,0 +1,178 @@
+"""Virtual point lights by light tracing (Keller's instant radiosity, as in Dachsbacher et al. 2014).
+
+A light path starts on a light chosen with probability proportional to its power (area
+lights: Y(L_e) * area * pi; point lights: 4 pi Y(I)), at a uniformly chosen point of it.
+That point is an *emission VPL* (it carries direct light).  The path then leaves in a
+cosine-distributed direction (area lights) or a uniform one (point lights); every
+diffuse hit is a *bounce VPL* carrying the path's flux times the BRDF there, and the
+path continues with a cosine-distributed direction about the shading normal.  After
+``rr_depth`` bounces Russian roulette ends a path with probability 1 - min(0.95, max rho).
+
+Depth follows Mitsuba's ``max_depth`` (the longest camera-to-light path, in segments):
+bounce VPLs of depth k light camera paths of length k + 2, so max_depth 2 gives only
+emission VPLs (direct light), 3 adds one bounce, -1 is unbounded (roulette alone).
+
+Count: paths are traced in batches until ``count`` VPLs exist; the VPL set is the first
+``count`` VPLs in (path, depth) order and the weights are divided by the number of paths
+those VPLs come from.  Only the last of those paths can lose deeper bounces to the cut,
+a bias of at most that one path's share of indirect light (1 / paths of it).
+
+Random numbers come from a Philox generator keyed by ``seed`` alone, so the VPL set
+depends on the scene, ``count`` and ``seed`` only (``--vpl-seed``), never on ``--seed``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .contrib import LUMINANCE
+from .errors import SceneError
+from .points import VPLs
+from .scene import Scene
+from .surface import SurfaceCache, surface_at
+
+__all__ = ["trace_vpls", "light_table"]
+
+
+def _cosine_hemisphere(rng, normal: np.ndarray) -> np.ndarray:
+    """Cosine-distributed unit directions about unit ``normal`` (n, 3)."""
+    n = normal.shape[0]
+    u1, u2 = rng.random(n), rng.random(n)
+    r, phi = np.sqrt(u1), 2 * np.pi * u2
+    local = np.stack([r * np.cos(phi), r * np.sin(phi), np.sqrt(np.maximum(0.0, 1 - u1))], axis=1)
+    # Orthonormal basis (Duff et al. 2017)
+    s = np.where(normal[:, 2] >= 0, 1.0, -1.0)
+    a = -1.0 / (s + normal[:, 2])
+    b = normal[:, 0] * normal[:, 1] * a
+    t = np.stack([1 + s * normal[:, 0] ** 2 * a, s * b, -s * normal[:, 0]], axis=1)
+    bt = np.stack([b, s + normal[:, 1] ** 2 * a, -normal[:, 1]], axis=1)
+    return local[:, :1] * t + local[:, 1:2] * bt + local[:, 2:3] * normal
+
+
+def _uniform_sphere(rng, n: int) -> np.ndarray:
+    z = 1 - 2 * rng.random(n)
+    r = np.sqrt(np.maximum(0.0, 1 - z * z))
+    phi = 2 * np.pi * rng.random(n)
+    return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
+
+
+def light_table(scene: Scene, cache: SurfaceCache):
+    """Emitters and their selection probabilities.
+
+    Returns ``(tri_ids, point_ids, pmf)``: pmf over the concatenation of emissive
+    triangles and point lights, proportional to power.
+    """
+    tri_ids = np.flatnonzero(scene.emissive_mask & (cache.area > 0))
+    tri_power = (scene.tri_emission[tri_ids] @ LUMINANCE) * cache.area[tri_ids] * np.pi
+    pl_power = np.array([4 * np.pi * float(pl.intensity @ LUMINANCE) for pl in scene.point_lights])
+    power = np.concatenate([tri_power, pl_power]).astype(np.float64)
+    total = power.sum()
+    if not (total > 0) or not np.isfinite(total):
+        raise SceneError(f"{scene.path or scene.name}: the scene's lights emit no power (no emitter with positive area and radiance)")
+    return tri_ids, np.arange(len(scene.point_lights)), power / total
+
+
+def trace_vpls(scene: Scene, tracer, count: int, seed: int = 0, cache: SurfaceCache | None = None,
+               rr_depth: int = 3, max_bounces: int = 64) -> VPLs:
+    """``count`` VPLs of ``scene`` by light tracing; see the module docstring.
+
+    Parameters
+    ----------
+    tracer : :class:`aic_cl.embree.Tracer` of the scene
+    count : number of VPLs wanted (>= 1)
+    seed : the VPL seed (``--vpl-seed``)
+    max_bounces : hard cap on bounces when ``scene.max_depth`` is unbounded
+    """
+    cache = cache or SurfaceCache(scene)
+    rng = np.random.Generator(np.random.Philox(key=int(seed)))
+    tri_ids, _, pmf = light_table(scene, cache)
+    cdf = np.cumsum(pmf)
+    cdf[-1] = 1.0
+    n_tri = len(tri_ids)
+    depth_cap = max_bounces if scene.max_depth < 0 else min(max_bounces, scene.max_depth - 2)
+    if scene.max_depth >= 0 and scene.max_depth < 2:
+        raise ValueError("max_depth < 2 has no VPLs (only emitters seen directly); callers skip VPLs")
+
+    eps = tracer.eps
+    chunks = []  # (path_id, depth, pos, normal, target, weight, omni)
+    n_have, paths_started, batch = 0, 0, int(count)
+    while n_have < count:
+        b = max(int(batch), 64)
+        pid = paths_started + np.arange(b)
+        paths_started += b
+        k = np.minimum(np.searchsorted(cdf, rng.random(b), side="right"), len(pmf) - 1)
+        on_tri = k < n_tri
+        pos = np.empty((b, 3))
+        nrm = np.zeros((b, 3))
+        w = np.empty((b, 3))
+        beta = np.empty((b, 3))
+        d = np.empty((b, 3))
+        # Emission VPLs on area lights: uniform point on the triangle, pdf = pmf / area
+        it = np.flatnonzero(on_tri)
+        if it.size:
+            t = tri_ids[k[it]]
+            r1, r2 = np.sqrt(rng.random(it.size)), rng.random(it.size)
+            pos[it] = cache.p0[t] + ((1 - r2) * r1)[:, None] * cache.e1[t] + (r2 * r1)[:, None] * cache.e2[t]
+            nrm[it] = cache.ng[t]
+            le_over_pdf = scene.tri_emission[t] * (cache.area[t] / pmf[k[it]])[:, None]
+            w[it] = le_over_pdf
+            beta[it] = np.pi * le_over_pdf
+            d[it] = _cosine_hemisphere(rng, nrm[it])
+        # Emission VPLs at point lights: omnidirectional
+        ip = np.flatnonzero(~on_tri)
+        if ip.size:
+            lights = scene.point_lights
+            li = k[ip] - n_tri
+            pos[ip] = np.stack([lights[i].position for i in li])
+            inten = np.stack([lights[i].intensity for i in li]) / pmf[k[ip]][:, None]
+            w[ip] = inten
+            beta[ip] = 4 * np.pi * inten
+            d[ip] = _uniform_sphere(rng, ip.size)
+        omni = ~on_tri
+        chunks.append((pid, np.zeros(b, np.int8), pos, nrm, pos + eps * nrm, w, omni))
+        n_have += b
+
+        # Bounces
+        alive = np.arange(b)
+        origin = pos + eps * nrm
+        for depth in range(1, depth_cap + 1):
+            if alive.size == 0:
+                break
+            hits = tracer.intersect(origin, d)
+            keep = hits.hit
+            alive, d, beta = alive[keep], d[keep], beta[keep]
+            if alive.size == 0:
+                break
+            s = surface_at(cache, hits.prim[keep], hits.u[keep], hits.v[keep], d)
+            lit = np.any(s.albedo > 0, axis=1)
+            alive, d, beta, s_pos, s_ns, s_ng, alb = (alive[lit], d[lit], beta[lit], s.position[lit],
+                                                      s.ns[lit], s.ng[lit], s.albedo[lit])
+            if alive.size == 0:
+                break
+            wv = beta * alb / np.pi
+            chunks.append((pid[alive], np.full(alive.size, depth, np.int8), s_pos, s_ns, s_pos + eps * s_ng, wv,
+                           np.zeros(alive.size, bool)))
+            n_have += alive.size
+            if depth == depth_cap:
+                break
+            # Continue: cosine about the shading normal; throughput *= rho
+            d = _cosine_hemisphere(rng, s_ns)
+            above = np.einsum("ij,ij->i", d, s_ng) > 0
+            beta = beta * alb
+            if depth >= rr_depth:
+                q = np.minimum(0.95, alb.max(axis=1))
+                above &= rng.random(alive.size) < q
+                beta = beta / np.where(q > 0, q, 1.0)[:, None]
+            alive, d, beta = alive[above], d[above], beta[above]
+            origin = s_pos[above] + eps * s_ng[above]
+        # Size the next batch from the VPLs per path seen so far
+        per_path = n_have / paths_started
+        batch = np.ceil((count - n_have) / per_path * 1.1) if n_have < count else 0
+
+    pid = np.concatenate([c[0] for c in chunks])
+    dep = np.concatenate([c[1] for c in chunks])
+    order = np.lexsort((dep, pid))[:count]
+    cols = [np.concatenate([c[i] for c in chunks])[order] for i in range(2, 7)]
+    paths = int(pid[order].max()) + 1
+    return VPLs(position=cols[0], normal=cols[1], ray_target=cols[2], weight=cols[3] / paths,
+                omni=cols[4], depth=dep[order], paths=paths)

@@ -1,0 +1,75 @@
+// contrib.cl: contributions of VPLs at receiver points (launchers in aic_cl/contrib.py).
+//
+// Index space of contrib_lum (2-D):
+//   dim 0: j in [0, nv)  VPL       (fastest: consecutive work-items write consecutive entries)
+//   dim 1: i in [0, np)  receiver
+//   out[i * nv + j] = Y(W_j * f_i) * G(i, j)        (unoccluded luminance contribution)
+// contrib_visible_sum (1-D over receivers) sums the RGB contribution times visibility:
+//   out[i] = f_i * sum_j vis[i * nv + j] * W_j * G(i, j)
+// with W_j the VPL's weight (flux times its BRDF, per path count) and f_i the receiver's
+// diffuse BRDF (albedo / pi).  Positions and normals are structure-of-arrays, float32.
+#include "geometry.h"
+
+#ifdef AIC_OMNI_VPLS
+#define VPL_OMNI(j) (vomni[j])
+#else
+#define VPL_OMNI(j) 0
+#endif
+
+#define VPL_ARGS                                                               \
+    const int nv,                                                              \
+    __global const float *restrict qx, __global const float *restrict qy,      \
+    __global const float *restrict qz,                                         \
+    __global const float *restrict mx, __global const float *restrict my,      \
+    __global const float *restrict mz,                                         \
+    __global const float *restrict wr, __global const float *restrict wg,      \
+    __global const float *restrict wb,                                         \
+    __global const uchar *restrict vomni
+
+#define POINT_ARGS                                                             \
+    const int np,                                                              \
+    __global const float *restrict px, __global const float *restrict py,      \
+    __global const float *restrict pz,                                         \
+    __global const float *restrict nx, __global const float *restrict ny,      \
+    __global const float *restrict nz,                                         \
+    __global const float *restrict fr, __global const float *restrict fg,      \
+    __global const float *restrict fb
+
+__kernel void contrib_lum(POINT_ARGS, VPL_ARGS, __global float *restrict out)
+{
+    const int j = get_global_id(0);
+    const int i = get_global_id(1);
+    if (j >= nv || i >= np)
+        return;
+    // Evaluate the geometry term, then the luminance of the RGB product W_j * f_i
+    float g = geometry_term((float3)(px[i], py[i], pz[i]), (float3)(nx[i], ny[i], nz[i]),
+                           (float3)(qx[j], qy[j], qz[j]), (float3)(mx[j], my[j], mz[j]),
+                           VPL_OMNI(j));
+    out[(size_t)i * nv + j] = g * luminance(wr[j] * fr[i], wg[j] * fg[i], wb[j] * fb[i]);
+}
+
+__kernel void contrib_visible_sum(POINT_ARGS, VPL_ARGS,
+                                  __global const uchar *restrict vis,
+                                  __global float *restrict out)
+{
+    const int i = get_global_id(0);
+    if (i >= np)
+        return;
+    const float3 p = (float3)(px[i], py[i], pz[i]);
+    const float3 n = (float3)(nx[i], ny[i], nz[i]);
+    __global const uchar *row = vis + (size_t)i * nv;
+    // Accumulate in double: a row sums up to 1e5 terms spanning many magnitudes
+    double sr = 0.0, sg = 0.0, sb = 0.0;
+    for (int j = 0; j < nv; ++j) {
+        if (!row[j])
+            continue;
+        float g = geometry_term(p, n, (float3)(qx[j], qy[j], qz[j]),
+                                (float3)(mx[j], my[j], mz[j]), VPL_OMNI(j));
+        sr += (double)(g * wr[j]);
+        sg += (double)(g * wg[j]);
+        sb += (double)(g * wb[j]);
+    }
+    out[3 * i + 0] = (float)(sr * fr[i]);
+    out[3 * i + 1] = (float)(sg * fg[i]);
+    out[3 * i + 2] = (float)(sb * fb[i]);
+}

@@ -1,0 +1,71 @@
+"""Small analytic scenes built directly from arrays (no scene file), for tests with known answers."""
+
+import numpy as np
+
+from aic_cl.scene import Camera, Material, PointLight, Scene
+
+
+def lookat(origin, target, up):
+    """Mitsuba's look_at: camera-to-world with columns left, up, dir, origin."""
+    origin, target, up = (np.asarray(a, np.float64) for a in (origin, target, up))
+    d = target - origin
+    d /= np.linalg.norm(d)
+    left = np.cross(up, d)
+    left /= np.linalg.norm(left)
+    new_up = np.cross(d, left)
+    m = np.eye(4)
+    m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = left, new_up, d, origin
+    return m
+
+
+def make_scene(tris, materials, tri_material, tri_emission=None, point_lights=(), camera=None, max_depth=-1,
+               name="test"):
+    """A Scene from a triangle soup ``tris`` (T, 3, 3); flat normals, no uvs."""
+    tris = np.asarray(tris, np.float64)
+    t = tris.shape[0]
+    pos = tris.reshape(-1, 3).astype(np.float32)
+    ng = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
+    ng /= np.maximum(np.linalg.norm(ng, axis=1, keepdims=True), 1e-30)
+    nrm = np.repeat(ng, 3, axis=0).astype(np.float32)
+    em = np.zeros((t, 3), np.float32) if tri_emission is None else np.asarray(tri_emission, np.float32)
+    return Scene(positions=pos, normals=nrm, uvs=np.zeros((3 * t, 2), np.float32),
+                 triangles=np.arange(3 * t, dtype=np.int32).reshape(t, 3),
+                 tri_material=np.asarray(tri_material, np.int32), tri_emission=em, materials=tuple(materials),
+                 point_lights=tuple(point_lights), camera=camera, max_depth=max_depth, name=name)
+
+
+def quad(center, u, v):
+    """Two triangles of the parallelogram center +- u +- v, front side along u x v."""
+    c, u, v = (np.asarray(a, np.float64) for a in (center, u, v))
+    p = [c - u - v, c + u - v, c + u + v, c - u + v]
+    return [[p[0], p[1], p[2]], [p[0], p[2], p[3]]]
+
+
+def plane_with_point_light(albedo=0.6, height=1.0, intensity=(2.0, 3.0, 4.0), res=32, half=2.0):
+    """A diffuse square z = 0 of half-size ``half``, a point light at (0, 0, height),
+    and a camera at (0, 0, 3) looking straight down at it."""
+    mat = Material("plane", reflectance=np.full(3, albedo))
+    cam = Camera(lookat((0, 0, 3.0), (0, 0, 0), (0, 1, 0)), fov_x=60.0, width=res, height=res)
+    light = PointLight(position=(0.0, 0.0, height), intensity=intensity)
+    return make_scene(quad((0, 0, 0), (half, 0, 0), (0, half, 0)), [mat], [0, 0], point_lights=[light],
+                      camera=cam, max_depth=2)
+
+
+def closed_box(albedo=0.5, radiance=1.0, max_depth=-1, res=32):
+    """The furnace: the inside of the cube [-1, 1]^3, every face emitting ``radiance`` inwards
+    with diffuse ``albedo``; the camera at the centre sees exactly the face z = 1 (fov 90)."""
+    faces = []
+    for axis in range(3):
+        for s in (-1.0, 1.0):
+            c = np.zeros(3)
+            c[axis] = s
+            u = np.zeros(3)
+            v = np.zeros(3)
+            u[(axis + 1) % 3] = 1.0
+            v[(axis + 2) % 3] = 1.0
+            # front side (u x v) must point inwards, i.e. along -s * axis
+            faces += quad(c, u, v) if s < 0 else quad(c, v, u)
+    mat = Material("box", reflectance=np.full(3, albedo), twosided=False)
+    cam = Camera(lookat((0, 0, 0), (0, 0, 1), (0, 1, 0)), fov_x=90.0, width=res, height=res, near=1e-3)
+    return make_scene(faces, [mat], [0] * len(faces), tri_emission=np.full((len(faces), 3), radiance),
+                      camera=cam, max_depth=max_depth)

@@ -1,0 +1,98 @@
+"""The contribution kernels against their float64 numpy twins, at awkward sizes."""
+
+import numpy as np
+import pyopencl as cl
+import pytest
+from pyopencl.tools import pytest_generate_tests_for_pyopencl as pytest_generate_tests  # noqa: F401
+
+from aic_cl import contrib
+from aic_cl.points import Clamp, Receivers, VPLs
+
+CLAMPS = [Clamp("rmin", 0.05), Clamp("gmax", 10.0), Clamp("none")]
+
+
+def _unit(a):
+    return a / np.linalg.norm(a, axis=1, keepdims=True)
+
+
+def _random_sets(n, m, omni_fraction, seed):
+    rng = np.random.default_rng(seed)
+    pts = Receivers(rng.random((n, 3)), _unit(rng.standard_normal((n, 3))), rng.random((n, 3)),
+                    rng.random((n, 3)) / np.pi, np.arange(n))
+    vpls = VPLs(rng.random((m, 3)), _unit(rng.standard_normal((m, 3))), rng.random((m, 3)),
+                rng.random((m, 3)) * 10 ** rng.uniform(-3, 3, (m, 1)), rng.random(m) < omni_fraction, np.zeros(m))
+    return pts, vpls
+
+
+def _magnitude(pts, vpls, clamp):
+    """|C_ij| with both cosines replaced by 1: the scale of float32 rounding in C_ij."""
+    d = vpls.position[None].astype(np.float64) - pts.position[:, None]
+    r2 = (d * d).sum(-1)
+    if clamp.mode == "rmin":
+        g = 1 / np.maximum(r2, clamp.value**2)
+    elif clamp.mode == "gmax":
+        g = np.minimum(1 / r2, clamp.value)
+    else:
+        g = 1 / r2
+    return g
+
+
+@pytest.mark.parametrize("n, m", [(1, 1), (1, 257), (255, 1), (256, 255), (257, 1019), (13, 4099)])
+@pytest.mark.parametrize("clamp", CLAMPS, ids=lambda c: c.mode)
+@pytest.mark.parametrize("omni", [0.0, 0.3])
+def test_kernels_match_twins(ctx_factory, n, m, clamp, omni):
+    queue = cl.CommandQueue(ctx_factory())
+    pts, vpls = _random_sets(n, m, omni, seed=n * 7919 + m)
+    dv = contrib.DeviceVPLs(queue, vpls, clamp)
+    assert ("-DAIC_OMNI_VPLS" in dv.flags) == vpls.has_omni
+    lum = contrib.contrib_lum(queue, pts, dv)
+    lum_np = contrib.contrib_lum_np(pts, vpls, clamp)
+    assert lum.shape == (n, m) and lum.dtype == np.float32
+    # float32 rounding of the cosines is relative to |n||d|, not to n.d: bound the error by
+    # 1e-5 (about 100 float32 ulps) of the entry's magnitude with both cosines set to 1
+    g_mag = _magnitude(pts, vpls, clamp)
+    cond = g_mag * np.einsum("jc,ic,c->ij", vpls.weight.astype(np.float64), pts.brdf, contrib.LUMINANCE)
+    np.testing.assert_array_less(np.abs(lum - lum_np), 1e-5 * cond + 1e-37)
+
+    vis = np.random.default_rng(m).random((n, m)) < 0.6
+    s = contrib.contrib_visible_sum(queue, pts, dv, vis)
+    s_np = contrib.contrib_visible_sum_np(pts, vpls, clamp, vis)
+    assert s.shape == (n, 3)
+    # each term is rounded as above; the sum is accumulated in double
+    bound = 1e-5 * ((g_mag * vis) @ vpls.weight.astype(np.float64)) * pts.brdf + 1e-37
+    np.testing.assert_array_less(np.abs(s - s_np), bound)
+
+
+def test_facing_and_coincident_points_contribute_nothing(ctx_factory):
+    queue = cl.CommandQueue(ctx_factory())
+    # receiver at the origin facing +z; VPLs: above facing down (lit), above facing up
+    # (faces away), below (behind the receiver), exactly at the receiver (coincident)
+    pts = Receivers([[0, 0, 0]], [[0, 0, 1]], [[0, 0, 0]], [[1 / np.pi] * 3], [0])
+    q = [[0, 0, 1], [0, 0, 1], [0, 0, -1], [0, 0, 0]]
+    m = [[0, 0, -1], [0, 0, 1], [0, 0, 1], [0, 0, -1]]
+    vpls = VPLs(q, m, q, np.ones((4, 3)), np.zeros(4, bool), np.zeros(4))
+    for clamp in CLAMPS:
+        lum = contrib.contrib_lum(queue, pts, contrib.DeviceVPLs(queue, vpls, clamp))[0]
+        assert np.all(np.isfinite(lum))
+        assert lum[0] == pytest.approx(1 / np.pi, rel=1e-6)
+        assert lum[1] == lum[2] == lum[3] == 0
+
+
+def test_clamp_bounds_the_geometry_term(ctx_factory):
+    queue = cl.CommandQueue(ctx_factory())
+    d = np.array([1e-4, 1e-2, 0.05, 0.2, 1.0])
+    pts = Receivers(np.zeros((1, 3)), [[0, 0, 1]], np.zeros((1, 3)), np.ones((1, 3)), [0])
+    q = np.stack([np.zeros_like(d), np.zeros_like(d), d], axis=1)
+    vpls = VPLs(q, np.tile([0, 0, -1.0], (5, 1)), q, np.ones((5, 3)), np.zeros(5, bool), np.zeros(5))
+    g_rmin = contrib.contrib_lum(queue, pts, contrib.DeviceVPLs(queue, vpls, Clamp("rmin", 0.1)))[0]
+    np.testing.assert_allclose(g_rmin, 1 / np.maximum(d, 0.1) ** 2, rtol=1e-6)
+    g_gmax = contrib.contrib_lum(queue, pts, contrib.DeviceVPLs(queue, vpls, Clamp("gmax", 50.0)))[0]
+    np.testing.assert_allclose(g_gmax, np.minimum(1 / d**2, 50.0), rtol=1e-6)
+
+
+def test_visibility_shape_is_checked(ctx_factory):
+    queue = cl.CommandQueue(ctx_factory())
+    pts, vpls = _random_sets(3, 5, 0.0, 0)
+    dv = contrib.DeviceVPLs(queue, vpls, Clamp("none"))
+    with pytest.raises(ValueError, match="visibility shape"):
+        contrib.contrib_visible_sum(queue, pts, dv, np.ones((5, 3), bool))
