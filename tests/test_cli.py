@@ -1,0 +1,137 @@
+"""aic-render: a good run writes EXR + PNG + JSON; every user mistake is one line, exit 2, no output."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import aic_cl
+from aic_cl.cli import render_main
+
+PLANE = """<scene version="3.0.0">
+  <default name="res" value="8"/>
+  <sensor type="perspective">
+    <float name="fov" value="60"/>
+    <transform name="to_world"><lookat origin="0, 0, 3" target="0, 0, 0" up="0, 1, 0"/></transform>
+    <film type="hdrfilm"><integer name="width" value="$res"/><integer name="height" value="$res"/></film>
+  </sensor>
+  <shape type="rectangle"><bsdf type="diffuse"><rgb name="reflectance" value="0.5"/></bsdf></shape>
+  {light}
+</scene>"""
+POINT = '<emitter type="point"><point name="position" x="0" y="0" z="1"/><rgb name="intensity" value="1"/></emitter>'
+
+
+def _write(tmp_path, text, name="scene.xml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return str(p)
+
+
+def _run(capsys, *argv):
+    code = render_main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_good_run_writes_three_files_with_the_sidecar(tmp_path, capsys):
+    scene = _write(tmp_path, PLANE.format(light=POINT))
+    out = str(tmp_path / "r.exr")
+    code, stdout, err = _run(capsys, scene, "-o", out, "--vpls", "3", "--set", "res=6", "--quiet")
+    assert code == 0, err
+    assert sorted(os.listdir(tmp_path)) == ["r.exr", "r.json", "r.png", "scene.xml"]
+    with open(tmp_path / "r.json") as fh:
+        stats = json.load(fh)
+    for key in ("method", "scene", "width", "height", "vpls", "cache_points", "spp", "seed", "vpl_seed",
+                "features", "time_s", "stages", "rays", "version"):
+        assert key in stats
+    assert (stats["width"], stats["height"], stats["vpls"]) == (6, 6, 3)
+    assert stats["features"]["point_lights"] and "-DAIC_OMNI_VPLS" in stats["features"]["kernel_flags"]
+    img = aic_cl.read_image(out)
+    assert img.shape == (6, 6, 3) and img.max() > 0
+
+
+def test_width_height_override_the_film(tmp_path, capsys):
+    scene = _write(tmp_path, PLANE.format(light=POINT))
+    out = str(tmp_path / "r.exr")
+    assert _run(capsys, scene, "-o", out, "--width", "5", "--height", "3", "--vpls", "1", "-q")[0] == 0
+    assert aic_cl.read_image(out).shape == (3, 5, 3)
+
+
+BAD_SCENES = {
+    "missing_file": (None, "nope.xml"),
+    "malformed_xml": ("<scene version='3.0.0'><shape type='rectangle'>\n</scene>", "scene.xml"),
+    "missing_mesh": (PLANE.format(light=POINT).replace('<shape type="rectangle">', '<shape type="obj"><string name="filename" value="gone.obj"/>'), "gone.obj"),
+    "no_light": (PLANE.format(light=""), "light"),
+    "zero_area_light": (PLANE.format(light='<shape type="rectangle"><transform name="to_world"><scale value="0"/></transform><emitter type="area"><rgb name="radiance" value="1"/></emitter></shape>'), "area"),
+    "undefined_param": (PLANE.format(light=POINT).replace('value="60"', 'value="$fov"'), "fov"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_SCENES))
+def test_bad_scene_is_one_clear_line(tmp_path, capsys, case):
+    text, needle = BAD_SCENES[case]
+    scene = str(tmp_path / "nope.xml") if text is None else _write(tmp_path, text)
+    before = set(os.listdir(tmp_path))
+    code, out, err = _run(capsys, scene, "-o", str(tmp_path / "r.exr"), "-q")
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("aic-render: error:"), err
+    assert needle.lower() in lines[0].lower()
+    assert set(os.listdir(tmp_path)) == before  # nothing written
+
+
+def test_nan_vertex_in_a_mesh(tmp_path, capsys):
+    (tmp_path / "m.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 nan 0\nf 1 2 3\n")
+    scene = _write(tmp_path, PLANE.format(light=POINT).replace(
+        '<shape type="rectangle">', '<shape type="obj"><string name="filename" value="m.obj"/>'))
+    code, _, err = _run(capsys, scene, "-o", str(tmp_path / "r.exr"), "-q")
+    assert code == 2 and "m.obj" in err and "Traceback" not in err
+
+
+BAD_SETTINGS = [
+    (["--vpls", "0"], "vpls"),
+    (["--width", "-4"], "width"),
+    (["--method", "magic"], "reference"),  # lists the known methods
+    (["--clamp-mode", "gmax"], "clamp"),
+    (["--clamp", "-1"], "clamp"),
+    (["--spp", "4", "--time-budget", "2"], "time-budget"),
+    (["--set", "novalue"], "name=value"),
+    (["--vpls", "many"], "vpls"),
+]
+
+
+@pytest.mark.parametrize("extra, needle", BAD_SETTINGS, ids=[" ".join(e) for e, _ in BAD_SETTINGS])
+def test_bad_setting_is_one_clear_line(tmp_path, capsys, extra, needle):
+    scene = _write(tmp_path, PLANE.format(light=POINT))
+    try:
+        code, out, err = _run(capsys, scene, "-o", str(tmp_path / "r.exr"), "-q", *extra)
+    except SystemExit as exc:  # argparse's own errors
+        code, err = exc.code, capsys.readouterr().err
+    assert code == 2
+    assert len(err.strip().splitlines()) == 1 and needle in err, err
+    assert os.listdir(tmp_path) == ["scene.xml"]
+
+
+@pytest.mark.parametrize("out, needle", [("missing/dir/r.exr", "does not exist"), ("r.png", ".exr")])
+def test_bad_output_path(tmp_path, capsys, out, needle):
+    scene = _write(tmp_path, PLANE.format(light=POINT))
+    code, _, err = _run(capsys, scene, "-o", str(tmp_path / out), "-q")
+    assert code == 2 and needle in err
+
+
+def test_console_script_and_module_entry_points(tmp_path):
+    """The installed ``aic-render`` and ``python -m aic_cl`` run, and a user error has no traceback."""
+    scene = _write(tmp_path, PLANE.format(light=POINT))
+    exe = shutil.which("aic-render", path=os.path.dirname(sys.executable)) or shutil.which("aic-render")
+    assert exe, "the aic-render console script is not installed"
+    ok = subprocess.run([exe, scene, "-o", str(tmp_path / "a.exr"), "--vpls", "2", "-q"], capture_output=True, text=True)
+    assert ok.returncode == 0, ok.stderr
+    bad = subprocess.run([sys.executable, "-m", "aic_cl", str(tmp_path / "none.xml"), "-o", str(tmp_path / "b.exr")],
+                         capture_output=True, text=True)
+    assert bad.returncode == 2 and "Traceback" not in bad.stderr and "none.xml" in bad.stderr
+    assert not os.path.exists(tmp_path / "b.exr")
+    np.testing.assert_array_equal(aic_cl.read_image(str(tmp_path / "a.exr")).shape, (8, 8, 3))
