@@ -21,7 +21,9 @@ from aic_cl.scene.spectra import spectrum_list_to_srgb, uniform_to_srgb
 from aic_cl.scene.transforms import look_at, rotate, scale, translate
 
 DATA = os.path.join(os.path.dirname(__file__), "data", "scenes")
-SHARED = "/work/shared/scenes"
+# Real scenes kept outside the repository (beside the checkout); tests on them skip without it
+SHARED = os.environ.get("AIC_SHARED_SCENES") or os.path.join(
+    os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "..", "shared", "scenes")
 BUNDLED = os.path.join(os.path.dirname(__file__), "..", "scenes", "cornell-box", "scene.xml")
 
 
