@@ -21,8 +21,8 @@ import pyopencl.array as cla
 from . import opencl
 from .points import Clamp, Receivers, VPLs
 
-__all__ = ["DeviceVPLs", "contrib_lum", "contrib_visible_sum", "contrib_lum_np", "contrib_visible_sum_np",
-           "geometry_term_np", "LUMINANCE"]
+__all__ = ["DeviceVPLs", "contrib_lum", "contrib_visible_sum", "contrib_bound_lum", "contrib_lum_np",
+           "contrib_visible_sum_np", "contrib_bound_lum_np", "geometry_term_np", "LUMINANCE"]
 
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 
@@ -89,6 +89,32 @@ def contrib_visible_sum(queue: cl.CommandQueue, pts: Receivers, dv: DeviceVPLs, 
     return out.get().reshape(n, 3)
 
 
+BOUND_CONE = np.pi / 4  # normal spread of a record's region (cl/contrib.cl: AIC_BOUND_CONE)
+
+
+def bound_floor2(clamp: Clamp, radius: np.ndarray) -> float:
+    """Squared distance floor of the bounded term: r_min^2, or 1e-4 x the mean radius^2 without it."""
+    if clamp.mode == "rmin":
+        return float(np.float32(clamp.value) ** 2)
+    return float(np.float32(max(1e-4 * float(np.mean(np.square(radius))) if len(radius) else 1e-12, 1e-30)))
+
+
+def contrib_bound_lum(queue: cl.CommandQueue, pts: Receivers, radius: np.ndarray, dv: DeviceVPLs) -> np.ndarray:
+    """Luminance of an upper bound of C_ij over the sphere of ``radius[i]`` about receiver i, (n, m) float32.
+
+    The receiver normal may vary by up to ``BOUND_CONE`` in the region; visibility is ignored.
+    """
+    n, m = len(pts), dv.n
+    out = cla.empty(queue, (max(n * m, 1),), np.float32)
+    if n and m:
+        keep, pargs = _point_args(queue, pts)
+        rad = cla.to_device(queue, np.ascontiguousarray(radius, np.float32))
+        k = opencl.kernel(queue.context, "contrib", "contrib_bound_lum", dv.flags)
+        k.set_args(*pargs, *dv.args(), rad.data, np.float32(bound_floor2(dv.clamp, radius)), out.data)
+        cl.enqueue_nd_range_kernel(queue, k, (m, n), None)
+    return out.get()[: n * m].reshape(n, m)
+
+
 # {{{ numpy twins (float64)
 
 def geometry_term_np(p, n, q, m, omni, clamp: Clamp) -> np.ndarray:
@@ -121,5 +147,30 @@ def contrib_visible_sum_np(pts: Receivers, vpls: VPLs, clamp: Clamp, vis: np.nda
     g = geometry_term_np(pts.position, pts.normal, vpls.position, vpls.normal, vpls.omni, clamp)
     s = (g * np.asarray(vis, np.float64)) @ vpls.weight.astype(np.float64)
     return s * pts.brdf.astype(np.float64)
+
+def _widened_cos(c, widen):
+    a = np.arccos(np.clip(c, -1, 1)) - widen
+    return np.where(a <= 0, 1.0, np.cos(np.maximum(a, 0)))
+
+
+def contrib_bound_lum_np(pts: Receivers, radius: np.ndarray, vpls: VPLs, clamp: Clamp) -> np.ndarray:
+    """Twin of :func:`contrib_bound_lum`, float64."""
+    p, n = pts.position.astype(np.float64), pts.normal.astype(np.float64)
+    q, m = vpls.position.astype(np.float64), vpls.normal.astype(np.float64)
+    d = q[None] - p[:, None]
+    dist = np.linalg.norm(d, axis=-1)
+    r = np.asarray(radius, np.float64)[:, None]
+    floor2 = bound_floor2(clamp, radius)
+    safe = np.where(dist > r, dist, 1.0)
+    alpha = np.arcsin(np.clip(r / safe, 0, 1))
+    cx = _widened_cos(np.einsum("ik,ijk->ij", n, d) / safe, alpha + BOUND_CONE)
+    cy = np.where(vpls.omni[None], 1.0, _widened_cos(-np.einsum("jk,ijk->ij", m, d) / safe, alpha))
+    dm = dist - r
+    g = np.where((cx > 0) & (cy > 0), cx * cy / np.maximum(dm * dm, floor2), 0.0)
+    g = np.where(dist <= r, 1.0 / floor2, g)
+    if clamp.mode == "gmax":
+        g = np.minimum(g, float(np.float32(clamp.value)))
+    wf = np.einsum("jc,ic,c->ij", vpls.weight.astype(np.float64), pts.brdf.astype(np.float64), LUMINANCE)
+    return g * wf
 
 # }}}

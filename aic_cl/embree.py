@@ -121,8 +121,10 @@ class Tracer:
             self.rays["closest"] += n
         return Hits(prim, u, v, t)
 
-    def occluded(self, origins: np.ndarray, directions: np.ndarray, tfar: np.ndarray) -> np.ndarray:
-        """(n,) bool: whether anything lies on ``origins + t * directions`` for 0 < t < tfar."""
+    def occluded(self, origins: np.ndarray, directions: np.ndarray, tfar: np.ndarray, kind: str = "shadow") -> np.ndarray:
+        """(n,) bool: whether anything lies on ``origins + t * directions`` for 0 < t < tfar.
+
+        ``kind`` names the ray count this batch adds to (``rays[kind]``)."""
         o, d = _buf(origins), _buf(directions)
         n = o.shape[0]
         far = _buf(tfar, n)
@@ -135,10 +137,10 @@ class Tracer:
         if n:
             self._map(run, n)
         with self._lock:
-            self.rays["shadow"] += n
+            self.rays[kind] = self.rays.get(kind, 0) + n
         return out
 
-    def visible(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    def visible(self, a: np.ndarray, b: np.ndarray, kind: str = "shadow") -> np.ndarray:
         """(n,) bool: whether the segment from offset point ``a`` to offset point ``b`` is free.
 
         Both ends are already pushed off their surfaces (``ray_origin`` / ``ray_target``);
@@ -152,5 +154,5 @@ class Tracer:
         vis = np.ones(a.shape[0], bool)
         if ok.any():
             idx = np.flatnonzero(ok) if not ok.all() else slice(None)
-            vis[idx] = ~self.occluded(a[idx], d[idx] * inv[idx, None], dist[idx] - self.eps)
+            vis[idx] = ~self.occluded(a[idx], d[idx] * inv[idx, None], dist[idx] - self.eps, kind)
         return vis

@@ -73,3 +73,51 @@ __kernel void contrib_visible_sum(POINT_ARGS, VPL_ARGS,
     out[3 * i + 1] = (float)(sg * fg[i]);
     out[3 * i + 2] = (float)(sb * fb[i]);
 }
+
+// Upper bound of the unoccluded geometry term over a record's region: a sphere of
+// radius rad[i] about p_i holding receivers whose normals lie within AIC_BOUND_CONE
+// (radians) of n_i.  Both cosines are bounded by widening their angle by the sphere's
+// half-angle (and the receiver's by the normal cone), the distance by dist - rad.
+//   out[i * nv + j] = Y(W_j * f_i) * Gbound(i, j)
+#ifndef AIC_BOUND_CONE
+#define AIC_BOUND_CONE 0.7853982f
+#endif
+
+inline float widened_cos(float c, float widen)
+{
+    // cos(max(acos(c) - widen, 0)), for c in [-1, 1]
+    float a = acos(clamp(c, -1.0f, 1.0f)) - widen;
+    return a <= 0.0f ? 1.0f : cos(a);
+}
+
+__kernel void contrib_bound_lum(POINT_ARGS, VPL_ARGS, __global const float *restrict rad,
+                                const float r_floor2, __global float *restrict out)
+{
+    const int j = get_global_id(0);
+    const int i = get_global_id(1);
+    if (j >= nv || i >= np)
+        return;
+    float3 d = (float3)(qx[j] - px[i], qy[j] - py[i], qz[j] - pz[i]);
+    float dist = length(d);
+    float r = rad[i];
+    float g;
+    if (dist <= r) {
+        // The VPL lies inside the region: only the distance floor bounds G
+        g = 1.0f / r_floor2;
+    } else {
+        // dist > r >= 0, so dist > 0 and the divisions are safe
+        float alpha = asin(r / dist);
+        float cx = widened_cos(dot((float3)(nx[i], ny[i], nz[i]), d) / dist, alpha + AIC_BOUND_CONE);
+#ifdef AIC_OMNI_VPLS
+        float cy = vomni[j] ? 1.0f : widened_cos(-dot((float3)(mx[j], my[j], mz[j]), d) / dist, alpha);
+#else
+        float cy = widened_cos(-dot((float3)(mx[j], my[j], mz[j]), d) / dist, alpha);
+#endif
+        float dm = dist - r;
+        g = (cx > 0.0f && cy > 0.0f) ? cx * cy / fmax(dm * dm, r_floor2) : 0.0f;
+    }
+#ifdef AIC_CLAMP_GMAX
+    g = fmin(g, (float)(AIC_CLAMP_GMAX));
+#endif
+    out[(size_t)i * nv + j] = g * luminance(wr[j] * fr[i], wg[j] * fg[i], wb[j] * fb[i]);
+}

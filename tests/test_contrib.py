@@ -96,3 +96,41 @@ def test_visibility_shape_is_checked(ctx_factory):
     dv = contrib.DeviceVPLs(queue, vpls, Clamp("none"))
     with pytest.raises(ValueError, match="visibility shape"):
         contrib.contrib_visible_sum(queue, pts, dv, np.ones((5, 3), bool))
+
+
+@pytest.mark.parametrize("n, m", [(1, 1), (257, 1019), (31, 4099)])
+@pytest.mark.parametrize("clamp", CLAMPS, ids=lambda c: c.mode)
+def test_bound_kernel_matches_twin(ctx_factory, n, m, clamp):
+    queue = cl.CommandQueue(ctx_factory())
+    pts, vpls = _random_sets(n, m, 0.3, seed=n + m)
+    radius = np.random.default_rng(n).uniform(0, 0.2, n)
+    dv = contrib.DeviceVPLs(queue, vpls, clamp)
+    b = contrib.contrib_bound_lum(queue, pts, radius, dv)
+    b_np = contrib.contrib_bound_lum_np(pts, radius, vpls, clamp)
+    # acos/asin/cos in float32: 1e-4 relative; an entry may flip to zero only at a cosine of ~0
+    close = np.abs(b - b_np) <= 1e-4 * np.maximum(b, b_np) + 1e-30
+    assert close.mean() > 0.999
+    assert np.all(np.isfinite(b)) and b.min() >= 0
+
+
+def test_bound_holds_over_the_region():
+    """Every receiver in the sphere, with its normal within the cone, gets at most the bound."""
+    rng = np.random.default_rng(3)
+    clamp = Clamp("rmin", 0.02)
+    centre = Receivers([[0, 0, 0]], [[0, 0, 1]], np.zeros((1, 3)), [[0.2, 0.3, 0.1]], [0])
+    radius = np.array([0.25])
+    _, vpls = _random_sets(1, 2000, 0.2, seed=9)
+    vpls = vpls.take(slice(None))
+    vpls = type(vpls)(vpls.position * 4 - 2, vpls.normal, vpls.ray_target, vpls.weight, vpls.omni, vpls.depth)
+    bound = contrib.contrib_bound_lum_np(centre, radius, vpls, clamp)[0]
+    k = 400
+    offs = rng.standard_normal((k, 3))
+    offs *= (radius[0] * rng.random(k) ** (1 / 3) / np.linalg.norm(offs, axis=1))[:, None]
+    # normals within BOUND_CONE of +z
+    theta = np.arccos(1 - rng.random(k) * (1 - np.cos(contrib.BOUND_CONE)))
+    phi = rng.uniform(0, 2 * np.pi, k)
+    nrm = np.stack([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)], axis=1)
+    pts = Receivers(offs, nrm, offs, np.tile(centre.brdf, (k, 1)), np.arange(k))
+    actual = contrib.contrib_lum_np(pts, vpls, clamp)
+    assert np.all(actual <= bound[None] * (1 + 1e-9))
+    assert (bound > 0).sum() < 2000  # the bound is not trivially everything
