@@ -1,0 +1,228 @@
+// cdf.cl: building the CDF table of many distributions, and sampling it (launchers in
+// aic_cl/cdf.py; the conventions are in cdf.h).
+//
+// Two builds with the same arithmetic (blocks of B entries, see cdf.h):
+//   cdf_build_rows   one work-group per row (1-D, local size L <= CDF_WG_MAX, 8 L B >= n):
+//                    work-item t owns the 8 consecutive blocks 8t .. 8t+7 and sums them in
+//                    lockstep (a double8: eight independent sequential sums, so the adds
+//                    are not one latency chain); one work-item scans the 8 L block sums
+//                    sequentially in local memory; then every work-item rescans its blocks
+//                    (the row is still in cache) and writes pdf and cdf.
+//   cdf_block_sums / cdf_block_offsets / cdf_block_write
+//                    the same in three launches, 2-D (block, row), one block per work-item,
+//                    for a few long rows whose blocks must spread over every compute unit.
+// cdf_sample draws one entry per sample: index[i] = cdf_search(row[i], u[i]), pdf from the
+// stored pdf; -1 and 0 for a flagged zero row or a row index out of range.
+#pragma OPENCL EXTENSION cl_khr_fp64 : enable
+#pragma OPENCL FP_CONTRACT OFF
+#include "cdf.h"
+
+#ifndef CDF_WG_MAX
+#define CDF_WG_MAX 256
+#endif
+
+// Sequential sum in double of the cleaned weights row[lo, hi); ORs invalid entries into *bad.
+inline double cdf_block_sum(__global const float *restrict row, int lo, int hi, int *bad)
+{
+    double s = 0.0;
+    int b = 0;
+    for (int j = lo; j < hi; ++j) {
+        const float x = row[j];
+        b |= cdf_weight_invalid(x);
+        s += (double)cdf_clean_weight(x);
+    }
+    *bad |= b;
+    return s;
+}
+
+// Writes pdf and cdf of row[lo, hi), the block's prefixes starting from off (same order as
+// cdf_block_sum, so the block's last prefix is off + its sum exactly).
+inline void cdf_block_store(__global const float *restrict row, int lo, int hi, double off, double inv,
+                            __global float *restrict pdf, __global float *restrict cdf)
+{
+    double s = 0.0;
+    for (int j = lo; j < hi; ++j) {
+        const double c = (double)cdf_clean_weight(row[j]);
+        s += c;
+        pdf[j] = (float)(c * inv);
+        cdf[j] = (float)((off + s) * inv);
+    }
+}
+
+inline void cdf_store_row_stats(int r, double m, int bad, __global double *restrict mass,
+                                __global float *restrict mass32, __global uchar *restrict flags)
+{
+    mass[r] = m;
+    mass32[r] = (float)m;
+    flags[r] = (uchar)((m > 0.0 ? 0 : CDF_ZERO_MASS) | (bad ? CDF_INVALID : 0));
+}
+
+// Lane k of the tile at p: entry j of block k, blocks of B entries.
+inline float8 cdf_gather8(__global const float *restrict p, int B, int j)
+{
+    return (float8)(p[j], p[B + j], p[2 * B + j], p[3 * B + j], p[4 * B + j], p[5 * B + j], p[6 * B + j],
+                    p[7 * B + j]);
+}
+
+inline void cdf_scatter8(__global float *restrict p, int B, int j, float8 v)
+{
+    p[j] = v.s0;
+    p[B + j] = v.s1;
+    p[2 * B + j] = v.s2;
+    p[3 * B + j] = v.s3;
+    p[4 * B + j] = v.s4;
+    p[5 * B + j] = v.s5;
+    p[6 * B + j] = v.s6;
+    p[7 * B + j] = v.s7;
+}
+
+// cdf_clean_weight and cdf_weight_invalid of cdf.h, lane-wise.
+inline double8 cdf_clean8(float8 x)
+{
+    const uint8 b = as_uint8(x);
+    return convert_double8(as_float8(select((uint8)0u, b, b <= (uint8)0x7f7fffffu)));
+}
+
+inline int8 cdf_invalid8(float8 x)
+{
+    const uint8 b = as_uint8(x);
+    return (b >= (uint8)0x7f800000u) & (b != (uint8)0x80000000u);
+}
+
+__kernel void cdf_build_rows(const int n, const int block, __global const float *restrict w,
+                             __global float *restrict pdf, __global float *restrict cdf,
+                             __global double *restrict mass, __global float *restrict mass32,
+                             __global uchar *restrict flags)
+{
+    __local double part[8 * CDF_WG_MAX];
+    __local int part_bad[CDF_WG_MAX];
+    __local double row_inv;
+    const int r = get_group_id(0);
+    const int t = get_local_id(0);
+    const int nt = get_local_size(0);
+    const size_t base = (size_t)r * n;
+    __global const float *row = w + base;
+    const int lo = 8 * t * block;  // first entry of the work-item's tile of 8 blocks
+    const int full = lo + 8 * block <= n;
+
+    int bad = 0;
+    if (full) {
+        double8 s = 0.0;
+        int8 b = 0;
+        for (int j = 0; j < block; ++j) {
+            const float8 x = cdf_gather8(row + lo, block, j);
+            b |= cdf_invalid8(x);
+            s += cdf_clean8(x);
+        }
+        vstore8(s, t, part);
+        bad = any(b);
+    } else {  // the row's last, partial tile (or past the end)
+        for (int k = 0; k < 8; ++k) {
+            const int l = min(lo + k * block, n);
+            part[8 * t + k] = cdf_block_sum(row, l, min(l + block, n), &bad);
+        }
+    }
+    part_bad[t] = bad;
+    barrier(CLK_LOCAL_MEM_FENCE);
+    if (t == 0) {
+        double off = 0.0;
+        int any_bad = 0;
+        for (int k = 0; k < 8 * nt; ++k) {
+            const double v = part[k];
+            part[k] = off;
+            off += v;
+        }
+        for (int k = 0; k < nt; ++k)
+            any_bad |= part_bad[k];
+        cdf_store_row_stats(r, off, any_bad, mass, mass32, flags);
+        row_inv = off > 0.0 ? 1.0 / off : 0.0;  // zero row: pdf and cdf 0, never divided by
+    }
+    barrier(CLK_LOCAL_MEM_FENCE);
+    const double inv = row_inv;
+    __global float *pr = pdf + base, *cr = cdf + base;
+    if (full) {
+        const double8 off = vload8(t, part);
+        double8 s = 0.0;
+        for (int j = 0; j < block; ++j) {
+            const double8 c = cdf_clean8(cdf_gather8(row + lo, block, j));
+            s += c;
+            cdf_scatter8(pr + lo, block, j, convert_float8(c * inv));
+            cdf_scatter8(cr + lo, block, j, convert_float8((off + s) * inv));
+        }
+    } else {
+        for (int k = 0; k < 8; ++k) {
+            const int l = min(lo + k * block, n);
+            cdf_block_store(row, l, min(l + block, n), part[8 * t + k], inv, pr, cr);
+        }
+    }
+}
+
+// bsum[r * nb + b] = sum of block b of row r; bbad likewise (any invalid entry).
+__kernel void cdf_block_sums(const int n, const int block, const int nb, __global const float *restrict w,
+                             __global double *restrict bsum, __global uchar *restrict bbad)
+{
+    const int b = get_global_id(0);
+    const int r = get_global_id(1);
+    if (b >= nb)
+        return;
+    const int lo = min(b * block, n), hi = min(lo + block, n);
+    int bad = 0;
+    bsum[(size_t)r * nb + b] = cdf_block_sum(w + (size_t)r * n, lo, hi, &bad);
+    bbad[(size_t)r * nb + b] = (uchar)bad;
+}
+
+// In place: bsum[r * nb + b] -> off_b (exclusive sequential scan); the row's mass and flags.
+__kernel void cdf_block_offsets(const int rows, const int nb, __global double *restrict bsum,
+                                __global const uchar *restrict bbad, __global double *restrict mass,
+                                __global float *restrict mass32, __global uchar *restrict flags)
+{
+    const int r = get_global_id(0);
+    if (r >= rows)
+        return;
+    __global double *s = bsum + (size_t)r * nb;
+    __global const uchar *bb = bbad + (size_t)r * nb;
+    double off = 0.0;
+    int bad = 0;
+    for (int b = 0; b < nb; ++b) {
+        const double v = s[b];
+        s[b] = off;
+        off += v;
+        bad |= bb[b];
+    }
+    cdf_store_row_stats(r, off, bad, mass, mass32, flags);
+}
+
+__kernel void cdf_block_write(const int n, const int block, const int nb, __global const float *restrict w,
+                              __global const double *restrict boff, __global const double *restrict mass,
+                              __global float *restrict pdf, __global float *restrict cdf)
+{
+    const int b = get_global_id(0);
+    const int r = get_global_id(1);
+    if (b >= nb)
+        return;
+    const double m = mass[r];
+    const double inv = m > 0.0 ? 1.0 / m : 0.0;
+    const size_t base = (size_t)r * n;
+    const int lo = min(b * block, n), hi = min(lo + block, n);
+    cdf_block_store(w + base, lo, hi, boff[(size_t)r * nb + b], inv, pdf + base, cdf + base);
+}
+
+__kernel void cdf_sample(const int rows, const int n, __global const float *restrict cdf,
+                         __global const float *restrict pdf, __global const uchar *restrict flags,
+                         const int count, __global const int *restrict row, __global const float *restrict u,
+                         __global int *restrict index, __global float *restrict pdf_out)
+{
+    const int i = get_global_id(0);
+    if (i >= count)
+        return;
+    const int r = row[i];
+    if (r < 0 || r >= rows || (flags[r] & CDF_ZERO_MASS)) {
+        index[i] = -1;
+        pdf_out[i] = 0.0f;
+        return;
+    }
+    const size_t base = (size_t)r * n;
+    float p;
+    index[i] = cdf_sample_row(cdf + base, pdf + base, n, u[i], &p);
+    pdf_out[i] = p;
+}

@@ -1,0 +1,75 @@
+// cdf.h: many discrete distributions in one flat buffer, and sampling them.
+//
+// Conventions (written once here; aic_cl/cdf.py documents the same in Python):
+//   A table holds `rows` distributions over n entries (VPLs), row-major, row r at r * n.
+//   w      (rows, n) float32 weights as given.  An entry that is NaN, +-Inf or negative
+//          is invalid: it is treated as 0 (its pdf and cdf step are 0) and its row is
+//          flagged CDF_INVALID; nothing of it reaches any other entry or row.  -0 is 0.
+//   c      the cleaned weights (invalid -> 0), converted to double.
+//   prefix inclusive prefix sums of c, accumulated in double, in blocks of B entries:
+//            s_k    = c_b0 + ... + c_k           sequential within block b (first entry b0)
+//            off_b  = off_{b-1} + s_last(b-1),   off_0 = 0 (sequential over blocks)
+//            prefix = off_b + s_k
+//          B = n (one block) is the plain sequential sum; the launcher says which B it used.
+//   mass   off_last + s_last(last block): the prefix of the row's last entry, so every
+//          entry at or after the last non-zero weight has prefix == mass exactly.
+//   pdf    (float)(c * (1.0 / mass))       normalised weights (double, rounded once)
+//   cdf    (float)(prefix * (1.0 / mass))  non-decreasing; the last entry of a non-zero row,
+//          and every entry at or after its last non-zero weight, is exactly 1.0f; an entry
+//          with zero weight has cdf[i] == cdf[i-1] (== 0 before the first weight).
+//   flags  uchar per row: 0 ok; CDF_ZERO_MASS (1): every cleaned weight is 0 (legitimate,
+//          e.g. every VPL occluded): pdf and cdf are all 0, the row is never divided by
+//          and must never be sampled; CDF_INVALID (2): the row had invalid entries.
+//   The pdf that goes with a sample is read from the stored pdf, never from CDF differences.
+//
+// Sampling (cdf_search): u is clamped into [0, 1 - 2^-24] (NaN -> 0); the result is the
+// smallest i with cdf[i] > u (upper bound: u == cdf[i] goes to i + 1), clamped to
+// [0, n - 1] as pbrt-v4's FindInterval.  Since cdf[i] > u >= cdf[i-1] (or u >= 0 for
+// i = 0), the entry found always has a non-zero weight when the row is not flagged zero.
+#ifndef AIC_CDF_H
+#define AIC_CDF_H
+
+#define CDF_ZERO_MASS 1
+#define CDF_INVALID 2
+#define CDF_U_MAX 0x1.fffffep-1f
+
+// 1 when the float32 weight is NaN, +-Inf or negative (-0 is valid); on the bits.
+inline int cdf_weight_invalid(float w)
+{
+    const uint b = as_uint(w);
+    return (b >= 0x7f800000u) & (b != 0x80000000u);
+}
+
+// The cleaned weight: the weight when it is finite and >= +0, else 0 (invalid entries, -0).
+inline float cdf_clean_weight(float w)
+{
+    return as_uint(w) <= 0x7f7fffffu ? w : 0.0f;
+}
+
+// Smallest i in [0, n) with cdf[i] > u, u clamped into [0, 1 - 2^-24]; n - 1 when there is
+// none (a zero row: the caller checks the row's flags first).  n >= 1.
+inline int cdf_search(__global const float *cdf, int n, float u)
+{
+    u = (u >= 0.0f) ? fmin(u, CDF_U_MAX) : 0.0f;  // also NaN -> 0
+    int lo = 0, len = n;
+    while (len > 0) {
+        const int h = len >> 1;
+        if (cdf[lo + h] <= u) {
+            lo += h + 1;
+            len -= h + 1;
+        } else {
+            len = h;
+        }
+    }
+    return min(lo, n - 1);
+}
+
+// One draw from a row that is not flagged CDF_ZERO_MASS: the entry, and its stored pdf in *pdf_out.
+inline int cdf_sample_row(__global const float *cdf, __global const float *pdf, int n, float u, float *pdf_out)
+{
+    const int k = cdf_search(cdf, n, u);
+    *pdf_out = pdf[k];
+    return k;
+}
+
+#endif
