@@ -47,6 +47,8 @@ def build_parser() -> argparse.ArgumentParser:
     g = p.add_mutually_exclusive_group()
     g.add_argument("--spp", type=int, help="VPL samples per pixel (sampled methods)")
     g.add_argument("--time-budget", type=float, metavar="SECONDS", help="render progressively for this long")
+    p.add_argument("--mis", choices=("alpha-max", "balance"), default="alpha-max",
+                   help="MIS heuristic over the sampling techniques (default alpha-max)")
     p.add_argument("--seed", type=int, default=0, help="seed of cache placement and pixel sampling (default 0)")
     p.add_argument("--vpl-seed", type=int, default=0, help="seed of the VPL set alone (default 0)")
     p.add_argument("--set", dest="params", action="append", type=_param, default=[], metavar="NAME=VALUE",
@@ -99,7 +101,7 @@ def render_main(argv: list[str] | None = None) -> int:
             width=args.width, height=args.height, vpls=args.vpls, vpl_seed=args.vpl_seed, seed=args.seed,
             cache_points=args.cache_points, spp=args.spp, time_budget=args.time_budget,
             clamp_mode=args.clamp_mode, clamp=args.clamp, tile_entries=args.tile_entries,
-            threads=args.threads, quiet=args.quiet,
+            threads=args.threads, quiet=args.quiet, mis=args.mis,
         )
         scene = load_scene(scene_path, **dict(args.params))
         settings.resolve(scene)  # every setting checked against the scene before work
@@ -114,7 +116,8 @@ def render_main(argv: list[str] | None = None) -> int:
     if not args.quiet:
         st = result.stats
         stages = ", ".join(f"{k} {v:.2f}s" for k, v in st["stages"].items())
-        print(f"{paths['exr']}: {st['width']}x{st['height']}, {st['method']}, {st['vpls']} VPLs, "
+        spp = f", {st['spp']} spp" + (" (interrupted)" if st.get("interrupted") else "") if st["method"] != "reference" else ""
+        print(f"{paths['exr']}: {st['width']}x{st['height']}, {st['method']}, {st['vpls']} VPLs{spp}, "
               f"{st['time_s']:.2f}s ({stages}); {sum(st['rays'].values()):,} rays")
     return 0
 

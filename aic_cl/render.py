@@ -14,6 +14,8 @@ kernels are built (``-D`` flags) and which stages run; they are listed in the st
 from __future__ import annotations
 
 import contextlib
+import signal
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -24,6 +26,7 @@ from .contrib import DeviceVPLs
 from .embree import Tracer
 from .methods import get_method
 from .points import Clamp, VPLs
+from .sample import DeviceMixture, DeviceReceivers, accumulate, sample_vpls
 from .scene import Scene
 from .settings import RenderSettings
 from .surface import SurfaceCache, shading_points
@@ -39,6 +42,7 @@ class RenderResult:
     image: np.ndarray
     stats: dict
     vpls: VPLs | None = None
+    records: object = None
 
     def __repr__(self):
         h, w = self.image.shape[:2]
@@ -58,6 +62,9 @@ class RenderJob:
     vpls: VPLs | None = None
     device_vpls: DeviceVPLs | None = None
     stages: dict = field(default_factory=dict)
+    t_start: float = field(default_factory=time.perf_counter)
+    records: object = None
+    extra: dict = field(default_factory=dict)
 
     @contextlib.contextmanager
     def stage(self, name: str):
@@ -67,6 +74,54 @@ class RenderJob:
             yield
         finally:
             self.stages[name] = self.stages.get(name, 0.0) + time.perf_counter() - t0
+
+    def render_passes(self, mix) -> np.ndarray:
+        """Progressive passes with a :class:`aic_cl.sample.Mixture`: (n_receivers, 3) float32 radiance.
+
+        Stops after ``spp`` samples per pixel, or when the next pass would end past the
+        ``time_budget`` (counted from the start of the render, cache generation included;
+        at least one pass), or after the pass in hand when the user presses Ctrl-C.
+        """
+        s, rec, n = self.settings, self.receivers, len(self.receivers)
+        with self.stage("upload"):
+            dr, dm = DeviceReceivers(self.queue, rec), DeviceMixture(self.queue, mix)
+        total = np.zeros((n, 3), np.float64)
+        done, passes, pass_spp, last = 0, 0, 1, 0.0
+        stop = threading.Event()
+        old = None
+        if threading.current_thread() is threading.main_thread():
+            old = signal.signal(signal.SIGINT, lambda *_: stop.set())
+        try:
+            while n:
+                k = min(s.spp - done, 8) if s.spp else pass_spp
+                t0 = time.perf_counter()
+                rows = max(1, s.tile_entries // k)
+                for i0 in range(0, n, rows):
+                    cnt = min(rows, n - i0)
+                    with self.stage("sampling"):
+                        j, est = sample_vpls(self.queue, dr, self.device_vpls, dm, i0, cnt, k, done, s.seed)
+                    with self.stage("shadow_rays"):
+                        ii, ss = np.nonzero(j >= 0)
+                        vis = np.zeros(j.shape, bool)
+                        vis[ii, ss] = self.tracer.visible(rec.ray_origin[i0 + ii], self.vpls.ray_target[j[ii, ss]])
+                    with self.stage("accumulate"):
+                        total[i0:i0 + cnt] += accumulate(self.queue, vis, est)
+                done += k
+                passes += 1
+                last = time.perf_counter() - t0
+                if stop.is_set() or (s.spp and done >= s.spp):
+                    break
+                if s.time_budget:
+                    elapsed = time.perf_counter() - self.t_start
+                    if last < 0.25 and pass_spp < 64:
+                        pass_spp *= 2
+                    if elapsed + last * (pass_spp / k) > s.time_budget:
+                        break
+        finally:
+            if old is not None:
+                signal.signal(signal.SIGINT, old)
+        self.extra.update(spp=done, passes=passes, interrupted=stop.is_set())
+        return (total / max(done, 1)).astype(np.float32)
 
     def progress(self, iterable, **kw):
         """A progress bar over ``iterable`` unless the settings say quiet."""
@@ -115,7 +170,7 @@ def render(scene: Scene, method: str = "reference", settings: RenderSettings | N
 
     t_start = time.perf_counter()
     ctx = opencl.get_context()
-    job = RenderJob(scene=scene, settings=s, clamp=clamp, tracer=None, queue=opencl.get_queue(ctx))
+    job = RenderJob(scene=scene, settings=s, clamp=clamp, tracer=None, queue=opencl.get_queue(ctx), t_start=t_start)
     with job.stage("bvh"):
         job.tracer = Tracer(scene.positions, scene.triangles, threads=s.threads)
         cache = SurfaceCache(scene)
@@ -147,7 +202,7 @@ def render(scene: Scene, method: str = "reference", settings: RenderSettings | N
         "vpls": len(job.vpls) if job.vpls is not None else 0,
         "vpl_paths": job.vpls.paths if job.vpls is not None else 0,
         "cache_points": s.cache_points if getattr(meth, "uses_cache", False) else 0,
-        "spp": s.spp if meth.name != "reference" else len(job.vpls or ()),
+        "spp": job.extra.get("spp", s.spp) if meth.name != "reference" else len(job.vpls or ()),
         "seed": s.seed,
         "vpl_seed": s.vpl_seed,
         "max_depth": scene.max_depth,
@@ -160,4 +215,8 @@ def render(scene: Scene, method: str = "reference", settings: RenderSettings | N
         "device": job.queue.device.name.strip(),
         "version": __version__,
     }
-    return RenderResult(image=image, stats=stats, vpls=job.vpls)
+    stats.update({k: v for k, v in job.extra.items() if k != "spp"})
+    if getattr(meth, "uses_cache", False) or meth.name != "reference":
+        stats["mis"] = s.mis
+        stats["time_budget"] = s.time_budget
+    return RenderResult(image=image, stats=stats, vpls=job.vpls, records=job.records)

@@ -63,6 +63,10 @@ class RenderSettings:
     cache_points, spp, time_budget : used by the sampled methods
     clamp_mode, clamp : geometry-term bound (see :class:`aic_cl.points.Clamp`); clamp None
         means r_min = 0.03 x the scene diagonal for ``rmin`` (no default for ``gmax``)
+    neighbours : M, the records each receiver interpolates (3, as in importance caching)
+    mis : ``"alpha-max"`` (default) or ``"balance"``, the MIS heuristic over techniques
+    technique_fractions : probability of drawing with F, U, B, C (renormalised per receiver)
+    alpha : alpha-max confidence factors of F, U, B, C
     tile_entries : receivers x VPLs evaluated per tile (bounds memory)
     threads : Embree threads (None: every core)
     quiet : no progress bars
@@ -78,6 +82,10 @@ class RenderSettings:
     time_budget: float | None = None
     clamp_mode: str = "rmin"
     clamp: float | None = None
+    neighbours: int = 3
+    mis: str = "alpha-max"
+    technique_fractions: tuple = (0.85, 0.05, 0.05, 0.05)
+    alpha: tuple = (1.0, 1.0, 1.0, 1.0)
     tile_entries: int = 1 << 20
     threads: int | None = None
     quiet: bool = True
@@ -92,6 +100,22 @@ class RenderSettings:
             if v is not None:
                 object.__setattr__(self, name, _positive_int(name, v, upper))
         object.__setattr__(self, "tile_entries", _positive_int("tile_entries", self.tile_entries))
+        object.__setattr__(self, "neighbours", _positive_int("neighbours", self.neighbours, 16))
+        if self.mis not in ("alpha-max", "balance"):
+            raise SettingsError(f"setting mis={self.mis!r} is not one of alpha-max, balance")
+        for name in ("technique_fractions", "alpha"):
+            v = tuple(getattr(self, name))
+            if len(v) != 4 or not all(isinstance(x, (int, float)) and math.isfinite(x) and x >= 0 for x in v) \
+                    or not sum(v) > 0:
+                raise SettingsError(f"setting {name}={v!r} must be 4 non-negative numbers (F, U, B, C), not all zero")
+            object.__setattr__(self, name, tuple(float(x) for x in v))
+        for t, name in enumerate("FUBC"):
+            if (self.alpha[t] > 0) != (self.technique_fractions[t] > 0):
+                raise SettingsError(f"technique {name}: alpha and technique_fractions must be both positive "
+                                    "(technique on) or both zero (off); a technique that can win VPLs must draw samples")
+        if self.alpha[3] <= 0:
+            raise SettingsError("the conservative technique C cannot be switched off: "
+                                "it is what keeps every VPL drawable (unbiasedness)")
         for name in ("seed", "vpl_seed"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 0:

@@ -9,11 +9,13 @@ drawn and weighted.  Each method is a class with a ``name`` and
 from __future__ import annotations
 
 from ..errors import SettingsError
+from .ic import ImportanceCaching
 from .reference import Reference
+from .uniform import UniformMethod
 
 __all__ = ["METHODS", "get_method", "method_names"]
 
-METHODS = {cls.name: cls for cls in (Reference,)}
+METHODS = {cls.name: cls for cls in (Reference, UniformMethod, ImportanceCaching)}
 
 
 def method_names() -> list[str]:

@@ -1,0 +1,84 @@
+"""The four distributions of importance caching at each record, and their alpha-max partition.
+
+At record r, over VPLs j (luminance of the RGB contribution):
+
+* ``F`` full: ``Y(C_rj) V_rj`` -- the exact contribution at the record;
+* ``U`` unoccluded: ``Y(C_rj)`` -- right where the record's visibility is wrong;
+* ``B`` bounded: an upper bound of ``Y(C_xj)`` over the record's region (a sphere of the
+  record's radius, normals within 45 degrees; ``contrib_bound_lum``);
+* ``C`` conservative: uniform over **all** VPLs.  Receivers look records up without a
+  distance limit, so "every VPL that can contribute" is every VPL: C keeps each VPL
+  drawable at every receiver, which makes every estimator built on these tables unbiased.
+
+Then :func:`alpha_max_premultiply` gives each VPL to the technique with the largest
+``alpha_t p_t(j)`` at the record (Bonez's pre-multiplication), so techniques partition the
+VPLs and no technique draws samples the alpha-max heuristic would weight by zero there.
+Rows are finally normalised into CDFs by :func:`aic_cl.cdf.build_cdfs`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pyopencl as cl
+import pyopencl.array as cla
+
+from .. import opencl
+from ..contrib import contrib_bound_lum, contrib_lum
+
+__all__ = ["TECHNIQUES", "record_weights", "alpha_max_premultiply", "alpha_max_premultiply_np"]
+
+TECHNIQUES = ("F", "U", "B", "C")
+
+
+def record_weights(job, records) -> np.ndarray:
+    """(R, 4, m) float32 weights of F, U, B, C at every record (tiled; shadow rays on the host)."""
+    rec, vpls = records.receivers, job.vpls
+    n, m = len(rec), len(vpls)
+    out = np.empty((n, len(TECHNIQUES), m), np.float32)
+    rows = max(1, job.settings.tile_entries // max(m, 1))
+    for s in range(0, n, rows):
+        sl = slice(s, min(s + rows, n))
+        tile = rec.take(sl)
+        with job.stage("cache_contributions"):
+            u = contrib_lum(job.queue, tile, job.device_vpls)
+            b = contrib_bound_lum(job.queue, tile, records.radius[sl], job.device_vpls)
+        with job.stage("cache_shadow_rays"):
+            ii, jj = np.nonzero(u > 0)
+            f = np.zeros_like(u)
+            vis = job.tracer.visible(tile.ray_origin[ii], vpls.ray_target[jj], kind="cache")
+            f[ii[vis], jj[vis]] = u[ii[vis], jj[vis]]
+        out[sl, 0] = f
+        out[sl, 1] = u
+        out[sl, 2] = np.maximum(b, u)  # a bound is never below the record's own value
+        out[sl, 3] = 1.0
+    return out
+
+
+def _inv_mass(w: np.ndarray) -> np.ndarray:
+    mass = w.astype(np.float64).sum(axis=2)
+    return np.where(mass > 0, 1.0 / np.where(mass > 0, mass, 1.0), 0.0)
+
+
+def alpha_max_premultiply(queue: cl.CommandQueue, w: np.ndarray, alpha) -> cla.Array:
+    """Keep each (record, VPL) weight only in its alpha-max technique; ``w`` (R, T, m) -> device (R*T*m,)."""
+    R, T, m = w.shape
+    out = cla.empty(queue, (max(w.size, 1),), np.float32)
+    if w.size:
+        w_d = cla.to_device(queue, np.ascontiguousarray(w, np.float32).reshape(-1))
+        inv = cla.to_device(queue, _inv_mass(w).astype(np.float32).reshape(-1))
+        a = cl.Buffer(queue.context, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR,
+                      hostbuf=np.ascontiguousarray(alpha, np.float32))
+        k = opencl.kernel(queue.context, "distributions", "alpha_max_premultiply")
+        k.set_args(np.int32(R), np.int32(T), np.int32(m), w_d.data, inv.data, a, out.data)
+        cl.enqueue_nd_range_kernel(queue, k, (m, R), None)
+        queue.finish()
+    return out
+
+
+def alpha_max_premultiply_np(w: np.ndarray, alpha) -> np.ndarray:
+    """Twin of :func:`alpha_max_premultiply`: (R, T, m) float32."""
+    w = np.asarray(w, np.float32)
+    v = np.asarray(alpha, np.float32)[None, :, None] * w * _inv_mass(w).astype(np.float32)[:, :, None]
+    best = np.argmax(v, axis=1)                               # first maximum
+    keep = (np.arange(w.shape[1])[None, :, None] == best[:, None, :]) & (v.max(axis=1, keepdims=True) > 0)
+    return np.where(keep, w, 0.0).astype(np.float32)

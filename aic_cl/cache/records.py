@@ -1,0 +1,59 @@
+"""Cache points ("records" in importance caching): where they go and the region each covers."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ..points import Receivers
+
+__all__ = ["CacheRecords", "place_random", "record_radius"]
+
+
+@dataclass(frozen=True, repr=False)
+class CacheRecords:
+    """Records at a subset of the render's receivers.
+
+    index : (R,) int64 indices into the render's receivers
+    receivers : the records' own shading points (``receivers.take(index)``)
+    radius : (R,) float64 radius of each record's region (for the bounded distribution B)
+    inserted : (R,) bool, True for records added by adaptive insertion
+    """
+
+    index: np.ndarray
+    receivers: Receivers
+    radius: np.ndarray
+    inserted: np.ndarray
+
+    def __len__(self):
+        return int(self.index.size)
+
+    def __repr__(self):
+        return f"CacheRecords(n={len(self)}, inserted={int(self.inserted.sum())})"
+
+
+def place_random(n_receivers: int, count: int, seed: int) -> np.ndarray:
+    """``count`` distinct receiver indices chosen uniformly (all of them if fewer), decided by ``seed``.
+
+    Uniform over receivers is uniform over image-space positions of visible surfaces, as
+    importance caching places its records.
+    """
+    rng = np.random.Generator(np.random.Philox(key=[int(seed), 0x43414348]))  # 'CACH'
+    count = min(int(count), int(n_receivers))
+    return np.sort(rng.choice(n_receivers, size=count, replace=False)).astype(np.int64)
+
+
+def record_radius(positions: np.ndarray, neighbours: int, fallback: float) -> np.ndarray:
+    """Region radius of each record: the distance to its ``neighbours``-th nearest other record.
+
+    That is about the distance over which the record is interpolated (each receiver uses
+    its ``neighbours`` nearest records).  ``fallback`` when there are too few records.
+    """
+    n = len(positions)
+    if n <= 1:
+        return np.full(n, float(fallback))
+    k = min(neighbours, n - 1) + 1
+    d, _ = cKDTree(np.asarray(positions, np.float64)).query(positions, k=k)
+    return np.asarray(d[:, -1], np.float64)

@@ -1,0 +1,39 @@
+"""The naive baseline: every pixel draws VPLs from one global distribution.
+
+``uniform`` draws VPLs in proportion to their power ``Y(W)`` (the stronger of the two
+classic choices; ``UniformMethod(by_power=False)`` draws them uniformly).  No cache,
+no visibility knowledge: the yardstick the caching methods must beat.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..cdf import build_cdfs
+from ..contrib import LUMINANCE
+from ..sample import Mixture
+from .base import SampledMethod
+
+__all__ = ["UniformMethod"]
+
+
+class UniformMethod(SampledMethod):
+    name = "uniform"
+
+    def __init__(self, by_power: bool = True):
+        self.by_power = by_power
+
+    def __repr__(self):
+        return f"UniformMethod(by_power={self.by_power})"
+
+    def prepare(self, job) -> Mixture:
+        with job.stage("cache_distributions"):
+            v = job.vpls
+            w = (v.weight.astype(np.float64) @ LUMINANCE).astype(np.float32) if self.by_power \
+                else np.ones(len(v), np.float32)
+            if self.by_power:  # omni and surface VPLs both spread their power over pi or 4 pi
+                w = w * np.where(v.omni, 4.0, 1.0).astype(np.float32)
+            table = build_cdfs(job.queue, w.reshape(1, -1))
+        n = len(job.receivers)
+        return Mixture(table=table, techniques=1, rec=np.zeros((n, 1), np.int32), weight=np.ones((n, 1), np.float32),
+                       fractions=np.ones(1, np.float32), alpha=np.ones(1, np.float32))

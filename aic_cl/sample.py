@@ -1,0 +1,216 @@
+"""Drawing VPLs for receivers from cached distributions, with MIS (kernels in ``cl/sample.cl``).
+
+Every sampled method shares this stage; a method only decides the *table* (rows of
+distributions over the VPLs, ``row = record * T + technique``), which records each
+receiver uses (``M`` per receiver, with weights) and the technique fractions.  The
+estimator, its MIS weights and the random-number layout are documented at the top of
+``cl/sample.cl``.
+
+Launchers take device-resident receivers and VPLs; each has a numpy twin.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pyopencl as cl
+import pyopencl.array as cla
+
+from . import opencl
+from .contrib import DeviceVPLs, geometry_term_np
+from .points import Receivers, VPLs
+from .rng import rng_words_np, uniform_from_bits
+
+__all__ = ["Mixture", "DeviceReceivers", "DeviceMixture", "sample_vpls", "accumulate", "sample_vpls_np",
+           "accumulate_np", "mixture_np", "cdf_search_np"]
+
+
+#: work-group size of the sampling kernel (one work-item per receiver)
+_WG = 64
+
+
+class DeviceReceivers:
+    """Receiver arrays on the device (uploaded once per render)."""
+
+    def __init__(self, queue: cl.CommandQueue, rec: Receivers):
+        self.n = len(rec)
+        cols = [cla.to_device(queue, np.ascontiguousarray(a[:, k])) for a in (rec.position, rec.normal, rec.brdf)
+                for k in range(3)]
+        pix = cla.to_device(queue, rec.pixel.astype(np.uint32) if self.n else np.zeros(1, np.uint32))
+        self._keep = cols + [pix]
+        self.args = [pix.data] + [c.data for c in cols]
+
+
+@dataclass(frozen=True, repr=False)
+class Mixture:
+    """Which distributions each receiver mixes, and how.
+
+    table : a :class:`aic_cl.cdf.CdfTable` with ``records * techniques`` rows over the VPLs
+    techniques : T, number of techniques per record
+    rec : (n, M) int32 record of each receiver's k-th neighbour (-1: none)
+    weight : (n, M) float32 interpolation weights (need not be normalised)
+    fractions : (T,) probability of drawing with each technique (renormalised per receiver
+        over the techniques it can use)
+    alpha : (T,) confidence factors of the alpha-max heuristic
+    balance : use the balance heuristic instead of alpha-max
+    """
+
+    table: object
+    techniques: int
+    rec: np.ndarray
+    weight: np.ndarray
+    fractions: np.ndarray
+    alpha: np.ndarray
+    balance: bool = False
+
+    def __repr__(self):
+        return (f"Mixture(rows={self.table.rows}, T={self.techniques}, M={self.rec.shape[1]}, "
+                f"fractions={np.round(self.fractions, 3).tolist()}, {'balance' if self.balance else 'alpha-max'})")
+
+    @property
+    def flags(self) -> tuple[str, ...]:
+        return ("-DAIC_M=%d" % self.rec.shape[1], "-DAIC_T=%d" % self.techniques) + (
+            ("-DAIC_MIS_BALANCE",) if self.balance else ())
+
+
+class DeviceMixture:
+    """A :class:`Mixture`'s per-receiver arrays on the device."""
+
+    def __init__(self, queue, mix: Mixture):
+        self.mix = mix
+        self.rec = cla.to_device(queue, np.ascontiguousarray(mix.rec, np.int32).reshape(-1))
+        self.w = cla.to_device(queue, np.ascontiguousarray(mix.weight, np.float32).reshape(-1))
+        self.row_flags = cla.to_device(queue, np.ascontiguousarray(mix.table.flags, np.uint8))
+        mf = cl.mem_flags
+        self.frac = cl.Buffer(queue.context, mf.READ_ONLY | mf.COPY_HOST_PTR,
+                              hostbuf=np.ascontiguousarray(mix.fractions, np.float32))
+        self.alpha = cl.Buffer(queue.context, mf.READ_ONLY | mf.COPY_HOST_PTR,
+                               hostbuf=np.ascontiguousarray(mix.alpha, np.float32))
+
+
+def sample_vpls(queue, dr: DeviceReceivers, dv: DeviceVPLs, dm: DeviceMixture, i0: int, count: int,
+                spp: int, base: int, seed: int):
+    """Draw ``spp`` VPLs for receivers ``[i0, i0 + count)``, samples ``base .. base + spp - 1``.
+
+    Returns ``j`` (count, spp) int32 (-1: no estimate) and ``est`` (count, spp, 3) float32,
+    the unoccluded estimate of each sample (contribution x MIS weight / pdf).
+    """
+    out_j = cla.empty(queue, (max(count * spp, 1),), np.int32)
+    out_e = cla.empty(queue, (max(3 * count * spp, 1),), np.float32)
+    if count and spp:
+        k = opencl.kernel(queue.context, "sample", "sample_vpls", dv.flags + dm.mix.flags)
+        vargs = dv.args()
+        k.set_args(np.int32(i0), np.int32(count), np.int32(spp), np.uint32(base), np.uint32(seed),
+                   *dr.args, *vargs, dm.rec.data, dm.w.data, dm.mix.table.pdf.data, dm.mix.table.cdf.data,
+                   dm.row_flags.data, dm.frac, dm.alpha, out_j.data, out_e.data)
+        cl.enqueue_nd_range_kernel(queue, k, (-(-count // _WG) * _WG,), (_WG,))
+    return out_j.get()[: count * spp].reshape(count, spp), out_e.get()[: 3 * count * spp].reshape(count, spp, 3)
+
+
+def accumulate(queue, vis: np.ndarray, est: np.ndarray) -> np.ndarray:
+    """Per-receiver sum of visible estimates: ``vis`` (n, spp) bool, ``est`` (n, spp, 3) -> (n, 3) float32."""
+    n, spp = vis.shape
+    out = cla.empty(queue, (max(3 * n, 1),), np.float32)
+    if n and spp:
+        vis_d = cla.to_device(queue, np.ascontiguousarray(vis, np.uint8).reshape(-1))
+        est_d = cla.to_device(queue, np.ascontiguousarray(est, np.float32).reshape(-1))
+        k = opencl.kernel(queue.context, "sample", "accumulate")
+        k.set_args(np.int32(n), np.int32(spp), vis_d.data, est_d.data, out.data)
+        cl.enqueue_nd_range_kernel(queue, k, (n,), None)
+    return out.get()[: 3 * n].reshape(n, 3)
+
+
+# {{{ numpy twins
+
+def cdf_search_np(cdf_row: np.ndarray, u: float) -> int:
+    """Twin of ``cdf_search`` (cl/cdf.h): upper bound of u clamped to [0, 1 - 2^-24], index clamped."""
+    u = min(max(float(u), 0.0), 1.0 - 2.0**-24)
+    return min(int(np.searchsorted(cdf_row, np.float32(u), side="right")), len(cdf_row) - 1)
+
+
+def sample_vpls_np(rec: Receivers, vpls: VPLs, mix: Mixture, pdf: np.ndarray, cdf: np.ndarray, clamp,
+                   i0: int, count: int, spp: int, base: int, seed: int):
+    """Twin of :func:`sample_vpls` (pdf, cdf: (rows, nv) host arrays of the table); float64 arithmetic."""
+    T, M = mix.techniques, mix.rec.shape[1]
+    nv = len(vpls)
+    idx = np.arange(i0, i0 + count)
+    r = mix.rec[idx]                                    # (count, M)
+    flags = np.asarray(mix.table.flags)
+    ok = np.zeros((count, T, M), bool)
+    for t in range(T):
+        ok[:, t] = (r >= 0) & (flags[np.maximum(r, 0) * T + t] == 0)
+    w = np.where(ok, mix.weight[idx][:, None, :].astype(np.float64), 0.0)
+    wsum = w.sum(axis=2, keepdims=True)
+    wt = np.where(wsum > 0, w / np.where(wsum > 0, wsum, 1), 0.0)   # (count, T, M)
+    c = np.where(wsum[..., 0] > 0, mix.fractions[None].astype(np.float64), 0.0)
+    csum = c.sum(axis=1, keepdims=True)
+    cn = np.where(csum > 0, c / np.where(csum > 0, csum, 1), 0.0)    # (count, T)
+
+    pix = np.repeat(rec.pixel[idx].astype(np.uint64), spp)
+    smp = np.tile(np.arange(base, base + spp, dtype=np.uint64), count)
+    u = uniform_from_bits(rng_words_np(seed, pix, smp, 0)).astype(np.float64).reshape(count, spp, 4)
+    out_j = np.full((count, spp), -1, np.int32)
+    est = np.zeros((count, spp, 3))
+    for a in range(count):
+        if csum[a, 0] <= 0:
+            continue
+        for s in range(spp):
+            t = int(np.searchsorted(np.cumsum(cn[a]), u[a, s, 0], side="right"))
+            t = min(t, T - 1)
+            while cn[a, t] == 0:
+                t -= 1
+            k = min(int(np.searchsorted(np.cumsum(wt[a, t]), u[a, s, 1], side="right")), M - 1)
+            while wt[a, t, k] == 0:
+                k -= 1
+            row = r[a, k] * T + t
+            j = cdf_search_np(cdf[row], u[a, s, 2])
+            p = np.array([sum(wt[a, q, m] * pdf[r[a, m] * T + q, j] for m in range(M) if wt[a, q, m] > 0)
+                          for q in range(T)])
+            if mix.balance:
+                denom = (cn[a] * p).sum()
+                factor = 1 / denom if denom > 0 else 0.0
+            else:
+                best = int(np.argmax(mix.alpha.astype(np.float32) * c[a].astype(np.float32) * p))  # first maximum
+                factor = 1 / (cn[a, t] * p[t]) if best == t and p[t] > 0 else 0.0
+            if factor == 0:
+                continue
+            i = idx[a]
+            g = geometry_term_np(rec.position[i:i + 1], rec.normal[i:i + 1], vpls.position[j:j + 1],
+                                 vpls.normal[j:j + 1], vpls.omni[j:j + 1], clamp)[0, 0]
+            if g * factor > 0:
+                out_j[a, s] = j
+                est[a, s] = g * factor * vpls.weight[j].astype(np.float64) * rec.brdf[i]
+    return out_j, est
+
+
+def mixture_np(mix: Mixture, pdf: np.ndarray, i: int):
+    """Technique probabilities ``c`` (T,), mixture pdfs ``p`` (T, nv) and MIS weights ``w`` (T, nv)
+    of receiver ``i``, as the kernel defines them (for tests of the estimator's structure)."""
+    T, M = mix.techniques, mix.rec.shape[1]
+    r = mix.rec[i]
+    flags = np.asarray(mix.table.flags)
+    nv = pdf.shape[1]
+    p = np.zeros((T, nv))
+    c = np.zeros(T)
+    for t in range(T):
+        ok = (r >= 0) & (flags[np.maximum(r, 0) * T + t] == 0)
+        wt = np.where(ok, mix.weight[i].astype(np.float64), 0.0)
+        if wt.sum() > 0:
+            c[t] = mix.fractions[t]
+            p[t] = (wt / wt.sum()) @ pdf[np.maximum(r, 0) * T + t].astype(np.float64)
+    c = c / c.sum()
+    if mix.balance:
+        denom = (c[:, None] * p).sum(axis=0)
+        w = np.where(denom > 0, c[:, None] * p / np.where(denom > 0, denom, 1), 0.0)
+    else:
+        best = np.argmax((mix.alpha * c)[:, None] * p, axis=0)
+        w = ((np.arange(T)[:, None] == best[None]) & (p > 0)).astype(np.float64)
+    return c, p, w
+
+
+def accumulate_np(vis: np.ndarray, est: np.ndarray) -> np.ndarray:
+    """Twin of :func:`accumulate`."""
+    return (np.asarray(est, np.float64) * np.asarray(vis, bool)[..., None]).sum(axis=1)
+
+# }}}

@@ -1,0 +1,172 @@
+// sample.cl: draw VPLs for receivers from mixtures of cached distributions, weight them by
+// multiple importance sampling, and sum the visible estimates (launchers in aic_cl/sample.py).
+//
+// Tables: rows of nv entries in one flat buffer, row = record * AIC_T + technique; each row
+// is a distribution over VPLs with its pdf and CDF (cl/cdf.h conventions), flagged rows
+// (zero mass) are never sampled.  Each receiver i names AIC_M records rec[i * M + k] (-1:
+// none) with weights w[i * M + k].
+//
+// Index space of sample_vpls (1-D): one work-item per receiver i = i0 + ii, ii in
+// [0, count) (a tile of the receivers), looping over its samples s in [0, spp) (global
+// sample index base + s); the per-receiver mixture weights are computed once.
+//   out_j[ii * spp + s]    the VPL drawn, or -1 when the sample carries no estimate
+//   out_e[3 * (ii * spp + s) + c]   its unoccluded estimate C_ij * weight / pdf (RGB)
+//
+// One-sample MIS over techniques t (probability c_t, renormalised over the techniques
+// with a non-zero mixture at this receiver).  Technique t's mixture at the receiver is
+//   p_t(j) = sum_k w'_tk pdf[rec_k, t](j),  w'_tk = w_k [row (rec_k, t) not flagged] / sum
+// A sample drawn with t gets
+//   alpha-max (default): 1 / (c_t p_t(j)) if t = argmax_s alpha_s c_s p_s(j) (ties: lowest s), else 0
+//     (the max heuristic compares sample densities c_s p_s, as n_s p_s in Veach's form)
+//   balance (AIC_MIS_BALANCE): 1 / sum_s c_s p_s(j)
+// Both are unbiased wherever some technique can draw j.
+#include "geometry.h"
+#include "rng.h"
+#include "cdf.h"
+
+#ifndef AIC_M
+#define AIC_M 1
+#endif
+#ifndef AIC_T
+#define AIC_T 1
+#endif
+
+#ifdef AIC_OMNI_VPLS
+#define VPL_OMNI(j) (vomni[j])
+#else
+#define VPL_OMNI(j) 0
+#endif
+
+__kernel void sample_vpls(
+    const int i0, const int count, const int spp, const uint base, const uint seed,
+    __global const uint *restrict pixel,
+    __global const float *restrict px, __global const float *restrict py, __global const float *restrict pz,
+    __global const float *restrict nx, __global const float *restrict ny, __global const float *restrict nz,
+    __global const float *restrict fr, __global const float *restrict fg, __global const float *restrict fb,
+    const int nv,
+    __global const float *restrict qx, __global const float *restrict qy, __global const float *restrict qz,
+    __global const float *restrict mx, __global const float *restrict my, __global const float *restrict mz,
+    __global const float *restrict wr, __global const float *restrict wg, __global const float *restrict wb,
+    __global const uchar *restrict vomni,
+    __global const int *restrict rec, __global const float *restrict recw,
+    __global const float *restrict pdf, __global const float *restrict cdf,
+    __global const uchar *restrict row_flags,
+    __constant float *tech_frac, __constant float *alpha,
+    __global int *restrict out_j, __global float *restrict out_e)
+{
+    const int ii = get_global_id(0);
+    if (ii >= count)
+        return;
+    const int i = i0 + ii;
+
+    // Mixture weights of each technique over this receiver's records
+    int r[AIC_M];
+    float wt[AIC_T][AIC_M];
+    float c[AIC_T];
+    float csum = 0.0f;
+    for (int k = 0; k < AIC_M; ++k)
+        r[k] = rec[i * AIC_M + k];
+    for (int t = 0; t < AIC_T; ++t) {
+        float sum = 0.0f;
+        for (int k = 0; k < AIC_M; ++k) {
+            float w = (r[k] >= 0 && row_flags[r[k] * AIC_T + t] == 0) ? recw[i * AIC_M + k] : 0.0f;
+            wt[t][k] = w;
+            sum += w;
+        }
+        // sum > 0 guards the division; techniques without any usable row get c_t = 0
+        for (int k = 0; k < AIC_M; ++k)
+            wt[t][k] = sum > 0.0f ? wt[t][k] / sum : 0.0f;
+        c[t] = sum > 0.0f ? tech_frac[t] : 0.0f;
+        csum += c[t];
+    }
+    const float3 p_i = (float3)(px[i], py[i], pz[i]);
+    const float3 n_i = (float3)(nx[i], ny[i], nz[i]);
+    for (int s = 0; s < spp; ++s) {
+    const size_t o = (size_t)ii * spp + s;
+    out_j[o] = -1;
+    out_e[3 * o + 0] = 0.0f;
+    out_e[3 * o + 1] = 0.0f;
+    out_e[3 * o + 2] = 0.0f;
+    if (!(csum > 0.0f))
+        continue;  // no record at all: the caller gives such receivers a table of their own
+
+    // Pick a technique, a record, then a VPL by CDF search
+    float4 u = rng_uniform4(seed, pixel[i], base + (uint)s, 0u);
+    int t = AIC_T - 1;
+    float acc = 0.0f;
+    for (int q = 0; q < AIC_T; ++q) {
+        acc += c[q] / csum;
+        if (u.x < acc && c[q] > 0.0f) { t = q; break; }
+    }
+    while (c[t] == 0.0f)  // rounding of acc near 1: take the last usable technique
+        --t;
+    int k = AIC_M - 1;
+    acc = 0.0f;
+    for (int q = 0; q < AIC_M; ++q) {
+        acc += wt[t][q];
+        if (u.y < acc && wt[t][q] > 0.0f) { k = q; break; }
+    }
+    while (wt[t][k] == 0.0f)
+        --k;
+    const size_t row = (size_t)(r[k] * AIC_T + t) * nv;
+    const int j = cdf_search(cdf + row, nv, u.z);
+
+    // Evaluate every technique's mixture pdf at j
+    float p[AIC_T];
+    for (int q = 0; q < AIC_T; ++q) {
+        float v = 0.0f;
+        for (int m = 0; m < AIC_M; ++m)
+            if (wt[q][m] > 0.0f)
+                v += wt[q][m] * pdf[(size_t)(r[m] * AIC_T + q) * nv + j];
+        p[q] = v;
+    }
+    // p[t] > 0: j was drawn from a row where its stored pdf is positive
+    float factor;
+#ifdef AIC_MIS_BALANCE
+    float denom = 0.0f;
+    for (int q = 0; q < AIC_T; ++q)
+        denom += (c[q] / csum) * p[q];
+    factor = denom > 0.0f ? 1.0f / denom : 0.0f;
+#else
+    int best = 0;
+    for (int q = 1; q < AIC_T; ++q)
+        if (alpha[q] * c[q] * p[q] > alpha[best] * c[best] * p[best])
+            best = q;
+    factor = (best == t && p[t] > 0.0f) ? 1.0f / ((c[t] / csum) * p[t]) : 0.0f;
+#endif
+    if (factor == 0.0f)
+        continue;
+
+    // Unoccluded contribution of the drawn VPL, over its pdf
+    float g = geometry_term(p_i, n_i, (float3)(qx[j], qy[j], qz[j]), (float3)(mx[j], my[j], mz[j]), VPL_OMNI(j));
+    float e = g * factor;
+    if (!(e > 0.0f))
+        continue;
+    out_j[o] = j;
+    out_e[3 * o + 0] = e * wr[j] * fr[i];
+    out_e[3 * o + 1] = e * wg[j] * fg[i];
+    out_e[3 * o + 2] = e * wb[j] * fb[i];
+    }
+}
+
+// Sum of a pass's visible estimates per receiver (double accumulation):
+//   out[3 * i + c] = sum_s vis[i * spp + s] * est[3 * (i * spp + s) + c]
+__kernel void accumulate(const int np, const int spp, __global const uchar *restrict vis,
+                         __global const float *restrict est, __global float *restrict out)
+{
+    const int i = get_global_id(0);
+    if (i >= np)
+        return;
+    double a = 0.0, b = 0.0, c = 0.0;
+    for (int s = 0; s < spp; ++s) {
+        const size_t o = (size_t)i * spp + s;
+        if (vis[o]) {
+            a += est[3 * o + 0];
+            b += est[3 * o + 1];
+            c += est[3 * o + 2];
+        }
+    }
+    out[3 * i + 0] = (float)a;
+    out[3 * i + 1] = (float)b;
+    out[3 * i + 2] = (float)c;
+}

@@ -1,0 +1,165 @@
+"""Sampled methods: the registry, the sampling kernel against its twin, MIS structure, unbiasedness."""
+
+import numpy as np
+import pyopencl as cl
+import pytest
+
+import aic_cl
+from aic_cl import opencl
+from aic_cl.errors import SettingsError
+from aic_cl.methods import get_method, method_names
+from aic_cl.render import RenderJob
+from aic_cl.sample import DeviceMixture, DeviceReceivers, mixture_np, sample_vpls, sample_vpls_np
+from aic_cl.settings import RenderSettings
+
+from _scenes import Material, lookat, make_scene, quad
+from aic_cl.scene import Camera
+
+
+def occluded_scene(res=16, max_depth=3):
+    """A floor under a square area light with a floating square between them: a hard shadow
+    and its penumbra on the floor, one bounce of indirect light."""
+    floor = quad((0, 0, 0), (2, 0, 0), (0, 2, 0))
+    blocker = quad((0.3, 0, 0.6), (0.35, 0, 0), (0, 0.35, 0))
+    wall = quad((-2, 0, 1), (0, 0, 1), (0, 2, 0))  # facing +x: bounces light back
+    light = quad((0, 0, 1.6), (0, 0.3, 0), (0.3, 0, 0))  # front side -z
+    tris = np.concatenate([floor, blocker, wall, light])
+    mats = [Material("grey", reflectance=np.full(3, 0.7), twosided=True), Material("light", reflectance=np.zeros(3))]
+    em = np.zeros((8, 3))
+    em[6:] = (8.0, 8.0, 8.0)
+    cam = Camera(lookat((0.5, -2.2, 2.2), (0, 0, 0.3), (0, 0, 1)), fov_x=60.0, width=res, height=res)
+    return make_scene(tris, mats, [0, 0, 0, 0, 0, 0, 1, 1], tri_emission=em, camera=cam, max_depth=max_depth)
+
+
+def test_registry_and_unknown_method():
+    assert {"reference", "uniform", "ic"} <= set(method_names())
+    with pytest.raises(SettingsError, match="known methods: .*ic.*reference.*uniform"):
+        get_method("nope")
+
+
+@pytest.fixture(scope="module")
+def prepared():
+    """An ic Mixture for the occluded scene, built through the real stages."""
+    scene = occluded_scene(res=12)
+    res = {}
+    from aic_cl import render as R
+    # run a tiny render to get the job's pieces: receivers, VPLs, tracer, mixture
+    s = RenderSettings(vpls=300, cache_points=20, spp=1).resolve(scene)
+    from aic_cl.embree import Tracer
+    from aic_cl.points import Clamp
+    from aic_cl.surface import SurfaceCache, shading_points
+    from aic_cl.vpl import trace_vpls
+    from aic_cl.contrib import DeviceVPLs
+    q = opencl.get_queue()
+    tracer = Tracer(scene.positions, scene.triangles)
+    cache = SurfaceCache(scene)
+    job = RenderJob(scene=scene, settings=s, clamp=Clamp(s.clamp_mode, s.clamp), tracer=tracer, queue=q)
+    job.receivers, _ = shading_points(scene, tracer, cache)
+    job.vpls = trace_vpls(scene, tracer, s.vpls, cache=cache)
+    job.device_vpls = DeviceVPLs(q, job.vpls, job.clamp)
+    for bal in (False, True):
+        mix = get_method("ic").prepare(job.__class__(**{**job.__dict__, "settings": s.replace(mis="balance" if bal else "alpha-max")}))
+        res[bal] = mix
+    yield job, res
+    tracer.close()
+
+
+@pytest.mark.parametrize("balance", [False, True])
+def test_sampling_kernel_matches_twin(prepared, balance):
+    job, mixes = prepared
+    mix = mixes[balance]
+    q = job.queue
+    dr, dm = DeviceReceivers(q, job.receivers), DeviceMixture(q, mix)
+    n = len(job.receivers)
+    i0, cnt, spp = 3, min(37, n - 3), 7
+    j, est = sample_vpls(q, dr, job.device_vpls, dm, i0, cnt, spp, base=11, seed=5)
+    pdf, cdf = mix.table.pdf.get(), mix.table.cdf.get()
+    j_np, est_np = sample_vpls_np(job.receivers, job.vpls, mix, pdf, cdf, job.clamp, i0, cnt, spp, 11, 5)
+    # technique and record choices sum float32 probabilities on the device: allow a rare flip
+    same = j == j_np
+    assert same.mean() > 0.98
+    np.testing.assert_allclose(est[same], est_np[same], rtol=1e-4, atol=1e-7 * np.abs(est_np).max())
+    assert (j >= 0).any()
+
+
+@pytest.mark.parametrize("balance", [False, True])
+def test_mis_weights_sum_to_one_and_estimator_is_exact_in_expectation(prepared, balance):
+    """For every receiver: sum_t w_t(j) = 1 wherever some technique can draw j, and the exact
+    expectation sum_t c_t sum_j p_t(j) [estimate] equals the sum of the contributions."""
+    job, mixes = prepared
+    mix = mixes[balance]
+    pdf = mix.table.pdf.get()
+    from aic_cl.contrib import contrib_lum_np
+    lum = contrib_lum_np(job.receivers, job.vpls, job.clamp)
+    for i in range(0, len(job.receivers), 7):
+        c, p, w = mixture_np(mix, pdf, i)
+        drawable = (p > 0).any(axis=0)
+        assert drawable.all()  # the conservative technique keeps every VPL drawable
+        np.testing.assert_allclose(w.sum(axis=0)[drawable], 1.0, rtol=1e-12)
+        # one-sample MIS: estimate of technique t at j is w_t f / (c_t p_t)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            e = np.where(p > 0, w * lum[i][None] / (c[:, None] * p), 0.0)
+        expect = (c[:, None] * p * e).sum()
+        assert expect == pytest.approx(lum[i].sum(), rel=1e-9)
+
+
+@pytest.mark.parametrize("method", ["uniform", "ic"])
+def test_sampled_methods_are_unbiased(method):
+    """The mean of 16 independent 16-spp renders matches the reference.
+
+    Tolerance: the deviation of the mean from the reference in units of its standard error
+    over the 16 renders, per 4x4 block of pixels (single pixels in the penumbra are too
+    heavy-tailed for a z-test at this sample count: a pixel lit by a few VPLs that a render
+    draws rarely has a badly estimated spread); 16 blocks x 3 channels, so |z| > 4.5 has
+    probability ~3e-4 for an unbiased estimator.  The image mean agrees within 3 standard
+    errors.
+    """
+    scene = occluded_scene(res=16)
+    ref = aic_cl.render(scene, vpls=400).image
+    imgs = np.stack([aic_cl.render(scene, method=method, vpls=400, cache_points=24, spp=16, seed=s).image
+                     for s in range(16)])
+    blocks = imgs.reshape(16, 4, 4, 4, 4, 3).mean(axis=(2, 4))
+    ref_b = ref.reshape(4, 4, 4, 4, 3).mean(axis=(1, 3))
+    se = blocks.std(axis=0, ddof=1) / np.sqrt(len(imgs))
+    lit = se > 1e-6 * ref.max()
+    z = (blocks.mean(axis=0) - ref_b)[lit] / se[lit]
+    assert lit.sum() >= 30 and np.abs(z).max() < 4.5, np.abs(z).max()
+    img_means = imgs.mean(axis=(1, 2, 3))
+    assert abs(img_means.mean() - ref.mean()) < 3 * img_means.std(ddof=1) / np.sqrt(len(imgs))
+
+
+def test_rmse_falls_with_spp():
+    """RMSE against the reference falls about as 1/sqrt(spp): x4 samples, about /2 error."""
+    scene = occluded_scene(res=16)
+    ref = aic_cl.render(scene, vpls=300).image
+    rmse = {}
+    for spp in (2, 8, 32):
+        errs = [np.sqrt(((aic_cl.render(scene, method="ic", vpls=300, cache_points=24, spp=spp, seed=s).image - ref)
+                         ** 2).mean()) for s in range(4)]
+        rmse[spp] = np.mean(errs)
+    assert 1.5 < rmse[2] / rmse[8] < 2.7 and 1.5 < rmse[8] / rmse[32] < 2.7, rmse
+
+
+def test_ic_beats_uniform_in_the_cornell_box():
+    """Measured at 64x64 (3 seeds): RMSE 0.042 (ic) against 0.098 (uniform) at 8 spp."""
+    scene = aic_cl.load_scene(aic_cl.bundled_scene(), resx=64, resy=64)
+    ref = aic_cl.render(scene, vpls=400).image
+    err = {m: np.mean([np.sqrt(((aic_cl.render(scene, method=m, vpls=400, cache_points=64, spp=8, seed=s).image - ref)
+                                ** 2).mean()) for s in range(3)]) for m in ("uniform", "ic")}
+    assert err["ic"] < 0.7 * err["uniform"], err
+
+
+def test_stats_record_the_samples_and_passes():
+    scene = occluded_scene(res=8)
+    r = aic_cl.render(scene, method="ic", vpls=100, cache_points=10, spp=20)
+    assert r.stats["spp"] == 20 and r.stats["passes"] == 3 and r.stats["cache_points"] == 10
+    assert r.stats["rays"]["cache"] > 0 and r.stats["mis"] == "alpha-max"
+    t = aic_cl.render(scene, method="uniform", vpls=100, time_budget=1.0)
+    assert t.stats["spp"] >= 1 and t.stats["time_budget"] == 1.0
+
+
+def test_image_does_not_depend_on_tiling():
+    scene = occluded_scene(res=10)
+    a = aic_cl.render(scene, method="ic", vpls=100, cache_points=10, spp=4, seed=3).image
+    b = aic_cl.render(scene, method="ic", vpls=100, cache_points=10, spp=4, seed=3, tile_entries=7).image
+    assert np.array_equal(a, b)
