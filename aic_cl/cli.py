@@ -49,6 +49,12 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--time-budget", type=float, metavar="SECONDS", help="render progressively for this long")
     p.add_argument("--mis", choices=("alpha-max", "balance"), default="alpha-max",
                    help="MIS heuristic over the sampling techniques (default alpha-max)")
+    p.add_argument("--delta", type=float, default=None, help="aic: insertion threshold (L1 in [0, 2], default 0.25)")
+    p.add_argument("--initial-fraction", type=float, default=None,
+                   help="aic: share of the cache points placed by clustering (default 0.6)")
+    p.add_argument("--d-max", type=float, default=None, help="aic: Clarberg search range in scene units")
+    p.add_argument("--cache-viz", metavar="OUT.png", default=None,
+                   help="write the cache points over the image (initial red, inserted cyan)")
     p.add_argument("--seed", type=int, default=0, help="seed of cache placement and pixel sampling (default 0)")
     p.add_argument("--vpl-seed", type=int, default=0, help="seed of the VPL set alone (default 0)")
     p.add_argument("--set", dest="params", action="append", type=_param, default=[], metavar="NAME=VALUE",
@@ -102,11 +108,25 @@ def render_main(argv: list[str] | None = None) -> int:
             cache_points=args.cache_points, spp=args.spp, time_budget=args.time_budget,
             clamp_mode=args.clamp_mode, clamp=args.clamp, tile_entries=args.tile_entries,
             threads=args.threads, quiet=args.quiet, mis=args.mis,
+            **{k: v for k, v in (("delta", args.delta), ("initial_fraction", args.initial_fraction),
+                                 ("d_max", args.d_max)) if v is not None},
         )
+        if args.cache_viz:
+            if not getattr(get_method(args.method), "uses_cache", False):
+                raise AicError(f"--cache-viz needs a method with cache points, not {args.method!r}")
+            if not args.cache_viz.lower().endswith(".png"):
+                raise AicError(f"--cache-viz {args.cache_viz!r}: the picture is a .png")
+            viz_dir = os.path.dirname(os.path.abspath(args.cache_viz))
+            if not os.path.isdir(viz_dir):
+                raise AicError(f"--cache-viz {args.cache_viz!r}: folder {viz_dir!r} does not exist")
         scene = load_scene(scene_path, **dict(args.params))
         settings.resolve(scene)  # every setting checked against the scene before work
         result = render(scene, method=args.method, settings=settings)
         paths = write_outputs(out, result.image, result.stats)
+        if args.cache_viz:
+            from .film import cache_points_picture, write_srgb_png
+            rec = result.records
+            write_srgb_png(args.cache_viz, cache_points_picture(result.image, rec.receivers.pixel, rec.inserted))
     except AicError as exc:
         print(f"aic-render: error: {exc}", file=sys.stderr)
         return 2

@@ -17,7 +17,12 @@ import OpenImageIO as oiio
 
 from .errors import AicError
 
-__all__ = ["write_image", "read_image", "srgb_encode", "write_outputs", "output_paths", "atomic_path"]
+__all__ = ["write_image", "read_image", "srgb_encode", "write_outputs", "output_paths", "atomic_path",
+           "cache_points_picture"]
+
+#: colours of the cache-point picture: initial records, inserted records (sRGB)
+INITIAL_COLOUR = (1.0, 0.15, 0.1)
+INSERTED_COLOUR = (0.1, 0.9, 1.0)
 
 
 def srgb_encode(linear: np.ndarray) -> np.ndarray:
@@ -118,3 +123,25 @@ def write_outputs(out: str, image: np.ndarray, stats: dict) -> dict:
             with contextlib.suppress(OSError):
                 os.unlink(tmp)
     return paths
+
+
+def cache_points_picture(image: np.ndarray, pixels: np.ndarray, inserted: np.ndarray, radius: int = 1) -> np.ndarray:
+    """The image (sRGB preview, dimmed) with a dot at each cache point's pixel, as the
+    paper's Fig. 3: initial records in red, inserted ones in cyan.  Returns (H, W, 3) sRGB
+    values in [0, 1] (write them with :func:`write_srgb_png`)."""
+    h, w = image.shape[:2]
+    pic = 0.6 * srgb_encode(image)
+    py, px = np.divmod(np.asarray(pixels, np.int64), w)
+    for flag, colour in ((False, INITIAL_COLOUR), (True, INSERTED_COLOUR)):
+        sel = np.asarray(inserted, bool) == flag
+        for dy in range(-radius, radius + 1):
+            for dx in range(-radius, radius + 1):
+                y, x = np.clip(py[sel] + dy, 0, h - 1), np.clip(px[sel] + dx, 0, w - 1)
+                pic[y, x] = colour
+    return pic
+
+
+def write_srgb_png(path: str, srgb: np.ndarray) -> None:
+    """Write sRGB-encoded values in [0, 1] as an 8-bit PNG (temporary name, then rename)."""
+    with atomic_path(path) as tmp:
+        _write_oiio(tmp, np.round(np.clip(srgb, 0, 1) * 255).astype(np.uint8), "uint8")

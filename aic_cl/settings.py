@@ -67,6 +67,11 @@ class RenderSettings:
     mis : ``"alpha-max"`` (default) or ``"balance"``, the MIS heuristic over techniques
     technique_fractions : probability of drawing with F, U, B, C (renormalised per receiver)
     alpha : alpha-max confidence factors of F, U, B, C
+    initial_fraction : aic: share of ``cache_points`` placed by clustering (the rest is inserted)
+    delta : aic: insertion threshold on the L1 distance of a record's distribution to its
+        interpolation (in [0, 2])
+    min_insert : aic: insertion stops when a round adds fewer records (None: 1 % of the budget)
+    d_max : aic: Clarberg weights' search range in scene units (None: see aic_cl.cache.weights)
     tile_entries : receivers x VPLs evaluated per tile (bounds memory)
     threads : Embree threads (None: every core)
     quiet : no progress bars
@@ -86,6 +91,10 @@ class RenderSettings:
     mis: str = "alpha-max"
     technique_fractions: tuple = (0.85, 0.05, 0.05, 0.05)
     alpha: tuple = (1.0, 1.0, 1.0, 1.0)
+    initial_fraction: float = 0.6
+    delta: float = 0.25
+    min_insert: int | None = None
+    d_max: float | None = None
     tile_entries: int = 1 << 20
     threads: int | None = None
     quiet: bool = True
@@ -101,6 +110,14 @@ class RenderSettings:
                 object.__setattr__(self, name, _positive_int(name, v, upper))
         object.__setattr__(self, "tile_entries", _positive_int("tile_entries", self.tile_entries))
         object.__setattr__(self, "neighbours", _positive_int("neighbours", self.neighbours, 16))
+        if not (isinstance(self.initial_fraction, (int, float)) and 0 < self.initial_fraction <= 1):
+            raise SettingsError(f"setting initial_fraction={self.initial_fraction!r} must lie in (0, 1]")
+        if not (isinstance(self.delta, (int, float)) and math.isfinite(self.delta) and 0 <= self.delta <= 2):
+            raise SettingsError(f"setting delta={self.delta!r} must lie in [0, 2] (an L1 distance of two pdfs)")
+        if self.min_insert is not None:
+            object.__setattr__(self, "min_insert", _positive_int("min_insert", self.min_insert))
+        if self.d_max is not None and not (math.isfinite(self.d_max) and self.d_max > 0):
+            raise SettingsError(f"setting d_max={self.d_max!r} must be a positive length")
         if self.mis not in ("alpha-max", "balance"):
             raise SettingsError(f"setting mis={self.mis!r} is not one of alpha-max, balance")
         for name in ("technique_fractions", "alpha"):

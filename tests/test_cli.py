@@ -135,3 +135,15 @@ def test_console_script_and_module_entry_points(tmp_path):
     assert bad.returncode == 2 and "Traceback" not in bad.stderr and "none.xml" in bad.stderr
     assert not os.path.exists(tmp_path / "b.exr")
     np.testing.assert_array_equal(aic_cl.read_image(str(tmp_path / "a.exr")).shape, (8, 8, 3))
+
+
+def test_cache_viz_writes_the_picture(tmp_path, capsys):
+    scene = _write(tmp_path, PLANE.format(light=POINT))
+    viz = tmp_path / "viz.png"
+    code, _, err = _run(capsys, scene, "-o", str(tmp_path / "r.exr"), "--method", "aic", "--cache-points", "12",
+                        "--spp", "2", "--vpls", "4", "--cache-viz", str(viz), "-q")
+    assert code == 0, err
+    pic = aic_cl.read_image(str(viz))
+    assert pic.shape == (8, 8, 3)
+    code, _, err = _run(capsys, scene, "-o", str(tmp_path / "s.exr"), "--cache-viz", str(tmp_path / "v.png"), "-q")
+    assert code == 2 and "cache points" in err and not os.path.exists(tmp_path / "s.exr")

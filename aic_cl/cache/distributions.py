@@ -25,32 +25,49 @@ import pyopencl.array as cla
 from .. import opencl
 from ..contrib import contrib_bound_lum, contrib_lum
 
-__all__ = ["TECHNIQUES", "record_weights", "alpha_max_premultiply", "alpha_max_premultiply_np"]
+__all__ = ["TECHNIQUES", "record_full", "record_weights", "alpha_max_premultiply", "alpha_max_premultiply_np"]
 
 TECHNIQUES = ("F", "U", "B", "C")
 
 
-def record_weights(job, records) -> np.ndarray:
-    """(R, 4, m) float32 weights of F, U, B, C at every record (tiled; shadow rays on the host)."""
-    rec, vpls = records.receivers, job.vpls
+def record_full(job, rec) -> tuple[np.ndarray, np.ndarray]:
+    """``(F, U)``, each (R, m) float32, at the receivers ``rec`` (tiled; shadow rays on the host)."""
+    vpls = job.vpls
     n, m = len(rec), len(vpls)
-    out = np.empty((n, len(TECHNIQUES), m), np.float32)
+    f_all = np.empty((n, m), np.float32)
+    u_all = np.empty((n, m), np.float32)
     rows = max(1, job.settings.tile_entries // max(m, 1))
     for s in range(0, n, rows):
         sl = slice(s, min(s + rows, n))
         tile = rec.take(sl)
         with job.stage("cache_contributions"):
             u = contrib_lum(job.queue, tile, job.device_vpls)
-            b = contrib_bound_lum(job.queue, tile, records.radius[sl], job.device_vpls)
         with job.stage("cache_shadow_rays"):
             ii, jj = np.nonzero(u > 0)
             f = np.zeros_like(u)
             vis = job.tracer.visible(tile.ray_origin[ii], vpls.ray_target[jj], kind="cache")
             f[ii[vis], jj[vis]] = u[ii[vis], jj[vis]]
-        out[sl, 0] = f
-        out[sl, 1] = u
-        out[sl, 2] = np.maximum(b, u)  # a bound is never below the record's own value
-        out[sl, 3] = 1.0
+        f_all[sl], u_all[sl] = f, u
+    return f_all, u_all
+
+
+def record_weights(job, records, fu=None) -> np.ndarray:
+    """(R, 4, m) float32 weights of F, U, B, C at every record.
+
+    ``fu``: the records' ``(F, U)`` when already known (adaptive insertion computes them
+    as it goes), so no record's shadow rays are traced twice.
+    """
+    rec = records.receivers
+    n, m = len(rec), len(job.vpls)
+    f, u = fu if fu is not None else record_full(job, rec)
+    out = np.empty((n, len(TECHNIQUES), m), np.float32)
+    out[:, 0], out[:, 1], out[:, 3] = f, u, 1.0
+    rows = max(1, job.settings.tile_entries // max(m, 1))
+    for s in range(0, n, rows):
+        sl = slice(s, min(s + rows, n))
+        with job.stage("cache_contributions"):
+            b = contrib_bound_lum(job.queue, rec.take(sl), records.radius[sl], job.device_vpls)
+        out[sl, 2] = np.maximum(b, u[sl])  # a bound is never below the record's own value
     return out
 
 

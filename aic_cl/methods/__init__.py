@@ -9,13 +9,15 @@ drawn and weighted.  Each method is a class with a ``name`` and
 from __future__ import annotations
 
 from ..errors import SettingsError
+from .aic import AdaptiveImportanceCaching, AicInsertOnly, AicWeightsOnly
 from .ic import ImportanceCaching
 from .reference import Reference
 from .uniform import UniformMethod
 
 __all__ = ["METHODS", "get_method", "method_names"]
 
-METHODS = {cls.name: cls for cls in (Reference, UniformMethod, ImportanceCaching)}
+METHODS = {cls.name: cls for cls in (Reference, UniformMethod, ImportanceCaching, AdaptiveImportanceCaching,
+                                     AicInsertOnly, AicWeightsOnly)}
 
 
 def method_names() -> list[str]:

@@ -35,8 +35,9 @@ class ImportanceCaching(SampledMethod):
 
     def place(self, job) -> CacheRecords:
         """Random records (importance caching)."""
-        idx = place_random(len(job.receivers), job.settings.cache_points, job.settings.seed)
-        return self.make_records(job, idx)
+        with job.stage("cache_points"):
+            idx = place_random(len(job.receivers), job.settings.cache_points, job.settings.seed)
+            return self.make_records(job, idx)
 
     def interpolation_weights(self, job, records: CacheRecords, rec: np.ndarray, key_dist: np.ndarray) -> np.ndarray:
         """(n, M) weights of each receiver's records: equal, as in importance caching."""
@@ -64,9 +65,8 @@ class ImportanceCaching(SampledMethod):
 
     def prepare(self, job) -> Mixture:
         s = job.settings
-        with job.stage("cache_points"):
-            records = self.place(job)
-        weights = record_weights(job, records)
+        records = self.place(job)  # times its own stages
+        weights = record_weights(job, records, fu=getattr(self, "_fu", None))
         with job.stage("cache_distributions"):
             table = self.tables(job, records, weights)
         with job.stage("lookup"):

@@ -1,0 +1,107 @@
+"""Interpolation weights of a receiver's records (Clarberg and Akenine-Moller 2008, as
+adaptive importance caching's eqs. 2-4) and the insertion criterion's L1 distance.
+
+Kernels in ``cl/weights.cl`` (the degenerate cases are documented there); numpy twins here.
+
+Settings (paper values): M = 3 records, theta_max = pi / 6, lambda = 5.  d_max, the
+maximum search range, is not given by the paper; the default is twice the median over
+records of the distance to their M-th nearest other record, so that a receiver's usual
+neighbours fall well inside it wherever the records are dense or sparse.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pyopencl as cl
+import pyopencl.array as cla
+
+from .. import opencl
+from ..points import Receivers
+
+__all__ = ["THETA_MAX", "LAMBDA", "clarberg_weights", "clarberg_weights_np", "interpolation_l1",
+           "interpolation_l1_np", "w_floor"]
+
+THETA_MAX = math.pi / 6
+LAMBDA = 5.0
+
+
+def w_floor(theta_max: float = THETA_MAX, lam: float = LAMBDA) -> float:
+    """w(d_max, theta_max): the unnormalised weight at the edge of the search range."""
+    if not 0 < theta_max <= math.pi:
+        raise ValueError(f"theta_max {theta_max} must lie in (0, pi]")
+    return (1 - theta_max / math.pi) * (1 - 1 / (1 + lam))
+
+
+def _cols(queue, a):
+    return [cla.to_device(queue, np.ascontiguousarray(a[:, k], np.float32)) for k in range(3)]
+
+
+def clarberg_weights(queue, receivers: Receivers, records: Receivers, rec: np.ndarray, d_max: float,
+                     theta_max: float = THETA_MAX, lam: float = LAMBDA) -> np.ndarray:
+    """Normalised weights (n, M) float32 of each receiver's records ``rec`` (n, M) (-1: none)."""
+    n, m = rec.shape
+    out = cla.empty(queue, (max(n * m, 1),), np.float32)
+    if n and len(records):
+        keep = _cols(queue, receivers.position) + _cols(queue, receivers.normal) + \
+            _cols(queue, records.position) + _cols(queue, records.normal)
+        rec_d = cla.to_device(queue, np.ascontiguousarray(rec, np.int32).reshape(-1))
+        k = opencl.kernel(queue.context, "weights", "clarberg_weights", (f"-DAIC_M={m}",))
+        k.set_args(np.int32(n), rec_d.data, *[c.data for c in keep], np.float32(1.0 / d_max), np.float32(lam),
+                   np.float32(w_floor(theta_max, lam)), out.data)
+        cl.enqueue_nd_range_kernel(queue, k, (n,), None)
+    elif n:
+        return np.zeros((n, m), np.float32)
+    return out.get()[: n * m].reshape(n, m)
+
+
+def clarberg_weights_np(receivers: Receivers, records: Receivers, rec: np.ndarray, d_max: float,
+                        theta_max: float = THETA_MAX, lam: float = LAMBDA) -> np.ndarray:
+    """Twin of :func:`clarberg_weights`, float64."""
+    found = rec >= 0
+    r = np.maximum(rec, 0)
+    x = receivers.position.astype(np.float64)[:, None]
+    n = receivers.normal.astype(np.float64)[:, None]
+    dv = records.position.astype(np.float64)[r] - x
+    d = np.linalg.norm(dv, axis=-1)
+    nk = records.normal.astype(np.float64)[r]
+    theta = np.arctan2(np.linalg.norm(np.cross(np.broadcast_to(n, nk.shape), nk), axis=-1), (n * nk).sum(-1))
+    dp = d / d_max
+    w = (1 - theta / np.pi) * (1 - dp / (1 + lam * dp))
+    wf = w_floor(theta_max, lam)
+    what = (w - wf) / (1 - wf)
+    v = dv / np.where(d > 0, d, 1.0)[..., None]
+    sin2 = (np.cross(np.broadcast_to(n, v.shape), v) ** 2).sum(-1)
+    dirf = np.where(d > 0, np.sqrt(sin2 / (1 + np.abs((n * v).sum(-1)))), 1.0)
+    wk = np.where(found & (what > 0) & (dp <= 1), dirf * what, 0.0)
+    s = wk.sum(axis=1, keepdims=True)
+    cnt = found.sum(axis=1, keepdims=True)
+    equal = np.where(found, 1.0 / np.maximum(cnt, 1), 0.0)
+    return np.where(s > 0, wk / np.where(s > 0, s, 1), equal)
+
+
+def interpolation_l1(queue, pdf, nb: np.ndarray, nw: np.ndarray) -> np.ndarray:
+    """(R,) float32: L1 distance of each record's pdf row to the mix of its neighbours' rows.
+
+    ``pdf`` (R, nv) float32 device or host array; ``nb`` (R, M) neighbour records (-1: none),
+    ``nw`` (R, M) their weights (normalised)."""
+    R, m = nb.shape
+    pdf_d = pdf if isinstance(pdf, cla.Array) else cla.to_device(queue, np.ascontiguousarray(pdf, np.float32))
+    nv = pdf_d.size // max(R, 1)
+    out = cla.empty(queue, (max(R, 1),), np.float32)
+    if R and nv:
+        nb_d = cla.to_device(queue, np.ascontiguousarray(nb, np.int32).reshape(-1))
+        nw_d = cla.to_device(queue, np.ascontiguousarray(nw, np.float32).reshape(-1))
+        k = opencl.kernel(queue.context, "weights", "interpolation_l1", (f"-DAIC_M={m}",))
+        k.set_args(np.int32(R), np.int32(nv), pdf_d.data, nb_d.data, nw_d.data, out.data)
+        cl.enqueue_nd_range_kernel(queue, k, (R,), None)
+    return out.get()[:R]
+
+
+def interpolation_l1_np(pdf: np.ndarray, nb: np.ndarray, nw: np.ndarray) -> np.ndarray:
+    """Twin of :func:`interpolation_l1`, float64."""
+    pdf = np.asarray(pdf, np.float64)
+    w = np.where(nb >= 0, nw, 0.0)
+    interp = np.einsum("rk,rkj->rj", w, pdf[np.maximum(nb, 0)])
+    return np.abs(pdf - interp).sum(axis=1)

@@ -1,0 +1,148 @@
+"""Adaptive importance caching (Yoshida, Nabata, Iwasaki, Dobashi, Nishita), sections 4.1-4.3.
+
+Shares every stage with :mod:`aic_cl.methods.ic` (the four distributions, alpha-max
+partition, CDFs, lookup of M = 3 records, one-sample MIS) and replaces two parts:
+
+* **placement** (``place``): shading points clustered in 6-D (:mod:`aic_cl.cache.cluster`),
+  one random point per cluster as the initial records, then rounds of *adaptive
+  insertion*: a record whose normalised full distribution F differs from the one
+  interpolated from its M nearest other records by more than ``delta`` in L1 (an OpenCL
+  reduction over the contribution matrix, ``interpolation_l1``) gets a new record at
+  another random shading point of its own cluster.  Contributions are computed only for
+  new records.  Rounds stop when fewer than ``min_insert`` records were added or the
+  budget is spent.
+* **interpolation** (``interpolation_weights``): Clarberg weights (eqs. 2-4,
+  :mod:`aic_cl.cache.weights`), also used for the insertion criterion.
+
+The budget is ``cache_points``, the same count ``ic`` uses, so equal-count comparisons are
+fair: ``initial_fraction`` of it goes to clusters, the rest to insertion.  If a round
+inserts fewer than ``min_insert`` while budget remains, delta is halved (at most 4 times)
+so that the budget is spent; the delta reached is reported (``aic_delta``).
+
+Ablations (the paper's section 5): ``aic-insert-only`` (clusters + insertion, equal weights)
+and ``aic-weights-only`` (random records as ``ic``, Clarberg weights).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..cache import cluster_keys, cluster_points, nearest_records, one_per_cluster, record_full
+from ..cache.lookup import equal_weights
+from ..cache.records import record_radius
+from ..cache.weights import clarberg_weights, interpolation_l1
+from .ic import ImportanceCaching
+
+__all__ = ["AdaptiveImportanceCaching", "AicInsertOnly", "AicWeightsOnly", "default_dmax"]
+
+
+def default_dmax(records_position: np.ndarray, neighbours: int, extent: float) -> float:
+    """Twice the median distance from a record to its ``neighbours``-th nearest other record."""
+    if len(records_position) < 2:
+        return max(float(extent), 1e-30)
+    r = record_radius(records_position, neighbours, fallback=extent)
+    return max(2.0 * float(np.median(r)), 1e-6 * extent, 1e-30)
+
+
+def _normalise_rows(f: np.ndarray) -> np.ndarray:
+    s = f.astype(np.float64).sum(axis=1, keepdims=True)
+    return np.where(s > 0, f / np.where(s > 0, s, 1.0), 0.0).astype(np.float32)
+
+
+class AdaptiveImportanceCaching(ImportanceCaching):
+    name = "aic"
+    insert = True
+    clarberg = True
+
+    def d_max(self, job, positions) -> float:
+        s = job.settings
+        return s.d_max if s.d_max else default_dmax(positions, s.neighbours, job.scene.extent)
+
+    def interpolation_weights(self, job, records, rec, key_dist):
+        if not self.clarberg:
+            return equal_weights(rec)
+        d_max = self.d_max(job, records.receivers.position)
+        job.extra["aic_d_max"] = d_max
+        with job.stage("weights"):
+            return clarberg_weights(job.queue, job.receivers, records.receivers, rec, d_max)
+
+    def _neighbour_weights(self, job, pts):
+        """Each record's M nearest *other* records and their interpolation weights."""
+        m = job.settings.neighbours
+        nb, dist = nearest_records(pts, pts, m + 1, job.scene.extent)
+        own = np.arange(len(pts))[:, None]
+        # drop the record itself (normally the first column); keep M others
+        others = np.where(nb == own, -1, nb)
+        order = np.argsort(others < 0, axis=1, kind="stable")
+        nb = np.take_along_axis(others, order, axis=1)[:, :m]
+        if self.clarberg:
+            w = clarberg_weights(job.queue, pts, pts, nb, self.d_max(job, pts.position))
+        else:
+            w = equal_weights(nb)
+            w = w / np.maximum(w.sum(axis=1, keepdims=True), 1e-30)
+        return nb, w
+
+    def place(self, job):
+        if not self.insert:
+            return super().place(job)
+        s = job.settings
+        rec = job.receivers
+        n = len(rec)
+        budget = min(int(s.cache_points), n)
+        rng = np.random.Generator(np.random.Philox(key=[int(s.seed), 0x41494349]))  # 'AICI'
+        with job.stage("cache_clusters"):
+            initial = max(1, int(round(s.initial_fraction * budget)))
+            labels = cluster_points(cluster_keys(rec.position, rec.normal), initial)
+            idx = one_per_cluster(labels, rng)
+            idx = idx[idx >= 0]
+        taken = np.zeros(n, bool)
+        taken[idx] = True
+        f, u = record_full(job, rec.take(idx))
+        pdf = _normalise_rows(f)
+        inserted = np.zeros(len(idx), bool)
+        delta, halvings, rounds = float(s.delta), 0, 0
+        min_insert = s.min_insert or max(1, budget // 100)
+        while len(idx) < budget:
+            rounds += 1
+            with job.stage("cache_insertion"):
+                pts = rec.take(idx)
+                nb, nw = self._neighbour_weights(job, pts)
+                diff = interpolation_l1(job.queue, pdf, nb, nw)
+                cand = np.flatnonzero(diff > delta)
+                cand = cand[np.argsort(-diff[cand], kind="stable")]
+                # one new record per cluster per round, for the most different record in it
+                clusters = labels[idx[cand]]
+                _, first = np.unique(clusters, return_index=True)
+                cand = cand[np.sort(first)]
+                new = one_per_cluster(labels, rng, exclude=taken)[labels[idx[cand]]]
+                new = new[new >= 0][: budget - len(idx)]
+            if len(new):
+                taken[new] = True
+                f_new, u_new = record_full(job, rec.take(new))
+                idx = np.concatenate([idx, new])
+                f, u = np.concatenate([f, f_new]), np.concatenate([u, u_new])
+                pdf = np.concatenate([pdf, _normalise_rows(f_new)])
+                inserted = np.concatenate([inserted, np.ones(len(new), bool)])
+            if len(new) < min_insert:
+                if halvings >= 4 or len(idx) >= budget:
+                    break
+                delta, halvings = delta / 2, halvings + 1
+        job.extra.update(aic_initial=int((~inserted).sum()), aic_inserted=int(inserted.sum()),
+                         aic_rounds=rounds, aic_delta=delta)
+        self._fu = (f, u)
+        with job.stage("cache_points"):
+            return self.make_records(job, idx, inserted)
+
+
+class AicInsertOnly(AdaptiveImportanceCaching):
+    """Ablation: clustered records and adaptive insertion, importance caching's equal weights."""
+
+    name = "aic-insert-only"
+    clarberg = False
+
+
+class AicWeightsOnly(AdaptiveImportanceCaching):
+    """Ablation: random records as importance caching, Clarberg weights."""
+
+    name = "aic-weights-only"
+    insert = False

@@ -1,0 +1,172 @@
+"""Adaptive importance caching: clustering, insertion, Clarberg weights (kernel = twin), unbiasedness."""
+
+import math
+
+import numpy as np
+import pyopencl as cl
+import pytest
+from pyopencl.tools import pytest_generate_tests_for_pyopencl as pytest_generate_tests  # noqa: F401
+
+import aic_cl
+from aic_cl.cache import cluster_keys, cluster_points, one_per_cluster
+from aic_cl.cache.weights import (clarberg_weights, clarberg_weights_np, interpolation_l1, interpolation_l1_np,
+                                  w_floor)
+from aic_cl.points import Receivers
+from aic_cl.scene import Material
+
+from _scenes import make_scene, plane_with_point_light, quad
+from test_methods import occluded_scene
+
+
+def _unit(a):
+    return a / np.linalg.norm(a, axis=1, keepdims=True)
+
+
+# {{{ clustering
+
+@pytest.mark.parametrize("n, target", [(1, 1), (10, 3), (1000, 64), (20000, 700), (50, 500)])
+def test_clustering_covers_every_point_exactly_once(n, target):
+    rng = np.random.default_rng(n)
+    keys = cluster_keys(rng.random((n, 3)) * [10, 1, 3], _unit(rng.standard_normal((n, 3))))
+    assert np.abs(keys[:, :3]).max() <= 1 + 1e-12
+    labels = cluster_points(keys, target)
+    assert labels.shape == (n,)
+    k = labels.max() + 1
+    assert k == min(n, target)
+    assert set(np.unique(labels)) == set(range(k))  # every label used, every point labelled once
+    # clusters are boxes split at midpoints: the biggest cluster is about n / k (heap on counts)
+    assert np.bincount(labels).max() <= max(2 * n / k, 2)
+    pick = one_per_cluster(labels, np.random.default_rng(0))
+    assert np.array_equal(labels[pick], np.arange(k))
+    taken = np.zeros(n, bool)
+    taken[pick] = True
+    again = one_per_cluster(labels, np.random.default_rng(1), exclude=taken)
+    ok = again >= 0
+    assert not taken[again[ok]].any() and np.array_equal(labels[again[ok]], np.flatnonzero(ok))
+    assert np.array_equal(~ok, np.bincount(labels) == 1)  # -1 exactly where the cluster is used up
+
+
+def test_identical_points_are_not_split_forever():
+    keys = np.zeros((100, 6))
+    assert np.array_equal(cluster_points(keys, 10), np.zeros(100))
+
+# }}}
+
+
+# {{{ weights
+
+def _weights_case(rng, n, r):
+    pts = Receivers(rng.random((n, 3)), _unit(rng.standard_normal((n, 3)) + [0, 0, 3]), np.zeros((n, 3)),
+                    np.ones((n, 3)), np.arange(n))
+    recs = Receivers(rng.random((r, 3)), _unit(rng.standard_normal((r, 3)) + [0, 0, 3]), np.zeros((r, 3)),
+                     np.ones((r, 3)), np.arange(r))
+    rec = rng.integers(-1, r, (n, 3)).astype(np.int32)
+    return pts, recs, rec
+
+
+@pytest.mark.parametrize("n", [1, 255, 257, 4099])
+def test_clarberg_kernel_matches_twin(ctx_factory, n):
+    queue = cl.CommandQueue(ctx_factory())
+    rng = np.random.default_rng(n)
+    pts, recs, rec = _weights_case(rng, n, 50)
+    for d_max in (0.2, 1.0, 10.0):
+        w = clarberg_weights(queue, pts, recs, rec, d_max)
+        w_np = clarberg_weights_np(pts, recs, rec, d_max)
+        np.testing.assert_allclose(w, w_np, atol=2e-5)
+        found = (rec >= 0).any(axis=1)
+        np.testing.assert_allclose(w.sum(axis=1)[found], 1.0, atol=1e-5)   # normalised
+        assert np.all(w >= 0) and np.all(w[rec < 0] == 0)
+
+
+def test_clarberg_degenerate_cases(ctx_factory):
+    queue = cl.CommandQueue(ctx_factory())
+    up = [[0, 0, 1.0]]
+    x = Receivers([[0, 0, 0]], up, [[0, 0, 0]], [[1, 1, 1]], [0])
+    # records: at the receiver itself, straight above it (|n.v| = 1), far away, turned 90 degrees
+    recs = Receivers([[0, 0, 0], [0, 0, 0.1], [5, 0, 0], [0.1, 0, 0]], [[0, 0, 1], [0, 0, 1], [0, 0, 1], [1, 0, 0]],
+                     np.zeros((4, 3)), np.ones((4, 3)), np.arange(4))
+    w = clarberg_weights(queue, x, recs, np.array([[0, 1, 2]], np.int32), d_max=1.0)[0]
+    assert np.all(np.isfinite(w))
+    assert w[0] == pytest.approx(1.0) and w[1] == 0 and w[2] == 0  # coincident record: factor 1; others 0
+    # every weight zero (far and turned records): equal weights over the found ones
+    w = clarberg_weights(queue, x, recs, np.array([[2, 3, -1]], np.int32), d_max=1.0)[0]
+    np.testing.assert_allclose(w, [0.5, 0.5, 0.0])
+    # the paper's constants: w(d_max, theta_max) with theta_max = pi / 6, lambda = 5
+    assert w_floor() == pytest.approx((1 - 1 / 6) * (1 - 1 / 6))
+    # weight falls with distance and with the normal angle
+    near = Receivers([[0.05, 0, 0], [0.3, 0, 0], [0.05, 0, 0]], [[0, 0, 1], [0, 0, 1],
+                     [math.sin(0.3), 0, math.cos(0.3)]], np.zeros((3, 3)), np.ones((3, 3)), np.arange(3))
+    raw = clarberg_weights_np(x, near, np.array([[0, 1, 2]]), d_max=1.0)[0]
+    assert raw[0] > raw[1] > 0 and raw[0] > raw[2] > 0
+
+
+@pytest.mark.parametrize("R, nv", [(1, 1), (3, 257), (257, 1019)])
+def test_interpolation_l1_matches_twin(ctx_factory, R, nv):
+    queue = cl.CommandQueue(ctx_factory())
+    rng = np.random.default_rng(R * nv)
+    w = rng.random((R, nv)) * (rng.random((R, nv)) < 0.7)
+    pdf = (w / np.maximum(w.sum(axis=1, keepdims=True), 1e-30)).astype(np.float32)
+    nb = rng.integers(-1, R, (R, 3)).astype(np.int32)
+    nw = rng.random((R, 3)).astype(np.float32)
+    nw /= nw.sum(axis=1, keepdims=True)
+    d = interpolation_l1(queue, pdf, nb, nw)
+    np.testing.assert_allclose(d, interpolation_l1_np(pdf, nb, nw), rtol=1e-5, atol=1e-6)
+    same = interpolation_l1(queue, pdf, np.tile(np.arange(R, dtype=np.int32)[:, None], (1, 3)),
+                            np.full((R, 3), 1 / 3, np.float32))
+    np.testing.assert_allclose(same, 0.0, atol=1e-6)  # a record interpolated from itself
+
+# }}}
+
+
+# {{{ insertion and rendering
+
+def shadow_plane(res=48):
+    """A point light over a plane with a square occluder: a hard shadow |x|, |y| < 0.5."""
+    base = plane_with_point_light(res=res)
+    tris = np.concatenate([np.array(quad((0, 0, 0), (2, 0, 0), (0, 2, 0))), quad((0, 0, 0.5), (0.25, 0, 0), (0, 0.25, 0))])
+    mat = Material("grey", reflectance=np.full(3, 0.6), twosided=True)
+    return make_scene(tris, [mat], [0] * 4, point_lights=base.point_lights, camera=base.camera, max_depth=2)
+
+
+def test_insertion_adds_records_near_the_shadow_boundary():
+    scene = shadow_plane(res=48)
+    r = aic_cl.render(scene, method="aic", vpls=8, cache_points=160, spp=1, seed=2)
+    rec = r.records
+    assert len(rec) == 160 and r.stats["cache_points_used"] == 160          # the budget, exactly
+    assert rec.inserted.sum() == r.stats["aic_inserted"] > 0
+    assert not rec.inserted[: r.stats["aic_initial"]].any()                 # initial first, then only additions
+    assert len(np.unique(rec.index)) == len(rec)                            # no record twice
+    p = rec.receivers.position.astype(np.float64)
+    on_floor = p[:, 2] < 0.1
+    # distance to the shadow's boundary, the square |x|, |y| = 0.5 on the floor
+    q = np.abs(p[:, :2])
+    inside = (q < 0.5).all(axis=1)
+    dist = np.where(inside, 0.5 - q.max(axis=1), np.linalg.norm(np.maximum(q - 0.5, 0), axis=1))
+    d_ins = dist[on_floor & rec.inserted].mean()
+    d_init = dist[on_floor & ~rec.inserted].mean()
+    assert d_ins < 0.6 * d_init, (d_ins, d_init)
+
+
+@pytest.mark.parametrize("method", ["aic", "aic-insert-only", "aic-weights-only"])
+def test_aic_methods_are_unbiased(method):
+    """As for ic (tests/test_methods.py): 16 renders of 16 spp, z-test per 4x4 block (|z| < 4.5)."""
+    scene = occluded_scene(res=16)
+    ref = aic_cl.render(scene, vpls=400).image
+    imgs = np.stack([aic_cl.render(scene, method=method, vpls=400, cache_points=24, spp=16, seed=s).image
+                     for s in range(16)])
+    blocks = imgs.reshape(16, 4, 4, 4, 4, 3).mean(axis=(2, 4))
+    ref_b = ref.reshape(4, 4, 4, 4, 3).mean(axis=(1, 3))
+    se = blocks.std(axis=0, ddof=1) / np.sqrt(len(imgs))
+    lit = se > 1e-6 * ref.max()
+    z = (blocks.mean(axis=0) - ref_b)[lit] / se[lit]
+    assert lit.sum() >= 30 and np.abs(z).max() < 4.5, np.abs(z).max()
+
+
+def test_aic_uses_the_same_budget_as_ic():
+    scene = occluded_scene(res=24)
+    a = aic_cl.render(scene, method="aic", vpls=200, cache_points=50, spp=1)
+    i = aic_cl.render(scene, method="ic", vpls=200, cache_points=50, spp=1)
+    assert a.stats["cache_points_used"] == i.stats["cache_points_used"] == 50
+    assert a.stats["rays"]["cache"] <= i.stats["rays"]["cache"] * 1.5  # contributions once per record
+
+# }}}
