@@ -144,15 +144,25 @@ class Tracer:
         """(n,) bool: whether the segment from offset point ``a`` to offset point ``b`` is free.
 
         Both ends are already pushed off their surfaces (``ray_origin`` / ``ray_target``);
-        the ray stops ``eps`` short of ``b``.  Coincident ends count as visible.
+        the ray stops ``eps`` short of ``b``.  Ends closer than ``eps`` count as visible.
+        The rays are built chunk by chunk on the worker threads, next to their tracing.
         """
-        a = np.asarray(a, np.float32)
-        d = np.asarray(b, np.float32) - a
-        dist = np.sqrt(np.einsum("ij,ij->i", d, d))
-        ok = dist > self.eps
-        inv = np.where(ok, 1.0 / np.where(ok, dist, 1.0), 0.0).astype(np.float32)
-        vis = np.ones(a.shape[0], bool)
-        if ok.any():
-            idx = np.flatnonzero(ok) if not ok.all() else slice(None)
-            vis[idx] = ~self.occluded(a[idx], d[idx] * inv[idx, None], dist[idx] - self.eps, kind)
+        a = _buf(a)
+        b = _buf(b)
+        n = a.shape[0]
+        vis = np.empty(n, bool)
+        eps = np.float32(self.eps)
+
+        def run(s):
+            d = b[s] - a[s]
+            dist = np.sqrt(np.einsum("ij,ij->i", d, d))
+            ok = dist > eps
+            d /= np.where(ok, dist, np.float32(1))[:, None]
+            hit = self._scene.run(a[s], d, dists=np.where(ok, dist - eps, np.float32(0)), query="OCCLUDED")
+            vis[s] = (hit == -1) | ~ok
+
+        if n:
+            self._map(run, n)
+        with self._lock:
+            self.rays[kind] = self.rays.get(kind, 0) + n
         return vis

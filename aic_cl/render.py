@@ -32,7 +32,7 @@ from .settings import RenderSettings
 from .surface import SurfaceCache, shading_points
 from .vpl import light_table, trace_vpls
 
-__all__ = ["render", "RenderResult", "RenderJob"]
+__all__ = ["render", "start_job", "RenderResult", "RenderJob"]
 
 
 @dataclass(frozen=True, repr=False)
@@ -59,6 +59,7 @@ class RenderJob:
     tracer: Tracer
     queue: object
     receivers: object = None
+    emitted: np.ndarray | None = None
     vpls: VPLs | None = None
     device_vpls: DeviceVPLs | None = None
     stages: dict = field(default_factory=dict)
@@ -145,6 +146,35 @@ def scene_features(scene: Scene, vpls: VPLs | None, clamp: Clamp, flags=()) -> d
     return feats
 
 
+def start_job(scene: Scene, settings: RenderSettings) -> RenderJob:
+    """Resolve the settings against the scene and run the stages every method shares:
+    the BVH, the camera's shading points and the VPLs.  The caller closes ``job.tracer``."""
+    t_start = time.perf_counter()
+    s = settings.resolve(scene)
+    if (s.width, s.height) != (scene.camera.width, scene.camera.height):
+        scene = scene.replace(camera=scene.camera.with_resolution(s.width, s.height))
+    clamp = Clamp(s.clamp_mode, s.clamp or 0.0)
+    cache = SurfaceCache(scene)
+    has_vpls = scene.max_depth < 0 or scene.max_depth >= 2  # max_depth 0, 1: no light paths
+    if has_vpls:
+        light_table(scene, cache)  # fails early on lights without power
+    job = RenderJob(scene=scene, settings=s, clamp=clamp, tracer=None, queue=opencl.get_queue(opencl.get_context()),
+                    t_start=t_start)
+    with job.stage("bvh"):
+        job.tracer = Tracer(scene.positions, scene.triangles, threads=s.threads)
+    try:
+        with job.stage("shading_points"):
+            job.receivers, job.emitted = shading_points(scene, job.tracer, cache)
+        if has_vpls:
+            with job.stage("vpls"):
+                job.vpls = trace_vpls(scene, job.tracer, s.vpls, seed=s.vpl_seed, cache=cache)
+                job.device_vpls = DeviceVPLs(job.queue, job.vpls, clamp)
+    except BaseException:
+        job.tracer.close()
+        raise
+    return job
+
+
 def render(scene: Scene, method: str = "reference", settings: RenderSettings | None = None, **overrides) -> RenderResult:
     """Render ``scene`` with ``method``.
 
@@ -161,37 +191,21 @@ def render(scene: Scene, method: str = "reference", settings: RenderSettings | N
     """
     settings = (settings or RenderSettings()).replace(**overrides) if overrides else (settings or RenderSettings())
     meth = get_method(method)
-    s = settings.resolve(scene)
-    if (s.width, s.height) != (scene.camera.width, scene.camera.height):
-        scene = scene.replace(camera=scene.camera.with_resolution(s.width, s.height))
-    clamp = Clamp(s.clamp_mode, s.clamp or 0.0)
-    if scene.max_depth < 0 or scene.max_depth >= 2:
-        light_table(scene, SurfaceCache(scene))  # fails early on lights without power
-
-    t_start = time.perf_counter()
-    ctx = opencl.get_context()
-    job = RenderJob(scene=scene, settings=s, clamp=clamp, tracer=None, queue=opencl.get_queue(ctx), t_start=t_start)
-    with job.stage("bvh"):
-        job.tracer = Tracer(scene.positions, scene.triangles, threads=s.threads)
-        cache = SurfaceCache(scene)
+    job = start_job(scene, settings)
+    scene, s = job.scene, job.settings
     try:
-        with job.stage("shading_points"):
-            job.receivers, emitted = shading_points(scene, job.tracer, cache)
-        direct_or_more = scene.max_depth < 0 or scene.max_depth >= 2
-        if direct_or_more:
-            with job.stage("vpls"):
-                job.vpls = trace_vpls(scene, job.tracer, s.vpls, seed=s.vpl_seed, cache=cache)
-                job.device_vpls = DeviceVPLs(job.queue, job.vpls, clamp)
+        if job.vpls is not None:
             radiance = meth.run(job)
         else:
             radiance = np.zeros((len(job.receivers), 3), np.float32)
         with job.stage("film"):
-            pixels = emitted if scene.max_depth != 0 else np.zeros_like(emitted)
+            pixels = job.emitted if scene.max_depth != 0 else np.zeros_like(job.emitted)
             pixels[job.receivers.pixel] += radiance
             image = pixels.reshape(s.height, s.width, 3).astype(np.float32)
         rays = dict(job.tracer.rays)
     finally:
         job.tracer.close()
+    t_start, clamp = job.t_start, job.clamp
     elapsed = time.perf_counter() - t_start
 
     stats = {

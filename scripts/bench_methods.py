@@ -1,13 +1,19 @@
 #!/usr/bin/env python
 """RMSE against the all-VPL reference, and wall time per stage, for the sampled methods.
 
-    python scripts/bench_methods.py [--scenes cornell-box,two-rooms] [--res 128x128]
-                                    [--spp 1,2,4,8,16,32] [--seeds 2] [--methods uniform,ic]
+    python scripts/bench_methods.py [--scenes cornell-box,two-rooms] [--res 256x256]
+        [--methods uniform,ic,aic,aic-insert-only,aic-weights-only]
+        [--spp 4,16,64] [--budgets 1,2,4] [--seeds 3] [--vpls N] [--cache-points N]
 
-For each scene: the reference (every VPL), then every method at every spp over a few
-seeds; prints RMSE (mean over seeds), total seconds and the split cache generation /
-rendering, and the equal-time ratio RMSE(method) / RMSE(uniform) at uniform's times,
-interpolated on the log-log RMSE-time curve of each method (measured in the same run).
+For each scene, the reference (every VPL) first, then:
+
+1. at every ``--spp``: each method's RMSE (mean and spread over seeds), total seconds and
+   the split cache generation / rendering, and the slowest stages;
+2. at every ``--budgets`` wall time (seconds, cache generation included): each method
+   rendered with ``time_budget`` -- the equal-time comparison -- with the spp it reached
+   and the ratios RMSE(method) / RMSE(ic) and RMSE(method) / RMSE(uniform).
+
+Kernels are built once before anything is timed, so compile time is not counted.
 """
 
 from __future__ import annotations
@@ -20,7 +26,8 @@ import numpy as np
 
 import aic_cl
 
-CACHE_STAGES = ("cache_points", "cache_contributions", "cache_shadow_rays", "cache_distributions", "lookup")
+CACHE_STAGES = ("cache_points", "cache_clusters", "cache_contributions", "cache_shadow_rays", "cache_insertion",
+                "cache_distributions", "lookup", "weights")
 
 
 def scene_path(name: str) -> str:
@@ -34,56 +41,67 @@ def rmse(a, b) -> float:
     return float(np.sqrt(np.mean((np.asarray(a, np.float64) - b) ** 2)))
 
 
-def loglog_at(times, errs, t):
-    """RMSE of a curve at time t, by log-log interpolation (clamped to the measured range)."""
-    lt, le = np.log(times), np.log(errs)
-    order = np.argsort(lt)
-    return float(np.exp(np.interp(np.log(t), lt[order], le[order])))
+def cache_seconds(stats) -> float:
+    return sum(v for k, v in stats["stages"].items() if k in CACHE_STAGES)
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--scenes", default="cornell-box,two-rooms")
-    ap.add_argument("--res", default="128x128")
+    ap.add_argument("--res", default="256x256")
     ap.add_argument("--vpls", type=int, default=None)
     ap.add_argument("--cache-points", type=int, default=None)
-    ap.add_argument("--spp", default="1,2,4,8,16,32")
-    ap.add_argument("--seeds", type=int, default=2)
-    ap.add_argument("--methods", default="uniform,ic")
+    ap.add_argument("--spp", default="4,16,64")
+    ap.add_argument("--budgets", default="1,2,4")
+    ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--methods", default="uniform,ic,aic,aic-insert-only,aic-weights-only")
     args = ap.parse_args(argv)
     w, h = (int(x) for x in args.res.lower().split("x"))
-    spps = [int(x) for x in args.spp.split(",")]
+    spps = [int(x) for x in args.spp.split(",") if x]
+    budgets = [float(x) for x in args.budgets.split(",") if x]
     methods = args.methods.split(",")
+    seeds = range(args.seeds)
 
     for name in args.scenes.split(","):
         scene = aic_cl.load_scene(scene_path(name))
         common = dict(width=w, height=h, vpls=args.vpls, cache_points=args.cache_points)
         ref = aic_cl.render(scene, **common)
         st = ref.stats
-        print(f"\n## {name}: {w}x{h}, {st['vpls']} VPLs, {st['triangles']} triangles; reference {st['time_s']:.2f} s "
-              f"({sum(st['rays'].values()):,} rays)")
-        print(f"{'method':>10} {'spp':>5} {'RMSE':>10} {'total s':>8} {'cache s':>8} {'render s':>8}  stages")
-        curves = {}
-        for m in methods:
-            pts = []
-            for spp in spps:
-                runs = [aic_cl.render(scene, method=m, spp=spp, seed=s, **common) for s in range(args.seeds)]
-                e = np.mean([rmse(r.image, ref.image) for r in runs])
-                t = np.mean([r.stats["time_s"] for r in runs])
-                stages = {k: np.mean([r.stats["stages"].get(k, 0.0) for r in runs]) for k in runs[0].stats["stages"]}
-                cache = sum(v for k, v in stages.items() if k in CACHE_STAGES)
-                pts.append((t, e))
-                top = ", ".join(f"{k} {v:.2f}" for k, v in sorted(stages.items(), key=lambda kv: -kv[1])[:4])
-                print(f"{m:>10} {spp:>5} {e:>10.5f} {t:>8.2f} {cache:>8.2f} {t - cache:>8.2f}  {top}")
-            curves[m] = np.array(pts)
-        if "uniform" in curves:
-            base = curves["uniform"]
-            print("\nequal-time RMSE ratio against uniform (at uniform's times; clamped to each curve's range):")
+        for m in methods:  # build every kernel variant before timing
+            aic_cl.render(scene, method=m, spp=1, **{**common, "width": 16, "height": 16})
+        n_cache = aic_cl.RenderSettings(**common).resolve(scene).cache_points
+        print(f"\n## {name}: {w}x{h}, {st['vpls']} VPLs, {n_cache} cache points, {st['triangles']} triangles; "
+              f"reference {st['time_s']:.2f} s ({sum(st['rays'].values()):,} rays)")
+
+        if spps:
+            print(f"\n{'method':>17} {'spp':>5} {'RMSE':>9} {'+-':>8} {'total s':>8} {'cache s':>8} {'render s':>8}  "
+                  "slowest stages")
             for m in methods:
-                if m == "uniform":
-                    continue
-                ratios = [loglog_at(curves[m][:, 0], curves[m][:, 1], t) / e for t, e in base]
-                print(f"  {m}: " + "  ".join(f"{t:.2f}s: {r:.3f}" for (t, _), r in zip(base, ratios)))
+                for spp in spps:
+                    runs = [aic_cl.render(scene, method=m, spp=spp, seed=s, **common) for s in seeds]
+                    e = np.array([rmse(r.image, ref.image) for r in runs])
+                    t = np.mean([r.stats["time_s"] for r in runs])
+                    c = np.mean([cache_seconds(r.stats) for r in runs])
+                    stages = {k: np.mean([r.stats["stages"].get(k, 0.0) for r in runs]) for k in runs[0].stats["stages"]}
+                    top = ", ".join(f"{k} {v:.2f}" for k, v in sorted(stages.items(), key=lambda kv: -kv[1])[:3])
+                    print(f"{m:>17} {spp:>5} {e.mean():>9.5f} {e.std():>8.5f} {t:>8.2f} {c:>8.2f} {t - c:>8.2f}  {top}")
+
+        if budgets:
+            print(f"\nequal time (time_budget, cache generation included), mean over {args.seeds} seeds:")
+            print(f"{'method':>17} {'budget s':>8} {'RMSE':>9} {'+-':>8} {'spp':>6} {'cache s':>8} {'/ ic':>7} "
+                  f"{'/ uniform':>9}")
+            for b in budgets:
+                res = {}
+                for m in methods:
+                    runs = [aic_cl.render(scene, method=m, time_budget=b, seed=s, **common) for s in seeds]
+                    e = np.array([rmse(r.image, ref.image) for r in runs])
+                    res[m] = (e, np.mean([r.stats["spp"] for r in runs]), np.mean([cache_seconds(r.stats) for r in runs]),
+                              np.mean([r.stats["time_s"] for r in runs]))
+                for m, (e, spp, c, t) in res.items():
+                    vs_ic = e.mean() / res["ic"][0].mean() if "ic" in res else float("nan")
+                    vs_un = e.mean() / res["uniform"][0].mean() if "uniform" in res else float("nan")
+                    print(f"{m:>17} {b:>8.2f} {e.mean():>9.5f} {e.std():>8.5f} {spp:>6.0f} {c:>8.2f} {vs_ic:>7.3f} "
+                          f"{vs_un:>9.3f}   (wall {t:.2f} s)")
     return 0
 
 

@@ -22,30 +22,23 @@ import time
 import numpy as np
 
 import aic_cl
-from aic_cl.contrib import DeviceVPLs, contrib_lum
+from aic_cl.contrib import contrib_lum
 from aic_cl.embree import Tracer
-from aic_cl.opencl import get_queue
-from aic_cl.points import Clamp
+from aic_cl.render import start_job
 from aic_cl.settings import RenderSettings
-from aic_cl.surface import SurfaceCache, shading_points
-from aic_cl.vpl import trace_vpls
 
 
 def shadow_rays(scene, n_rays, vpls_count):
     """Origins, unit directions and lengths of the reference's first ``n_rays`` shadow rays."""
-    tracer = Tracer(scene.positions, scene.triangles)
-    cache = SurfaceCache(scene)
-    rec, _ = shading_points(scene, tracer, cache)
-    vpls = trace_vpls(scene, tracer, vpls_count, cache=cache)
-    s = RenderSettings().resolve(scene)
-    dv = DeviceVPLs(get_queue(), vpls, Clamp(s.clamp_mode, s.clamp))
+    job = start_job(scene, RenderSettings(vpls=vpls_count))
+    rec, vpls, dv, tracer = job.receivers, job.vpls, job.device_vpls, job.tracer
     rng = np.random.default_rng(0)
     a_list, b_list, have = [], [], 0
     order = rng.permutation(len(rec))
     step = max(1, (1 << 20) // len(vpls))
     for s0 in range(0, len(rec), step):
         tile = rec.take(order[s0:s0 + step])
-        ii, jj = np.nonzero(contrib_lum(get_queue(), tile, dv) > 0)
+        ii, jj = np.nonzero(contrib_lum(job.queue, tile, dv) > 0)
         a_list.append(tile.ray_origin[ii])
         b_list.append(vpls.ray_target[jj])
         have += ii.size
@@ -56,7 +49,7 @@ def shadow_rays(scene, n_rays, vpls_count):
     d = b - a
     dist = np.linalg.norm(d, axis=1)
     tracer.close()
-    return tracer, a, b, np.ascontiguousarray(d / dist[:, None], np.float32), (dist - tracer.eps).astype(np.float32)
+    return a, b, np.ascontiguousarray(d / dist[:, None], np.float32), (dist - tracer.eps).astype(np.float32)
 
 
 def best_of(fn, repeat=3):
@@ -81,7 +74,7 @@ def main(argv=None):
     vpls = args.vpls or RenderSettings().resolve(scene).vpls
     print(f"scene {path}: {scene.triangle_count} triangles, {vpls} VPLs, {os.cpu_count()} cores")
 
-    tracer_ref, a, b, d, far = shadow_rays(scene, args.rays, vpls)
+    a, b, d, far = shadow_rays(scene, args.rays, vpls)
     n = len(a)
     from embreex import rtcore_scene
     from embreex.mesh_construction import TriangleMesh

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from aic_cl.scene import Camera, Material, PointLight, Scene
+from aic_cl.scene import Camera, Material, PointLight, Scene  # noqa: F401 (re-exported for tests)
 
 
 def lookat(origin, target, up):
@@ -69,3 +69,18 @@ def closed_box(albedo=0.5, radiance=1.0, max_depth=-1, res=32):
     cam = Camera(lookat((0, 0, 0), (0, 0, 1), (0, 1, 0)), fov_x=90.0, width=res, height=res, near=1e-3)
     return make_scene(faces, [mat], [0] * len(faces), tri_emission=np.full((len(faces), 3), radiance),
                       camera=cam, max_depth=max_depth)
+
+
+def occluded_scene(res=16, max_depth=3):
+    """A floor under a square area light with a floating square between them: a hard shadow
+    and its penumbra on the floor, one bounce of indirect light."""
+    floor = quad((0, 0, 0), (2, 0, 0), (0, 2, 0))
+    blocker = quad((0.3, 0, 0.6), (0.35, 0, 0), (0, 0.35, 0))
+    wall = quad((-2, 0, 1), (0, 0, 1), (0, 2, 0))  # facing +x: bounces light back
+    light = quad((0, 0, 1.6), (0, 0.3, 0), (0.3, 0, 0))  # front side -z
+    tris = np.concatenate([floor, blocker, wall, light])
+    mats = [Material("grey", reflectance=np.full(3, 0.7), twosided=True), Material("light", reflectance=np.zeros(3))]
+    em = np.zeros((8, 3))
+    em[6:] = (8.0, 8.0, 8.0)
+    cam = Camera(lookat((0.5, -2.2, 2.2), (0, 0, 0.3), (0, 0, 1)), fov_x=60.0, width=res, height=res)
+    return make_scene(tris, mats, [0, 0, 0, 0, 0, 0, 1, 1], tri_emission=em, camera=cam, max_depth=max_depth)

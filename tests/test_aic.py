@@ -1,4 +1,6 @@
-"""Adaptive importance caching: clustering, insertion, Clarberg weights (kernel = twin), unbiasedness."""
+"""Adaptive importance caching: clustering, insertion, Clarberg weights (kernel = twin).
+
+Unbiasedness of aic and its ablations is tested with the other sampled methods in test_methods.py."""
 
 import math
 
@@ -14,8 +16,7 @@ from aic_cl.cache.weights import (clarberg_weights, clarberg_weights_np, interpo
 from aic_cl.points import Receivers
 from aic_cl.scene import Material
 
-from _scenes import make_scene, plane_with_point_light, quad
-from test_methods import occluded_scene
+from _scenes import make_scene, occluded_scene, plane_with_point_light, quad
 
 
 def _unit(a):
@@ -145,21 +146,6 @@ def test_insertion_adds_records_near_the_shadow_boundary():
     d_ins = dist[on_floor & rec.inserted].mean()
     d_init = dist[on_floor & ~rec.inserted].mean()
     assert d_ins < 0.6 * d_init, (d_ins, d_init)
-
-
-@pytest.mark.parametrize("method", ["aic", "aic-insert-only", "aic-weights-only"])
-def test_aic_methods_are_unbiased(method):
-    """As for ic (tests/test_methods.py): 16 renders of 16 spp, z-test per 4x4 block (|z| < 4.5)."""
-    scene = occluded_scene(res=16)
-    ref = aic_cl.render(scene, vpls=400).image
-    imgs = np.stack([aic_cl.render(scene, method=method, vpls=400, cache_points=24, spp=16, seed=s).image
-                     for s in range(16)])
-    blocks = imgs.reshape(16, 4, 4, 4, 4, 3).mean(axis=(2, 4))
-    ref_b = ref.reshape(4, 4, 4, 4, 3).mean(axis=(1, 3))
-    se = blocks.std(axis=0, ddof=1) / np.sqrt(len(imgs))
-    lit = se > 1e-6 * ref.max()
-    z = (blocks.mean(axis=0) - ref_b)[lit] / se[lit]
-    assert lit.sum() >= 30 and np.abs(z).max() < 4.5, np.abs(z).max()
 
 
 def test_aic_uses_the_same_budget_as_ic():

@@ -1,34 +1,16 @@
 """Sampled methods: the registry, the sampling kernel against its twin, MIS structure, unbiasedness."""
 
 import numpy as np
-import pyopencl as cl
 import pytest
 
 import aic_cl
-from aic_cl import opencl
 from aic_cl.errors import SettingsError
 from aic_cl.methods import get_method, method_names
-from aic_cl.render import RenderJob
+from aic_cl.render import start_job
 from aic_cl.sample import DeviceMixture, DeviceReceivers, mixture_np, sample_vpls, sample_vpls_np
 from aic_cl.settings import RenderSettings
 
-from _scenes import Material, lookat, make_scene, quad
-from aic_cl.scene import Camera
-
-
-def occluded_scene(res=16, max_depth=3):
-    """A floor under a square area light with a floating square between them: a hard shadow
-    and its penumbra on the floor, one bounce of indirect light."""
-    floor = quad((0, 0, 0), (2, 0, 0), (0, 2, 0))
-    blocker = quad((0.3, 0, 0.6), (0.35, 0, 0), (0, 0.35, 0))
-    wall = quad((-2, 0, 1), (0, 0, 1), (0, 2, 0))  # facing +x: bounces light back
-    light = quad((0, 0, 1.6), (0, 0.3, 0), (0.3, 0, 0))  # front side -z
-    tris = np.concatenate([floor, blocker, wall, light])
-    mats = [Material("grey", reflectance=np.full(3, 0.7), twosided=True), Material("light", reflectance=np.zeros(3))]
-    em = np.zeros((8, 3))
-    em[6:] = (8.0, 8.0, 8.0)
-    cam = Camera(lookat((0.5, -2.2, 2.2), (0, 0, 0.3), (0, 0, 1)), fov_x=60.0, width=res, height=res)
-    return make_scene(tris, mats, [0, 0, 0, 0, 0, 0, 1, 1], tri_emission=em, camera=cam, max_depth=max_depth)
+from _scenes import occluded_scene
 
 
 def test_registry_and_unknown_method():
@@ -39,29 +21,14 @@ def test_registry_and_unknown_method():
 
 @pytest.fixture(scope="module")
 def prepared():
-    """An ic Mixture for the occluded scene, built through the real stages."""
+    """ic Mixtures (alpha-max and balance) for the occluded scene, built through the real stages."""
     scene = occluded_scene(res=12)
-    res = {}
-    from aic_cl import render as R
-    # run a tiny render to get the job's pieces: receivers, VPLs, tracer, mixture
-    s = RenderSettings(vpls=300, cache_points=20, spp=1).resolve(scene)
-    from aic_cl.embree import Tracer
-    from aic_cl.points import Clamp
-    from aic_cl.surface import SurfaceCache, shading_points
-    from aic_cl.vpl import trace_vpls
-    from aic_cl.contrib import DeviceVPLs
-    q = opencl.get_queue()
-    tracer = Tracer(scene.positions, scene.triangles)
-    cache = SurfaceCache(scene)
-    job = RenderJob(scene=scene, settings=s, clamp=Clamp(s.clamp_mode, s.clamp), tracer=tracer, queue=q)
-    job.receivers, _ = shading_points(scene, tracer, cache)
-    job.vpls = trace_vpls(scene, tracer, s.vpls, cache=cache)
-    job.device_vpls = DeviceVPLs(q, job.vpls, job.clamp)
-    for bal in (False, True):
-        mix = get_method("ic").prepare(job.__class__(**{**job.__dict__, "settings": s.replace(mis="balance" if bal else "alpha-max")}))
-        res[bal] = mix
-    yield job, res
-    tracer.close()
+    base = RenderSettings(vpls=300, cache_points=20, spp=1)
+    jobs = {bal: start_job(scene, base.replace(mis="balance" if bal else "alpha-max")) for bal in (False, True)}
+    mixes = {bal: get_method("ic").prepare(job) for bal, job in jobs.items()}
+    yield jobs[False], mixes
+    for job in jobs.values():
+        job.tracer.close()
 
 
 @pytest.mark.parametrize("balance", [False, True])
@@ -103,7 +70,7 @@ def test_mis_weights_sum_to_one_and_estimator_is_exact_in_expectation(prepared, 
         assert expect == pytest.approx(lum[i].sum(), rel=1e-9)
 
 
-@pytest.mark.parametrize("method", ["uniform", "ic"])
+@pytest.mark.parametrize("method", ["uniform", "ic", "aic", "aic-insert-only", "aic-weights-only"])
 def test_sampled_methods_are_unbiased(method):
     """The mean of 16 independent 16-spp renders matches the reference.
 
