@@ -1,0 +1,180 @@
+"""Scenes built to break the renderer: singular geometry, degenerate input, extreme scales.
+
+Every case is rendered with the reference and every sampled method; each image must be
+finite and non-negative.  Selected cases also check unbiasedness against the reference,
+scale invariance, and that the image does not depend on how work is tiled (bitwise).
+"""
+
+import numpy as np
+import pytest
+
+import aic_cl
+from aic_cl.scene import Camera, Material, PointLight
+
+from _scenes import closed_box, lookat, make_scene, occluded_scene, quad
+
+METHODS = ["reference", "uniform", "ic", "aic"]
+GREY = Material("grey", reflectance=np.full(3, 0.7), twosided=True)
+DARK = Material("dark", reflectance=np.zeros(3))
+
+
+def _cam(origin, target, res=16, fov=60.0, up=(0, 0, 1)):
+    return Camera(lookat(origin, target, up), fov_x=fov, width=res, height=res, near=1e-4)
+
+
+def light_on_surface():
+    """A point light lying exactly on the floor, and one a hair above it."""
+    floor = quad((0, 0, 0), (2, 0, 0), (0, 2, 0))
+    wall = quad((-1, 0, 1), (0, 0, 1), (0, 2, 0))
+    lights = [PointLight((0.3, 0.0, 0.0), (5, 5, 5)), PointLight((-0.3, 0.2, 1e-7), (5, 5, 5))]
+    return make_scene(np.concatenate([floor, wall]), [GREY], [0] * 4, point_lights=lights,
+                      camera=_cam((1.5, -2, 1.5), (0, 0, 0.3)), max_depth=3)
+
+
+def light_in_crease():
+    """A small area light tucked into the 90-degree crease between floor and wall."""
+    floor = quad((0, 0, 0), (2, 0, 0), (0, 2, 0))
+    wall = quad((-1, 0, 1), (0, 0, 1), (0, 2, 0))  # the plane x = -1, facing +x
+    light = quad((-0.999, 0, 0.02), (0, 0.1, 0), (0, 0, 0.01))  # facing +x, 1 mm off the wall
+    em = np.zeros((6, 3))
+    em[4:] = 50.0
+    return make_scene(np.concatenate([floor, wall, light]), [GREY, DARK], [0, 0, 0, 0, 1, 1], tri_emission=em,
+                      camera=_cam((1.5, -1.5, 1.2), (-1, 0, 0)), max_depth=4)
+
+
+def grazing_light():
+    """A wide light almost edge-on to the floor, far away: light at grazing incidence."""
+    floor = quad((0, 0, 0), (3, 0, 0), (0, 3, 0))
+    light = quad((-50, 0, 0.3), (0, 2, 0), (0, 0, 0.25))  # faces +x, 50 units away, 0.3 above
+    em = np.zeros((4, 3))
+    em[2:] = 2000.0
+    return make_scene(np.concatenate([floor, light]), [GREY, DARK], [0, 0, 1, 1], tri_emission=em,
+                      camera=_cam((0, -3, 2), (0, 0, 0)), max_depth=3)
+
+
+def occluded_cache_points():
+    """Cache points in a region where every VPL is hidden (a closed lid over part of the floor),
+    next to lit receivers: their rows of F are all zero."""
+    floor = quad((0, 0, 0), (2, 0, 0), (0, 2, 0))
+    lid = quad((-1, 0, 0.05), (1, 0, 0), (0, 2, 0))  # covers x < 0, just above the floor
+    light = quad((0.5, 0, 2), (0, 0.3, 0), (0.3, 0, 0))
+    em = np.zeros((6, 3))
+    em[4:] = 20.0
+    return make_scene(np.concatenate([floor, lid, light]), [GREY, DARK], [0, 0, 0, 0, 1, 1], tri_emission=em,
+                      camera=_cam((0.2, -2.5, 2.5), (0, 0, 0)), max_depth=2)
+
+
+def thin_wall():
+    """Two rooms split by a wall 1e-3 thick: cache points on the far side are near in space."""
+    floor = quad((0, 0, 0), (2, 0, 0), (0, 2, 0))
+    w1 = quad((0, 0, 0.5), (0, 2, 0), (0, 0, 0.5))
+    w2 = quad((0.001, 0, 0.5), (0, 0, 0.5), (0, 2, 0))
+    light = quad((-1, 0, 0.9), (0, 0.2, 0), (0.2, 0, 0))  # in the room x < 0 only
+    em = np.zeros((8, 3))
+    em[6:] = 30.0
+    return make_scene(np.concatenate([floor, w1, w2, light]), [GREY, DARK], [0] * 6 + [1, 1], tri_emission=em,
+                      camera=_cam((0, -0.2, 2.5), (0, 0.2, 0), up=(0, 1, 0), fov=90.0), max_depth=3)
+
+
+def degenerate_triangles():
+    """Zero-area, sliver and coincident triangles, some of them emissive."""
+    base = occluded_scene(res=16)
+    tri = base.positions[base.triangles].astype(np.float64)
+    zero = np.array([[[0, 0, 0.2], [0.5, 0, 0.2], [1.0, 0, 0.2]], [[0.1, 0.1, 0.3]] * 3])   # collinear, point
+    sliver = np.array([[[-1, -1, 0.01], [1, 1, 0.01], [1, 1 + 1e-6, 0.01]]])
+    coincident = tri[:2] + 0.0  # the floor again, same place
+    tris = np.concatenate([tri, zero, sliver, coincident])
+    mat = np.concatenate([base.tri_material, [0, 0, 0, 0, 0]])
+    em = np.concatenate([base.tri_emission, [[5, 5, 5], [0, 0, 0], [0, 0, 0], [0, 0, 0], [0, 0, 0]]])
+    return make_scene(tris, base.materials, mat, tri_emission=em, camera=base.camera, max_depth=3)
+
+
+def camera_inside_geometry():
+    """The camera inside a closed, unlit box standing in a lit room: it sees only the inside."""
+    room = occluded_scene(res=16)
+    box = closed_box(res=16)
+    tris = np.concatenate([room.positions[room.triangles], box.positions[box.triangles] * 0.2 + [0.3, 0, 0.3]])
+    mat = np.concatenate([room.tri_material, np.zeros(box.triangle_count, np.int32)])
+    em = np.concatenate([room.tri_emission, np.zeros((box.triangle_count, 3))])
+    cam = _cam((0.3, 0, 0.3), (0.3, 1, 0.3))
+    return make_scene(tris, room.materials, mat, tri_emission=em, camera=cam, max_depth=3)
+
+
+CASES = {f.__name__: f for f in (light_on_surface, light_in_crease, grazing_light, occluded_cache_points, thin_wall,
+                                 degenerate_triangles, camera_inside_geometry)}
+
+
+def _render(scene, method, **kw):
+    kw.setdefault("vpls", 300)
+    if method != "reference":
+        kw.setdefault("cache_points", 24)
+        kw.setdefault("spp", 4)
+    return aic_cl.render(scene, method=method, **kw)
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+@pytest.mark.parametrize("method", METHODS)
+def test_images_are_finite_and_non_negative(case, method):
+    img = _render(CASES[case](), method).image
+    assert np.isfinite(img).all(), f"{case}/{method}: NaN or Inf pixels"
+    assert img.min() >= 0, f"{case}/{method}: negative radiance {img.min()}"
+    if case != "camera_inside_geometry":
+        assert img.mean() > 0, f"{case}/{method}: black image"
+
+
+def test_camera_inside_a_closed_box_sees_black():
+    img = _render(camera_inside_geometry(), "reference").image
+    assert img.max() == 0
+
+
+@pytest.mark.parametrize("case", ["light_in_crease", "occluded_cache_points", "thin_wall", "degenerate_triangles"])
+@pytest.mark.parametrize("method", ["ic", "aic"])
+def test_hard_cases_stay_unbiased(case, method):
+    """Mean of 12 renders at 8 spp against the reference: the image mean within 4 standard
+    errors of it (over the 12 renders), and no 4x4 block beyond |z| = 5."""
+    scene = CASES[case]()
+    ref = _render(scene, "reference").image
+    imgs = np.stack([_render(scene, method, spp=8, seed=s).image for s in range(12)])
+    means = imgs.mean(axis=(1, 2, 3))
+    assert abs(means.mean() - ref.mean()) <= 4 * means.std(ddof=1) / np.sqrt(len(imgs)) + 1e-7 * ref.mean()
+    blocks = imgs.reshape(12, 4, 4, 4, 4, 3).mean(axis=(2, 4))
+    ref_b = ref.reshape(4, 4, 4, 4, 3).mean(axis=(1, 3))
+    se = blocks.std(axis=0, ddof=1) / np.sqrt(len(imgs))
+    lit = se > 1e-6 * max(ref.max(), 1e-30)
+    assert np.all(np.abs(blocks.mean(axis=0) - ref_b)[lit] <= 5 * se[lit] + 1e-6 * ref_b[lit])
+
+
+@pytest.mark.parametrize("scale", [1e-3, 1e4])
+@pytest.mark.parametrize("method", ["reference", "ic"])
+def test_images_do_not_depend_on_the_scene_scale(scale, method):
+    """The same scene at 1e-3 and 1e4 times the size gives the same image (radiance is scale
+    free; the ray offsets and the geometry bound scale with the scene)."""
+    base = occluded_scene(res=16)
+    m = base.camera.to_world.copy()
+    m[:3, 3] *= scale
+    big = base.replace(positions=(base.positions.astype(np.float64) * scale).astype(np.float32),
+                       camera=Camera(m, base.camera.fov_x, 16, 16, near=base.camera.near * scale,
+                                     far=base.camera.far * scale))
+    a = _render(base, method, seed=1).image
+    b = _render(big, method, seed=1).image
+    # float32 positions at another scale round differently: a few pixels on edges may flip
+    close = np.abs(a - b) <= 1e-3 * np.maximum(a, b) + 1e-6 * a.max()
+    assert close.mean() > 0.97, close.mean()
+    assert abs(a.mean() - b.mean()) <= 0.01 * a.mean()
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_result_does_not_depend_on_tiling(method):
+    scene = occluded_cache_points()
+    a = _render(scene, method, seed=3).image
+    b = _render(scene, method, seed=3, tile_entries=97).image
+    assert np.array_equal(a, b)
+
+
+def test_hundred_thousand_vpls():
+    scene = occluded_scene(res=8)
+    ref = aic_cl.render(scene, vpls=100_000)
+    assert ref.stats["vpls"] == 100_000 and np.isfinite(ref.image).all()
+    ic = aic_cl.render(scene, method="ic", vpls=100_000, cache_points=8, spp=16)
+    assert np.isfinite(ic.image).all() and ic.image.min() >= 0
+    assert 0.5 < ic.image.mean() / ref.image.mean() < 1.5
