@@ -102,7 +102,8 @@ __kernel void contrib_bound_lum(POINT_ARGS, VPL_ARGS, __global const float *rest
     float r = rad[i];
     float g;
     if (dist <= r) {
-        // The VPL lies inside the region: only the distance floor bounds G
+        // The VPL lies inside the region: only the distance floor bounds G (the host passes
+        // r_floor2 >= 1e-30, aic_cl.contrib.bound_floor2)
         g = 1.0f / r_floor2;
     } else {
         // dist > r >= 0, so dist > 0 and the divisions are safe

@@ -90,7 +90,7 @@ __kernel void sample_vpls(
     if (!(csum > 0.0f))
         continue;  // no record at all: the caller gives such receivers a table of their own
 
-    // Pick a technique, a record, then a VPL by CDF search
+    // Pick a technique, a record, then a VPL by CDF search (csum > 0 from here on)
     float4 u = rng_uniform4(seed, pixel[i], base + (uint)s, 0u);
     int t = AIC_T - 1;
     float acc = 0.0f;

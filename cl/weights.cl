@@ -46,6 +46,7 @@ __kernel void clarberg_weights(const int n, __global const int *restrict rec,
         // atan2 of |n x n_k| and n . n_k: acos loses half the digits for nearly parallel normals
         const float3 nk = (float3)(cnx[r], cny[r], cnz[r]);
         const float theta = atan2(length(cross(nrm, nk)), dot(nrm, nk));
+        // inv_dmax = 1 / d_max with d_max > 0 (settings check); 1 + lambda dp >= 1 below
         const float dp = d * inv_dmax;
         const float wdt = (1.0f - theta * M_1_PI_F) * (1.0f - dp / (1.0f + lambda * dp));
         // 1 - w_floor > 0: w_floor = w(d_max, theta_max) < 1 for theta_max > 0 (checked on the host)

@@ -92,6 +92,11 @@ def test_clarberg_degenerate_cases(ctx_factory):
     # every weight zero (far and turned records): equal weights over the found ones
     w = clarberg_weights(queue, x, recs, np.array([[2, 3, -1]], np.int32), d_max=1.0)[0]
     np.testing.assert_allclose(w, [0.5, 0.5, 0.0])
+    # a zero-length normal (a hit on a degenerate triangle): finite weights that still sum to 1
+    z = Receivers([[0, 0, 0]], [[0, 0, 0]], [[0, 0, 0]], [[1, 1, 1]], [0])
+    wz = clarberg_weights(queue, z, recs, np.array([[0, 1, 3]], np.int32), d_max=1.0)[0]
+    assert np.all(np.isfinite(wz)) and wz.sum() == pytest.approx(1.0)
+    np.testing.assert_allclose(wz, clarberg_weights_np(z, recs, np.array([[0, 1, 3]]), d_max=1.0)[0], atol=1e-6)
     # the paper's constants: w(d_max, theta_max) with theta_max = pi / 6, lambda = 5
     assert w_floor() == pytest.approx((1 - 1 / 6) * (1 - 1 / 6))
     # weight falls with distance and with the normal angle
