@@ -106,11 +106,12 @@ def test_block_sizes(ctx_factory, method, block):
     _check_table(table, w)
 
 
-def test_weights_spanning_38_decades(ctx_factory):
+@pytest.mark.parametrize("n", [10**5, 10**6])
+def test_weights_spanning_38_decades(ctx_factory, n):
     queue = cl.CommandQueue(ctx_factory())
     rng = np.random.default_rng(38)
-    w = (10 ** rng.uniform(-30, 8, (1, 10**5))).astype(np.float32)
-    w[0, rng.permutation(10**5)[:3]] = [1e-30, 1e8, 1e-30]
+    w = (10 ** rng.uniform(-30, 8, (1, n))).astype(np.float32)
+    w[0, rng.permutation(n)[:3]] = [1e-30, 1e8, 1e-30]
     for method in ("rows", "blocks"):
         table = cdf.build_cdfs(queue, w, method=method)
         _check_table(table, w)
