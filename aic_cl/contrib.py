@@ -69,7 +69,7 @@ def contrib_lum(queue: cl.CommandQueue, pts: Receivers, dv: DeviceVPLs) -> np.nd
         keep, pargs = _point_args(queue, pts)
         k = opencl.kernel(queue.context, "contrib", "contrib_lum", dv.flags)
         k.set_args(*pargs, *dv.args(), out.data)
-        cl.enqueue_nd_range_kernel(queue, k, (m, n), None)
+        opencl.launch(queue, k, (m, n))
     return out.get()[: n * m].reshape(n, m)
 
 
@@ -85,7 +85,7 @@ def contrib_visible_sum(queue: cl.CommandQueue, pts: Receivers, dv: DeviceVPLs, 
     out = cla.empty(queue, (3 * n,), np.float32)
     k = opencl.kernel(queue.context, "contrib", "contrib_visible_sum", dv.flags)
     k.set_args(*pargs, *dv.args(), vis_d.data, out.data)
-    cl.enqueue_nd_range_kernel(queue, k, (n,), None)
+    opencl.launch(queue, k, (n,))
     return out.get().reshape(n, 3)
 
 
@@ -111,7 +111,7 @@ def contrib_bound_lum(queue: cl.CommandQueue, pts: Receivers, radius: np.ndarray
         rad = cla.to_device(queue, np.ascontiguousarray(radius, np.float32))
         k = opencl.kernel(queue.context, "contrib", "contrib_bound_lum", dv.flags)
         k.set_args(*pargs, *dv.args(), rad.data, np.float32(bound_floor2(dv.clamp, radius)), out.data)
-        cl.enqueue_nd_range_kernel(queue, k, (m, n), None)
+        opencl.launch(queue, k, (m, n))
     return out.get()[: n * m].reshape(n, m)
 
 

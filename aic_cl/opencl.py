@@ -19,7 +19,7 @@ import pyopencl as cl
 
 from .errors import AicError
 
-__all__ = ["cl_dir", "get_context", "get_queue", "build_program", "kernel", "flags_from_features"]
+__all__ = ["cl_dir", "get_context", "get_queue", "build_program", "kernel", "flags_from_features", "launch"]
 
 _POCL = "Portable Computing Language"
 _lock = threading.Lock()
@@ -110,3 +110,18 @@ def kernel(ctx: cl.Context, stem: str, name: str, flags: tuple[str, ...] = ()) -
         k = cl.Kernel(build_program(ctx, stem, flags), name)
         _kernels[key] = k
     return k
+
+
+def launch(queue: cl.CommandQueue, k: cl.Kernel, size: tuple[int, ...], local: tuple[int, ...] | None = None):
+    """Enqueue ``k`` over at least ``size`` work-items with a fixed work-group size.
+
+    The global size is rounded up to a multiple of ``local`` (kernels guard their bounds),
+    so every launch of a kernel has the same work-group size: PoCL compiles a kernel once
+    per work-group size, and letting it choose one per global size costs ~0.1 s of
+    compilation for every new size (measured: 100 ms for each new receiver count of
+    ``contrib_lum``, 3 ms once compiled).  Default: 64 along the first axis, 1 elsewhere.
+    """
+    if local is None:
+        local = (64,) + (1,) * (len(size) - 1)
+    glob = tuple(-(-int(n) // l) * l for n, l in zip(size, local))
+    return cl.enqueue_nd_range_kernel(queue, k, glob, local)

@@ -189,7 +189,7 @@ def render(scene: Scene, method: str = "reference", settings: RenderSettings | N
     -------
     RenderResult with ``.image`` (H, W, 3) float32 and ``.stats`` (see DESIGN.md)
     """
-    settings = (settings or RenderSettings()).replace(**overrides) if overrides else (settings or RenderSettings())
+    settings = (settings or RenderSettings()).replace(**overrides)
     meth = get_method(method)
     job = start_job(scene, settings)
     scene, s = job.scene, job.settings
@@ -205,8 +205,8 @@ def render(scene: Scene, method: str = "reference", settings: RenderSettings | N
         rays = dict(job.tracer.rays)
     finally:
         job.tracer.close()
-    t_start, clamp = job.t_start, job.clamp
-    elapsed = time.perf_counter() - t_start
+    clamp = job.clamp
+    elapsed = time.perf_counter() - job.t_start
 
     stats = {
         "method": meth.name,
@@ -230,7 +230,7 @@ def render(scene: Scene, method: str = "reference", settings: RenderSettings | N
         "version": __version__,
     }
     stats.update({k: v for k, v in job.extra.items() if k != "spp"})
-    if getattr(meth, "uses_cache", False) or meth.name != "reference":
+    if meth.name != "reference":
         stats["mis"] = s.mis
         stats["time_budget"] = s.time_budget
     return RenderResult(image=image, stats=stats, vpls=job.vpls, records=job.records)

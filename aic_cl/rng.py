@@ -64,5 +64,5 @@ def rng_words(queue: cl.CommandQueue, seed: int, pixel, sample, stream: int) -> 
         k = opencl.kernel(queue.context, "rng", "rng_fill")
         pixel_d, sample_d = cla.to_device(queue, pixel), cla.to_device(queue, sample)  # alive until .get()
         k.set_args(np.uint32(seed), np.uint32(stream), np.int32(n), pixel_d.data, sample_d.data, out.data)
-        cl.enqueue_nd_range_kernel(queue, k, (n,), None)
+        opencl.launch(queue, k, (n,))
     return out.get()[: 4 * n].reshape(n, 4)

@@ -104,7 +104,7 @@ def sample_vpls(queue, dr: DeviceReceivers, dv: DeviceVPLs, dm: DeviceMixture, i
         k.set_args(np.int32(i0), np.int32(count), np.int32(spp), np.uint32(base), np.uint32(seed),
                    *dr.args, *vargs, dm.rec.data, dm.w.data, dm.mix.table.pdf.data, dm.mix.table.cdf.data,
                    dm.row_flags.data, dm.frac, dm.alpha, out_j.data, out_e.data)
-        cl.enqueue_nd_range_kernel(queue, k, (-(-count // _WG) * _WG,), (_WG,))
+        opencl.launch(queue, k, (count,), (_WG,))
     return out_j.get()[: count * spp].reshape(count, spp), out_e.get()[: 3 * count * spp].reshape(count, spp, 3)
 
 
@@ -117,7 +117,7 @@ def accumulate(queue, vis: np.ndarray, est: np.ndarray) -> np.ndarray:
         est_d = cla.to_device(queue, np.ascontiguousarray(est, np.float32).reshape(-1))
         k = opencl.kernel(queue.context, "sample", "accumulate")
         k.set_args(np.int32(n), np.int32(spp), vis_d.data, est_d.data, out.data)
-        cl.enqueue_nd_range_kernel(queue, k, (n,), None)
+        opencl.launch(queue, k, (n,))
     return out.get()[: 3 * n].reshape(n, 3)
 
 

@@ -87,7 +87,7 @@ def alpha_max_premultiply(queue: cl.CommandQueue, w: np.ndarray, alpha) -> cla.A
                       hostbuf=np.ascontiguousarray(alpha, np.float32))
         k = opencl.kernel(queue.context, "distributions", "alpha_max_premultiply")
         k.set_args(np.int32(R), np.int32(T), np.int32(m), w_d.data, inv.data, a, out.data)
-        cl.enqueue_nd_range_kernel(queue, k, (m, R), None)
+        opencl.launch(queue, k, (m, R))
         queue.finish()
     return out
 

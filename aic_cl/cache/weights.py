@@ -50,7 +50,7 @@ def clarberg_weights(queue, receivers: Receivers, records: Receivers, rec: np.nd
         k = opencl.kernel(queue.context, "weights", "clarberg_weights", (f"-DAIC_M={m}",))
         k.set_args(np.int32(n), rec_d.data, *[c.data for c in keep], np.float32(1.0 / d_max), np.float32(lam),
                    np.float32(w_floor(theta_max, lam)), out.data)
-        cl.enqueue_nd_range_kernel(queue, k, (n,), None)
+        opencl.launch(queue, k, (n,))
     elif n:
         return np.zeros((n, m), np.float32)
     return out.get()[: n * m].reshape(n, m)
@@ -95,7 +95,7 @@ def interpolation_l1(queue, pdf, nb: np.ndarray, nw: np.ndarray) -> np.ndarray:
         nw_d = cla.to_device(queue, np.ascontiguousarray(nw, np.float32).reshape(-1))
         k = opencl.kernel(queue.context, "weights", "interpolation_l1", (f"-DAIC_M={m}",))
         k.set_args(np.int32(R), np.int32(nv), pdf_d.data, nb_d.data, nw_d.data, out.data)
-        cl.enqueue_nd_range_kernel(queue, k, (R,), None)
+        opencl.launch(queue, k, (R,))
     return out.get()[:R]
 
 
