@@ -53,15 +53,15 @@ def grazing_light():
 
 
 def occluded_cache_points():
-    """Cache points in a region where every VPL is hidden (a closed lid over part of the floor),
-    next to lit receivers: their rows of F are all zero."""
+    """A low wall casts an umbra on the floor (direct light only): cache points there see no
+    VPL at all (rows of F are zero), and receivers at the umbra's edge mix such records."""
     floor = quad((0, 0, 0), (2, 0, 0), (0, 2, 0))
-    lid = quad((-1, 0, 0.05), (1, 0, 0), (0, 2, 0))  # covers x < 0, just above the floor
-    light = quad((0.5, 0, 2), (0, 0.3, 0), (0.3, 0, 0))
+    wall = quad((0, 0, 0.25), (0, 2, 0), (0, 0, 0.25))  # x = 0, height 0.5
+    light = quad((1.0, 0, 1.5), (0, 0.2, 0), (0.2, 0, 0))  # facing down
     em = np.zeros((6, 3))
     em[4:] = 20.0
-    return make_scene(np.concatenate([floor, lid, light]), [GREY, DARK], [0, 0, 0, 0, 1, 1], tri_emission=em,
-                      camera=_cam((0.2, -2.5, 2.5), (0, 0, 0)), max_depth=2)
+    return make_scene(np.concatenate([floor, wall, light]), [GREY, DARK], [0, 0, 0, 0, 1, 1], tri_emission=em,
+                      camera=_cam((0, -2.5, 3), (0, 0, 0)), max_depth=2)
 
 
 def thin_wall():
@@ -120,6 +120,21 @@ def test_images_are_finite_and_non_negative(case, method):
     assert img.min() >= 0, f"{case}/{method}: negative radiance {img.min()}"
     if case != "camera_inside_geometry":
         assert img.mean() > 0, f"{case}/{method}: black image"
+
+
+def test_fully_occluded_cache_points_exist_and_are_flagged():
+    """The umbra case really has records that see no VPL: their F rows are zero-mass (flagged)."""
+    from aic_cl.methods import get_method
+    from aic_cl.render import start_job
+    from aic_cl.settings import RenderSettings
+
+    job = start_job(occluded_cache_points(), RenderSettings(vpls=300, cache_points=40, spp=1))
+    try:
+        mix = get_method("ic").prepare(job)
+    finally:
+        job.tracer.close()
+    f_rows = np.asarray(mix.table.flags)[0:-4:4]  # technique F of every record (the fallback last)
+    assert (f_rows & 1).sum() >= 3
 
 
 def test_camera_inside_a_closed_box_sees_black():
