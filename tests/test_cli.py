@@ -147,3 +147,27 @@ def test_cache_viz_writes_the_picture(tmp_path, capsys):
     assert pic.shape == (8, 8, 3)
     code, _, err = _run(capsys, scene, "-o", str(tmp_path / "s.exr"), "--cache-viz", str(tmp_path / "v.png"), "-q")
     assert code == 2 and "cache points" in err and not os.path.exists(tmp_path / "s.exr")
+
+
+def test_ctrl_c_finishes_the_pass_and_writes_the_image(tmp_path):
+    """SIGINT during the render passes: the pass in hand ends, the image so far is written."""
+    import signal
+    import time
+
+    scene = _write(tmp_path, PLANE.format(light=POINT).replace('value="8"', 'value="64"'))
+    out = tmp_path / "r.exr"
+    proc = subprocess.Popen([sys.executable, "-m", "aic_cl", scene, "-o", str(out), "--method", "uniform",
+                             "--vpls", "64", "--time-budget", "120", "-q"], stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    # wait until the passes run (the first pass is reached within seconds), then interrupt
+    time.sleep(6)
+    proc.send_signal(signal.SIGINT)
+    try:
+        _, err = proc.communicate(timeout=max(1, deadline - time.monotonic()))
+    finally:
+        proc.kill()
+    assert proc.returncode == 0, err
+    with open(tmp_path / "r.json") as fh:
+        stats = json.load(fh)
+    assert stats["interrupted"] is True and stats["spp"] >= 1 and stats["time_s"] < 100
+    assert aic_cl.read_image(str(out)).max() > 0
