@@ -42,7 +42,7 @@ import pyopencl.array as cla
 
 from . import opencl
 
-__all__ = ["CdfTable", "build_cdfs", "build_cdfs_np", "sample_rows", "sample_rows_np",
+__all__ = ["CdfTable", "build_cdfs", "guide_size", "build_cdfs_np", "sample_rows", "sample_rows_np",
            "CDF_ZERO_MASS", "CDF_INVALID", "U_MAX", "WG_MAX"]
 
 CDF_ZERO_MASS = 1
@@ -77,6 +77,7 @@ class CdfTable:
     flags_dev: cla.Array   # (rows,) uint8
     block: int
     mass64_dev: cla.Array  # (rows,) float64, as the kernels wrote it
+    guide: cla.Array       # (rows, guide_size) int32: guide tables of the CDF search (cl/cdf.h)
 
     @property
     def rows(self) -> int:
@@ -85,6 +86,10 @@ class CdfTable:
     @property
     def n(self) -> int:
         return self.pdf.shape[1]
+
+    @property
+    def guide_size(self) -> int:
+        return self.guide.shape[1]
 
     def get(self):
         """(pdf, cdf, mass, flags) as numpy arrays, the layout of :func:`build_cdfs_np`."""
@@ -122,10 +127,16 @@ def _choose(rows: int, n: int, method: str | None, block: int | None):
     raise ValueError(f"unknown build method {method!r} (rows, blocks)")
 
 
+def guide_size(n: int) -> int:
+    """Entries of a row's guide table: the power of two nearest n / 8, in [1, 4096]."""
+    return int(min(4096, max(1, 2 ** round(np.log2(max(n, 1) / 8)))))
+
+
 def _new_table(queue, rows, n, b):
     return CdfTable(cla.empty(queue, (rows, n), np.float32), cla.empty(queue, (rows, n), np.float32),
                     np.zeros(rows), cla.empty(queue, (rows,), np.float32), np.zeros(rows, np.uint8),
-                    cla.empty(queue, (rows,), np.uint8), b, cla.empty(queue, (rows,), np.float64))
+                    cla.empty(queue, (rows,), np.uint8), b, cla.empty(queue, (rows,), np.float64),
+                    cla.empty(queue, (max(rows, 1), guide_size(n)), np.int32))
 
 
 def build_cdfs(queue: cl.CommandQueue, w, method: str | None = None, block: int | None = None,
@@ -173,6 +184,10 @@ def build_cdfs(queue: cl.CommandQueue, w, method: str | None = None, block: int 
             k3.set_args(np.int32(n), np.int32(b), np.int32(nb), wd.data, bsum.data, t.mass64_dev.data,
                         t.pdf.data, t.cdf.data)
             cl.enqueue_nd_range_kernel(queue, k3, (gb, rows), (_LOCAL, 1))
+        g = t.guide_size
+        kg = opencl.kernel(ctx, "cdf", "cdf_guide")
+        kg.set_args(np.int32(rows), np.int32(n), np.int32(g), t.cdf.data, t.guide.data)
+        opencl.launch(queue, kg, (g, rows))
         t.mass = t.mass64_dev.get()
         t.flags = t.flags_dev.get()
     elif rows:  # no entries: every row has zero mass
@@ -210,7 +225,8 @@ def sample_rows(queue: cl.CommandQueue, table: CdfTable, row, u):
     pdf = cla.empty(queue, (count,), np.float32)
     if count and table.rows and table.n:
         k = opencl.kernel(queue.context, "cdf", "cdf_sample")
-        k.set_args(np.int32(table.rows), np.int32(table.n), table.cdf.data, table.pdf.data, table.flags_dev.data,
+        k.set_args(np.int32(table.rows), np.int32(table.n), table.cdf.data, table.pdf.data, table.guide.data,
+                   np.int32(table.guide_size), table.flags_dev.data,
                    np.int32(count), rd.data, ud.data, index.data, pdf.data)
         cl.enqueue_nd_range_kernel(queue, k, (-(-count // _SAMPLE_LOCAL) * _SAMPLE_LOCAL,), (_SAMPLE_LOCAL,))
     elif count:

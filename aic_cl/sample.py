@@ -18,6 +18,7 @@ import pyopencl as cl
 import pyopencl.array as cla
 
 from . import opencl
+from .cache.distributions import interleave_techniques
 from .contrib import DeviceVPLs, geometry_term_np
 from .points import Receivers, VPLs
 from .rng import rng_words_np, uniform_from_bits
@@ -87,6 +88,9 @@ class DeviceMixture:
                               hostbuf=np.ascontiguousarray(mix.fractions, np.float32))
         self.alpha = cl.Buffer(queue.context, mf.READ_ONLY | mf.COPY_HOST_PTR,
                                hostbuf=np.ascontiguousarray(mix.alpha, np.float32))
+        # with one technique the table's own layout already is (record, VPL, technique)
+        self.pdfv = mix.table.pdf if mix.techniques == 1 else interleave_techniques(queue, mix.table.pdf,
+                                                                                     mix.techniques)
 
 
 def sample_vpls(queue, dr: DeviceReceivers, dv: DeviceVPLs, dm: DeviceMixture, i0: int, count: int,
@@ -102,8 +106,9 @@ def sample_vpls(queue, dr: DeviceReceivers, dv: DeviceVPLs, dm: DeviceMixture, i
         k = opencl.kernel(queue.context, "sample", "sample_vpls", dv.flags + dm.mix.flags)
         vargs = dv.args()
         k.set_args(np.int32(i0), np.int32(count), np.int32(spp), np.uint32(base), np.uint32(seed),
-                   *dr.args, *vargs, dm.rec.data, dm.w.data, dm.mix.table.pdf.data, dm.mix.table.cdf.data,
-                   dm.row_flags.data, dm.frac, dm.alpha, out_j.data, out_e.data)
+                   *dr.args, *vargs, dm.rec.data, dm.w.data, dm.pdfv.data, dm.mix.table.cdf.data,
+                   dm.mix.table.guide.data, np.int32(dm.mix.table.guide_size), dm.row_flags.data, dm.frac, dm.alpha,
+                   out_j.data, out_e.data)
         opencl.launch(queue, k, (count,), (_WG,))
     return out_j.get()[: count * spp].reshape(count, spp), out_e.get()[: 3 * count * spp].reshape(count, spp, 3)
 

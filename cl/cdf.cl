@@ -208,7 +208,8 @@ __kernel void cdf_block_write(const int n, const int block, const int nb, __glob
 }
 
 __kernel void cdf_sample(const int rows, const int n, __global const float *restrict cdf,
-                         __global const float *restrict pdf, __global const uchar *restrict flags,
+                         __global const float *restrict pdf, __global const int *restrict guide, const int g,
+                         __global const uchar *restrict flags,
                          const int count, __global const int *restrict row, __global const float *restrict u,
                          __global int *restrict index, __global float *restrict pdf_out)
 {
@@ -222,7 +223,19 @@ __kernel void cdf_sample(const int rows, const int n, __global const float *rest
         return;
     }
     const size_t base = (size_t)r * n;
-    float p;
-    index[i] = cdf_sample_row(cdf + base, pdf + base, n, u[i], &p);
-    pdf_out[i] = p;
+    const int k = cdf_search_guided(cdf + base, guide + (size_t)r * g, g, n, u[i]);
+    index[i] = k;
+    pdf_out[i] = pdf[base + k];
+}
+
+// Guide tables: guide[r * g + k] = cdf_search(cdf row r, k / g), g a power of two.
+// Index space (2-D): dim 0 k in [0, g), dim 1 r in [0, rows).
+__kernel void cdf_guide(const int rows, const int n, const int g, __global const float *restrict cdf,
+                        __global int *restrict guide)
+{
+    const int k = get_global_id(0);
+    const int r = get_global_id(1);
+    if (k >= g || r >= rows)
+        return;
+    guide[(size_t)r * g + k] = cdf_search(cdf + (size_t)r * n, n, (float)k / (float)g);
 }

@@ -32,3 +32,18 @@ __kernel void alpha_max_premultiply(const int R, const int T, const int nv,
         out[o] = (t == best) ? w[o] : 0.0f;
     }
 }
+
+// The pdf table again with a record's techniques side by side, for lookups:
+//   out[(r * nv + j) * T + t] = pdf[(r * T + t) * nv + j]
+// The sampling kernel evaluates every technique of a record at one VPL: one cache line
+// instead of T scattered reads.  Index space (2-D): dim 0 j in [0, nv), dim 1 r in [0, R).
+__kernel void interleave_techniques(const int R, const int T, const int nv, __global const float *restrict pdf,
+                                    __global float *restrict out)
+{
+    const int j = get_global_id(0);
+    const int r = get_global_id(1);
+    if (j >= nv || r >= R)
+        return;
+    for (int t = 0; t < T; ++t)
+        out[((size_t)r * nv + j) * T + t] = pdf[((size_t)r * T + t) * nv + j];
+}

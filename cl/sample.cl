@@ -3,7 +3,7 @@
 //
 // Tables: rows of nv entries in one flat buffer, row = record * AIC_T + technique; each row
 // is a distribution over VPLs with its pdf and CDF (cl/cdf.h conventions), flagged rows
-// (zero mass) are never sampled.  Each receiver i names AIC_M records rec[i * M + k] (-1:
+// (zero mass) are never sampled.  pdfv holds the same pdfs as pdfv[(record * nv + j) * T + t].  Each receiver i names AIC_M records rec[i * M + k] (-1:
 // none) with weights w[i * M + k].
 //
 // Index space of sample_vpls (1-D): one work-item per receiver i = i0 + ii, ii in
@@ -49,7 +49,8 @@ __kernel void sample_vpls(
     __global const float *restrict wr, __global const float *restrict wg, __global const float *restrict wb,
     __global const uchar *restrict vomni,
     __global const int *restrict rec, __global const float *restrict recw,
-    __global const float *restrict pdf, __global const float *restrict cdf,
+    __global const float *restrict pdfv, __global const float *restrict cdf,
+    __global const int *restrict guide, const int gsize,
     __global const uchar *restrict row_flags,
     __constant float *tech_frac, __constant float *alpha,
     __global int *restrict out_j, __global float *restrict out_e)
@@ -108,17 +109,20 @@ __kernel void sample_vpls(
     }
     while (wt[t][k] == 0.0f)
         --k;
-    const size_t row = (size_t)(r[k] * AIC_T + t) * nv;
-    const int j = cdf_search(cdf + row, nv, u.z);
+    const size_t rr = (size_t)(r[k] * AIC_T + t);
+    const int j = cdf_search_guided(cdf + rr * nv, guide + rr * gsize, gsize, nv, u.z);
 
-    // Evaluate every technique's mixture pdf at j
+    // Evaluate every technique's mixture pdf at j (pdfv: a record's techniques side by side)
     float p[AIC_T];
-    for (int q = 0; q < AIC_T; ++q) {
-        float v = 0.0f;
-        for (int m = 0; m < AIC_M; ++m)
+    for (int q = 0; q < AIC_T; ++q)
+        p[q] = 0.0f;
+    for (int m = 0; m < AIC_M; ++m) {
+        if (r[m] < 0)
+            continue;
+        __global const float *pv = pdfv + ((size_t)r[m] * nv + j) * AIC_T;
+        for (int q = 0; q < AIC_T; ++q)
             if (wt[q][m] > 0.0f)
-                v += wt[q][m] * pdf[(size_t)(r[m] * AIC_T + q) * nv + j];
-        p[q] = v;
+                p[q] += wt[q][m] * pv[q];
     }
     // p[t] > 0: j was drawn from a row where its stored pdf is positive
     float factor;
