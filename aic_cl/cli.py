@@ -1,8 +1,9 @@
-"""Command-line tools: ``aic-render`` (also ``python -m aic_cl``).
+"""Command-line tools: ``aic-render`` (also ``python -m aic_cl``) and ``aic-compare``.
 
-Argument parsing and checks only; the work is done by the public API.  A mistake in
-the input prints one line ``aic-render: error: ...`` and exits with status 2, before
-any rendering and without leaving an output file behind.
+Argument parsing and checks only; the work is done by the public API
+(:mod:`aic_cl.compare` for ``aic-compare``).  A mistake in the input prints one line
+``aic-render: error: ...`` (``aic-compare: error: ...``) and exits with status 2, before
+any rendering and without leaving an output file (or output folder) behind.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import sys
 from . import __version__
 from .errors import AicError
 
-__all__ = ["render_main", "build_parser"]
+__all__ = ["render_main", "build_parser", "compare_main", "build_compare_parser"]
 
 
 def _param(text: str):
@@ -139,6 +140,98 @@ def render_main(argv: list[str] | None = None) -> int:
         spp = f", {st['spp']} spp" + (" (interrupted)" if st.get("interrupted") else "") if st["method"] != "reference" else ""
         print(f"{paths['exr']}: {st['width']}x{st['height']}, {st['method']}, {st['vpls']} VPLs{spp}, "
               f"{st['time_s']:.2f}s ({stages}); {sum(st['rays'].values()):,} rays")
+    return 0
+
+
+def build_compare_parser() -> argparse.ArgumentParser:
+    from .methods import method_names
+
+    sampled = ", ".join(m for m in method_names() if m != "reference")
+    p = _Parser(prog="aic-compare",
+                description="Equal-time comparison of rendering methods against the all-VPL reference: RMSE at "
+                            "several time budgets and seeds, the time split, error pictures, close-ups and "
+                            "accuracy knobs, written as report.md / report.html / results.json.")
+    p.add_argument("scene", nargs="?", default=None,
+                   help="scene file (Mitsuba XML subset, or a mesh); default: the bundled Cornell box")
+    p.add_argument("--out", default=None, metavar="DIR",
+                   help="output folder (created; reused if it exists, with its reference cache); "
+                        "default: compare-<scene name>")
+    p.add_argument("--methods", default="uniform,ic,aic", help=f"comma-separated, from: {sampled} (default uniform,ic,aic)")
+    p.add_argument("--budgets", default="2,4,8,16,32", metavar="T,T,...",
+                   help="time budgets in seconds per image, cache generation included (default 2,4,8,16,32)")
+    p.add_argument("--seeds", type=int, default=3, help="renders per method and budget, seeds 0..N-1 (default 3)")
+    p.add_argument("--width", type=int, help="film width in pixels (default: the scene's)")
+    p.add_argument("--height", type=int, help="film height in pixels (default: the scene's)")
+    p.add_argument("--vpls", type=int, help="number of VPLs (default: the scene's $vpls, else 1024)")
+    p.add_argument("--cache-points", type=int, help="cache points of ic and aic (default: the scene's $cache_points)")
+    p.add_argument("--vpl-seed", type=int, default=0, help="seed of the VPL set (default 0)")
+    p.add_argument("--set", dest="params", action="append", type=_param, default=[], metavar="NAME=VALUE",
+                   help="override a scene $parameter (repeatable)")
+    p.add_argument("--clamp-mode", choices=("rmin", "gmax", "none"), default="rmin",
+                   help="bound of the geometry term (default rmin)")
+    p.add_argument("--clamp", type=float, default=None, help="r_min (rmin) or g_max (gmax)")
+    p.add_argument("--mis", choices=("alpha-max", "balance"), default="alpha-max", help="MIS heuristic")
+    p.add_argument("--baseline", default="ic", help="denominator of the ratios (default ic; the first method if absent)")
+    p.add_argument("--ground-truth", metavar="FILE.exr", default=None,
+                   help="an external ground truth of the same size (e.g. converged path tracing): errors against it "
+                        "are reported next to those against the reference")
+    p.add_argument("--sweep", action=argparse.BooleanOptionalAction, default=True,
+                   help="also sweep the accuracy knobs (cache points, spp, delta) at one budget (default on)")
+    p.add_argument("--sweep-budget", type=float, default=None, metavar="T",
+                   help="budget of the knob sweep (default: the crop budget)")
+    p.add_argument("--sweep-cache-points", default=None, metavar="N,N,...", help="default C/2, C, 2C")
+    p.add_argument("--sweep-spp", default=None, metavar="S,S,...",
+                   help="default: half, once and twice the spp the baseline reached at the sweep budget")
+    p.add_argument("--sweep-delta", default=None, metavar="D,D,...", help="default 0.125, 0.25, 0.5")
+    p.add_argument("--crop-budget", type=float, default=None, metavar="T",
+                   help="budget of the pictures and close-ups, one of --budgets (default: the middle one)")
+    p.add_argument("--crops", default=None, metavar="x,y,w,h;...",
+                   help="close-up regions in pixels (default: two, where the methods' errors differ most)")
+    p.add_argument("--cache-dir", default=None, metavar="DIR", help="reference cache folder (default OUT/cache)")
+    p.add_argument("--threads", type=int, default=None, help="Embree threads (default: every core)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
+    p.add_argument("--version", action="version", version=f"aic_cl {__version__}")
+    return p
+
+
+def compare_main(argv: list[str] | None = None) -> int:
+    """``aic-compare``: see :mod:`aic_cl.compare`."""
+    import shlex
+
+    parser = build_compare_parser()
+    args = parser.parse_args(argv)
+    try:
+        from .compare import CompareConfig, _scene_name, prepare, run_comparison
+
+        scene = args.scene
+        out = args.out or f"compare-{_scene_name(scene) if scene else 'cornell-box'}"
+        config = CompareConfig(
+            scene=scene, out=out, methods=args.methods, budgets=args.budgets, seeds=args.seeds, width=args.width,
+            height=args.height, vpls=args.vpls, cache_points=args.cache_points, vpl_seed=args.vpl_seed,
+            params=dict(args.params), clamp_mode=args.clamp_mode, clamp=args.clamp, mis=args.mis,
+            ground_truth=args.ground_truth, sweep=args.sweep, sweep_budget=args.sweep_budget,
+            sweep_cache_points=args.sweep_cache_points, sweep_spp=args.sweep_spp, sweep_delta=args.sweep_delta,
+            crop_budget=args.crop_budget, crops=args.crops, baseline=args.baseline, cache_dir=args.cache_dir,
+            threads=args.threads, quiet=args.quiet,
+            command=" ".join(["aic-compare"] + [shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv)]))
+        plan = prepare(config)  # every check, before any work or any file
+    except AicError as exc:
+        print(f"aic-compare: error: {exc}", file=sys.stderr)
+        return 2
+    try:
+        results = run_comparison(plan)
+    except AicError as exc:
+        print(f"aic-compare: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("aic-compare: interrupted; no report written (the reference cache is kept)", file=sys.stderr)
+        return 130
+    if not args.quiet:
+        base = plan.baseline
+        for m in plan.methods:
+            ratios = ", ".join(f"{r['budget']:g}s {r['ratio']:.3f}" for r in results["summary"][m])
+            print(f"{m}: RMSE/{base} {ratios}")
+        print(os.path.join(plan.out, "report.md"))
     return 0
 
 
