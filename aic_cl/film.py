@@ -32,6 +32,16 @@ def srgb_encode(linear: np.ndarray) -> np.ndarray:
     return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
 
 
+def _file_mode() -> int:
+    """The mode a new file gets from the umask (mkstemp's temporaries are 0600)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+_MODE = _file_mode()
+
+
 @contextlib.contextmanager
 def atomic_path(path: str):
     """Yield a temporary path beside ``path`` (same extension); rename it to ``path`` on success."""
@@ -41,6 +51,7 @@ def atomic_path(path: str):
     os.close(fd)
     try:
         yield tmp
+        os.chmod(tmp, _MODE)
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(OSError):
@@ -118,6 +129,7 @@ def write_outputs(out: str, image: np.ndarray, stats: dict) -> dict:
             json.dump(stats, fh, indent=2, sort_keys=True)
             fh.write("\n")
         for key, path in paths.items():
+            os.chmod(tmps[key], _MODE)
             os.replace(tmps.pop(key), path)
     finally:
         for tmp in tmps.values():

@@ -47,3 +47,13 @@ def test_failed_write_leaves_nothing(tmp_path):
 def test_output_name_must_be_exr():
     with pytest.raises(AicError, match="must end in .exr"):
         film.output_paths("out.png")
+
+
+def test_outputs_get_the_usual_file_mode(tmp_path):
+    out = str(tmp_path / "r.exr")
+    paths = film.write_outputs(out, np.ones((2, 3, 3), np.float32), {})
+    film.write_image(str(tmp_path / "a.png"), np.ones((2, 2, 3), np.float32))
+    mask = os.umask(0)
+    os.umask(mask)
+    for p in [*paths.values(), str(tmp_path / "a.png")]:
+        assert os.stat(p).st_mode & 0o777 == 0o666 & ~mask
