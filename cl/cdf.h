@@ -46,12 +46,10 @@ inline float cdf_clean_weight(float w)
     return as_uint(w) <= 0x7f7fffffu ? w : 0.0f;
 }
 
-// Smallest i in [0, n) with cdf[i] > u, u clamped into [0, 1 - 2^-24]; n - 1 when there is
-// none (a zero row: the caller checks the row's flags first).  n >= 1.
-inline int cdf_search(__global const float *cdf, int n, float u)
+// Smallest i in [lo, lo + len) with cdf[i] > u, or lo + len when there is none (binary
+// search over a non-decreasing range).
+inline int cdf_upper_bound(__global const float *cdf, int lo, int len, float u)
 {
-    u = (u >= 0.0f) ? fmin(u, CDF_U_MAX) : 0.0f;  // also NaN -> 0
-    int lo = 0, len = n;
     while (len > 0) {
         const int h = len >> 1;
         if (cdf[lo + h] <= u) {
@@ -61,33 +59,35 @@ inline int cdf_search(__global const float *cdf, int n, float u)
             len = h;
         }
     }
-    return min(lo, n - 1);
+    return lo;
 }
 
-// One draw from a row that is not flagged CDF_ZERO_MASS: the entry, and its stored pdf in *pdf_out.
+inline float cdf_clamp_u(float u)
+{
+    return (u >= 0.0f) ? fmin(u, CDF_U_MAX) : 0.0f;  // also NaN -> 0
+}
+
+// Smallest i in [0, n) with cdf[i] > u, u clamped into [0, 1 - 2^-24]; n - 1 when there is
+// none (a zero row: the caller checks the row's flags first).  n >= 1.
+inline int cdf_search(__global const float *cdf, int n, float u)
+{
+    return min(cdf_upper_bound(cdf, 0, n, cdf_clamp_u(u)), n - 1);
+}
+
 // The same search, narrowed by the row's guide table (Chen and Asau's cutpoints): with
 // G a power of two, guide[k] = cdf_search(k / G) for k < G.  For u in [k/G, (k+1)/G) the
 // answer lies in [guide[k], guide[k+1]] (in [guide[G-1], n-1] for the last bucket), so the
 // result is exactly cdf_search's, in about log2(n / G) steps instead of log2(n).
 inline int cdf_search_guided(__global const float *cdf, __global const int *guide, int g, int n, float u)
 {
-    u = (u >= 0.0f) ? fmin(u, CDF_U_MAX) : 0.0f;  // also NaN -> 0
+    u = cdf_clamp_u(u);
     const int k = min((int)(u * (float)g), g - 1);  // exact: g is a power of two
-    int lo = guide[k];
+    const int lo = guide[k];
     const int hi = (k + 1 < g) ? guide[k + 1] : n - 1;
-    int len = hi - lo;
-    while (len > 0) {
-        const int h = len >> 1;
-        if (cdf[lo + h] <= u) {
-            lo += h + 1;
-            len -= h + 1;
-        } else {
-            len = h;
-        }
-    }
-    return min(lo, n - 1);
+    return min(cdf_upper_bound(cdf, lo, hi - lo, u), n - 1);
 }
 
+// One draw from a row that is not flagged CDF_ZERO_MASS: the entry, and its stored pdf in *pdf_out.
 inline int cdf_sample_row(__global const float *cdf, __global const float *pdf, int n, float u, float *pdf_out)
 {
     const int k = cdf_search(cdf, n, u);

@@ -325,3 +325,24 @@ def test_device_and_twin_draw_identical_indices(ctx_factory):
         j = np.nonzero(cdf_t[rr] < 1)[0]
         k, _ = cdf.sample_rows(queue, table, rr, cdf_t[rr, j])
         assert np.all(k > j)
+
+
+@pytest.mark.parametrize("n", [1, 7, 64, 1019, 5000])
+def test_guided_search_equals_the_full_search(ctx_factory, n):
+    """The guide table only narrows the search: the same index for every u, including u on
+    the bucket edges k / G, on CDF values, and runs of zero weights (ties)."""
+    queue = cl.CommandQueue(ctx_factory())
+    rng = np.random.default_rng(n)
+    w = rng.random((3, n)).astype(np.float32)
+    w[:, rng.random(n) < 0.4] = 0  # ties
+    w[:, 0] += 1e-3
+    table = cdf.build_cdfs(queue, w)
+    pdf_h, cdf_h, _, flags = table.get()
+    g = table.guide_size
+    edges = np.arange(g + 1, dtype=np.float32) / np.float32(g)
+    u = np.concatenate([edges, np.nextafter(edges, np.float32(0)), cdf_h.ravel(), rng.random(2000)]).astype(np.float32)
+    u = np.clip(u, 0, 1)
+    for r in range(3):
+        idx, _ = cdf.sample_rows(queue, table, r, u)
+        expect = np.minimum(np.searchsorted(cdf_h[r], np.minimum(u, cdf.U_MAX), side="right"), n - 1)
+        assert np.array_equal(idx, expect)
