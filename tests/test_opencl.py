@@ -40,3 +40,17 @@ def test_programs_and_kernels_are_memoised(ctx_factory):
     ctx = ctx_factory()
     assert opencl.build_program(ctx, "contrib") is opencl.build_program(ctx, "contrib")
     assert opencl.kernel(ctx, "contrib", "contrib_lum") is opencl.kernel(ctx, "contrib", "contrib_lum")
+
+
+def test_every_subpackage_is_installed():
+    """setup.cfg lists packages by hand (cl/ and scenes/ are mapped in): none may be missing."""
+    import configparser
+    import pathlib
+
+    root = pathlib.Path(__file__).resolve().parent.parent
+    cfg = configparser.ConfigParser()
+    if not cfg.read(root / "setup.cfg"):
+        pytest.skip("not run from a checkout")
+    listed = set(cfg["options"]["packages"].split())
+    found = {".".join(p.parent.relative_to(root).parts) for p in (root / "aic_cl").rglob("__init__.py")}
+    assert found <= listed, f"packages missing from setup.cfg: {sorted(found - listed)}"
