@@ -215,10 +215,6 @@ def compare_main(argv: list[str] | None = None) -> int:
             threads=args.threads, quiet=args.quiet,
             command=" ".join(["aic-compare"] + [shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv)]))
         plan = prepare(config)  # every check, before any work or any file
-    except AicError as exc:
-        print(f"aic-compare: error: {exc}", file=sys.stderr)
-        return 2
-    try:
         results = run_comparison(plan)
     except AicError as exc:
         print(f"aic-compare: error: {exc}", file=sys.stderr)
