@@ -42,13 +42,25 @@ def _file_mode() -> int:
 _MODE = _file_mode()
 
 
-@contextlib.contextmanager
-def atomic_path(path: str):
-    """Yield a temporary path beside ``path`` (same extension); rename it to ``path`` on success."""
+def _temp_beside(path: str) -> str:
+    """A new empty temporary file in ``path``'s folder, with its extension (OpenImageIO picks
+    the format by extension)."""
     folder, base = os.path.split(os.path.abspath(path))
     stem, ext = os.path.splitext(base)
     fd, tmp = tempfile.mkstemp(prefix=f".{stem}.", suffix=ext, dir=folder)
     os.close(fd)
+    return tmp
+
+
+def _srgb8(linear: np.ndarray) -> np.ndarray:
+    """Linear RGB -> 8-bit sRGB."""
+    return np.round(srgb_encode(linear) * 255).astype(np.uint8)
+
+
+@contextlib.contextmanager
+def atomic_path(path: str):
+    """Yield a temporary path beside ``path`` (same extension); rename it to ``path`` on success."""
+    tmp = _temp_beside(path)
     try:
         yield tmp
         os.chmod(tmp, _MODE)
@@ -83,7 +95,7 @@ def write_image(path: str, image: np.ndarray) -> None:
         if ext in (".exr", ".hdr", ".tif", ".tiff", ".pfm"):
             _write_oiio(tmp, img.astype(np.float32), "float")
         elif ext in (".png", ".jpg", ".jpeg"):
-            _write_oiio(tmp, np.round(srgb_encode(img) * 255).astype(np.uint8), "uint8")
+            _write_oiio(tmp, _srgb8(img), "uint8")
         else:
             raise AicError(f"{path}: unknown image extension {ext!r} (use .exr or .png)")
 
@@ -118,13 +130,9 @@ def write_outputs(out: str, image: np.ndarray, stats: dict) -> dict:
     tmps = {}
     try:
         for key, path in paths.items():
-            folder, base = os.path.split(os.path.abspath(path))
-            stem, ext = os.path.splitext(base)
-            fd, tmp = tempfile.mkstemp(prefix=f".{stem}.", suffix=ext, dir=folder)
-            os.close(fd)
-            tmps[key] = tmp
+            tmps[key] = _temp_beside(path)
         _write_oiio(tmps["exr"], np.asarray(image, np.float32), "float")
-        _write_oiio(tmps["png"], np.round(srgb_encode(image) * 255).astype(np.uint8), "uint8")
+        _write_oiio(tmps["png"], _srgb8(image), "uint8")
         with open(tmps["json"], "w", encoding="utf-8") as fh:
             json.dump(stats, fh, indent=2, sort_keys=True)
             fh.write("\n")
