@@ -76,6 +76,14 @@ class RenderJob:
         finally:
             self.stages[name] = self.stages.get(name, 0.0) + time.perf_counter() - t0
 
+    def visibility(self, tile, lum: np.ndarray, kind: str = "shadow") -> np.ndarray:
+        """(len(tile), n_vpls) uint8: 1 where receiver and VPL see each other, traced only for
+        the pairs with a positive unoccluded contribution ``lum`` (0 for the others)."""
+        ii, jj = np.nonzero(lum > 0)
+        vis = np.zeros(lum.shape, np.uint8)
+        vis[ii, jj] = self.tracer.visible(tile.ray_origin[ii], self.vpls.ray_target[jj], kind=kind)
+        return vis
+
     def render_passes(self, mix) -> np.ndarray:
         """Progressive passes with a :class:`aic_cl.sample.Mixture`: (n_receivers, 3) float32 radiance.
 

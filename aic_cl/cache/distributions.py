@@ -33,8 +33,7 @@ TECHNIQUES = ("F", "U", "B", "C")
 
 def record_full(job, rec) -> tuple[np.ndarray, np.ndarray]:
     """``(F, U)``, each (R, m) float32, at the receivers ``rec`` (tiled; shadow rays on the host)."""
-    vpls = job.vpls
-    n, m = len(rec), len(vpls)
+    n, m = len(rec), len(job.vpls)
     f_all = np.empty((n, m), np.float32)
     u_all = np.empty((n, m), np.float32)
     rows = max(1, job.settings.tile_entries // max(m, 1))
@@ -44,10 +43,7 @@ def record_full(job, rec) -> tuple[np.ndarray, np.ndarray]:
         with job.stage("cache_contributions"):
             u = contrib_lum(job.queue, tile, job.device_vpls)
         with job.stage("cache_shadow_rays"):
-            ii, jj = np.nonzero(u > 0)
-            f = np.zeros_like(u)
-            vis = job.tracer.visible(tile.ray_origin[ii], vpls.ray_target[jj], kind="cache")
-            f[ii[vis], jj[vis]] = u[ii[vis], jj[vis]]
+            f = u * job.visibility(tile, u, kind="cache")
         f_all[sl], u_all[sl] = f, u
     return f_all, u_all
 

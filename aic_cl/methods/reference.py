@@ -27,8 +27,8 @@ class Reference:
         return "Reference()"
 
     def run(self, job) -> np.ndarray:
-        rec, vpls = job.receivers, job.vpls
-        n, m = len(rec), len(vpls)
+        rec = job.receivers
+        n, m = len(rec), len(job.vpls)
         out = np.zeros((n, 3), np.float32)
         if n == 0 or m == 0:
             return out
@@ -39,9 +39,7 @@ class Reference:
             with job.stage("contributions"):
                 lum = contrib_lum(job.queue, tile, job.device_vpls)
             with job.stage("shadow_rays"):
-                ii, jj = np.nonzero(lum > 0)
-                vis = np.zeros(lum.shape, np.uint8)
-                vis[ii, jj] = job.tracer.visible(tile.ray_origin[ii], vpls.ray_target[jj])
+                vis = job.visibility(tile, lum)
             with job.stage("accumulate"):
                 out[s:s + len(tile)] = contrib_visible_sum(job.queue, tile, job.device_vpls, vis)
         return out
