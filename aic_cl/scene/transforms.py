@@ -171,30 +171,22 @@ def parse_transform_ops(
                     fail(i, f"attribute {c}={s!r} is not a number")
             return vals
 
+        def value_or_comp(default, counts):
+            """``value="..."`` with one of ``counts`` numbers, else the x/y/z attributes."""
+            v = vec("value", None)
+            if v is None:
+                return comp(default)
+            if len(v) not in counts:
+                fail(i, f"value needs {' or '.join(map(str, counts))} numbers, got {len(v)}")
+            return v
+
         try:
             if t == "translate":
-                v = vec("value", None)
-                if v is not None:
-                    if len(v) != 3:
-                        fail(i, f"value needs 3 numbers, got {len(v)}")
-                else:
-                    v = comp(0.0)
-                op = translate(v)
+                op = translate(value_or_comp(0.0, (3,)))
             elif t == "scale":
-                v = vec("value", None)
-                if v is not None:
-                    if len(v) not in (1, 3):
-                        fail(i, f"value needs 1 or 3 numbers, got {len(v)}")
-                else:
-                    v = comp(1.0)
-                op = scale(v)
+                op = scale(value_or_comp(1.0, (1, 3)))
             elif t == "rotate":
-                v = vec("value", None)
-                if v is not None:
-                    if len(v) != 3:
-                        fail(i, f"value needs 3 numbers, got {len(v)}")
-                else:
-                    v = comp(0.0)
+                v = value_or_comp(0.0, (3,))
                 a = get("angle", None)
                 if a is None:
                     fail(i, "missing attribute 'angle'")
