@@ -121,10 +121,14 @@ class Tracer:
             self.rays["closest"] += n
         return Hits(prim, u, v, t)
 
-    def occluded(self, origins: np.ndarray, directions: np.ndarray, tfar: np.ndarray, kind: str = "shadow") -> np.ndarray:
+    def occluded(self, origins: np.ndarray, directions: np.ndarray, tfar: np.ndarray, kind: str = "shadow",
+                 count: int | None = None) -> np.ndarray:
         """(n,) bool: whether anything lies on ``origins + t * directions`` for 0 < t < tfar.
 
-        ``kind`` names the ray count this batch adds to (``rays[kind]``)."""
+        A ray with ``tfar < 0`` is rejected by Embree before traversal and reported free.
+        ``kind`` names the ray count this batch adds to (``rays[kind]``); ``count`` is the
+        number to add (default: every ray of the batch; batches built by
+        :class:`aic_cl.rays.RayBuilder` count only the rays that stand for a pair)."""
         o, d = _buf(origins), _buf(directions)
         n = o.shape[0]
         far = _buf(tfar, n)
@@ -137,7 +141,7 @@ class Tracer:
         if n:
             self._map(run, n)
         with self._lock:
-            self.rays[kind] = self.rays.get(kind, 0) + n
+            self.rays[kind] = self.rays.get(kind, 0) + (n if count is None else int(count))
         return out
 
     def visible(self, a: np.ndarray, b: np.ndarray, kind: str = "shadow") -> np.ndarray:
@@ -155,7 +159,7 @@ class Tracer:
 
         def run(s):
             d = b[s] - a[s]
-            dist = np.sqrt(np.einsum("ij,ij->i", d, d))
+            dist = np.sqrt((d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]) + d[:, 2] * d[:, 2])  # as cl/rays.cl
             ok = dist > eps
             d /= np.where(ok, dist, np.float32(1))[:, None]
             hit = self._scene.run(a[s], d, dists=np.where(ok, dist - eps, np.float32(0)), query="OCCLUDED")

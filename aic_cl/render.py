@@ -26,6 +26,7 @@ from .contrib import DeviceVPLs
 from .embree import Tracer
 from .methods import get_method
 from .points import Clamp, VPLs
+from .rays import RayBuilder
 from .sample import DeviceMixture, DeviceReceivers, accumulate, sample_vpls
 from .scene import Scene
 from .settings import RenderSettings
@@ -62,6 +63,7 @@ class RenderJob:
     emitted: np.ndarray | None = None
     vpls: VPLs | None = None
     device_vpls: DeviceVPLs | None = None
+    rays: RayBuilder | None = None
     stages: dict = field(default_factory=dict)
     t_start: float = field(default_factory=time.perf_counter)
     records: object = None
@@ -79,10 +81,9 @@ class RenderJob:
     def visibility(self, tile, lum: np.ndarray, kind: str = "shadow") -> np.ndarray:
         """(len(tile), n_vpls) uint8: 1 where receiver and VPL see each other, traced only for
         the pairs with a positive unoccluded contribution ``lum`` (0 for the others)."""
-        ii, jj = np.nonzero(lum > 0)
-        vis = np.zeros(lum.shape, np.uint8)
-        vis[ii, jj] = self.tracer.visible(tile.ray_origin[ii], self.vpls.ray_target[jj], kind=kind)
-        return vis
+        b = self.rays.pairs(tile.ray_origin, lum)
+        blocked = self.tracer.occluded(b.origin, b.direction, b.tfar, kind=kind, count=np.count_nonzero(b.wanted))
+        return (b.wanted & ~blocked).view(np.uint8).reshape(lum.shape)
 
     def render_passes(self, mix) -> np.ndarray:
         """Progressive passes with a :class:`aic_cl.sample.Mixture`: (n_receivers, 3) float32 radiance.
@@ -94,6 +95,7 @@ class RenderJob:
         s, rec, n = self.settings, self.receivers, len(self.receivers)
         with self.stage("upload"):
             dr, dm = DeviceReceivers(self.queue, rec), DeviceMixture(self.queue, mix)
+            self.rays.set_origins(rec.ray_origin)
         total = np.zeros((n, 3), np.float64)
         done, passes, pass_spp, last = 0, 0, 1, 0.0
         stop = threading.Event()
@@ -110,9 +112,9 @@ class RenderJob:
                     with self.stage("sampling"):
                         j, est = sample_vpls(self.queue, dr, self.device_vpls, dm, i0, cnt, k, done, s.seed)
                     with self.stage("shadow_rays"):
-                        ii, ss = np.nonzero(j >= 0)
-                        vis = np.zeros(j.shape, bool)
-                        vis[ii, ss] = self.tracer.visible(rec.ray_origin[i0 + ii], self.vpls.ray_target[j[ii, ss]])
+                        b = self.rays.samples(i0, j)
+                        blocked = self.tracer.occluded(b.origin, b.direction, b.tfar, count=np.count_nonzero(b.wanted))
+                        vis = (b.wanted & ~blocked).reshape(j.shape)
                     with self.stage("accumulate"):
                         total[i0:i0 + cnt] += accumulate(self.queue, vis, est)
                 done += k
@@ -177,6 +179,7 @@ def start_job(scene: Scene, settings: RenderSettings) -> RenderJob:
             with job.stage("vpls"):
                 job.vpls = trace_vpls(scene, job.tracer, s.vpls, seed=s.vpl_seed, cache=cache)
                 job.device_vpls = DeviceVPLs(job.queue, job.vpls, clamp)
+                job.rays = RayBuilder(job.queue, job.vpls.ray_target, job.tracer.eps)
     except BaseException:
         job.tracer.close()
         raise

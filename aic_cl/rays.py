@@ -1,0 +1,144 @@
+"""Shadow-ray batches built on the device (kernels in ``cl/rays.cl``), traced by Embree.
+
+A shadow ray joins a receiver's ``ray_origin`` to a VPL's ``ray_target`` and stops
+``eps`` short of it (:meth:`aic_cl.embree.Tracer.visible`).  Building those rays on the
+host costs as much as tracing them (a gather of both ends per ray, then a normalisation),
+so the kernels here write them straight into the arrays embreex reads:
+
+* :meth:`RayBuilder.pairs` -- every (receiver, VPL) pair of a tile, a ray where the
+  unoccluded contribution is positive (the reference and the cache records);
+* :meth:`RayBuilder.samples` -- one ray per drawn sample (the render passes).
+
+A pair that needs no ray gets ``tfar = -1``, which Embree rejects before traversal, so
+batches stay dense: no compaction on the host and no scatter of the answers back.  The
+float32 arithmetic is the one of ``Tracer.visible`` (same operations, same order, no
+fused multiply-add), so the rays, and hence the images, are the same bit for bit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pyopencl.array as cla
+
+from . import opencl
+
+__all__ = ["RayBatch", "RayBuilder", "pair_rays_np", "sample_rays_np"]
+
+_WG = 64
+
+
+@dataclass(frozen=True, repr=False)
+class RayBatch:
+    """``origin``, ``direction`` (n, 3) float32 and ``tfar`` (n,) float32; ``wanted`` (n,)
+    bool marks the rays that stand for a pair (the others have ``tfar = -1``)."""
+
+    origin: np.ndarray
+    direction: np.ndarray
+    tfar: np.ndarray
+    wanted: np.ndarray
+
+    def __repr__(self):
+        return f"RayBatch(n={self.tfar.size}, wanted={int(self.wanted.sum())})"
+
+
+class RayBuilder:
+    """Builds shadow-ray batches towards one set of VPL ``targets`` (uploaded once).
+
+    Parameters
+    ----------
+    queue : the OpenCL queue
+    targets : (m, 3) float32 VPL ray targets (``VPLs.ray_target``)
+    eps : the tracer's offset (:attr:`aic_cl.embree.Tracer.eps`)
+    """
+
+    def __init__(self, queue, targets: np.ndarray, eps: float):
+        self.queue = queue
+        self.m = len(targets)
+        self.eps = np.float32(eps)
+        self._targets = cla.to_device(queue, _rows(targets))
+        self._origins = None
+
+    def __repr__(self):
+        return f"RayBuilder(m={self.m}, eps={float(self.eps):.3g})"
+
+    def _out(self, n):
+        q = self.queue
+        return (cla.empty(q, (max(3 * n, 3),), np.float32), cla.empty(q, (max(3 * n, 3),), np.float32),
+                cla.empty(q, (max(n, 1),), np.float32))
+
+    @staticmethod
+    def _get(org, dirs, tfar, n, wanted):
+        return RayBatch(org.get()[: 3 * n].reshape(n, 3), dirs.get()[: 3 * n].reshape(n, 3), tfar.get()[:n], wanted)
+
+    def pairs(self, origins: np.ndarray, lum: np.ndarray) -> RayBatch:
+        """Rays for every pair of ``origins`` (n, 3) x the targets, row-major; wanted where ``lum`` (n, m) > 0."""
+        n, m = lum.shape
+        if m != self.m or len(origins) != n:
+            raise ValueError(f"lum shape {lum.shape} does not match {len(origins)} origins x {self.m} targets")
+        wanted = lum.reshape(-1) > 0
+        org, dirs, tfar = self._out(n * m)
+        if n and m:
+            o_d = cla.to_device(self.queue, _rows(origins))
+            l_d = cla.to_device(self.queue, np.ascontiguousarray(lum, np.float32).reshape(-1))
+            k = opencl.kernel(self.queue.context, "rays", "pair_rays")
+            k.set_args(np.int32(n), np.int32(m), self.eps, o_d.data, self._targets.data, l_d.data,
+                       org.data, dirs.data, tfar.data)
+            opencl.launch(self.queue, k, (m, n), (_WG, 1))
+        return self._get(org, dirs, tfar, n * m, wanted)
+
+    def set_origins(self, origins: np.ndarray):
+        """Upload every receiver's ray origin once, for :meth:`samples`."""
+        self._origins = cla.to_device(self.queue, _rows(origins))
+
+    def samples(self, i0: int, j: np.ndarray) -> RayBatch:
+        """Rays for samples ``j`` (count, spp) of receivers ``i0 .. i0 + count - 1`` (``set_origins``
+        first); wanted where ``j >= 0``."""
+        count, spp = j.shape
+        n = count * spp
+        org, dirs, tfar = self._out(n)
+        wanted = j.reshape(-1) >= 0
+        if n:
+            j_d = cla.to_device(self.queue, np.ascontiguousarray(j, np.int32).reshape(-1))
+            k = opencl.kernel(self.queue.context, "rays", "sample_rays")
+            k.set_args(np.int32(i0), np.int32(count), np.int32(spp), self.eps, self._origins.data,
+                       self._targets.data, j_d.data, org.data, dirs.data, tfar.data)
+            opencl.launch(self.queue, k, (n,), (_WG,))
+        return self._get(org, dirs, tfar, n, wanted)
+
+
+def _rows(a) -> np.ndarray:
+    a = np.ascontiguousarray(a, np.float32)
+    return a.reshape(-1) if a.size else np.zeros(3, np.float32)
+
+
+# {{{ numpy twins (float32 on purpose: the rays must match the device's bit for bit)
+
+def _rays_np(a: np.ndarray, b: np.ndarray, eps: float, wanted: np.ndarray) -> RayBatch:
+    a = np.asarray(a, np.float32)
+    d = np.asarray(b, np.float32) - a
+    dist = np.sqrt((d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]) + d[:, 2] * d[:, 2])
+    e = np.float32(eps)
+    ok = wanted & (dist > e)
+    d = d / np.where(ok, dist, np.float32(1))[:, None]
+    return RayBatch(a.copy(), d, np.where(ok, dist - e, np.float32(-1)).astype(np.float32), wanted)
+
+
+def pair_rays_np(origins, targets, lum, eps) -> RayBatch:
+    """Twin of :meth:`RayBuilder.pairs`."""
+    n, m = lum.shape
+    a = np.repeat(np.asarray(origins, np.float32), m, axis=0)
+    b = np.tile(np.asarray(targets, np.float32), (n, 1))
+    return _rays_np(a, b, eps, np.asarray(lum).reshape(-1) > 0)
+
+
+def sample_rays_np(origins, targets, i0, j, eps) -> RayBatch:
+    """Twin of :meth:`RayBuilder.samples`."""
+    count, spp = j.shape
+    jj = np.asarray(j).reshape(-1)
+    a = np.repeat(np.asarray(origins, np.float32)[i0:i0 + count], spp, axis=0)
+    b = np.asarray(targets, np.float32)[np.maximum(jj, 0)]
+    return _rays_np(a, b, eps, jj >= 0)
+
+# }}}

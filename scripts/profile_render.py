@@ -1,0 +1,254 @@
+#!/usr/bin/env python
+"""Where a render's time goes: per stage wall seconds, rays, and the distance to the ray limit.
+
+    python scripts/profile_render.py [SCENE] [--method aic] [--res WxH] [--spp N]
+        [--vpls N] [--cache-points N] [--raw-rays N] [--paper]
+
+Renders ``SCENE`` (default: the bundled Cornell box) once with ``--method`` and prints,
+per stage: wall seconds, rays traced in it, their rate, and the share of the stage spent
+outside Embree (ray building, gathers, kernels, Python).  In the same run it re-traces a
+sample of the very rays the render traced (every batch contributes its first rays, up
+to ``--raw-rays`` in all) with raw embreex -- one ``run`` call per thread, no offsets, no
+gathers -- on 1 and on all threads, which gives this machine's raw rate on these rays.
+
+Targets, each printed as a ratio measured in this run:
+
+* total wall time / ray-bound limit (rays traced / raw embreex rays/s on all threads);
+  target <= 1.25;
+* total wall time / the paper's total for its method on this scene (``--paper``: the
+  scene's Table 1 settings at 1024 x 768, ``--spp`` VPL samples per pixel); target < 1;
+* peak resident memory (the OpenCL device is the CPU, so it includes device buffers).
+
+``--paper`` takes the paper's resolution and the VPL / cache-point counts the scene file
+carries as defaults (the paper's Table 1 counts for the bundled paper scenes).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import sys
+import threading
+import time
+
+import numpy as np
+
+import aic_cl
+import importlib
+
+from aic_cl import embree
+
+render_mod = importlib.import_module("aic_cl.render")
+from aic_cl.settings import RenderSettings
+
+#: the paper's total times (s) of its method at 1024 x 768 on a 4-core, 8-thread Xeon E3 1270
+PAPER_TIME = {"sibenik": 36.6, "sponza": 24.7, "conference": 18.7}
+HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+class RayLog:
+    """Counts rays and seconds inside the tracer per render stage, and keeps a ray sample."""
+
+    def __init__(self, limit: int):
+        self.limit = limit
+        self.stage = "other"
+        self.per_stage: dict[str, list] = {}   # stage -> [rays, seconds in tracer calls]
+        self.samples: dict[str, list] = {"occluded": [], "closest": []}
+        self.kept = 0
+        self.lock = threading.Lock()
+
+    def add(self, n, seconds):
+        with self.lock:
+            r = self.per_stage.setdefault(self.stage, [0, 0.0])
+            r[0] += n
+            r[1] += seconds
+
+    def keep(self, kind, *arrays):
+        """Keep the first rays of a batch, so the sample spreads over every batch."""
+        n = len(arrays[0])
+        share = max(1, self.limit // 64)
+        take = min(n, share, self.limit - self.kept)
+        if take > 0:
+            self.samples[kind].append(tuple(np.array(a[:take]) for a in arrays))
+            self.kept += take
+
+
+def install(log: RayLog):
+    """Wrap the tracer's queries and the job's stage timer (this script only)."""
+    T = embree.Tracer
+    orig_visible, orig_occluded, orig_intersect = T.visible, T.occluded, T.intersect
+
+    def visible(self, a, b, kind="shadow"):
+        t0 = time.perf_counter()
+        out = orig_visible(self, a, b, kind)
+        log.add(len(out), time.perf_counter() - t0)
+        if log.kept >= log.limit:
+            return out
+        a32, b32 = np.asarray(a, np.float32), np.asarray(b, np.float32)
+        take = min(len(a32), max(1, log.limit // 64))
+        d = b32[:take] - a32[:take]
+        dist = np.sqrt(np.einsum("ij,ij->i", d, d))
+        ok = dist > self.eps
+        d = d[ok] / dist[ok, None]
+        log.keep("occluded", a32[:take][ok], d, dist[ok] - np.float32(self.eps))
+        return out
+
+    def occluded(self, o, d, tfar, kind="shadow", count=None):
+        t0 = time.perf_counter()
+        out = orig_occluded(self, o, d, tfar, kind, count)
+        log.add(len(out) if count is None else int(count), time.perf_counter() - t0)
+        if log.kept >= log.limit:
+            return out
+        o, d = np.asarray(o, np.float32), np.asarray(d, np.float32)
+        far = np.broadcast_to(np.asarray(tfar, np.float32), (len(o),))
+        ok = far >= 0  # the rays that stand for a pair (RayBuilder batches)
+        log.keep("occluded", o[ok], d[ok], far[ok])
+        return out
+
+    def intersect(self, o, d, tfar=None):
+        t0 = time.perf_counter()
+        out = orig_intersect(self, o, d, tfar)
+        log.add(len(out.prim), time.perf_counter() - t0)
+        log.keep("closest", np.asarray(o, np.float32), np.asarray(d, np.float32))
+        return out
+
+    T.visible, T.occluded, T.intersect = visible, occluded, intersect
+
+    orig_stage = render_mod.RenderJob.stage
+
+    def stage(self, name):
+        cm = orig_stage(self, name)
+
+        class Wrap:
+            def __enter__(s):
+                s.prev, log.stage = log.stage, name
+                return cm.__enter__()
+
+            def __exit__(s, *exc):
+                log.stage = s.prev
+                return cm.__exit__(*exc)
+        return Wrap()
+
+    render_mod.RenderJob.stage = stage
+
+
+def raw_rate(scene, samples, threads: int) -> tuple[float, float]:
+    """(occlusion rays/s, closest-hit rays/s) of raw embreex on the kept rays."""
+    from embreex import rtcore_scene
+    from embreex.mesh_construction import TriangleMesh
+
+    raw = rtcore_scene.EmbreeScene()
+    TriangleMesh(raw, np.ascontiguousarray(scene.positions, np.float32), np.ascontiguousarray(scene.triangles, np.int32))
+
+    def rate(batches, query):
+        if not batches:
+            return float("nan")
+        cols = [np.ascontiguousarray(np.concatenate(c)) for c in zip(*batches)]
+        n = len(cols[0])
+        raw.run(cols[0][:1024], cols[1][:1024], query=query)  # lazy BVH build
+
+        def run(s):
+            kw = {"dists": cols[2][s]} if len(cols) > 2 else {}
+            raw.run(cols[0][s], cols[1][s], query=query, **kw)
+
+        best = float("inf")
+        for _ in range(3):
+            parts = [slice(i * n // threads, (i + 1) * n // threads) for i in range(threads)]
+            ts = [threading.Thread(target=run, args=(p,)) for p in parts]
+            t0 = time.perf_counter()
+            [t.start() for t in ts]
+            [t.join() for t in ts]
+            best = min(best, time.perf_counter() - t0)
+        return n / best
+
+    return rate(samples["occluded"], "OCCLUDED"), rate(samples["closest"], "INTERSECT")
+
+
+def scene_path(name):
+    if name is None:
+        return aic_cl.bundled_scene()
+    if os.path.isfile(name):
+        return name
+    p = os.path.join(HERE, "scenes", name, "scene.xml")
+    return p if os.path.isfile(p) else name
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("scene", nargs="?", default=None, help="scene file or a name under scenes/ (default: Cornell box)")
+    ap.add_argument("--method", default="aic")
+    ap.add_argument("--res", default=None, help="WxH (default: the scene's, or 1024x768 with --paper)")
+    ap.add_argument("--spp", type=int, default=64, help="VPL samples per pixel for sampled methods (default 64)")
+    ap.add_argument("--vpls", type=int, default=None)
+    ap.add_argument("--cache-points", type=int, default=None)
+    ap.add_argument("--raw-rays", type=int, default=4_000_000, help="rays kept for the raw embreex rate")
+    ap.add_argument("--paper", action="store_true", help="the paper's resolution (1024x768)")
+    ap.add_argument("--threads", type=int, default=None)
+    args = ap.parse_args(argv)
+
+    path = scene_path(args.scene)
+    scene = aic_cl.load_scene(path)
+    over = {"spp": args.spp, "quiet": True}
+    res = args.res or ("1024x768" if args.paper else None)
+    if res:
+        w, h = (int(x) for x in res.lower().split("x"))
+        over.update(width=w, height=h)
+    if args.vpls:
+        over["vpls"] = args.vpls
+    if args.cache_points:
+        over["cache_points"] = args.cache_points
+    if args.threads:
+        over["threads"] = args.threads
+    settings = RenderSettings(**over)
+    threads = args.threads or os.cpu_count() or 1
+
+    log = RayLog(args.raw_rays)
+    install(log)
+    aic_cl.render(scene, method=args.method, settings=settings.replace(width=32, height=24, spp=1))  # warm kernels
+    log.__init__(args.raw_rays)
+    t0 = time.perf_counter()
+    result = aic_cl.render(scene, method=args.method, settings=settings)
+    wall = time.perf_counter() - t0
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # MiB (Linux: KiB)
+    st = result.stats
+
+    occ1, clo1 = raw_rate(scene, log.samples, 1)
+    occ, clo = raw_rate(scene, log.samples, threads)
+
+    print(f"scene {path}")
+    print(f"  {st['triangles']:,} triangles, {st['width']}x{st['height']}, {st['vpls']:,} VPLs, "
+          f"{st['cache_points']:,} cache points, method {st['method']}, {st['spp']} spp, {threads} threads")
+    print(f"  raw embreex on {log.kept:,} of this run's rays: occlusion {occ1 / 1e6:.2f} M rays/s on 1 thread, "
+          f"{occ / 1e6:.2f} M on {threads}; closest hit {clo1 / 1e6:.2f} / {clo / 1e6:.2f} M")
+    print()
+    print(f"  {'stage':<22}{'wall s':>9}{'share':>7}{'rays':>14}{'M rays/s':>10}{'vs raw':>8}{'outside Embree':>16}")
+    total_rays, bound = 0, 0.0
+    for name, secs in st["stages"].items():
+        rays, in_tracer = log.per_stage.get(name, (0, 0.0))
+        line = f"  {name:<22}{secs:9.3f}{secs / st['time_s']:7.1%}"
+        if rays:
+            closest = name == "shading_points" or name == "vpls"
+            raw = clo if closest else occ
+            limit = rays / raw
+            total_rays += rays
+            bound += limit
+            outside = max(0.0, secs - limit) / secs if secs > 0 else 0.0
+            line += f"{rays:14,}{rays / secs / 1e6:10.2f}{limit / secs:8.2f}{outside:16.1%}"
+        else:
+            line += f"{'':14}{'':10}{'':8}{1:16.1%}"
+        print(line)
+    print()
+    print(f"  total {st['time_s']:.3f} s (driver wall {wall:.3f} s), {total_rays:,} rays; "
+          f"ray-bound limit {bound:.3f} s")
+    print(f"  target total / ray-bound limit <= 1.25: {st['time_s'] / bound:.2f}" if bound else "  no rays traced")
+    key = os.path.basename(os.path.dirname(os.path.abspath(path)))
+    if key in PAPER_TIME and (st["width"], st["height"]) == (1024, 768):
+        print(f"  target total / paper's total ({PAPER_TIME[key]} s on 4 cores / 8 threads) < 1: "
+              f"{st['time_s'] / PAPER_TIME[key]:.2f}")
+    print(f"  peak resident memory {peak:,.0f} MiB")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

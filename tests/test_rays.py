@@ -1,0 +1,80 @@
+"""Shadow-ray batches built on the device against their twins and against Tracer.visible."""
+
+import numpy as np
+import pyopencl as cl
+import pytest
+from pyopencl.tools import pytest_generate_tests_for_pyopencl as pytest_generate_tests  # noqa: F401
+
+import aic_cl
+from aic_cl.embree import Tracer
+from aic_cl.rays import RayBuilder, pair_rays_np, sample_rays_np
+
+from _scenes import occluded_scene
+
+
+def _ends(n, m, seed, eps):
+    rng = np.random.default_rng(seed)
+    a = (rng.random((n, 3)) * 4 - 2).astype(np.float32)
+    b = (rng.random((m, 3)) * 4 - 2).astype(np.float32)
+    if n and m:
+        b[0] = a[0] + np.float32(eps) * 0.5  # an end closer than eps: counts as visible, no ray
+    return a, b
+
+
+def _same(batch, twin):
+    for name in ("origin", "direction", "tfar", "wanted"):
+        np.testing.assert_array_equal(getattr(batch, name), getattr(twin, name), err_msg=name)
+
+
+@pytest.mark.parametrize("n, m", [(1, 1), (7, 1), (1, 65), (63, 130), (257, 1031)])
+def test_pair_rays_match_twin_bitwise(ctx_factory, n, m):
+    queue = cl.CommandQueue(ctx_factory())
+    eps = 1e-4
+    a, b = _ends(n, m, n * 31 + m, eps)
+    lum = np.random.default_rng(m).random((n, m)).astype(np.float32)
+    lum[lum < 0.3] = 0.0
+    rb = RayBuilder(queue, b, eps)
+    got = rb.pairs(a, lum)
+    _same(got, pair_rays_np(a, b, lum, eps))
+    assert got.origin.shape == (n * m, 3) and got.tfar.dtype == np.float32
+    assert np.all(got.tfar[~got.wanted] == -1)
+
+
+@pytest.mark.parametrize("count, spp, i0", [(1, 1, 0), (5, 3, 2), (129, 8, 11), (1000, 7, 3)])
+def test_sample_rays_match_twin_bitwise(ctx_factory, count, spp, i0):
+    queue = cl.CommandQueue(ctx_factory())
+    eps = 1e-4
+    a, b = _ends(i0 + count, 97, count + spp, eps)
+    j = np.random.default_rng(count).integers(-1, 97, (count, spp)).astype(np.int32)
+    rb = RayBuilder(queue, b, eps)
+    rb.set_origins(a)
+    _same(rb.samples(i0, j), sample_rays_np(a, b, i0, j, eps))
+
+
+def test_pairs_shape_mismatch_is_refused(ctx_factory):
+    rb = RayBuilder(cl.CommandQueue(ctx_factory()), np.zeros((4, 3), np.float32), 1e-4)
+    with pytest.raises(ValueError, match="does not match"):
+        rb.pairs(np.zeros((2, 3), np.float32), np.ones((2, 5), np.float32))
+
+
+def test_batches_trace_as_tracer_visible():
+    """The same answers as Tracer.visible on the same pairs, in an occluded scene."""
+    scene = occluded_scene(res=8)
+    tracer = Tracer(scene.positions, scene.triangles)
+    try:
+        queue = cl.CommandQueue(aic_cl.opencl.get_context())
+        rng = np.random.default_rng(3)
+        # ends below and above the floating blocker (z = 0.6, |x - 0.3|, |y| < 0.35)
+        a = (np.array([-0.2, -0.5, 0.05]) + rng.random((40, 3)) * [1.0, 1.0, 0.4]).astype(np.float32)
+        b = (np.array([-0.2, -0.5, 0.8]) + rng.random((300, 3)) * [1.0, 1.0, 0.7]).astype(np.float32)
+        lum = (rng.random((40, 300)) > 0.2).astype(np.float32)
+        batch = RayBuilder(queue, b, tracer.eps).pairs(a, lum)
+        blocked = tracer.occluded(batch.origin, batch.direction, batch.tfar, count=batch.wanted.sum())
+        ii, jj = np.nonzero(lum > 0)
+        want = tracer.visible(a[ii], b[jj])
+        got = (~blocked).reshape(40, 300)[ii, jj]
+        np.testing.assert_array_equal(got, want)
+        assert 0.05 < 1 - want.mean() < 0.95  # the scene really occludes some of these rays
+        assert tracer.rays["shadow"] == 2 * ii.size  # only the wanted rays are counted
+    finally:
+        tracer.close()
