@@ -83,11 +83,13 @@ __kernel void contrib_visible_sum(POINT_ARGS, VPL_ARGS,
 #define AIC_BOUND_CONE 0.7853982f
 #endif
 
-inline float widened_cos(float c, float widen)
+// cos(max(acos(c) - w, 0)) for c in [-1, 1] and a widening w in [0, pi] given by its
+// cosine and sine, without inverse trigonometry: acos(c) <= w exactly when c >= cos w,
+// and otherwise cos(acos(c) - w) = c cos w + sqrt(1 - c^2) sin w.
+inline float widened_cos(float c, float cos_w, float sin_w)
 {
-    // cos(max(acos(c) - widen, 0)), for c in [-1, 1]
-    float a = acos(clamp(c, -1.0f, 1.0f)) - widen;
-    return a <= 0.0f ? 1.0f : cos(a);
+    c = clamp(c, -1.0f, 1.0f);
+    return c >= cos_w ? 1.0f : c * cos_w + sqrt(fmax(1.0f - c * c, 0.0f)) * sin_w;
 }
 
 __kernel void contrib_bound_lum(POINT_ARGS, VPL_ARGS, __global const float *restrict rad,
@@ -107,12 +109,15 @@ __kernel void contrib_bound_lum(POINT_ARGS, VPL_ARGS, __global const float *rest
         g = 1.0f / r_floor2;
     } else {
         // dist > r >= 0, so dist > 0 and the divisions are safe
-        float alpha = asin(r / dist);
-        float cx = widened_cos(dot((float3)(nx[i], ny[i], nz[i]), d) / dist, alpha + AIC_BOUND_CONE);
+        // the sphere's half-angle alpha = asin(r / dist), widened by the normal cone for cx
+        const float sin_a = r / dist, cos_a = sqrt(fmax(1.0f - sin_a * sin_a, 0.0f));
+        const float cos_c = cos(AIC_BOUND_CONE), sin_c = sin(AIC_BOUND_CONE);  // constants
+        float cx = widened_cos(dot((float3)(nx[i], ny[i], nz[i]), d) / dist, cos_a * cos_c - sin_a * sin_c,
+                               sin_a * cos_c + cos_a * sin_c);
 #ifdef AIC_OMNI_VPLS
-        float cy = vomni[j] ? 1.0f : widened_cos(-dot((float3)(mx[j], my[j], mz[j]), d) / dist, alpha);
+        float cy = vomni[j] ? 1.0f : widened_cos(-dot((float3)(mx[j], my[j], mz[j]), d) / dist, cos_a, sin_a);
 #else
-        float cy = widened_cos(-dot((float3)(mx[j], my[j], mz[j]), d) / dist, alpha);
+        float cy = widened_cos(-dot((float3)(mx[j], my[j], mz[j]), d) / dist, cos_a, sin_a);
 #endif
         float dm = dist - r;
         g = (cx > 0.0f && cy > 0.0f) ? cx * cy / fmax(dm * dm, r_floor2) : 0.0f;
