@@ -21,7 +21,9 @@ Conventions (the same as the header of ``cl/cdf.h``):
 * ``flags`` uint8 per row: 0 ok; :data:`CDF_ZERO_MASS` (1) every cleaned weight is 0
   (legitimate, e.g. every VPL occluded): pdf and cdf are all 0, the row is never divided
   by and must never be sampled; :data:`CDF_INVALID` (2) the row had invalid entries.
-* The pdf returned with a sample is read from the stored pdf, never from CDF differences.
+* The pdf returned with a sample is read from the stored pdf, never from CDF differences
+  (:class:`MixtureTable`, the sampling kernel's table, stores the CDF alone and uses its
+  steps as the pdf: see there).
 * Sampling: ``u`` is clamped into ``[0, 1 - 2^-24]`` (NaN -> 0); the entry is the smallest
   ``i`` with ``cdf[i] > u`` (upper bound: ``u == cdf[i]`` goes to ``i + 1``), clamped to
   ``[0, n - 1]`` (pbrt-v4's clamped FindInterval).  So an entry with zero weight is never
@@ -42,7 +44,7 @@ import pyopencl.array as cla
 
 from . import opencl
 
-__all__ = ["CdfTable", "build_cdfs", "guide_size", "build_cdfs_np", "sample_rows", "sample_rows_np",
+__all__ = ["CdfTable", "MixtureTable", "build_cdfs", "cdf_steps_np", "guide_size", "build_cdfs_np", "sample_rows", "sample_rows_np",
            "CDF_ZERO_MASS", "CDF_INVALID", "U_MAX", "WG_MAX"]
 
 CDF_ZERO_MASS = 1
@@ -197,6 +199,96 @@ def build_cdfs(queue: cl.CommandQueue, w, method: str | None = None, block: int 
         t.mass_dev.set(t.mass.astype(np.float32))
         t.flags_dev.set(t.flags)
     return t
+
+
+class MixtureTable:
+    """``records x techniques`` distributions over ``n`` entries, a record's rows side by side.
+
+    The sampling kernel draws from one row (record r, technique t) and then evaluates every
+    technique of up to M records at the entry drawn, so the table is interleaved:
+    ``cdf[(r * n + j) * T + t]``, one cache line for all techniques of a record at j.  It
+    stores the CDF only: the pdf of entry j is its CDF step ``cdf[j] - cdf[j-1]`` (float32),
+    which is the probability that the search returns j for u uniform on [0, 1).  So the
+    density an estimate divides by is the one the sampler really drew with, and the table
+    needs 4 bytes per (record, technique, entry) instead of 12 (pdf, CDF and an
+    interleaved pdf copy).
+
+    Built record tile by record tile (:meth:`set_records`) from row-major
+    :class:`CdfTable` tiles, so building needs memory for the table plus one tile.
+
+    cdf : device (records * n * T,) float32
+    guide : device (records * T, guide_size) int32, the rows' guide tables (cl/cdf.h)
+    mass : (records * T,) float64 host; flags : (records * T,) uint8 host, row ``r * T + t``
+    """
+
+    def __init__(self, queue, records: int, techniques: int, n: int):
+        if records * techniques * n >= 2**63 or n > 2**30:
+            raise ValueError(f"a ({records}, {techniques}, {n}) table does not fit the kernels' indices")
+        self.records, self.techniques, self.n = int(records), int(techniques), int(n)
+        self.cdf = cla.empty(queue, (max(records * techniques * n, 1),), np.float32)
+        self.guide = cla.empty(queue, (max(records * techniques, 1), guide_size(n)), np.int32)
+        self.mass = np.zeros(records * techniques)
+        self.flags = np.full(records * techniques, CDF_ZERO_MASS, np.uint8)
+        self._set = np.zeros(records, bool)
+
+    def __repr__(self):
+        return f"MixtureTable(records={self.records}, T={self.techniques}, n={self.n})"
+
+    @property
+    def rows(self) -> int:
+        return self.records * self.techniques
+
+    @property
+    def guide_size(self) -> int:
+        return self.guide.shape[1]
+
+    @property
+    def nbytes(self) -> int:
+        return self.cdf.nbytes + self.guide.nbytes
+
+    @classmethod
+    def from_rows(cls, queue, table: CdfTable, techniques: int) -> "MixtureTable":
+        """The interleaved form of a whole row-major table (rows ``r * T + t``)."""
+        if table.rows % techniques:
+            raise ValueError(f"{table.rows} rows are not whole records of {techniques} techniques")
+        out = cls(queue, table.rows // techniques, techniques, table.n)
+        out.set_records(queue, 0, table)
+        return out
+
+    def set_records(self, queue, r0: int, tile: CdfTable):
+        """Rows of records ``r0 .. r0 + tile.rows / T - 1`` from the row-major ``tile``."""
+        T, n = self.techniques, self.n
+        R = tile.rows // T
+        if tile.rows % T or tile.n != n or r0 < 0 or r0 + R > self.records:
+            raise ValueError(f"tile of {tile.rows} x {tile.n} does not fit records {r0}.. of {self!r}")
+        if R == 0:
+            return
+        if n:
+            k = opencl.kernel(queue.context, "distributions", "interleave_into")
+            k.set_args(np.int32(R), np.int32(T), np.int32(n), tile.cdf.data, self.cdf.data, np.uint64(r0 * n * T))
+            opencl.launch(queue, k, (n, R))
+            g4 = self.guide_size * 4
+            cl.enqueue_copy(queue, self.guide.data, tile.guide.data, byte_count=tile.rows * g4,
+                            dst_offset=r0 * T * g4)
+        self.mass[r0 * T:(r0 + R) * T] = tile.mass
+        self.flags[r0 * T:(r0 + R) * T] = tile.flags
+        self._set[r0:r0 + R] = True
+
+    def get(self):
+        """Host ``(pdf, cdf, mass, flags)`` in the row-major layout of :func:`build_cdfs_np`,
+        the pdf as the CDF steps the sampler uses (:func:`cdf_steps_np`)."""
+        R, T, n = self.records, self.techniques, self.n
+        cdf = self.cdf.get()[: R * n * T].reshape(R, n, T).transpose(0, 2, 1).reshape(R * T, n)
+        cdf = np.ascontiguousarray(cdf)
+        return cdf_steps_np(cdf), cdf, self.mass.copy(), self.flags.copy()
+
+
+def cdf_steps_np(cdf) -> np.ndarray:
+    """The pdf of each entry as its CDF step, ``cdf[j] - cdf[j-1]`` in float32 (``cl/cdf.h``)."""
+    cdf = np.asarray(cdf, np.float32)
+    out = cdf.copy()
+    out[..., 1:] -= cdf[..., :-1]
+    return out
 
 
 def sample_rows(queue: cl.CommandQueue, table: CdfTable, row, u):

@@ -18,7 +18,7 @@ import pyopencl as cl
 import pyopencl.array as cla
 
 from . import opencl
-from .cache.distributions import interleave_techniques
+from .cdf import CdfTable, MixtureTable, cdf_steps_np
 from .contrib import DeviceVPLs, geometry_term_np
 from .points import Receivers, VPLs
 from .rng import rng_words_np, uniform_from_bits
@@ -47,7 +47,8 @@ class DeviceReceivers:
 class Mixture:
     """Which distributions each receiver mixes, and how.
 
-    table : a :class:`aic_cl.cdf.CdfTable` with ``records * techniques`` rows over the VPLs
+    table : a :class:`aic_cl.cdf.MixtureTable` (or a row-major :class:`aic_cl.cdf.CdfTable`)
+        with ``records * techniques`` rows over the VPLs
     techniques : T, number of techniques per record
     rec : (n, M) int32 record of each receiver's k-th neighbour (-1: none)
     weight : (n, M) float32 interpolation weights (need not be normalised)
@@ -82,15 +83,16 @@ class DeviceMixture:
         self.mix = mix
         self.rec = cla.to_device(queue, np.ascontiguousarray(mix.rec, np.int32).reshape(-1))
         self.w = cla.to_device(queue, np.ascontiguousarray(mix.weight, np.float32).reshape(-1))
-        self.row_flags = cla.to_device(queue, np.ascontiguousarray(mix.table.flags, np.uint8))
+        table = mix.table
+        if isinstance(table, CdfTable):
+            table = MixtureTable.from_rows(queue, table, mix.techniques)
+        self.table = table
+        self.row_flags = cla.to_device(queue, np.ascontiguousarray(table.flags, np.uint8))
         mf = cl.mem_flags
         self.frac = cl.Buffer(queue.context, mf.READ_ONLY | mf.COPY_HOST_PTR,
                               hostbuf=np.ascontiguousarray(mix.fractions, np.float32))
         self.alpha = cl.Buffer(queue.context, mf.READ_ONLY | mf.COPY_HOST_PTR,
                                hostbuf=np.ascontiguousarray(mix.alpha, np.float32))
-        # with one technique the table's own layout already is (record, VPL, technique)
-        self.pdfv = mix.table.pdf if mix.techniques == 1 else interleave_techniques(queue, mix.table.pdf,
-                                                                                     mix.techniques)
 
 
 def sample_vpls(queue, dr: DeviceReceivers, dv: DeviceVPLs, dm: DeviceMixture, i0: int, count: int,
@@ -106,8 +108,8 @@ def sample_vpls(queue, dr: DeviceReceivers, dv: DeviceVPLs, dm: DeviceMixture, i
         k = opencl.kernel(queue.context, "sample", "sample_vpls", dv.flags + dm.mix.flags)
         vargs = dv.args()
         k.set_args(np.int32(i0), np.int32(count), np.int32(spp), np.uint32(base), np.uint32(seed),
-                   *dr.args, *vargs, dm.rec.data, dm.w.data, dm.pdfv.data, dm.mix.table.cdf.data,
-                   dm.mix.table.guide.data, np.int32(dm.mix.table.guide_size), dm.row_flags.data, dm.frac, dm.alpha,
+                   *dr.args, *vargs, dm.rec.data, dm.w.data, dm.table.cdf.data,
+                   dm.table.guide.data, np.int32(dm.table.guide_size), dm.row_flags.data, dm.frac, dm.alpha,
                    out_j.data, out_e.data)
         opencl.launch(queue, k, (count,), (_WG,))
     return out_j.get()[: count * spp].reshape(count, spp), out_e.get()[: 3 * count * spp].reshape(count, spp, 3)
@@ -134,9 +136,11 @@ def cdf_search_np(cdf_row: np.ndarray, u: float) -> int:
     return min(int(np.searchsorted(cdf_row, np.float32(u), side="right")), len(cdf_row) - 1)
 
 
-def sample_vpls_np(rec: Receivers, vpls: VPLs, mix: Mixture, pdf: np.ndarray, cdf: np.ndarray, clamp,
+def sample_vpls_np(rec: Receivers, vpls: VPLs, mix: Mixture, cdf: np.ndarray, clamp,
                    i0: int, count: int, spp: int, base: int, seed: int):
-    """Twin of :func:`sample_vpls` (pdf, cdf: (rows, nv) host arrays of the table); float64 arithmetic."""
+    """Twin of :func:`sample_vpls` (cdf: the table's (rows, nv) host CDFs, row-major; the pdf is
+    their float32 steps); float64 arithmetic."""
+    pdf = cdf_steps_np(cdf)
     T, M = mix.techniques, mix.rec.shape[1]
     nv = len(vpls)
     idx = np.arange(i0, i0 + count)

@@ -95,4 +95,38 @@ inline int cdf_sample_row(__global const float *cdf, __global const float *pdf, 
     return k;
 }
 
+// Interleaved tables (aic_cl/cdf.py: MixtureTable): a record's T rows side by side,
+// entry j of row (r, t) at cdf[(r * n + j) * T + t].  The same searches over a row whose
+// entries lie `stride` floats apart, and the pdf of an entry as its CDF step.
+inline int cdf_upper_bound_strided(__global const float *cdf, const int stride, int lo, int len, float u)
+{
+    while (len > 0) {
+        const int h = len >> 1;
+        if (cdf[(size_t)(lo + h) * stride] <= u) {
+            lo += h + 1;
+            len -= h + 1;
+        } else {
+            len = h;
+        }
+    }
+    return lo;
+}
+
+inline int cdf_search_guided_strided(__global const float *cdf, const int stride, __global const int *guide, int g,
+                                     int n, float u)
+{
+    u = cdf_clamp_u(u);
+    const int k = min((int)(u * (float)g), g - 1);
+    const int lo = guide[k];
+    const int hi = (k + 1 < g) ? guide[k + 1] : n - 1;
+    return min(cdf_upper_bound_strided(cdf, stride, lo, hi - lo, u), n - 1);
+}
+
+// The probability that a search with u uniform on [0, 1) returns entry j: its CDF step,
+// cdf[j] - cdf[j-1] in float32 (cdf[-1] = 0).  `at` points at entry j of the row.
+inline float cdf_step_strided(__global const float *at, const int stride, const int j)
+{
+    return j > 0 ? at[0] - at[-stride] : at[0];
+}
+
 #endif

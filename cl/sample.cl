@@ -1,10 +1,12 @@
 // sample.cl: draw VPLs for receivers from mixtures of cached distributions, weight them by
 // multiple importance sampling, and sum the visible estimates (launchers in aic_cl/sample.py).
 //
-// Tables: rows of nv entries in one flat buffer, row = record * AIC_T + technique; each row
-// is a distribution over VPLs with its pdf and CDF (cl/cdf.h conventions), flagged rows
-// (zero mass) are never sampled.  pdfv holds the same pdfs as pdfv[(record * nv + j) * T + t].  Each receiver i names AIC_M records rec[i * M + k] (-1:
-// none) with weights w[i * M + k].
+// Tables: one distribution over the nv VPLs per row, row = record * AIC_T + technique,
+// interleaved (aic_cl/cdf.py: MixtureTable): entry j of row (r, t) at
+// cdf[(r * nv + j) * T + t], cl/cdf.h conventions; flagged rows (zero mass) are never
+// sampled.  The pdf of entry j is its CDF step cdf[j] - cdf[j-1], the probability that the
+// search draws j.  Each receiver i names AIC_M records rec[i * M + k] (-1: none) with
+// weights w[i * M + k].
 //
 // Index space of sample_vpls (1-D): one work-item per receiver i = i0 + ii, ii in
 // [0, count) (a tile of the receivers), looping over its samples s in [0, spp) (global
@@ -49,8 +51,7 @@ __kernel void sample_vpls(
     __global const float *restrict wr, __global const float *restrict wg, __global const float *restrict wb,
     __global const uchar *restrict vomni,
     __global const int *restrict rec, __global const float *restrict recw,
-    __global const float *restrict pdfv, __global const float *restrict cdf,
-    __global const int *restrict guide, const int gsize,
+    __global const float *restrict cdf, __global const int *restrict guide, const int gsize,
     __global const uchar *restrict row_flags,
     __constant float *tech_frac, __constant float *alpha,
     __global int *restrict out_j, __global float *restrict out_e)
@@ -109,22 +110,23 @@ __kernel void sample_vpls(
     }
     while (wt[t][k] == 0.0f)
         --k;
-    const size_t rr = (size_t)(r[k] * AIC_T + t);
-    const int j = cdf_search_guided(cdf + rr * nv, guide + rr * gsize, gsize, nv, u.z);
+    const size_t rr = (size_t)r[k] * AIC_T + t;
+    const int j = cdf_search_guided_strided(cdf + (size_t)r[k] * nv * AIC_T + t, AIC_T, guide + rr * gsize, gsize,
+                                            nv, u.z);
 
-    // Evaluate every technique's mixture pdf at j (pdfv: a record's techniques side by side)
+    // Evaluate every technique's mixture pdf at j (a record's techniques side by side)
     float p[AIC_T];
     for (int q = 0; q < AIC_T; ++q)
         p[q] = 0.0f;
     for (int m = 0; m < AIC_M; ++m) {
         if (r[m] < 0)
             continue;
-        __global const float *pv = pdfv + ((size_t)r[m] * nv + j) * AIC_T;
+        __global const float *pv = cdf + ((size_t)r[m] * nv + j) * AIC_T;
         for (int q = 0; q < AIC_T; ++q)
             if (wt[q][m] > 0.0f)
-                p[q] += wt[q][m] * pv[q];
+                p[q] += wt[q][m] * cdf_step_strided(pv + q, AIC_T, j);
     }
-    // p[t] > 0: j was drawn from a row where its stored pdf is positive
+    // p[t] > 0: j was drawn from a row where its CDF step is positive
     float factor;
 #ifdef AIC_MIS_BALANCE
     float denom = 0.0f;

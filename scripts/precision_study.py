@@ -106,7 +106,7 @@ def main(argv=None):
     dr, dm = DeviceReceivers(q, rec), DeviceMixture(q, mix)
     cnt = min(200, len(rec))
     j32, e32 = sample_vpls(q, dr, job.device_vpls, dm, 0, cnt, 4, 0, 1)
-    j64, e64 = sample_vpls_np(rec, vpls, mix, pdf, cdf, clamp, 0, cnt, 4, 0, 1)
+    j64, e64 = sample_vpls_np(rec, vpls, mix, cdf, clamp, 0, cnt, 4, 0, 1)
     same = j32 == j64
     mx, md = rel(e32[same], e64[same], np.abs(e64[same]) + 1e-300)
     print(f"{'sampling: same draws':<28} {same.mean():>14.4%}")

@@ -346,3 +346,52 @@ def test_guided_search_equals_the_full_search(ctx_factory, n):
         idx, _ = cdf.sample_rows(queue, table, r, u)
         expect = np.minimum(np.searchsorted(cdf_h[r], np.minimum(u, cdf.U_MAX), side="right"), n - 1)
         assert np.array_equal(idx, expect)
+
+
+# {{{ the interleaved table of the sampling kernel
+
+@pytest.mark.parametrize("records, T, n", [(1, 1, 1), (3, 4, 7), (5, 4, 1031), (2, 3, 4099)])
+def test_mixture_table_interleaves_the_rows_exactly(ctx_factory, records, T, n):
+    from aic_cl.cdf import MixtureTable, cdf_steps_np
+    queue = cl.CommandQueue(ctx_factory())
+    rng = np.random.default_rng(records * 100 + n)
+    w = rng.random((records * T, n)).astype(np.float32)
+    w[rng.random(w.shape) < 0.3] = 0
+    if records * T > 1:
+        w[1] = 0  # a zero-mass row keeps its flag
+    whole = cdf.build_cdfs(queue, w)
+    table = MixtureTable.from_rows(queue, whole, T)
+    pdf, cdf_, mass, flags = table.get()
+    np.testing.assert_array_equal(cdf_, whole.cdf.get())
+    np.testing.assert_array_equal(flags, whole.flags)
+    np.testing.assert_array_equal(mass, whole.mass)
+    np.testing.assert_array_equal(pdf, cdf_steps_np(cdf_))
+    raw = table.cdf.get()[: records * n * T].reshape(records, n, T)
+    np.testing.assert_array_equal(raw[:, :, 0], cdf_.reshape(records, T, n)[:, 0])
+    # guide tables are the rows' own
+    g = table.guide.get()
+    np.testing.assert_array_equal(g[: records * T], whole.guide.get())
+    # the steps are the stored pdf up to the CDF's rounding, and exactly 0 where w is 0
+    assert np.all(pdf[w == 0] == 0)
+    ok = whole.flags == 0
+    np.testing.assert_allclose(pdf[ok], whole.pdf.get()[ok], atol=4e-7)
+
+
+def test_mixture_table_built_by_tiles_equals_whole(ctx_factory):
+    from aic_cl.cdf import MixtureTable
+    queue = cl.CommandQueue(ctx_factory())
+    T, n, records = 4, 333, 9
+    w = np.random.default_rng(1).random((records * T, n)).astype(np.float32)
+    whole = MixtureTable.from_rows(queue, cdf.build_cdfs(queue, w), T)
+    tiled = MixtureTable(queue, records, T, n)
+    for r0, r1 in ((0, 4), (4, 5), (5, 9)):
+        tiled.set_records(queue, r0, cdf.build_cdfs(queue, w[r0 * T:r1 * T]))
+    for a, b in zip(whole.get(), tiled.get()):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(whole.guide.get(), tiled.guide.get())
+    with pytest.raises(ValueError, match="does not fit"):
+        tiled.set_records(queue, 8, cdf.build_cdfs(queue, w[:2 * T]))
+    with pytest.raises(ValueError, match="whole records"):
+        MixtureTable.from_rows(queue, cdf.build_cdfs(queue, w[:3]), T)
+
+# }}}

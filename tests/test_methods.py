@@ -40,8 +40,8 @@ def test_sampling_kernel_matches_twin(prepared, balance):
     n = len(job.receivers)
     i0, cnt, spp = 3, min(37, n - 3), 7
     j, est = sample_vpls(q, dr, job.device_vpls, dm, i0, cnt, spp, base=11, seed=5)
-    pdf, cdf = mix.table.pdf.get(), mix.table.cdf.get()
-    j_np, est_np = sample_vpls_np(job.receivers, job.vpls, mix, pdf, cdf, job.clamp, i0, cnt, spp, 11, 5)
+    cdf = mix.table.get()[1]
+    j_np, est_np = sample_vpls_np(job.receivers, job.vpls, mix, cdf, job.clamp, i0, cnt, spp, 11, 5)
     # technique and record choices sum float32 probabilities on the device: allow a rare flip
     same = j == j_np
     assert same.mean() > 0.98
@@ -55,7 +55,7 @@ def test_mis_weights_sum_to_one_and_estimator_is_exact_in_expectation(prepared, 
     expectation sum_t c_t sum_j p_t(j) [estimate] equals the sum of the contributions."""
     job, mixes = prepared
     mix = mixes[balance]
-    pdf = mix.table.pdf.get()
+    pdf = mix.table.get()[0]  # the CDF steps, as the kernel reads them
     from aic_cl.contrib import contrib_lum_np
     lum = contrib_lum_np(job.receivers, job.vpls, job.clamp)
     for i in range(0, len(job.receivers), 7):
@@ -143,3 +143,15 @@ def test_interleave_matches_twin(R, T, m):
     pdf = np.random.default_rng(m).random((R * T, m)).astype(np.float32)
     out = interleave_techniques(q, cla.to_device(q, pdf), T).get()
     assert np.array_equal(out, interleave_techniques_np(pdf, T))
+
+
+@pytest.mark.parametrize("method", ["reference", "ic", "aic"])
+def test_tiling_does_not_change_the_image(method):
+    """Cache tables, reference tiles and sampling passes split by ``tile_entries``: the
+    image is the same bit for bit whatever the split (random numbers are keyed by pixel)."""
+    scene = occluded_scene(res=10)
+    s = RenderSettings(vpls=200, cache_points=24, spp=4, quiet=True)
+    big = aic_cl.render(scene, method=method, settings=s)
+    small = aic_cl.render(scene, method=method, settings=s.replace(tile_entries=997))
+    np.testing.assert_array_equal(big.image, small.image)
+    assert big.image.max() > 0

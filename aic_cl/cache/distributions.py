@@ -25,7 +25,7 @@ import pyopencl.array as cla
 from .. import opencl
 from ..contrib import contrib_bound_lum, contrib_lum
 
-__all__ = ["TECHNIQUES", "record_full", "record_weights", "alpha_max_premultiply", "alpha_max_premultiply_np",
+__all__ = ["TECHNIQUES", "record_full", "record_weight_tiles", "alpha_max_premultiply", "alpha_max_premultiply_np",
            "interleave_techniques", "interleave_techniques_np"]
 
 TECHNIQUES = ("F", "U", "B", "C")
@@ -48,24 +48,26 @@ def record_full(job, rec) -> tuple[np.ndarray, np.ndarray]:
     return f_all, u_all
 
 
-def record_weights(job, records, fu=None) -> np.ndarray:
-    """(R, 4, m) float32 weights of F, U, B, C at every record.
+def record_weight_tiles(job, records, fu=None):
+    """The weights of F, U, B, C at the records, a tile of records at a time.
 
-    ``fu``: the records' ``(F, U)`` when already known (adaptive insertion computes them
-    as it goes), so no record's shadow rays are traced twice.
+    Yields ``(r0, w)``: ``w`` (R_tile, 4, m) float32 for records ``r0 .. r0 + R_tile - 1``, at
+    most ``tile_entries`` entries per tile.  ``fu``: the records' ``(F, U)`` when already
+    known (adaptive insertion computes them as it goes), so no record's shadow rays are
+    traced twice.  The bound kernel runs in the ``cache_contributions`` stage.
     """
     rec = records.receivers
     n, m = len(rec), len(job.vpls)
     f, u = fu if fu is not None else record_full(job, rec)
-    out = np.empty((n, len(TECHNIQUES), m), np.float32)
-    out[:, 0], out[:, 1], out[:, 3] = f, u, 1.0
-    rows = max(1, job.settings.tile_entries // max(m, 1))
+    rows = max(1, job.settings.tile_entries // max(len(TECHNIQUES) * m, 1))
     for s in range(0, n, rows):
         sl = slice(s, min(s + rows, n))
+        out = np.empty((sl.stop - s, len(TECHNIQUES), m), np.float32)
+        out[:, 0], out[:, 1], out[:, 3] = f[sl], u[sl], 1.0
         with job.stage("cache_contributions"):
             b = contrib_bound_lum(job.queue, rec.take(sl), records.radius[sl], job.device_vpls)
-        out[sl, 2] = np.maximum(b, u[sl])  # a bound is never below the record's own value
-    return out
+        out[:, 2] = np.maximum(b, u[sl])  # a bound is never below the record's own value
+        yield s, out
 
 
 def _inv_mass(w: np.ndarray) -> np.ndarray:

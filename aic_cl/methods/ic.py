@@ -18,8 +18,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..cache import (TECHNIQUES, CacheRecords, alpha_max_premultiply, equal_weights, nearest_records, place_random,
-                     record_radius, record_weights)
-from ..cdf import build_cdfs
+                     record_radius, record_weight_tiles)
+from ..cdf import MixtureTable, build_cdfs
 from ..contrib import LUMINANCE
 from ..sample import Mixture
 from .base import SampledMethod
@@ -51,24 +51,34 @@ class ImportanceCaching(SampledMethod):
         ins = np.zeros(len(idx), bool) if inserted is None else np.asarray(inserted, bool)
         return CacheRecords(index=np.asarray(idx, np.int64), receivers=rec, radius=radius, inserted=ins)
 
-    def tables(self, job, records: CacheRecords, weights: np.ndarray):
-        """Partition the techniques by alpha-max, append the fallback record, build the CDFs."""
+    def tables(self, job, records: CacheRecords, fu=None) -> MixtureTable:
+        """The interleaved CDF table of every record's techniques, alpha-max partitioned, and
+        of the fallback record; built a tile of records at a time, so memory holds the table
+        and one tile."""
         s = job.settings
-        R, T, m = weights.shape
-        fallback = np.zeros((1, T, m), np.float32)
         v = job.vpls
-        fallback[0, T - 1] = (v.weight.astype(np.float64) @ LUMINANCE) * np.where(v.omni, 4.0, 1.0)
-        w = np.concatenate([weights, fallback])
+        R, T, m = len(records), len(TECHNIQUES), len(v)
+        table = MixtureTable(job.queue, R + 1, T, m)
         # compare sample densities alpha_t c_t p_t, as the kernel does at the receiver
-        part = alpha_max_premultiply(job.queue, w, np.asarray(s.alpha) * np.asarray(s.technique_fractions))
-        return build_cdfs(job.queue, part.reshape((R + 1) * T, m))
+        alpha = np.asarray(s.alpha) * np.asarray(s.technique_fractions)
+
+        def add(r0, w):
+            with job.stage("cache_distributions"):
+                part = alpha_max_premultiply(job.queue, w, alpha)
+                table.set_records(job.queue, r0, build_cdfs(job.queue, part.reshape(len(w) * T, m)))
+
+        for r0, w in record_weight_tiles(job, records, fu):
+            add(r0, w)
+        fallback = np.zeros((1, T, m), np.float32)
+        fallback[0, T - 1] = (v.weight.astype(np.float64) @ LUMINANCE) * np.where(v.omni, 4.0, 1.0)
+        add(R, fallback)
+        return table
 
     def prepare(self, job) -> Mixture:
         s = job.settings
         records = self.place(job)  # times its own stages
-        weights = record_weights(job, records, fu=getattr(self, "_fu", None))
-        with job.stage("cache_distributions"):
-            table = self.tables(job, records, weights)
+        table = self.tables(job, records, fu=getattr(self, "_fu", None))
+        self._fu = None  # the table holds what is needed of them
         with job.stage("lookup"):
             rec, dist = nearest_records(job.receivers, records.receivers, s.neighbours, job.scene.extent)
             w = self.interpolation_weights(job, records, rec, dist)
