@@ -214,25 +214,40 @@ class MixtureTable:
     interleaved pdf copy).
 
     Built record tile by record tile (:meth:`set_records`) from row-major
-    :class:`CdfTable` tiles, so building needs memory for the table plus one tile.
+    :class:`CdfTable` tiles, so building needs memory for the table plus one tile.  A table
+    larger than the device's largest buffer is split into up to :data:`BANKS` buffers of
+    ``bank_records`` whole records each (the kernel picks a record's bank once per receiver).
 
-    cdf : device (records * n * T,) float32
+    banks : device (bank_records * n * T,) float32 buffers, record r in bank r // bank_records
     guide : device (records * T, guide_size) int32, the rows' guide tables (cl/cdf.h)
     mass : (records * T,) float64 host; flags : (records * T,) uint8 host, row ``r * T + t``
     """
 
-    def __init__(self, queue, records: int, techniques: int, n: int):
-        if records * techniques * n >= 2**63 or n > 2**30:
-            raise ValueError(f"a ({records}, {techniques}, {n}) table does not fit the kernels' indices")
-        self.records, self.techniques, self.n = int(records), int(techniques), int(n)
-        self.cdf = cla.empty(queue, (max(records * techniques * n, 1),), np.float32)
-        self.guide = cla.empty(queue, (max(records * techniques, 1), guide_size(n)), np.int32)
-        self.mass = np.zeros(records * techniques)
-        self.flags = np.full(records * techniques, CDF_ZERO_MASS, np.uint8)
-        self._set = np.zeros(records, bool)
+    BANKS = 4
+    #: largest buffer, in bytes (None: the device's ``max_mem_alloc_size``); tests set it low
+    MAX_BUFFER = None
+
+    def __init__(self, queue, records: int, techniques: int, n: int, max_buffer: int | None = None):
+        R, T = int(records), int(techniques)
+        if n > 2**30:
+            raise ValueError(f"{n} entries per row do not fit the kernels' int indices (n <= 2^30)")
+        self.records, self.techniques, self.n = R, T, int(n)
+        limit = int(max_buffer or self.MAX_BUFFER or queue.device.max_mem_alloc_size)
+        per_record = max(self.n * T * 4, 4)
+        self.bank_records = max(1, min(R, limit // per_record)) if R else 1
+        count = -(-R // self.bank_records) if R else 1
+        if count > self.BANKS:
+            raise ValueError(f"a cache table of {R} records x {T} techniques x {n} VPLs needs "
+                             f"{R * per_record / 2**30:.1f} GiB, more than {self.BANKS} device buffers of "
+                             f"{limit / 2**30:.1f} GiB; use fewer cache points or VPLs")
+        self.banks = [cla.empty(queue, (max(min(self.bank_records, R - b * self.bank_records) * self.n * T, 1),),
+                                np.float32) for b in range(count)]
+        self.guide = cla.empty(queue, (max(R * T, 1), guide_size(n)), np.int32)
+        self.mass = np.zeros(R * T)
+        self.flags = np.full(R * T, CDF_ZERO_MASS, np.uint8)
 
     def __repr__(self):
-        return f"MixtureTable(records={self.records}, T={self.techniques}, n={self.n})"
+        return f"MixtureTable(records={self.records}, T={self.techniques}, n={self.n}, banks={len(self.banks)})"
 
     @property
     def rows(self) -> int:
@@ -244,14 +259,19 @@ class MixtureTable:
 
     @property
     def nbytes(self) -> int:
-        return self.cdf.nbytes + self.guide.nbytes
+        return sum(b.nbytes for b in self.banks) + self.guide.nbytes
+
+    def bank_args(self) -> list:
+        """The kernel's ``BANKS`` buffer arguments (unused ones repeat the first) and ``bank_records``."""
+        bufs = [b.data for b in self.banks]
+        return bufs + [bufs[0]] * (self.BANKS - len(bufs)) + [np.int32(self.bank_records)]
 
     @classmethod
-    def from_rows(cls, queue, table: CdfTable, techniques: int) -> "MixtureTable":
+    def from_rows(cls, queue, table: CdfTable, techniques: int, max_buffer: int | None = None) -> "MixtureTable":
         """The interleaved form of a whole row-major table (rows ``r * T + t``)."""
         if table.rows % techniques:
             raise ValueError(f"{table.rows} rows are not whole records of {techniques} techniques")
-        out = cls(queue, table.rows // techniques, techniques, table.n)
+        out = cls(queue, table.rows // techniques, techniques, table.n, max_buffer)
         out.set_records(queue, 0, table)
         return out
 
@@ -265,21 +285,27 @@ class MixtureTable:
             return
         if n:
             k = opencl.kernel(queue.context, "distributions", "interleave_into")
-            k.set_args(np.int32(R), np.int32(T), np.int32(n), tile.cdf.data, self.cdf.data, np.uint64(r0 * n * T))
-            opencl.launch(queue, k, (n, R))
+            done = 0
+            while done < R:  # the tile's records, split where they cross into the next bank
+                r = r0 + done
+                bank, within = divmod(r, self.bank_records)
+                cnt = min(R - done, self.bank_records - within)
+                k.set_args(np.int32(cnt), np.int32(T), np.int32(n), np.int32(done), tile.cdf.data,
+                           self.banks[bank].data, np.uint64(within))
+                opencl.launch(queue, k, (n, cnt))
+                done += cnt
             g4 = self.guide_size * 4
             cl.enqueue_copy(queue, self.guide.data, tile.guide.data, byte_count=tile.rows * g4,
                             dst_offset=r0 * T * g4)
         self.mass[r0 * T:(r0 + R) * T] = tile.mass
         self.flags[r0 * T:(r0 + R) * T] = tile.flags
-        self._set[r0:r0 + R] = True
 
     def get(self):
         """Host ``(pdf, cdf, mass, flags)`` in the row-major layout of :func:`build_cdfs_np`,
         the pdf as the CDF steps the sampler uses (:func:`cdf_steps_np`)."""
         R, T, n = self.records, self.techniques, self.n
-        cdf = self.cdf.get()[: R * n * T].reshape(R, n, T).transpose(0, 2, 1).reshape(R * T, n)
-        cdf = np.ascontiguousarray(cdf)
+        flat = np.concatenate([b.get() for b in self.banks])[: R * n * T]
+        cdf = np.ascontiguousarray(flat.reshape(R, n, T).transpose(0, 2, 1).reshape(R * T, n))
         return cdf_steps_np(cdf), cdf, self.mass.copy(), self.flags.copy()
 
 

@@ -108,7 +108,7 @@ def sample_vpls(queue, dr: DeviceReceivers, dv: DeviceVPLs, dm: DeviceMixture, i
         k = opencl.kernel(queue.context, "sample", "sample_vpls", dv.flags + dm.mix.flags)
         vargs = dv.args()
         k.set_args(np.int32(i0), np.int32(count), np.int32(spp), np.uint32(base), np.uint32(seed),
-                   *dr.args, *vargs, dm.rec.data, dm.w.data, dm.table.cdf.data,
+                   *dr.args, *vargs, dm.rec.data, dm.w.data, *dm.table.bank_args(),
                    dm.table.guide.data, np.int32(dm.table.guide_size), dm.row_flags.data, dm.frac, dm.alpha,
                    out_j.data, out_e.data)
         opencl.launch(queue, k, (count,), (_WG,))

@@ -48,16 +48,17 @@ __kernel void interleave_techniques(const int R, const int T, const int nv, __gl
         out[((size_t)r * nv + j) * T + t] = pdf[((size_t)r * T + t) * nv + j];
 }
 
-// A tile's row-major CDFs into an interleaved table (aic_cl/cdf.py: MixtureTable):
-//   out[offset + (r * nv + j) * T + t] = cdf[(r * T + t) * nv + j]
-// for the tile's records r in [0, R).  Index space (2-D): dim 0 j in [0, nv), dim 1 r.
-__kernel void interleave_into(const int R, const int T, const int nv, __global const float *restrict cdf,
-                              __global float *restrict out, const ulong offset)
+// Records rs .. rs + R - 1 of a tile's row-major CDFs into a bank of an interleaved table
+// (aic_cl/cdf.py: MixtureTable), from record r_out of the bank on:
+//   out[(r_out + r) * nv + j) * T + t] = cdf[((rs + r) * T + t) * nv + j]
+// Index space (2-D): dim 0 j in [0, nv), dim 1 r in [0, R).
+__kernel void interleave_into(const int R, const int T, const int nv, const int rs, __global const float *restrict cdf,
+                              __global float *restrict out, const ulong r_out)
 {
     const int j = get_global_id(0);
     const int r = get_global_id(1);
     if (j >= nv || r >= R)
         return;
     for (int t = 0; t < T; ++t)
-        out[offset + ((size_t)r * nv + j) * T + t] = cdf[((size_t)r * T + t) * nv + j];
+        out[((r_out + r) * nv + j) * T + t] = cdf[((size_t)(rs + r) * T + t) * nv + j];
 }

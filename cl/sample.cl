@@ -51,7 +51,9 @@ __kernel void sample_vpls(
     __global const float *restrict wr, __global const float *restrict wg, __global const float *restrict wb,
     __global const uchar *restrict vomni,
     __global const int *restrict rec, __global const float *restrict recw,
-    __global const float *restrict cdf, __global const int *restrict guide, const int gsize,
+    __global const float *restrict bank0, __global const float *restrict bank1,
+    __global const float *restrict bank2, __global const float *restrict bank3, const int bank_records,
+    __global const int *restrict guide, const int gsize,
     __global const uchar *restrict row_flags,
     __constant float *tech_frac, __constant float *alpha,
     __global int *restrict out_j, __global float *restrict out_e)
@@ -66,8 +68,14 @@ __kernel void sample_vpls(
     float wt[AIC_T][AIC_M];
     float c[AIC_T];
     float csum = 0.0f;
-    for (int k = 0; k < AIC_M; ++k)
+    // each record's interleaved rows: record r lives in bank r / bank_records (MixtureTable)
+    __global const float *tab[AIC_M];
+    for (int k = 0; k < AIC_M; ++k) {
         r[k] = rec[i * AIC_M + k];
+        const int b = r[k] >= 0 ? r[k] / bank_records : 0;
+        __global const float *bank = b == 0 ? bank0 : b == 1 ? bank1 : b == 2 ? bank2 : bank3;
+        tab[k] = bank + (size_t)(r[k] >= 0 ? r[k] - b * bank_records : 0) * nv * AIC_T;
+    }
     for (int t = 0; t < AIC_T; ++t) {
         float sum = 0.0f;
         for (int k = 0; k < AIC_M; ++k) {
@@ -111,8 +119,7 @@ __kernel void sample_vpls(
     while (wt[t][k] == 0.0f)
         --k;
     const size_t rr = (size_t)r[k] * AIC_T + t;
-    const int j = cdf_search_guided_strided(cdf + (size_t)r[k] * nv * AIC_T + t, AIC_T, guide + rr * gsize, gsize,
-                                            nv, u.z);
+    const int j = cdf_search_guided_strided(tab[k] + t, AIC_T, guide + rr * gsize, gsize, nv, u.z);
 
     // Evaluate every technique's mixture pdf at j (a record's techniques side by side)
     float p[AIC_T];
@@ -121,7 +128,7 @@ __kernel void sample_vpls(
     for (int m = 0; m < AIC_M; ++m) {
         if (r[m] < 0)
             continue;
-        __global const float *pv = cdf + ((size_t)r[m] * nv + j) * AIC_T;
+        __global const float *pv = tab[m] + (size_t)j * AIC_T;
         for (int q = 0; q < AIC_T; ++q)
             if (wt[q][m] > 0.0f)
                 p[q] += wt[q][m] * cdf_step_strided(pv + q, AIC_T, j);

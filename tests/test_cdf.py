@@ -366,7 +366,7 @@ def test_mixture_table_interleaves_the_rows_exactly(ctx_factory, records, T, n):
     np.testing.assert_array_equal(flags, whole.flags)
     np.testing.assert_array_equal(mass, whole.mass)
     np.testing.assert_array_equal(pdf, cdf_steps_np(cdf_))
-    raw = table.cdf.get()[: records * n * T].reshape(records, n, T)
+    raw = table.banks[0].get()[: records * n * T].reshape(records, n, T)
     np.testing.assert_array_equal(raw[:, :, 0], cdf_.reshape(records, T, n)[:, 0])
     # guide tables are the rows' own
     g = table.guide.get()
@@ -383,7 +383,8 @@ def test_mixture_table_built_by_tiles_equals_whole(ctx_factory):
     T, n, records = 4, 333, 9
     w = np.random.default_rng(1).random((records * T, n)).astype(np.float32)
     whole = MixtureTable.from_rows(queue, cdf.build_cdfs(queue, w), T)
-    tiled = MixtureTable(queue, records, T, n)
+    tiled = MixtureTable(queue, records, T, n, max_buffer=3 * T * n * 4 + 5)  # banks of three records
+    assert len(tiled.banks) == 3 and tiled.bank_records == 3
     for r0, r1 in ((0, 4), (4, 5), (5, 9)):
         tiled.set_records(queue, r0, cdf.build_cdfs(queue, w[r0 * T:r1 * T]))
     for a, b in zip(whole.get(), tiled.get()):
@@ -391,6 +392,8 @@ def test_mixture_table_built_by_tiles_equals_whole(ctx_factory):
     np.testing.assert_array_equal(whole.guide.get(), tiled.guide.get())
     with pytest.raises(ValueError, match="does not fit"):
         tiled.set_records(queue, 8, cdf.build_cdfs(queue, w[:2 * T]))
+    with pytest.raises(ValueError, match="more than 4 device buffers"):
+        MixtureTable(queue, records, T, n, max_buffer=2 * T * n * 4)
     with pytest.raises(ValueError, match="whole records"):
         MixtureTable.from_rows(queue, cdf.build_cdfs(queue, w[:3]), T)
 

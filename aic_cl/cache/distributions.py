@@ -54,19 +54,21 @@ def record_weight_tiles(job, records, fu=None):
     Yields ``(r0, w)``: ``w`` (R_tile, 4, m) float32 for records ``r0 .. r0 + R_tile - 1``, at
     most ``tile_entries`` entries per tile.  ``fu``: the records' ``(F, U)`` when already
     known (adaptive insertion computes them as it goes), so no record's shadow rays are
-    traced twice.  The bound kernel runs in the ``cache_contributions`` stage.
+    traced twice; else they are computed tile by tile here, so no (R, m) array is ever
+    whole.  The bound kernel runs in the ``cache_contributions`` stage.
     """
     rec = records.receivers
     n, m = len(rec), len(job.vpls)
-    f, u = fu if fu is not None else record_full(job, rec)
     rows = max(1, job.settings.tile_entries // max(len(TECHNIQUES) * m, 1))
     for s in range(0, n, rows):
         sl = slice(s, min(s + rows, n))
+        tile = rec.take(sl)
+        f, u = (fu[0][sl], fu[1][sl]) if fu is not None else record_full(job, tile)
         out = np.empty((sl.stop - s, len(TECHNIQUES), m), np.float32)
-        out[:, 0], out[:, 1], out[:, 3] = f[sl], u[sl], 1.0
+        out[:, 0], out[:, 1], out[:, 3] = f, u, 1.0
         with job.stage("cache_contributions"):
-            b = contrib_bound_lum(job.queue, rec.take(sl), records.radius[sl], job.device_vpls)
-        out[:, 2] = np.maximum(b, u[sl])  # a bound is never below the record's own value
+            b = contrib_bound_lum(job.queue, tile, records.radius[sl], job.device_vpls)
+        out[:, 2] = np.maximum(b, u)  # a bound is never below the record's own value
         yield s, out
 
 
