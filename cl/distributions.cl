@@ -33,21 +33,6 @@ __kernel void alpha_max_premultiply(const int R, const int T, const int nv,
     }
 }
 
-// The pdf table again with a record's techniques side by side, for lookups:
-//   out[(r * nv + j) * T + t] = pdf[(r * T + t) * nv + j]
-// The sampling kernel evaluates every technique of a record at one VPL: one cache line
-// instead of T scattered reads.  Index space (2-D): dim 0 j in [0, nv), dim 1 r in [0, R).
-__kernel void interleave_techniques(const int R, const int T, const int nv, __global const float *restrict pdf,
-                                    __global float *restrict out)
-{
-    const int j = get_global_id(0);
-    const int r = get_global_id(1);
-    if (j >= nv || r >= R)
-        return;
-    for (int t = 0; t < T; ++t)
-        out[((size_t)r * nv + j) * T + t] = pdf[((size_t)r * T + t) * nv + j];
-}
-
 // Records rs .. rs + R - 1 of a tile's row-major CDFs into a bank of an interleaved table
 // (aic_cl/cdf.py: MixtureTable), from record r_out of the bank on:
 //   out[(r_out + r) * nv + j) * T + t] = cdf[((rs + r) * T + t) * nv + j]

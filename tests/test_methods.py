@@ -132,19 +132,6 @@ def test_image_does_not_depend_on_tiling():
     assert np.array_equal(a, b)
 
 
-@pytest.mark.parametrize("R, T, m", [(1, 4, 1), (3, 4, 257), (17, 2, 1019)])
-def test_interleave_matches_twin(R, T, m):
-    import pyopencl.array as cla
-
-    from aic_cl import opencl
-    from aic_cl.cache.distributions import interleave_techniques, interleave_techniques_np
-
-    q = opencl.get_queue()
-    pdf = np.random.default_rng(m).random((R * T, m)).astype(np.float32)
-    out = interleave_techniques(q, cla.to_device(q, pdf), T).get()
-    assert np.array_equal(out, interleave_techniques_np(pdf, T))
-
-
 @pytest.mark.parametrize("method", ["reference", "ic", "aic"])
 def test_tiling_does_not_change_the_image(method):
     """Cache tables, reference tiles and sampling passes split by ``tile_entries``: the

@@ -25,8 +25,7 @@ import pyopencl.array as cla
 from .. import opencl
 from ..contrib import contrib_bound_lum, contrib_lum
 
-__all__ = ["TECHNIQUES", "record_full", "record_weight_tiles", "alpha_max_premultiply", "alpha_max_premultiply_np",
-           "interleave_techniques", "interleave_techniques_np"]
+__all__ = ["TECHNIQUES", "record_full", "record_weight_tiles", "alpha_max_premultiply", "alpha_max_premultiply_np"]
 
 TECHNIQUES = ("F", "U", "B", "C")
 
@@ -91,24 +90,6 @@ def alpha_max_premultiply(queue: cl.CommandQueue, w: np.ndarray, alpha) -> cla.A
         opencl.launch(queue, k, (m, R))
         queue.finish()
     return out
-
-
-def interleave_techniques(queue: cl.CommandQueue, pdf: cla.Array, techniques: int) -> cla.Array:
-    """The (R * T, m) pdf table as (R, m, T): a record's techniques side by side per VPL."""
-    rows, m = pdf.shape
-    R = rows // techniques
-    out = cla.empty(queue, (R, m, techniques), np.float32)
-    if pdf.size:
-        k = opencl.kernel(queue.context, "distributions", "interleave_techniques")
-        k.set_args(np.int32(R), np.int32(techniques), np.int32(m), pdf.data, out.data)
-        opencl.launch(queue, k, (m, R))
-    return out
-
-
-def interleave_techniques_np(pdf: np.ndarray, techniques: int) -> np.ndarray:
-    """Twin of :func:`interleave_techniques`."""
-    rows, m = pdf.shape
-    return np.ascontiguousarray(pdf.reshape(rows // techniques, techniques, m).transpose(0, 2, 1))
 
 
 def alpha_max_premultiply_np(w: np.ndarray, alpha) -> np.ndarray:
