@@ -156,16 +156,21 @@ def test_ctrl_c_finishes_the_pass_and_writes_the_image(tmp_path):
 
     scene = _write(tmp_path, PLANE.format(light=POINT).replace('value="8"', 'value="64"'))
     out = tmp_path / "r.exr"
-    proc = subprocess.Popen([sys.executable, "-m", "aic_cl", scene, "-o", str(out), "--method", "uniform",
-                             "--vpls", "64", "--time-budget", "120", "-q"], stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 60
-    # wait until the passes run (the first pass is reached within seconds), then interrupt
-    time.sleep(6)
-    proc.send_signal(signal.SIGINT)
-    try:
-        _, err = proc.communicate(timeout=max(1, deadline - time.monotonic()))
-    finally:
-        proc.kill()
+    # wait until the passes run (reached within seconds on an idle machine), then interrupt;
+    # on a busy machine the signal may come before the passes: wait longer and try again
+    for wait in (6, 20, 45):
+        proc = subprocess.Popen([sys.executable, "-m", "aic_cl", scene, "-o", str(out), "--method", "uniform",
+                                 "--vpls", "64", "--time-budget", "120", "-q"], stderr=subprocess.PIPE, text=True)
+        deadline = time.monotonic() + wait + 60
+        time.sleep(wait)
+        proc.send_signal(signal.SIGINT)
+        try:
+            _, err = proc.communicate(timeout=max(1, deadline - time.monotonic()))
+        finally:
+            proc.kill()
+        if proc.returncode == 0 or out.exists():
+            break
+        assert not out.exists() and not (tmp_path / "r.json").exists()  # an early interrupt writes nothing
     assert proc.returncode == 0, err
     with open(tmp_path / "r.json") as fh:
         stats = json.load(fh)
