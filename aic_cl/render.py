@@ -26,10 +26,11 @@ from .contrib import DeviceVPLs
 from .embree import Tracer
 from .methods import get_method
 from .points import Clamp, VPLs
-from .sample import DeviceMixture, DeviceReceivers, accumulate, sample_vpls
+from .sample import DeviceMixture, DeviceReceivers
 from .scene import Scene
 from .settings import RenderSettings
 from .surface import SurfaceCache, shading_points
+from .tiles import TileWork, pass_plan, sampled_tile, visible_pairs
 from .vpl import light_table, trace_vpls
 
 __all__ = ["render", "start_job", "RenderResult", "RenderJob"]
@@ -66,6 +67,8 @@ class RenderJob:
     t_start: float = field(default_factory=time.perf_counter)
     records: object = None
     extra: dict = field(default_factory=dict)
+    client: object = None  # a dask.distributed.Client: tiles run as its tasks (aic_cl.distributed)
+    remote_rays: dict = field(default_factory=dict)  # rays traced by the client's workers
 
     @contextlib.contextmanager
     def stage(self, name: str):
@@ -79,10 +82,18 @@ class RenderJob:
     def visibility(self, tile, lum: np.ndarray, kind: str = "shadow") -> np.ndarray:
         """(len(tile), n_vpls) uint8: 1 where receiver and VPL see each other, traced only for
         the pairs with a positive unoccluded contribution ``lum`` (0 for the others)."""
-        ii, jj = np.nonzero(lum > 0)
-        vis = np.zeros(lum.shape, np.uint8)
-        vis[ii, jj] = self.tracer.visible(tile.ray_origin[ii], self.vpls.ray_target[jj], kind=kind)
-        return vis
+        return visible_pairs(self.tracer, tile.ray_origin, self.vpls.ray_target, lum, kind=kind)
+
+    def tile_work(self, mix=None) -> TileWork:
+        """This job's :class:`aic_cl.tiles.TileWork` (``mix``: a sampled method's mixture, uploaded here)."""
+        w = TileWork(queue=self.queue, tracer=self.tracer, receivers=self.receivers, vpls=self.vpls,
+                     device_vpls=self.device_vpls, seed=self.settings.seed, tile_entries=self.settings.tile_entries,
+                     stage=self.stage)
+        if mix is not None:
+            with self.stage("upload"):
+                w.device_receivers = DeviceReceivers(self.queue, self.receivers)
+                w.device_mixture = DeviceMixture(self.queue, mix)
+        return w
 
     def render_passes(self, mix) -> np.ndarray:
         """Progressive passes with a :class:`aic_cl.sample.Mixture`: (n_receivers, 3) float32 radiance.
@@ -90,10 +101,18 @@ class RenderJob:
         Stops after ``spp`` samples per pixel, or when the next pass would end past the
         ``time_budget`` (counted from the start of the render, cache generation included;
         at least one pass), or after the pass in hand when the user presses Ctrl-C.
+
+        A *round* renders every receiver for some passes (:func:`aic_cl.tiles.sampled_tile`):
+        locally one pass; with a Dask ``client`` (:mod:`aic_cl.distributed`) every pass of a
+        fixed ``spp`` in one round of tile tasks, or one pass per round under a time budget.
         """
-        s, rec, n = self.settings, self.receivers, len(self.receivers)
-        with self.stage("upload"):
-            dr, dm = DeviceReceivers(self.queue, rec), DeviceMixture(self.queue, mix)
+        s, n = self.settings, len(self.receivers)
+        if self.client is not None:
+            from . import distributed
+            run_round = distributed.sampled_rounds(self, mix)
+        else:
+            work = self.tile_work(mix)
+            run_round = lambda passes: sampled_tile(work, 0, n, passes)[0]  # noqa: E731
         total = np.zeros((n, 3), np.float64)
         done, passes, pass_spp, last = 0, 0, 1, 0.0
         stop = threading.Event()
@@ -102,21 +121,17 @@ class RenderJob:
             old = signal.signal(signal.SIGINT, lambda *_: stop.set())
         try:
             while n:
-                k = min(s.spp - done, 8) if s.spp else pass_spp
+                if s.spp:
+                    plan = pass_plan(done, s.spp)
+                    plan = plan if self.client is not None and done == 0 else plan[:1]
+                else:
+                    plan = [(done, pass_spp)]
+                k = sum(p[1] for p in plan)
                 t0 = time.perf_counter()
-                rows = max(1, s.tile_entries // k)
-                for i0 in range(0, n, rows):
-                    cnt = min(rows, n - i0)
-                    with self.stage("sampling"):
-                        j, est = sample_vpls(self.queue, dr, self.device_vpls, dm, i0, cnt, k, done, s.seed)
-                    with self.stage("shadow_rays"):
-                        ii, ss = np.nonzero(j >= 0)
-                        vis = np.zeros(j.shape, bool)
-                        vis[ii, ss] = self.tracer.visible(rec.ray_origin[i0 + ii], self.vpls.ray_target[j[ii, ss]])
-                    with self.stage("accumulate"):
-                        total[i0:i0 + cnt] += accumulate(self.queue, vis, est)
+                # rounds of several passes only start from zero: total + (a + b) could differ from (total + a) + b
+                total += run_round(plan)
                 done += k
-                passes += 1
+                passes += len(plan)
                 last = time.perf_counter() - t0
                 if stop.is_set() or (s.spp and done >= s.spp):
                     break
@@ -183,7 +198,8 @@ def start_job(scene: Scene, settings: RenderSettings) -> RenderJob:
     return job
 
 
-def render(scene: Scene, method: str = "reference", settings: RenderSettings | None = None, **overrides) -> RenderResult:
+def render(scene: Scene, method: str = "reference", settings: RenderSettings | None = None, client=None,
+           **overrides) -> RenderResult:
     """Render ``scene`` with ``method``.
 
     Parameters
@@ -192,6 +208,8 @@ def render(scene: Scene, method: str = "reference", settings: RenderSettings | N
     method : a registered method name (``aic_cl.methods.method_names()``)
     settings : a :class:`RenderSettings`; keyword ``overrides`` replace its fields
         (``render(scene, vpls=4096, width=128, height=128)``)
+    client : a ``dask.distributed.Client``: the image tiles render as its tasks, the rest
+        here (:mod:`aic_cl.distributed`); the image is bitwise the one rendered without it
 
     Returns
     -------
@@ -199,7 +217,11 @@ def render(scene: Scene, method: str = "reference", settings: RenderSettings | N
     """
     settings = (settings or RenderSettings()).replace(**overrides)
     meth = get_method(method)
+    if client is not None:
+        from .distributed import check_client
+        check_client(client)
     job = start_job(scene, settings)
+    job.client = client
     scene, s = job.scene, job.settings
     try:
         if job.vpls is not None:
@@ -211,8 +233,13 @@ def render(scene: Scene, method: str = "reference", settings: RenderSettings | N
             pixels[job.receivers.pixel] += radiance
             image = pixels.reshape(s.height, s.width, 3).astype(np.float32)
         rays = dict(job.tracer.rays)
+        for k, v in job.remote_rays.items():
+            rays[k] = rays.get(k, 0) + v
     finally:
         job.tracer.close()
+        if client is not None:
+            from .distributed import release
+            release(job)
     clamp = job.clamp
     elapsed = time.perf_counter() - job.t_start
 

@@ -23,7 +23,7 @@ from .contrib import DeviceVPLs, geometry_term_np
 from .points import Receivers, VPLs
 from .rng import rng_words_np, uniform_from_bits
 
-__all__ = ["Mixture", "DeviceReceivers", "DeviceMixture", "sample_vpls", "accumulate", "sample_vpls_np",
+__all__ = ["Mixture", "HostTable", "mixture_to_host", "DeviceReceivers", "DeviceMixture", "sample_vpls", "accumulate", "sample_vpls_np",
            "accumulate_np", "mixture_np", "cdf_search_np"]
 
 
@@ -75,11 +75,68 @@ class Mixture:
             ("-DAIC_MIS_BALANCE",) if self.balance else ())
 
 
+@dataclass(frozen=True, repr=False)
+class HostTable:
+    """What the sampling kernel reads of a :class:`aic_cl.cdf.CdfTable`, as host arrays: a
+    table that can travel to another process (:func:`mixture_to_host`).
+
+    pdf, cdf : (rows, n) float32;  guide : (rows, guide_size) int32;  flags : (rows,) uint8
+    """
+
+    pdf: np.ndarray
+    cdf: np.ndarray
+    guide: np.ndarray
+    flags: np.ndarray
+
+    def __repr__(self):
+        return f"HostTable(rows={self.rows}, n={self.pdf.shape[1]}, {self.nbytes} bytes)"
+
+    @property
+    def rows(self) -> int:
+        return self.pdf.shape[0]
+
+    @property
+    def guide_size(self) -> int:
+        return self.guide.shape[1]
+
+    @property
+    def nbytes(self) -> int:
+        return int(self.pdf.nbytes + self.cdf.nbytes + self.guide.nbytes + self.flags.nbytes)
+
+    def to_device(self, queue) -> "_UploadedTable":
+        return _UploadedTable(cla.to_device(queue, self.pdf), cla.to_device(queue, self.cdf),
+                              cla.to_device(queue, self.guide), self.flags)
+
+
+@dataclass(frozen=True)
+class _UploadedTable:
+    pdf: object
+    cdf: object
+    guide: object
+    flags: np.ndarray
+
+    @property
+    def guide_size(self) -> int:
+        return self.guide.shape[1]
+
+
+def mixture_to_host(mix: Mixture) -> Mixture:
+    """The same mixture with its table as a :class:`HostTable` (picklable, for other processes)."""
+    t = mix.table
+    if not isinstance(t, HostTable):
+        t = HostTable(t.pdf.get(), t.cdf.get(), t.guide.get(), np.asarray(t.flags, np.uint8).copy())
+    return Mixture(table=t, techniques=mix.techniques, rec=np.ascontiguousarray(mix.rec, np.int32),
+                   weight=np.ascontiguousarray(mix.weight, np.float32), fractions=np.asarray(mix.fractions, np.float32),
+                   alpha=np.asarray(mix.alpha, np.float32), balance=mix.balance)
+
+
 class DeviceMixture:
-    """A :class:`Mixture`'s per-receiver arrays on the device."""
+    """A :class:`Mixture`'s per-receiver arrays on the device (its table too when it is a
+    :class:`HostTable`)."""
 
     def __init__(self, queue, mix: Mixture):
         self.mix = mix
+        self.table = mix.table.to_device(queue) if isinstance(mix.table, HostTable) else mix.table
         self.rec = cla.to_device(queue, np.ascontiguousarray(mix.rec, np.int32).reshape(-1))
         self.w = cla.to_device(queue, np.ascontiguousarray(mix.weight, np.float32).reshape(-1))
         self.row_flags = cla.to_device(queue, np.ascontiguousarray(mix.table.flags, np.uint8))
@@ -89,8 +146,8 @@ class DeviceMixture:
         self.alpha = cl.Buffer(queue.context, mf.READ_ONLY | mf.COPY_HOST_PTR,
                                hostbuf=np.ascontiguousarray(mix.alpha, np.float32))
         # with one technique the table's own layout already is (record, VPL, technique)
-        self.pdfv = mix.table.pdf if mix.techniques == 1 else interleave_techniques(queue, mix.table.pdf,
-                                                                                     mix.techniques)
+        self.pdfv = self.table.pdf if mix.techniques == 1 else interleave_techniques(queue, self.table.pdf,
+                                                                                      mix.techniques)
 
 
 def sample_vpls(queue, dr: DeviceReceivers, dv: DeviceVPLs, dm: DeviceMixture, i0: int, count: int,
@@ -106,8 +163,8 @@ def sample_vpls(queue, dr: DeviceReceivers, dv: DeviceVPLs, dm: DeviceMixture, i
         k = opencl.kernel(queue.context, "sample", "sample_vpls", dv.flags + dm.mix.flags)
         vargs = dv.args()
         k.set_args(np.int32(i0), np.int32(count), np.int32(spp), np.uint32(base), np.uint32(seed),
-                   *dr.args, *vargs, dm.rec.data, dm.w.data, dm.pdfv.data, dm.mix.table.cdf.data,
-                   dm.mix.table.guide.data, np.int32(dm.mix.table.guide_size), dm.row_flags.data, dm.frac, dm.alpha,
+                   *dr.args, *vargs, dm.rec.data, dm.w.data, dm.pdfv.data, dm.table.cdf.data,
+                   dm.table.guide.data, np.int32(dm.table.guide_size), dm.row_flags.data, dm.frac, dm.alpha,
                    out_j.data, out_e.data)
         opencl.launch(queue, k, (count,), (_WG,))
     return out_j.get()[: count * spp].reshape(count, spp), out_e.get()[: 3 * count * spp].reshape(count, spp, 3)

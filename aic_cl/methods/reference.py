@@ -8,13 +8,15 @@ method.  Work is tiled over receivers so that a tile holds at most ``tile_entrie
 2. shadow rays only for pairs whose unoccluded contribution is positive (the others
    face away from each other and contribute nothing), traced by Embree;
 3. the RGB sum of contribution x visibility on the device (``contrib_visible_sum``).
+
+(:func:`aic_cl.tiles.reference_tile`; with a Dask client the tiles are its tasks.)
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..contrib import contrib_lum, contrib_visible_sum
+from ..tiles import reference_tile
 
 __all__ = ["Reference"]
 
@@ -27,19 +29,16 @@ class Reference:
         return "Reference()"
 
     def run(self, job) -> np.ndarray:
-        rec = job.receivers
-        n, m = len(rec), len(job.vpls)
-        out = np.zeros((n, 3), np.float32)
+        n, m = len(job.receivers), len(job.vpls)
         if n == 0 or m == 0:
-            return out
+            return np.zeros((n, 3), np.float32)
+        if job.client is not None:
+            from ..distributed import reference_tiles
+            return reference_tiles(job)
+        work = job.tile_work()
         rows = max(1, job.settings.tile_entries // m)
-        starts = range(0, n, rows)
-        for s in job.progress(starts, desc="reference", unit="tile"):
-            tile = rec.take(slice(s, min(s + rows, n)))
-            with job.stage("contributions"):
-                lum = contrib_lum(job.queue, tile, job.device_vpls)
-            with job.stage("shadow_rays"):
-                vis = job.visibility(tile, lum)
-            with job.stage("accumulate"):
-                out[s:s + len(tile)] = contrib_visible_sum(job.queue, tile, job.device_vpls, vis)
+        out = np.zeros((n, 3), np.float32)
+        for s in job.progress(range(0, n, rows), desc="reference", unit="tile"):
+            cnt = min(rows, n - s)
+            out[s:s + cnt] = reference_tile(work, s, cnt)[0]
         return out

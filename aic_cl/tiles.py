@@ -1,0 +1,119 @@
+"""The per-tile work of a render: a range of receivers in, their radiance sums out.
+
+Both drivers call these functions, the local one (:mod:`aic_cl.render`,
+:mod:`aic_cl.methods.reference`) and the distributed one (:mod:`aic_cl.distributed`,
+one task per receiver range), so a tile's result cannot depend on which machine, process
+or tile split computed it:
+
+* every random number is keyed by (seed, pixel, sample index, dimension)
+  (``cl/rng.h``), never by the tile, worker or launch;
+* every kernel computes a receiver's value from that receiver alone, so splitting a range
+  into launches of ``tile_entries`` pairs changes nothing;
+* sums over passes are float64 additions in pass order, starting from zero.
+
+A :class:`TileWork` holds what the functions read: the queue, the tracer and the
+device-resident receivers, VPLs and (for sampled methods) mixture.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from dataclasses import dataclass
+
+import numpy as np
+
+from .contrib import contrib_lum, contrib_visible_sum
+from .sample import accumulate, sample_vpls
+
+__all__ = ["TileWork", "visible_pairs", "reference_tile", "sampled_tile", "pass_plan"]
+
+#: most samples per receiver drawn by one launch of the sampling kernel
+PASS_SPP = 8
+
+
+@dataclass
+class TileWork:
+    """What a tile reads: ``queue``, ``tracer`` (:class:`aic_cl.embree.Tracer`), ``receivers``
+    and ``vpls`` (host arrays), ``device_vpls``, ``device_receivers`` and ``device_mixture``
+    (uploaded once per render; the latter two for sampled methods only), ``seed`` and
+    ``tile_entries`` (receiver x sample or receiver x VPL pairs per launch).  ``stage(name)``
+    times a block (a no-op by default)."""
+
+    queue: object
+    tracer: object
+    receivers: object
+    vpls: object
+    device_vpls: object
+    seed: int
+    tile_entries: int
+    device_receivers: object = None
+    device_mixture: object = None
+    stage: object = None
+
+    def __post_init__(self):
+        if self.stage is None:
+            self.stage = lambda name: contextlib.nullcontext()
+
+    def __repr__(self):
+        return f"TileWork(receivers={len(self.receivers)}, vpls={len(self.vpls)}, seed={self.seed})"
+
+
+def visible_pairs(tracer, origins: np.ndarray, targets: np.ndarray, lum: np.ndarray, kind: str = "shadow") -> np.ndarray:
+    """(n, m) uint8: 1 where ``origins[i]`` and ``targets[j]`` see each other, traced only for
+    the pairs with a positive unoccluded contribution ``lum`` (0 for the others)."""
+    ii, jj = np.nonzero(lum > 0)
+    vis = np.zeros(lum.shape, np.uint8)
+    vis[ii, jj] = tracer.visible(origins[ii], targets[jj], kind=kind)
+    return vis
+
+
+def reference_tile(w: TileWork, i0: int, count: int) -> tuple[np.ndarray, int]:
+    """The all-VPL sum at receivers ``[i0, i0 + count)``: ((count, 3) float32, shadow rays traced).
+
+    Launches hold at most ``tile_entries`` (receiver, VPL) pairs."""
+    m = len(w.vpls)
+    out = np.zeros((count, 3), np.float32)
+    rays = 0
+    if count == 0 or m == 0:
+        return out, rays
+    rows = max(1, w.tile_entries // m)
+    for s in range(i0, i0 + count, rows):
+        tile = w.receivers.take(slice(s, min(s + rows, i0 + count)))
+        with w.stage("contributions"):
+            lum = contrib_lum(w.queue, tile, w.device_vpls)
+        with w.stage("shadow_rays"):
+            vis = visible_pairs(w.tracer, tile.ray_origin, w.vpls.ray_target, lum)
+            rays += int((lum > 0).sum())
+        with w.stage("accumulate"):
+            out[s - i0:s - i0 + len(tile)] = contrib_visible_sum(w.queue, tile, w.device_vpls, vis)
+    return out, rays
+
+
+def pass_plan(base: int, spp: int) -> list[tuple[int, int]]:
+    """The passes ``(first sample, samples)`` that take samples ``base .. spp - 1``, at most
+    :data:`PASS_SPP` each: the split every driver uses for a fixed sample count."""
+    return [(b, min(PASS_SPP, spp - b)) for b in range(base, spp, PASS_SPP)]
+
+
+def sampled_tile(w: TileWork, i0: int, count: int, passes) -> tuple[np.ndarray, int]:
+    """Sums of the visible estimates at receivers ``[i0, i0 + count)`` over ``passes``
+    (``(first sample, samples)`` pairs, in order): ((count, 3) float64, shadow rays traced).
+
+    Each pass's float32 per-receiver sums are added to a float64 total that starts at zero,
+    pass after pass, whatever the launches' split (``tile_entries`` pairs at most)."""
+    rec, total, rays = w.receivers, np.zeros((count, 3), np.float64), 0
+    for base, k in passes:
+        rows = max(1, w.tile_entries // k)
+        for s in range(i0, i0 + count, rows):
+            cnt = min(rows, i0 + count - s)
+            with w.stage("sampling"):
+                j, est = sample_vpls(w.queue, w.device_receivers, w.device_vpls, w.device_mixture, s, cnt, k, base,
+                                     w.seed)
+            with w.stage("shadow_rays"):
+                ii, ss = np.nonzero(j >= 0)
+                vis = np.zeros(j.shape, bool)
+                vis[ii, ss] = w.tracer.visible(rec.ray_origin[s + ii], w.vpls.ray_target[j[ii, ss]])
+                rays += len(ii)
+            with w.stage("accumulate"):
+                total[s - i0:s - i0 + cnt] += accumulate(w.queue, vis, est)
+    return total, rays
