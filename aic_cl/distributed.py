@@ -1,0 +1,350 @@
+"""Rendering on a Dask cluster (``dask.distributed``): the only module that imports Dask.
+
+One image (``aic_cl.render(..., client=client)``, ``aic-render --scheduler ADDRESS`` or
+``--workers N``):
+
+1. The driver runs every stage that needs all shading points at once: the BVH, the
+   shading points, the VPLs and the method's cache (records, distributions, CDFs, each
+   receiver's mixture).
+2. What a tile reads (the scene's triangles, the receivers, the VPLs and the mixture) is
+   scattered to every worker once (``client.scatter(..., broadcast=True)``).
+3. Image tiles (receiver ranges) are tasks running :func:`aic_cl.tiles.sampled_tile` or
+   :func:`aic_cl.tiles.reference_tile`, the functions the local driver calls; the driver
+   assembles their float64 / float32 sums.  Random numbers are keyed by pixel and sample,
+   so the image is bitwise the local one whatever the tile split, worker or order.
+4. A worker builds its OpenCL queue once per process and its Embree BVH once per scene
+   geometry (memoised below, never per task), and uploads a render's arrays to its device
+   on the first tile of that render.  A worker process renders one tile at a time; its
+   tracer uses as many threads as the worker has.
+
+Faults: a worker lost mid-render is Dask's to recover: the scheduler re-runs its tasks
+elsewhere (the scattered data lives on every worker), and the image stays the same.
+
+Time budget: with a client, a fixed ``spp`` renders in one round of tile tasks; a
+``time_budget`` renders round by round as the local driver does (one pass per round, the
+pass growing while it is short), so it is as deterministic as the local budget is (not at
+all; give ``spp`` for a reproducible image).
+
+Many renders (frames, sweeps, ``aic-compare --scheduler``): :func:`render_many` submits
+whole renders as tasks, each rendered on one worker by the local driver.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import threading
+import time
+import uuid
+from collections import OrderedDict
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import SettingsError
+
+__all__ = ["INSTALL_HINT", "connect", "check_client", "sampled_rounds", "reference_tiles", "release",
+           "render_many", "scatter_nbytes", "cache_scatter_nbytes"]
+
+INSTALL_HINT = "pip install 'aic_cl[distributed]'"
+#: image tasks per worker thread and round: enough to balance the load and to survive a lost worker
+TASKS_PER_THREAD = 4
+#: renders (and scene geometries) whose worker-side state a worker keeps
+_KEEP = 2
+
+
+def _dask():
+    try:
+        import distributed
+    except ImportError:
+        raise SettingsError("distributed rendering needs Dask's distributed scheduler, which is not installed: "
+                            f"{INSTALL_HINT}") from None
+    return distributed
+
+
+# {{{ connecting
+
+@contextlib.contextmanager
+def connect(scheduler: str | None = None, workers: int | None = None, timeout: float = 5.0):
+    """A ``Client`` of the scheduler at ``scheduler``, or of a new local cluster of
+    ``workers`` processes (one thread each); closed (with the local cluster) on exit.
+
+    An unreachable scheduler is a :class:`SettingsError` after ``timeout`` seconds."""
+    d = _dask()
+    if scheduler is not None:
+        try:
+            client = d.Client(scheduler, timeout=timeout)
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise SettingsError(f"--scheduler {scheduler!r}: no Dask scheduler reachable there within "
+                                f"{timeout:g} s ({type(exc).__name__})") from None
+        with client:
+            check_client(client, timeout)
+            yield client
+        return
+    if workers is None or workers < 1:
+        raise SettingsError(f"--workers {workers!r} must be at least 1")
+    with d.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            d.Client(cluster) as client:
+        yield client
+
+
+def check_client(client, timeout: float = 5.0):
+    """A :class:`SettingsError` unless ``client`` is a Dask client with at least one worker."""
+    d = _dask()
+    if not isinstance(client, d.Client):
+        raise SettingsError(f"client must be a dask.distributed.Client, not {type(client).__name__}")
+    try:
+        client.wait_for_workers(1, timeout=timeout)
+    except (OSError, TimeoutError) as exc:
+        raise SettingsError(f"the Dask scheduler {client.scheduler.address} has no workers "
+                            f"({type(exc).__name__} after {timeout:g} s)") from None
+
+# }}}
+
+
+# {{{ what travels to the workers
+
+@dataclass(frozen=True, repr=False)
+class _Shared:
+    """One render's worker-side inputs, scattered to every worker once (one Dask key)."""
+
+    token: str
+    geometry: str          # digest of positions and triangles: the key of a worker's BVH
+    positions: np.ndarray
+    triangles: np.ndarray
+    receivers: object
+    vpls: object
+    clamp: object
+    mixture: object        # sampled methods: the Mixture with a HostTable; None: the reference
+    seed: int
+    tile_entries: int
+
+    def __repr__(self):
+        return f"_Shared({self.token}, receivers={len(self.receivers)}, vpls={len(self.vpls)})"
+
+
+def _arrays_nbytes(obj) -> int:
+    return sum(int(v.nbytes) for v in vars(obj).values() if isinstance(v, np.ndarray))
+
+
+def scatter_nbytes(shared: _Shared) -> int:
+    """Bytes of the arrays in ``shared`` (what one worker receives)."""
+    n = shared.positions.nbytes + shared.triangles.nbytes + _arrays_nbytes(shared.receivers) \
+        + _arrays_nbytes(shared.vpls)
+    if shared.mixture is not None:
+        m = shared.mixture
+        n += m.table.nbytes + _arrays_nbytes(m)
+    return int(n)
+
+
+def cache_scatter_nbytes(records: int, vpls: int, receivers: int, techniques: int = 4, neighbours: int = 3) -> int:
+    """Bytes of a sampled method's cache as scattered here, without building it: the CDF
+    table (pdf and cdf float32, ``(records + 1) * techniques`` rows of ``vpls``, with guide
+    tables and row flags) and each receiver's mixture (``neighbours`` int32 records and float32
+    weights).  The receivers and VPLs themselves are not counted."""
+    from .cdf import guide_size
+
+    rows = (records + 1) * techniques  # + the fallback record
+    table = rows * vpls * 4 * 2 + rows * guide_size(vpls) * 4 + rows
+    return int(table + receivers * neighbours * (4 + 4) + 2 * techniques * 4)
+
+
+def _geometry_digest(scene) -> str:
+    h = hashlib.sha1(np.ascontiguousarray(scene.positions, np.float32).tobytes())
+    h.update(np.ascontiguousarray(scene.triangles, np.int32).tobytes())
+    return h.hexdigest()
+
+
+def _scatter(job, mixture=None):
+    """Scatter ``job``'s tile inputs to every worker once; the future and its stats."""
+    from .sample import mixture_to_host
+
+    client = job.client
+    shared = _Shared(token=uuid.uuid4().hex, geometry=_geometry_digest(job.scene),
+                     positions=np.ascontiguousarray(job.scene.positions, np.float32),
+                     triangles=np.ascontiguousarray(job.scene.triangles, np.int32), receivers=job.receivers,
+                     vpls=job.vpls, clamp=job.clamp, mixture=None if mixture is None else mixture_to_host(mixture),
+                     seed=job.settings.seed, tile_entries=job.settings.tile_entries)
+    with job.stage("scatter"):
+        t0 = time.perf_counter()
+        fut = client.scatter(shared, broadcast=True, hash=False)
+        seconds = time.perf_counter() - t0
+    nthreads = client.nthreads()
+    job.extra["distributed"] = {"scheduler": client.scheduler.address, "workers": len(nthreads),
+                                "threads": sum(nthreads.values()),
+                                "scatter_bytes": scatter_nbytes(shared), "scatter_s": seconds, "tasks": 0,
+                                "worker_stages": {}}
+    job.extra["_shared"] = (shared.token, fut)
+    return shared, fut
+
+
+# }}}
+
+
+# {{{ worker side
+
+_LOCK = threading.Lock()
+_TRACERS: OrderedDict = OrderedDict()   # geometry digest -> Tracer
+_WORKS: OrderedDict = OrderedDict()     # render token -> TileWork
+
+
+def _threads() -> int:
+    try:
+        return max(1, int(_dask().get_worker().state.nthreads))
+    except ValueError:  # not inside a worker (a task run in the driver's process)
+        return 1
+
+
+def _work(shared: _Shared):
+    """This process's :class:`aic_cl.tiles.TileWork` of a render (call with ``_LOCK`` held)."""
+    from . import opencl
+    from .contrib import DeviceVPLs
+    from .embree import Tracer
+    from .sample import DeviceMixture, DeviceReceivers
+    from .tiles import TileWork
+
+    if shared.token in _WORKS:
+        _WORKS.move_to_end(shared.token)
+        return _WORKS[shared.token]
+    tracer = _TRACERS.pop(shared.geometry, None)
+    if tracer is None:
+        tracer = Tracer(shared.positions, shared.triangles, threads=_threads())
+    _TRACERS[shared.geometry] = tracer
+    while len(_TRACERS) > _KEEP:
+        _TRACERS.popitem(last=False)[1].close()
+    queue = opencl.get_queue(opencl.get_context())
+    w = TileWork(queue=queue, tracer=tracer, receivers=shared.receivers, vpls=shared.vpls,
+                 device_vpls=DeviceVPLs(queue, shared.vpls, shared.clamp), seed=shared.seed,
+                 tile_entries=shared.tile_entries)
+    if shared.mixture is not None:
+        w.device_receivers = DeviceReceivers(queue, shared.receivers)
+        w.device_mixture = DeviceMixture(queue, shared.mixture)
+    _WORKS[shared.token] = w
+    while len(_WORKS) > _KEEP:
+        _WORKS.popitem(last=False)
+    return w
+
+
+def _timed(fn, shared: _Shared, *args):
+    stages = {}
+
+    @contextlib.contextmanager
+    def stage(name):
+        t0 = time.perf_counter()
+        try:
+            yield
+        finally:
+            stages[name] = stages.get(name, 0.0) + time.perf_counter() - t0
+
+    with _LOCK:
+        t0 = time.perf_counter()
+        w = _work(shared)
+        stages["setup"] = time.perf_counter() - t0
+        w.stage = stage
+        try:
+            sums, rays = fn(w, *args)
+        finally:
+            w.stage = None
+            w.__post_init__()
+    return sums, rays, stages
+
+
+def _sampled_task(shared: _Shared, i0: int, count: int, passes):
+    from .tiles import sampled_tile
+    return _timed(sampled_tile, shared, i0, count, passes)
+
+
+def _reference_task(shared: _Shared, i0: int, count: int):
+    from .tiles import reference_tile
+    return _timed(reference_tile, shared, i0, count)
+
+
+def _forget(token: str):
+    with _LOCK:
+        _WORKS.pop(token, None)
+
+# }}}
+
+
+# {{{ driver side
+
+def _on_tile_done(done: int, total: int):
+    """Called by the driver after each finished tile task (a seam for the fault tests)."""
+
+
+def _tiles(job, n: int) -> list[tuple[int, int]]:
+    threads = max(1, job.extra["distributed"]["threads"])
+    rows = max(1, -(-n // (TASKS_PER_THREAD * threads)))
+    return [(i0, min(rows, n - i0)) for i0 in range(0, n, rows)]
+
+
+def _run(job, task, fut, n: int, width: int, dtype, args=(), name="tiles") -> np.ndarray:
+    """Submit ``task(shared, i0, count, *args)`` per tile and assemble the (n, width) sums."""
+    d = _dask()
+    client, info = job.client, job.extra["distributed"]
+    tiles = _tiles(job, n)
+    rnd = info.setdefault("rounds", 0)
+    info["rounds"] = rnd + 1
+    token = job.extra["_shared"][0]
+    out = np.zeros((n, width), dtype)
+    with job.stage("tiles"):
+        futures = {client.submit(task, fut, i0, cnt, *args, key=f"aic-{name}-{token}-{rnd}-{i0}"): (i0, cnt)
+                   for i0, cnt in tiles}
+        for k, f in enumerate(d.as_completed(list(futures))):
+            sums, rays, stages = f.result()
+            i0, cnt = futures.pop(f)
+            out[i0:i0 + cnt] = sums
+            job.remote_rays["shadow"] = job.remote_rays.get("shadow", 0) + rays
+            ws = info["worker_stages"]
+            for s, v in stages.items():
+                ws[s] = ws.get(s, 0.0) + v
+            f.release()
+            _on_tile_done(k + 1, len(tiles))
+    info["tasks"] += len(tiles)
+    return out
+
+
+def sampled_rounds(job, mix):
+    """Scatter the render's inputs; a function ``passes -> (n, 3) float64`` sums that runs
+    one round of tile tasks (see :meth:`aic_cl.render.RenderJob.render_passes`)."""
+    _, fut = _scatter(job, mix)
+    n = len(job.receivers)
+    return lambda passes: _run(job, _sampled_task, fut, n, 3, np.float64, (list(passes),), "sampled")
+
+
+def reference_tiles(job) -> np.ndarray:
+    """The all-VPL reference with its tiles as tasks: (n, 3) float32."""
+    _, fut = _scatter(job)
+    return _run(job, _reference_task, fut, len(job.receivers), 3, np.float32, (), "reference")
+
+
+def release(job):
+    """Forget a render's scattered inputs, here and on the workers."""
+    shared = job.extra.pop("_shared", None)
+    if shared is None:
+        return
+    token, fut = shared
+    fut.release()
+    job.client.run(_forget, token, on_error="ignore")
+
+
+def _render_task(scene, method, settings):
+    from .render import render
+    return render(scene, method=method, settings=settings)
+
+
+def render_many(client, scene, runs) -> list:
+    """Render ``runs`` (``(method, RenderSettings)`` pairs; frames, seeds or a parameter sweep)
+    as Dask tasks, one whole render per task on one worker; the :class:`RenderResult` s in order.
+
+    The scene is scattered once; each worker builds its kernels on its first render."""
+    check_client(client)
+    runs = list(runs)
+    fut = client.scatter(scene, broadcast=True, hash=False)
+    try:
+        futures = [client.submit(_render_task, fut, m, s, pure=False) for m, s in runs]
+        return client.gather(futures)
+    finally:
+        fut.release()
+
+# }}}
