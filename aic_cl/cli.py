@@ -66,9 +66,42 @@ def build_parser() -> argparse.ArgumentParser:
                    help="r_min in scene units (rmin; default 0.03 x scene diagonal) or g_max (gmax)")
     p.add_argument("--tile-entries", type=int, default=1 << 20, help="receiver x VPL pairs per tile (memory bound)")
     p.add_argument("--threads", type=int, default=None, help="Embree threads (default: every core)")
+    _cluster_args(p, "image tiles")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bars or summary")
     p.add_argument("--version", action="version", version=f"aic_cl {__version__}")
     return p
+
+
+def _cluster_args(p, what: str):
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                   help=f"render the {what} as tasks of the Dask scheduler at ADDRESS (tcp://host:8786); "
+                        "needs aic_cl[distributed]")
+    g.add_argument("--workers", type=int, metavar="N", default=None,
+                   help=f"render the {what} on a local Dask cluster of N worker processes")
+
+
+def _client(args):
+    """A context manager giving the Dask client the flags ask for, or None."""
+    import contextlib
+
+    if args.scheduler is None and args.workers is None:
+        return contextlib.nullcontext()
+    from .distributed import connect, require
+    require()  # imports Dask, which sets its own loggers to INFO: the CLI shows warnings only
+    logging.getLogger("distributed").setLevel(logging.ERROR if args.quiet else logging.WARNING)
+    return connect(args.scheduler, args.workers)
+
+
+def _check_cluster_args(args):
+    """Before any work: the optional packages are there and --workers is sensible."""
+    if args.scheduler is None and args.workers is None:
+        return
+    from .distributed import require
+    flag = "--scheduler" if args.scheduler is not None else "--workers"
+    require(flag)
+    if args.workers is not None and args.workers < 1:
+        raise AicError(f"--workers {args.workers} must be at least 1")
 
 
 def _check_output(path: str):
@@ -97,6 +130,7 @@ def render_main(argv: list[str] | None = None) -> int:
         from .settings import RenderSettings
 
         get_method(args.method)  # unknown names fail before loading anything
+        _check_cluster_args(args)
         scene_path = args.scene or bundled_scene("cornell-box")
         if not os.path.isfile(scene_path):
             raise AicError(f"scene file {scene_path!r} not found")
@@ -122,7 +156,8 @@ def render_main(argv: list[str] | None = None) -> int:
                 raise AicError(f"--cache-viz {args.cache_viz!r}: folder {viz_dir!r} does not exist")
         scene = load_scene(scene_path, **dict(args.params))
         settings.resolve(scene)  # every setting checked against the scene before work
-        result = render(scene, method=args.method, settings=settings)
+        with _client(args) as client:
+            result = render(scene, method=args.method, settings=settings, client=client)
         paths = write_outputs(out, result.image, result.stats)
         if args.cache_viz:
             from .film import cache_points_picture, write_srgb_png
@@ -189,6 +224,7 @@ def build_compare_parser() -> argparse.ArgumentParser:
                    help="close-up regions in pixels (default: two, where the methods' errors differ most)")
     p.add_argument("--cache-dir", default=None, metavar="DIR", help="reference cache folder (default OUT/cache)")
     p.add_argument("--threads", type=int, default=None, help="Embree threads (default: every core)")
+    _cluster_args(p, "reference's tiles and the timed renders")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
     p.add_argument("--version", action="version", version=f"aic_cl {__version__}")
     return p
@@ -212,9 +248,11 @@ def compare_main(argv: list[str] | None = None) -> int:
             ground_truth=args.ground_truth, sweep=args.sweep, sweep_budget=args.sweep_budget,
             sweep_cache_points=args.sweep_cache_points, sweep_spp=args.sweep_spp, sweep_delta=args.sweep_delta,
             crop_budget=args.crop_budget, crops=args.crops, baseline=args.baseline, cache_dir=args.cache_dir,
-            threads=args.threads, quiet=args.quiet,
+            threads=args.threads, quiet=args.quiet, scheduler=args.scheduler, workers=args.workers,
             command=" ".join(["aic-compare"] + [shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv)]))
         plan = prepare(config)  # every check, before any work or any file
+        if args.scheduler is not None or args.workers is not None:
+            logging.getLogger("distributed").setLevel(logging.ERROR if args.quiet else logging.WARNING)
         results = run_comparison(plan)
     except AicError as exc:
         print(f"aic-compare: error: {exc}", file=sys.stderr)

@@ -100,6 +100,8 @@ class CompareConfig:
     threads: int | None = None
     quiet: bool = False
     command: str | None = None               # the command line, for the report
+    scheduler: str | None = None             # Dask scheduler address: renders run as its tasks
+    workers: int | None = None               # or a local Dask cluster of this many worker processes
 
 
 @dataclass
@@ -271,6 +273,13 @@ def prepare(config: CompareConfig, log=None) -> Plan:
                                                                        0.0, 2.0, strict_lower=False)
     crops = None if c.crops is None else parse_crops(c.crops)
 
+    if c.scheduler is not None or c.workers is not None:
+        if c.scheduler is not None and c.workers is not None:
+            raise SettingsError("--scheduler and --workers exclude each other: give one")
+        from .distributed import require
+        require("--scheduler" if c.scheduler is not None else "--workers")
+        if c.workers is not None and (isinstance(c.workers, bool) or not isinstance(c.workers, int) or c.workers < 1):
+            raise SettingsError(f"--workers {c.workers!r} must be a whole number of at least 1")
     scene_path = c.scene or bundled_scene("cornell-box")
     if not os.path.isfile(scene_path):
         raise SceneError(f"scene file {scene_path!r} not found")
@@ -326,7 +335,7 @@ def _stage_split(stats: dict) -> tuple[float, float]:
     return cache, stats["time_s"] - cache
 
 
-def _reference(plan: Plan):
+def _reference(plan: Plan, client=None):
     """The all-VPL reference: read from the cache when its key matches, else rendered and cached."""
     global REFERENCE_RENDERS
     from . import render
@@ -345,7 +354,7 @@ def _reference(plan: Plan):
         except (OSError, ValueError, KeyError, AicError):
             pass  # unreadable or stale: render it again
     _log(plan, f"rendering the reference ({plan.resolved.width}x{plan.resolved.height}, {plan.resolved.vpls} VPLs)")
-    r = render(plan.scene, method="reference", settings=plan.settings.replace(seed=0))
+    r = render(plan.scene, method="reference", settings=plan.settings.replace(seed=0), client=client)
     REFERENCE_RENDERS += 1
     os.makedirs(plan.cache_dir, exist_ok=True)
     write_outputs(exr, r.image, {"key": plan.key, "stats": r.stats})
@@ -353,28 +362,50 @@ def _reference(plan: Plan):
     return r.image, r.stats, exr, False
 
 
-def _warm_up(plan: Plan, methods):
-    """Build every kernel variant the timed renders use, on a tiny film, before timing."""
-    from . import render
-
+def _warm_up(plan: Plan, methods, client=None):
+    """Build every kernel variant the timed renders use, on a tiny film, before timing
+    (in this process, and in every worker process of a Dask ``client``)."""
     s = plan.settings.replace(width=min(16, plan.resolved.width), height=min(16, plan.resolved.height),
                               cache_points=min(16, plan.resolved.cache_points), spp=1, time_budget=None)
+    if client is not None:
+        client.run(_warm_up_here, plan.scene, tuple(methods), s)
+    _warm_up_here(plan.scene, methods, s)
+
+
+def _warm_up_here(scene, methods, settings):
+    from . import render
+
     for m in methods:
-        render(plan.scene, method=m, settings=s)
+        render(scene, method=m, settings=settings)
 
 
 class _Runner:
-    def __init__(self, plan: Plan, ref: np.ndarray):
+    def __init__(self, plan: Plan, ref: np.ndarray, client=None):
         self.plan, self.ref = plan, ref.astype(np.float64)
         self.gt = plan.ground_truth
+        self.client = client
         self.count = 0
         self.total = 0
 
     def run(self, method: str, seed: int, keep: bool = False, **changes) -> tuple[dict, np.ndarray | None]:
+        return self.run_many([(method, seed, keep, changes)])[0]
+
+    def run_many(self, items) -> list[tuple[dict, np.ndarray | None]]:
+        """``(method, seed, keep, changes)`` renders: one after the other here, or all at once as
+        tasks of the Dask client (one render per task)."""
         from . import render
 
-        s = self.plan.settings.replace(seed=seed, **changes)
-        r = render(self.plan.scene, method=method, settings=s)
+        items = list(items)
+        runs = [(m, self.plan.settings.replace(seed=seed, **changes)) for m, seed, _, changes in items]
+        if self.client is not None:
+            from .distributed import render_many
+            results = render_many(self.client, self.plan.scene, runs)
+        else:
+            results = (render(self.plan.scene, method=m, settings=s) for m, s in runs)
+        return [self._record(m, seed, keep, changes, s, r)
+                for (m, seed, keep, changes), (_, s), r in zip(items, runs, results)]
+
+    def _record(self, method, seed, keep, changes, s, r):
         st = r.stats
         if st.get("interrupted"):  # Ctrl-C ends the pass in hand inside render; here it ends the comparison
             raise KeyboardInterrupt
@@ -459,16 +490,34 @@ def _default_spp_values(summary: dict, baseline: str, methods, budget: float) ->
 
 
 def run_comparison(plan: Plan) -> dict:
-    """Render everything the plan asks for and write the report; returns ``results.json``'s dict."""
+    """Render everything the plan asks for and write the report; returns ``results.json``'s dict.
+
+    With ``scheduler`` or ``workers`` in the config, the reference's tiles and every timed
+    render are Dask tasks (:mod:`aic_cl.distributed`); each timed render runs on one worker,
+    so concurrent renders share that machine and a budget is a worker's wall time."""
+    os.makedirs(plan.out, exist_ok=True)
+    t_all = time.perf_counter()
+    with _cluster(plan.config) as client:
+        return _run_comparison(plan, t_all, client)
+
+
+def _cluster(c: CompareConfig):
+    import contextlib
+
+    if c.scheduler is None and c.workers is None:
+        return contextlib.nullcontext()
+    from .distributed import connect
+    return connect(c.scheduler, c.workers)
+
+
+def _run_comparison(plan: Plan, t_all: float, client) -> dict:
     from .methods import get_method
 
     c, res = plan.config, plan.resolved
-    os.makedirs(plan.out, exist_ok=True)
-    t_all = time.perf_counter()
-    ref, ref_stats, ref_path, cached = _reference(plan)
+    ref, ref_stats, ref_path, cached = _reference(plan, client)
     _log(plan, "building kernels (not timed)")
-    _warm_up(plan, plan.methods)
-    runner = _Runner(plan, ref)
+    _warm_up(plan, plan.methods, client)
+    runner = _Runner(plan, ref, client)
     with_gt = plan.ground_truth is not None
 
     cache_methods = [m for m in plan.methods if getattr(get_method(m), "uses_cache", False)]
@@ -488,14 +537,13 @@ def run_comparison(plan: Plan) -> dict:
 
     # equal time: budgets x seeds x methods, interleaved
     runs, kept = [], {m: [] for m in plan.methods}
-    for b in plan.budgets:
-        for s in seeds:
-            for m in plan.methods:
-                rec, img = runner.run(m, s, keep=_same(b, plan.crop_budget), time_budget=b)
-                rec["budget"] = b
-                runs.append(rec)
-                if img is not None:
-                    kept[m].append(img)
+    grid = [(m, s, _same(b, plan.crop_budget), {"time_budget": b})
+            for b in plan.budgets for s in seeds for m in plan.methods]
+    for (m, _, _, changes), (rec, img) in zip(grid, runner.run_many(grid)):
+        rec["budget"] = changes["time_budget"]
+        runs.append(rec)
+        if img is not None:
+            kept[m].append(img)
     summary = {m: {b: _summarise([r for r in runs if r["method"] == m and r["budget"] == b], with_gt)
                    for b in plan.budgets} for m in plan.methods}
     _ratios(summary, plan.baseline, plan.budgets)
@@ -517,12 +565,15 @@ def run_comparison(plan: Plan) -> dict:
             rows = {m: [] for m in methods}
             for v in values:
                 recs = {m: [] for m in methods}
+                todo = []
                 for s in seeds:
                     for m in methods:
                         if reuse_value is not None and reuse_value(v) and (m, s) in main_at:
                             recs[m].append(main_at[(m, s)])
                         else:
-                            recs[m].append(runner.run(m, s, **changes(v))[0])
+                            todo.append((m, s, False, changes(v)))
+                for (m, _, _, _), (rec, _) in zip(todo, runner.run_many(todo)):
+                    recs[m].append(rec)
                 for m in methods:
                     sm = _summarise(recs[m], with_gt)
                     sm["value"] = v

@@ -43,7 +43,7 @@ import numpy as np
 
 from .errors import SettingsError
 
-__all__ = ["INSTALL_HINT", "connect", "check_client", "sampled_rounds", "reference_tiles", "release",
+__all__ = ["INSTALL_HINT", "require", "connect", "check_client", "sampled_rounds", "reference_tiles", "release",
            "render_many", "scatter_nbytes", "cache_scatter_nbytes"]
 
 INSTALL_HINT = "pip install 'aic_cl[distributed]'"
@@ -53,13 +53,18 @@ TASKS_PER_THREAD = 4
 _KEEP = 2
 
 
-def _dask():
+def _dask(what: str = "distributed rendering"):
     try:
         import distributed
     except ImportError:
-        raise SettingsError("distributed rendering needs Dask's distributed scheduler, which is not installed: "
+        raise SettingsError(f"{what} needs Dask's distributed scheduler, which is not installed: "
                             f"{INSTALL_HINT}") from None
     return distributed
+
+
+def require(what: str = "distributed rendering"):
+    """A :class:`SettingsError` saying what to install unless ``dask.distributed`` imports."""
+    _dask(what)
 
 
 # {{{ connecting
