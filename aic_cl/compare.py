@@ -934,7 +934,7 @@ def _write_report(plan: Plan, results: dict):
     d.h(3, f"Equal-time ratio RMSE(method) / RMSE({base})")
     d.p("At the same budget. Below 1: the method is more accurate than the baseline in the same time.")
     d.table(["method"] + bh, [[m] + [_g(r["ratio"], 4) for r in summ[m]] for m in methods])
-    d.h(3, f"Ratio at the same measured time, and speed-up at equal error")
+    d.h(3, "Ratio at the same measured time, and speed-up at equal error")
     d.p(f"A method's measured time is not exactly its budget (one pass at least, cache generation may "
         f"overrun a small budget). Ratio: RMSE(method) over {base}'s RMSE interpolated in log-log at the "
         f"method's mean time. Speed-up: the time {base} needs for the method's RMSE (log-log interpolation on "

@@ -179,7 +179,7 @@ def _scatter(job, mixture=None):
                                 "threads": sum(nthreads.values()),
                                 "scatter_bytes": scatter_nbytes(shared), "scatter_s": seconds, "tasks": 0,
                                 "worker_stages": {}}
-    job.extra["_shared"] = (shared.token, fut)
+    job.dask_state = (shared.token, fut)
     return shared, fut
 
 
@@ -216,7 +216,10 @@ def _work(shared: _Shared):
         tracer = Tracer(shared.positions, shared.triangles, threads=_threads())
     _TRACERS[shared.geometry] = tracer
     while len(_TRACERS) > _KEEP:
-        _TRACERS.popitem(last=False)[1].close()
+        old = _TRACERS.popitem(last=False)[1]
+        for token in [t for t, w in _WORKS.items() if w.tracer is old]:
+            del _WORKS[token]  # rebuilt, with a new tracer, if a task of that render comes again
+        old.close()
     queue = opencl.get_queue(opencl.get_context())
     w = TileWork(queue=queue, tracer=tracer, receivers=shared.receivers, vpls=shared.vpls,
                  device_vpls=DeviceVPLs(queue, shared.vpls, shared.clamp), seed=shared.seed,
@@ -246,11 +249,7 @@ def _timed(fn, shared: _Shared, *args):
         w = _work(shared)
         stages["setup"] = time.perf_counter() - t0
         w.stage = stage
-        try:
-            sums, rays = fn(w, *args)
-        finally:
-            w.stage = None
-            w.__post_init__()
+        sums, rays = fn(w, *args)
     return sums, rays, stages
 
 
@@ -290,7 +289,7 @@ def _run(job, task, fut, n: int, width: int, dtype, args=(), name="tiles") -> np
     tiles = _tiles(job, n)
     rnd = info.setdefault("rounds", 0)
     info["rounds"] = rnd + 1
-    token = job.extra["_shared"][0]
+    token = job.dask_state[0]
     out = np.zeros((n, width), dtype)
     with job.stage("tiles"):
         futures = {client.submit(task, fut, i0, cnt, *args, key=f"aic-{name}-{token}-{rnd}-{i0}"): (i0, cnt)
@@ -325,10 +324,9 @@ def reference_tiles(job) -> np.ndarray:
 
 def release(job):
     """Forget a render's scattered inputs, here and on the workers."""
-    shared = job.extra.pop("_shared", None)
-    if shared is None:
+    if job.dask_state is None:
         return
-    token, fut = shared
+    (token, fut), job.dask_state = job.dask_state, None
     fut.release()
     job.client.run(_forget, token, on_error="ignore")
 

@@ -69,6 +69,7 @@ class RenderJob:
     extra: dict = field(default_factory=dict)
     client: object = None  # a dask.distributed.Client: tiles run as its tasks (aic_cl.distributed)
     remote_rays: dict = field(default_factory=dict)  # rays traced by the client's workers
+    dask_state: object = None  # the scattered tile inputs of this render (aic_cl.distributed)
 
     @contextlib.contextmanager
     def stage(self, name: str):

@@ -195,7 +195,6 @@ def sample_vpls_np(rec: Receivers, vpls: VPLs, mix: Mixture, pdf: np.ndarray, cd
                    i0: int, count: int, spp: int, base: int, seed: int):
     """Twin of :func:`sample_vpls` (pdf, cdf: (rows, nv) host arrays of the table); float64 arithmetic."""
     T, M = mix.techniques, mix.rec.shape[1]
-    nv = len(vpls)
     idx = np.arange(i0, i0 + count)
     r = mix.rec[idx]                                    # (count, M)
     flags = np.asarray(mix.table.flags)
@@ -249,7 +248,7 @@ def sample_vpls_np(rec: Receivers, vpls: VPLs, mix: Mixture, pdf: np.ndarray, cd
 def mixture_np(mix: Mixture, pdf: np.ndarray, i: int):
     """Technique probabilities ``c`` (T,), mixture pdfs ``p`` (T, nv) and MIS weights ``w`` (T, nv)
     of receiver ``i``, as the kernel defines them (for tests of the estimator's structure)."""
-    T, M = mix.techniques, mix.rec.shape[1]
+    T = mix.techniques
     r = mix.rec[i]
     flags = np.asarray(mix.table.flags)
     nv = pdf.shape[1]
