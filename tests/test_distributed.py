@@ -155,3 +155,44 @@ def test_lost_worker_is_recovered_and_the_image_is_the_same(cornell, client, mon
     assert np.array_equal(a.image, b.image)
     client.wait_for_workers(2, timeout=60)  # the nanny starts a new worker process
     assert killed[0][0] not in client.run(os.getpid).values()
+
+
+def test_compare_on_the_cluster(cluster, tmp_path):
+    """aic-compare --scheduler: the reference's tiles and the timed renders (a grid and a
+    knob sweep) run as tasks; the cached reference is bitwise the local one."""
+    import json
+
+    cl, _ = cluster
+    out = tmp_path / "cmp"
+    rc = cli.compare_main(["--out", str(out), "--methods", "uniform,ic", "--budgets", "0.3", "--seeds", "1",
+                           "--sweep-cache-points", "16", "--sweep-spp", "4", "--sweep-delta", "0.25",
+                           "--width", "20", "--height", "16", "--vpls", "90", "--cache-points", "32", "-q",
+                           "--scheduler", cl.scheduler_address])
+    assert rc == 0
+    with open(out / "results.json") as fh:
+        res = json.load(fh)
+    assert [(r["method"], r["seed"]) for r in res["runs"]] == [("uniform", 0), ("ic", 0)]
+    assert all(r["spp"] >= 1 and r["rmse"] > 0 for r in res["runs"])
+    knobs = res["sweep"]["knobs"]
+    assert [r["spp"] for r in knobs["spp"]["rows"]["ic"][0]["runs"]] == [4]
+    assert knobs["cache_points"]["rows"]["ic"][0]["runs"][0]["cache_points_used"] == 16
+    ref = aic_cl.read_image(str(out / res["reference"]["path"]))[..., :3]
+    local = aic_cl.render(aic_cl.load_scene(aic_cl.bundled_scene()), "reference", width=20, height=16, vpls=90)
+    assert np.array_equal(ref, local.image)
+
+
+def test_only_the_distributed_module_imports_dask():
+    import re
+
+    import aic_cl as pkg
+
+    root = os.path.dirname(pkg.__file__)
+    owners = []
+    for folder, _, files in os.walk(root):
+        for f in files:
+            if f.endswith(".py"):
+                with open(os.path.join(folder, f), encoding="utf-8") as fh:
+                    text = fh.read()
+                if re.search(r"^\s*(import|from)\s+(dask|distributed)\b", text, re.M):
+                    owners.append(os.path.relpath(os.path.join(folder, f), root))
+    assert owners == ["distributed.py"]
