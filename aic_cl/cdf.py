@@ -275,6 +275,23 @@ class MixtureTable:
         out.set_records(queue, 0, table)
         return out
 
+    @classmethod
+    def from_host(cls, queue, cdf, guide, flags, mass, records: int, techniques: int, n: int,
+                  max_buffer: int | None = None) -> "MixtureTable":
+        """A table from its host arrays (:class:`aic_cl.sample.HostTable`), banked for this device."""
+        out = cls(queue, records, techniques, n, max_buffer)
+        per_bank = out.bank_records * n * techniques
+        flat = np.ascontiguousarray(cdf, np.float32).reshape(-1)
+        for b, buf in enumerate(out.banks):
+            part = flat[b * per_bank:(b + 1) * per_bank]
+            if part.size:
+                buf[: part.size].set(part)
+        if guide.size:
+            out.guide[: len(guide)].set(np.ascontiguousarray(guide, np.int32))
+        out.flags = np.asarray(flags, np.uint8).copy()
+        out.mass = np.asarray(mass, np.float64).copy()
+        return out
+
     def set_records(self, queue, r0: int, tile: CdfTable):
         """Rows of records ``r0 .. r0 + tile.rows / T - 1`` from the row-major ``tile``."""
         T, n = self.techniques, self.n
