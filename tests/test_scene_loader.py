@@ -560,11 +560,11 @@ def test_negative_or_nan_radiance(tmp_path):
 def test_unknown_ref_and_unknown_elements(tmp_path):
     with pytest.raises(SceneError, match="unknown id 'nobsdf'"):
         load_scene(write_xml(tmp_path, '<shape type="cube"><ref id="nobsdf"/></shape>'))
-    body = """<shape type="cylinder" id="Cyl"/><emitter type="envmap"/><shape type="instance"/>
+    body = """<shape type="cylinder" id="Cyl"/><emitter type="sunsky"/><shape type="instance"/>
       <include filename="other.xml"/><shape type="cube"/>"""
     s = load_scene(write_xml(tmp_path, body, "w.xml"))
     text = "\n".join(s.warnings)
-    assert "cylinder" in text and "envmap" in text and "not simulated yet, ignored" in text
+    assert "cylinder" in text and "sunsky" in text and "not simulated yet, ignored" in text
     assert "instance" in text and "include" in text
     assert s.triangle_count == 12 + 2
 

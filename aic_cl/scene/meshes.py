@@ -37,7 +37,7 @@ import numpy as np
 
 from ..errors import SceneError
 from .transforms import look_at, transform_normals, transform_points
-from .types import Camera, Material, PointLight, Scene, Texture
+from .types import Camera, DirectionalLight, EnvironmentLight, Material, PointLight, Scene, SpotLight, Texture
 
 __all__ = [
     "Diagnostics",
@@ -633,6 +633,9 @@ class SceneBuilder:
         self._material_index: dict = {}
         self.parts: list[_Placed] = []
         self.point_lights: list[PointLight] = []
+        self.spot_lights: list[SpotLight] = []
+        self.directional_lights: list[DirectionalLight] = []
+        self.environment: EnvironmentLight | None = None
 
     def material(self, key, make) -> int:
         """Index of the material registered under ``key``, creating it with ``make()``."""
@@ -710,10 +713,11 @@ class SceneBuilder:
         if ndeg:
             self.diag.warn(f"{self.file_label}: {ndeg} degenerate (zero-area) triangle(s) out of {len(tris)}; kept")
         emissive = np.any(tri_em > 0, axis=1) & (area2 > 0)
-        if not emissive.any() and not self.point_lights:
+        if not (emissive.any() or self.point_lights or self.spot_lights or self.directional_lights
+                or self.environment is not None):
             raise SceneError(
-                f"{self.file_label}: no light: the scene has no area emitter (emissive shape/material) "
-                "and no point light; the renderer simulates only those"
+                f"{self.file_label}: no light: the scene has no area emitter (emissive shape/material), "
+                "point, spot, directional, constant or envmap emitter; the renderer simulates only those"
             )
         if camera is None:
             camera = default_camera(pos, camera_size)
@@ -737,6 +741,9 @@ class SceneBuilder:
             path=path,
             params=dict(params),
             warnings=tuple(self.diag.messages),
+            spot_lights=tuple(self.spot_lights),
+            directional_lights=tuple(self.directional_lights),
+            environment=self.environment,
         )
 
 

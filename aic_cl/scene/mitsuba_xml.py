@@ -54,8 +54,16 @@ other texture types (checkerboard...)  warns      constant: checkerboard mean, e
 zero-area area light                   error
 negative / NaN radiance or intensity   error
 ``<emitter type="point">``             supported  ``position`` or ``to_world``; ``intensity``
-other emitters (spot, directional,     warns      "not simulated yet, ignored"
-constant, envmap, sky, sunsky, ...)
+``<emitter type="spot">``              supported  ``intensity``, ``cutoff_angle`` (20), ``beam_width``
+                                                  (3/4 cutoff; above cutoff warns, clamped); ``to_world``
+                                                  or ``position`` / ``target``; ``texture`` warns, ignored
+``<emitter type="directional">``       supported  ``irradiance``; ``direction`` or ``to_world`` (+z)
+``<emitter type="constant">``          supported  ``radiance``
+``<emitter type="envmap">``            supported  ``filename`` (OpenImageIO, at least 2x2), ``scale``,
+                                                  ``to_world``; Mitsuba 3's lat-long mapping, bilinear
+missing envmap file                    error      names the file
+a second constant / envmap             error      at most one environment per scene
+other emitters (sky, sunsky, ...)      warns      "not simulated yet, ignored"
 ``<medium>``, ``<phase>``, media refs  warns      ignored (no participating media)
 no light at all                        error      "no light"
 malformed XML                          error      file name, line and column
@@ -83,7 +91,7 @@ from ..errors import SceneError
 from . import meshes as M
 from .spectra import parse_spectrum_text, spectrum_list_to_srgb, uniform_to_srgb
 from .transforms import parse_floats, parse_transform_ops, scale as scale_m, translate
-from .types import Camera, Material, Texture
+from .types import Camera, DirectionalLight, EnvironmentLight, Material, SpotLight, Texture
 
 __all__ = ["load_mitsuba_xml", "camel_to_snake", "fov_to_x"]
 
@@ -630,10 +638,95 @@ class _Parser:
             if np.any(inten < 0) or not np.all(np.isfinite(inten)):
                 self.fail(el, f"intensity {inten.tolist()} must be finite and non-negative")
             self.builder.add_point_light(pos, inten)
+        elif t == "spot":
+            self.spot(el, p)
+        elif t == "directional":
+            self.directional(el, p)
+        elif t in ("constant", "envmap"):
+            if self.builder.environment is not None:
+                self.fail(el, "a second environment emitter (constant / envmap); a scene has at most one")
+            self.builder.environment = self.constant(el, p) if t == "constant" else self.envmap(el, p)
         elif t == "area":
             self.warn(f"{self.where(el)}: an area emitter outside a shape has no geometry; ignored")
         else:
             self.warn(f"emitter type '{t}' is not simulated yet, ignored (first: {self.where(el)})", key=("emitter", t))
+
+    def _emission(self, el, p, name):
+        c = np.asarray(self.colour(el, p, name, np.ones(3), emitter=True, allow_texture=False), np.float64)
+        if np.any(c < 0) or not np.all(np.isfinite(c)):
+            self.fail(el, f"{name} {c.tolist()} must be finite and non-negative")
+        return c
+
+    def _frame(self, el, p):
+        """to_world of a light, or the look-at frame of ``position`` / ``target`` (Mitsuba 0.5 style)."""
+        m = self.get_transform(p, "to_world")
+        pos, target = self.get_point(p, "position", None), self.get_point(p, "target", None)
+        if pos is not None or target is not None:
+            if "to_world" in p:
+                self.fail(el, "give either 'to_world' or 'position' / 'target', not both")
+            pos = np.zeros(3) if pos is None else pos
+            target = pos + np.array([0.0, 0.0, 1.0]) if target is None else target
+            d = target - pos
+            if not np.linalg.norm(d) > 0:
+                self.fail(el, "'target' equals 'position'")
+            m = np.eye(4)
+            m[:3, 2], m[:3, 3] = d / np.linalg.norm(d), pos
+        return m
+
+    def spot(self, el, p):
+        m = self._frame(el, p)
+        axis = m[:3, :3] @ np.array([0.0, 0.0, 1.0])
+        if not np.linalg.norm(axis) > 0:
+            self.fail(el, "to_world is singular (no spot axis)")
+        cutoff = self.get_float(p, "cutoff_angle", 20.0)
+        beam = self.get_float(p, "beam_width", cutoff * 0.75)
+        if not (0 < cutoff <= 180):
+            self.fail(p.get("cutoff_angle", el), f"cutoff_angle {cutoff} must lie in (0, 180] degrees")
+        if not (0 <= beam):
+            self.fail(p.get("beam_width", el), f"beam_width {beam} must be non-negative")
+        if beam > cutoff:
+            self.warn(f"{self.where(el)}: beam_width {beam} exceeds cutoff_angle {cutoff}; using {cutoff}")
+            beam = cutoff
+        if "texture" in p:
+            self.warn(f"{self.where(el)}: a spot light's texture is not simulated; ignored", key=("spottex",))
+        inten = self._emission(el, p, "intensity")
+        self.builder.spot_lights.append(SpotLight(position=m[:3, 3], axis=axis, intensity=inten,
+                                                  cutoff=math.radians(cutoff), beam=math.radians(beam)))
+
+    def directional(self, el, p):
+        if "direction" in p:
+            if "to_world" in p:
+                self.fail(el, "give either 'to_world' or 'direction', not both")
+            d = self.vec3(p["direction"], "value", 0.0)
+        else:
+            d = self.get_transform(p, "to_world")[:3, :3] @ np.array([0.0, 0.0, 1.0])
+        if not np.linalg.norm(d) > 0:
+            self.fail(el, "direction is zero")
+        e = self._emission(el, p, "irradiance")
+        self.builder.directional_lights.append(DirectionalLight(direction=d, irradiance=e))
+
+    def constant(self, el, p):
+        return EnvironmentLight(radiance=self._emission(el, p, "radiance"))
+
+    def envmap(self, el, p):
+        fname = self.get_str(p, "filename", None)
+        if fname is None:
+            self.fail(el, "envmap without a 'filename'")
+        fpath = M.resolve_file(self.folder, fname)
+        if fpath is None:
+            self.fail(el, f"envmap file '{fname}' not found")
+        scale = self.get_float(p, "scale", 1.0)
+        if not (scale >= 0) or not math.isfinite(scale):
+            self.fail(p.get("scale", el), f"scale {scale} must be finite and non-negative")
+        tex = M.load_texture(fpath, "bilinear", False, f"{self.label}: {self.where(el)}")
+        if tex.image.shape[0] < 2 or tex.image.shape[1] < 2:
+            self.fail(el, f"envmap '{fname}' is {tex.image.shape[1]}x{tex.image.shape[0]}; need at least 2x2")
+        if np.any(tex.image < 0):
+            self.fail(el, f"envmap '{fname}' has negative pixels")
+        m = self.get_transform(p, "to_world")
+        if not abs(np.linalg.det(m[:3, :3])) > 0:
+            self.fail(el, "envmap to_world is singular")
+        return EnvironmentLight(image=tex.image * np.float32(scale), to_world=m, filename=fpath)
 
     # ---- sensor ------------------------------------------------------------------
     def sensor(self, el) -> Camera:

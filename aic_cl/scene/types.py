@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Texture", "Material", "PointLight", "Camera", "Scene"]
+__all__ = ["Texture", "Material", "PointLight", "SpotLight", "DirectionalLight", "EnvironmentLight", "Camera", "Scene"]
 
 
 def _array_repr(a) -> str:
@@ -114,6 +114,155 @@ class PointLight:
         return f"PointLight(position={self.position.tolist()}, intensity={self.intensity.tolist()})"
 
 
+def _unit3(v, what: str) -> np.ndarray:
+    v = np.asarray(v, np.float64).reshape(3)
+    n = float(np.linalg.norm(v))
+    if not (n > 0) or not np.isfinite(n):
+        raise ValueError(f"{what} {v.tolist()} is not a direction")
+    return v / n
+
+
+@dataclass(frozen=True, repr=False)
+class SpotLight:
+    """Mitsuba's ``spot``: a point light at ``position`` (3,) shining along unit ``axis`` (3,).
+
+    Radiant intensity ``intensity * falloff(theta)`` (W/sr) at angle theta from the axis:
+    1 inside ``beam`` (radians), ``(cutoff - theta) / (cutoff - beam)`` between ``beam`` and
+    ``cutoff``, 0 beyond ``cutoff`` (Mitsuba 3's ``falloff_curve``).
+    """
+
+    position: np.ndarray
+    axis: np.ndarray
+    intensity: np.ndarray
+    cutoff: float = math.radians(20.0)
+    beam: float = math.radians(15.0)
+
+    def __post_init__(self):
+        object.__setattr__(self, "position", np.asarray(self.position, np.float64).reshape(3))
+        object.__setattr__(self, "axis", _unit3(self.axis, "spot axis"))
+        object.__setattr__(self, "intensity", np.asarray(self.intensity, np.float64).reshape(3))
+        if not (0.0 < self.cutoff <= math.pi):
+            raise ValueError(f"spot cutoff {self.cutoff} must lie in (0, pi]")
+        object.__setattr__(self, "beam", float(min(max(self.beam, 0.0), self.cutoff)))
+
+    def __repr__(self) -> str:
+        return (f"SpotLight(position={self.position.tolist()}, axis={np.round(self.axis, 4).tolist()}, "
+                f"intensity={self.intensity.tolist()}, cutoff={math.degrees(self.cutoff):.4g} deg, "
+                f"beam={math.degrees(self.beam):.4g} deg)")
+
+    def falloff(self, cos_theta: np.ndarray) -> np.ndarray:
+        """The profile at ``cos_theta`` (any shape), float64 in [0, 1]."""
+        c = np.clip(np.asarray(cos_theta, np.float64), -1.0, 1.0)
+        width = self.cutoff - self.beam
+        ramp = (self.cutoff - np.arccos(c)) / width if width > 0 else np.ones_like(c)
+        return np.where(c > math.cos(self.cutoff), np.where(c >= math.cos(self.beam), 1.0, ramp), 0.0)
+
+    @property
+    def solid_angle(self) -> float:
+        """Integral of the profile over the sphere (sr): the power is ``solid_angle * intensity``.
+
+        ``2 pi (1 - (sin c - sin b) / (c - b))`` for cutoff c > beam b (the ramp integrated
+        in closed form), ``2 pi (1 - cos c)`` for c = b.
+        """
+        c, b = self.cutoff, self.beam
+        if c - b <= 1e-6:
+            return 2 * math.pi * (1 - math.cos(c))
+        return 2 * math.pi * (1 - (math.sin(c) - math.sin(b)) / (c - b))
+
+
+@dataclass(frozen=True, repr=False)
+class DirectionalLight:
+    """Mitsuba's ``directional``: light at infinity travelling along unit ``direction`` (3,),
+    ``irradiance`` (3,) W/m^2 on a surface facing it."""
+
+    direction: np.ndarray
+    irradiance: np.ndarray
+
+    def __post_init__(self):
+        object.__setattr__(self, "direction", _unit3(self.direction, "directional light direction"))
+        object.__setattr__(self, "irradiance", np.asarray(self.irradiance, np.float64).reshape(3))
+
+    def __repr__(self) -> str:
+        return (f"DirectionalLight(direction={np.round(self.direction, 4).tolist()}, "
+                f"irradiance={self.irradiance.tolist()})")
+
+
+@dataclass(frozen=True, repr=False)
+class EnvironmentLight:
+    """Light from infinitely far away in every direction: Mitsuba's ``envmap`` or ``constant``.
+
+    ``image`` (H, W, 3) float32 linear RGB radiance, already times ``scale``; ``None`` for
+    the ``constant`` emitter, whose radiance is ``radiance`` (3,) in every direction.
+    ``to_world`` (4, 4) maps the map's frame to the world (rotation part used).
+
+    Lat-long mapping (Mitsuba 3's ``envmap``): a world direction w *towards* the light is
+    taken to the map's frame, ``v = to_world^-1 w``, then
+    ``u = atan2(v.x, -v.z) / (2 pi)`` (wrapped to [0, 1)) and ``t = acos(v.y) / pi``:
+    +y is the top row.  Radiance is bilinear in the texel grid whose columns sit at
+    ``x = u W - 1/2`` (wrapping) and whose rows sit at ``y = t (H - 1)`` (row 0 exactly at
+    the pole +y, row H-1 at -y), as Mitsuba 3's ``envmap`` evaluates it.
+    """
+
+    image: np.ndarray | None = None
+    radiance: np.ndarray | None = None
+    to_world: np.ndarray = field(default_factory=lambda: np.eye(4))
+    filename: str = ""
+
+    def __post_init__(self):
+        object.__setattr__(self, "to_world", np.asarray(self.to_world, np.float64).reshape(4, 4))
+        if self.image is None:
+            if self.radiance is None:
+                raise ValueError("an environment light needs an image or a radiance")
+            object.__setattr__(self, "radiance", np.asarray(self.radiance, np.float64).reshape(3))
+        else:
+            img = np.ascontiguousarray(self.image, np.float32)
+            if img.ndim != 3 or img.shape[2] != 3 or img.shape[0] < 2 or img.shape[1] < 2:
+                raise ValueError(f"environment map of shape {img.shape}: need (H >= 2, W >= 2, 3)")
+            object.__setattr__(self, "image", img)
+        rot = self.to_world[:3, :3]
+        object.__setattr__(self, "_to_local", np.linalg.inv(rot))
+
+    def __repr__(self) -> str:
+        if self.image is None:
+            return f"EnvironmentLight(constant radiance={self.radiance.tolist()})"
+        return f"EnvironmentLight({self.filename!r}, {_array_repr(self.image)})"
+
+    @property
+    def constant(self) -> bool:
+        return self.image is None
+
+    def to_local(self, w: np.ndarray) -> np.ndarray:
+        """World directions (n, 3) in the map's frame, unit length."""
+        v = np.asarray(w, np.float64) @ self._to_local.T
+        return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+    def to_world_dirs(self, v: np.ndarray) -> np.ndarray:
+        """Map-frame directions (n, 3) in world space, unit length."""
+        w = np.asarray(v, np.float64) @ self.to_world[:3, :3].T
+        return w / np.linalg.norm(w, axis=-1, keepdims=True)
+
+    def eval(self, w: np.ndarray) -> np.ndarray:
+        """Radiance (n, 3) float64 arriving from world directions ``w`` (n, 3) (towards the light)."""
+        w = np.asarray(w, np.float64).reshape(-1, 3)
+        if self.image is None:
+            return np.broadcast_to(self.radiance, w.shape).copy()
+        v = self.to_local(w)
+        u = np.mod(np.arctan2(v[:, 0], -v[:, 2]) / (2 * math.pi), 1.0)
+        t = np.arccos(np.clip(v[:, 1], -1.0, 1.0)) / math.pi
+        h, wd = self.image.shape[:2]
+        x = u * wd - 0.5
+        y = np.clip(t * (h - 1), 0.0, h - 1.0)
+        x0 = np.floor(x)
+        y0 = np.minimum(np.floor(y), h - 2)
+        fx, fy = (x - x0)[:, None], (y - y0)[:, None]
+        xa, xb = x0.astype(np.int64) % wd, (x0.astype(np.int64) + 1) % wd
+        ya = y0.astype(np.int64)
+        img = self.image.astype(np.float64)
+        top = img[ya, xa] * (1 - fx) + img[ya, xb] * fx
+        bot = img[ya + 1, xa] * (1 - fx) + img[ya + 1, xb] * fx
+        return top * (1 - fy) + bot * fy
+
+
 @dataclass(frozen=True, repr=False)
 class Camera:
     """A pinhole camera in Mitsuba's convention.
@@ -180,11 +329,16 @@ class Scene:
     path: str = ""
     params: dict = field(default_factory=dict)
     warnings: tuple[str, ...] = ()
+    spot_lights: tuple[SpotLight, ...] = ()
+    directional_lights: tuple[DirectionalLight, ...] = ()
+    environment: EnvironmentLight | None = None
 
     def __repr__(self) -> str:
         return (
             f"Scene({self.name!r}, triangles={self.triangle_count}, materials={len(self.materials)}, "
             f"emissive_triangles={int(self.emissive_mask.sum())}, point_lights={len(self.point_lights)}, "
+            f"spot_lights={len(self.spot_lights)}, directional_lights={len(self.directional_lights)}, "
+            f"environment={self.environment is not None}, "
             f"max_depth={self.max_depth}, {self.camera!r})"
         )
 
@@ -199,10 +353,12 @@ class Scene:
 
     @property
     def bbox(self) -> tuple[np.ndarray, np.ndarray]:
-        """World bounding box (lo, hi) of the geometry and point lights, float64."""
+        """World bounding box (lo, hi) of the geometry, point and spot lights, float64."""
         pts = [self.positions.astype(np.float64)]
         if self.point_lights:
             pts.append(np.stack([pl.position for pl in self.point_lights]))
+        if self.spot_lights:
+            pts.append(np.stack([sl.position for sl in self.spot_lights]))
         p = np.concatenate(pts)
         return p.min(axis=0), p.max(axis=0)
 
@@ -211,6 +367,18 @@ class Scene:
         """Length of the bounding-box diagonal: the scene's length scale."""
         lo, hi = self.bbox
         return float(np.linalg.norm(hi - lo))
+
+    @property
+    def bounding_sphere(self) -> tuple[np.ndarray, float]:
+        """Centre (3,) and radius of the sphere around :attr:`bbox`: light from infinity
+        (directional, environment) enters through a disc of this radius."""
+        lo, hi = self.bbox
+        r = 0.5 * float(np.linalg.norm(hi - lo))
+        return 0.5 * (lo + hi), (r if r > 0 else 1.0)
+
+    @property
+    def has_lights_at_infinity(self) -> bool:
+        return bool(self.directional_lights) or self.environment is not None
 
     def replace(self, **changes) -> "Scene":
         return dataclasses.replace(self, **changes)
