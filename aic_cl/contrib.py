@@ -5,7 +5,8 @@ The unoccluded contribution of VPL j at receiver i, towards the viewer, is
     C_ij = W_j * G_ij * f_i          (RGB; W: VPL weight, f: receiver BRDF, see points.py)
 
 with the bounded geometry term G of ``cl/geometry.h`` (bound: :class:`aic_cl.points.Clamp`).
-The full contribution is C_ij * V_ij with V from Embree shadow rays.
+The full contribution is C_ij * V_ij with V from Embree shadow rays.  Spot VPLs multiply G
+by their falloff; VPLs at infinity (directional, environment) have ``G = max(0, n_i . m_j)``.
 
 Launchers take numpy arrays, run on the queue the caller gives, and return numpy arrays.
 VPLs are uploaded once (:class:`DeviceVPLs`) and reused for every tile of receivers.
@@ -22,7 +23,8 @@ from . import opencl
 from .points import Clamp, Receivers, VPLs
 
 __all__ = ["DeviceVPLs", "contrib_lum", "contrib_visible_sum", "contrib_bound_lum", "contrib_lum_np",
-           "contrib_visible_sum_np", "contrib_bound_lum_np", "geometry_term_np", "LUMINANCE"]
+           "contrib_visible_sum_np", "contrib_bound_lum_np", "geometry_term_np", "vpl_term_np", "spot_falloff_np",
+           "LUMINANCE"]
 
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 
@@ -32,25 +34,31 @@ def _columns(queue, a):
     return [cla.to_device(queue, np.ascontiguousarray(a[:, k])) for k in range(3)]
 
 
-def _features(clamp: Clamp, omni: bool) -> tuple[str, ...]:
-    return opencl.flags_from_features({**clamp.features, "omni_vpls": bool(omni)})
+def _features(clamp: Clamp, omni: bool, spot: bool = False, directional: bool = False) -> tuple[str, ...]:
+    return opencl.flags_from_features({**clamp.features, "omni_vpls": bool(omni), "spot_vpls": bool(spot),
+                                       "directional_vpls": bool(directional)})
 
 
 class DeviceVPLs:
     """VPL arrays on the device, plus the build flags their kernels need.
 
-    ``omni`` kernels are built only when some VPL is omnidirectional (a point light).
+    ``omni`` kernels are built only when some VPL is omnidirectional (a point or spot light),
+    the spot falloff only with spot VPLs (``AIC_SPOT_VPLS``), the term of VPLs at infinity
+    only with directional / environment VPLs (``AIC_DIRECTIONAL_VPLS``).  The per-VPL byte
+    ``vomni`` holds the kind (:data:`aic_cl.points.KIND_SURFACE` ...), ``vcone`` the spot cones.
     """
 
     def __init__(self, queue: cl.CommandQueue, vpls: VPLs, clamp: Clamp):
         self.queue = queue
         self.n = len(vpls)
         self.clamp = clamp
-        self.flags = _features(clamp, vpls.has_omni)
+        self.flags = _features(clamp, vpls.has_omni, vpls.has_spot, vpls.has_directional)
         cols = _columns(queue, vpls.position) + _columns(queue, vpls.normal) + _columns(queue, vpls.weight)
-        omni = cla.to_device(queue, vpls.omni.astype(np.uint8) if self.n else np.zeros(1, np.uint8))
-        self._args = [np.int32(self.n)] + [c.data for c in cols] + [omni.data]
-        self._keep = cols + [omni]
+        omni = cla.to_device(queue, vpls.kind if self.n else np.zeros(1, np.uint8))
+        cone = cla.to_device(queue, np.ascontiguousarray(vpls.spot, np.float32).reshape(-1) if self.n and vpls.has_spot
+                             else np.zeros(4, np.float32))
+        self._args = [np.int32(self.n)] + [c.data for c in cols] + [omni.data, cone.data]
+        self._keep = cols + [omni, cone]
 
     def args(self):
         return self._args
@@ -135,16 +143,39 @@ def geometry_term_np(p, n, q, m, omni, clamp: Clamp) -> np.ndarray:
     return np.where(ok, g, 0.0)
 
 
+def spot_falloff_np(cos_t, spot) -> np.ndarray:
+    """Twin of ``spot_falloff`` (cl/geometry.h): ``cos_t`` (..., m), ``spot`` (m, 4) VPL cones."""
+    spot = np.asarray(spot, np.float64)
+    c = np.asarray(cos_t, np.float64)
+    ramp = np.clip((spot[:, 2] - np.arccos(np.clip(c, -1, 1))) * spot[:, 3], 0.0, 1.0)
+    return np.where(c > spot[:, 0], np.where(c >= spot[:, 1], 1.0, ramp), 0.0)
+
+
+def vpl_term_np(p, n, vpls: VPLs, clamp: Clamp) -> np.ndarray:
+    """G (len(p), len(vpls)) float64 for every kind of VPL, as ``vpl_term`` (cl/geometry.h)."""
+    g = geometry_term_np(p, n, vpls.position, vpls.normal, vpls.omni, clamp)
+    if vpls.has_spot:
+        sp = vpls.is_spot
+        d = np.asarray(p, np.float64)[:, None, :] - vpls.position[sp].astype(np.float64)[None]
+        cos_t = np.einsum("ijk,jk->ij", d, vpls.normal[sp].astype(np.float64)) / np.maximum(
+            np.linalg.norm(d, axis=-1), 1e-300)
+        g[:, sp] *= spot_falloff_np(cos_t, vpls.spot[sp])
+    if vpls.has_directional:
+        dr = vpls.directional
+        g[:, dr] = np.maximum(np.asarray(n, np.float64) @ vpls.normal[dr].astype(np.float64).T, 0.0)
+    return g
+
+
 def contrib_lum_np(pts: Receivers, vpls: VPLs, clamp: Clamp) -> np.ndarray:
     """Twin of :func:`contrib_lum`, float64."""
-    g = geometry_term_np(pts.position, pts.normal, vpls.position, vpls.normal, vpls.omni, clamp)
+    g = vpl_term_np(pts.position, pts.normal, vpls, clamp)
     wf = np.einsum("jc,ic,c->ij", vpls.weight.astype(np.float64), pts.brdf.astype(np.float64), LUMINANCE)
     return g * wf
 
 
 def contrib_visible_sum_np(pts: Receivers, vpls: VPLs, clamp: Clamp, vis: np.ndarray) -> np.ndarray:
     """Twin of :func:`contrib_visible_sum`, float64."""
-    g = geometry_term_np(pts.position, pts.normal, vpls.position, vpls.normal, vpls.omni, clamp)
+    g = vpl_term_np(pts.position, pts.normal, vpls, clamp)
     s = (g * np.asarray(vis, np.float64)) @ vpls.weight.astype(np.float64)
     return s * pts.brdf.astype(np.float64)
 
@@ -165,11 +196,18 @@ def contrib_bound_lum_np(pts: Receivers, radius: np.ndarray, vpls: VPLs, clamp: 
     alpha = np.arcsin(np.clip(r / safe, 0, 1))
     cx = _widened_cos(np.einsum("ik,ijk->ij", n, d) / safe, alpha + BOUND_CONE)
     cy = np.where(vpls.omni[None], 1.0, _widened_cos(-np.einsum("jk,ijk->ij", m, d) / safe, alpha))
+    if vpls.has_spot:
+        sp = vpls.is_spot
+        cy[:, sp] = spot_falloff_np(_widened_cos(-np.einsum("jk,ijk->ij", m[sp], d[:, sp]) / safe[:, sp],
+                                                 alpha[:, sp]), vpls.spot[sp])
     dm = dist - r
     g = np.where((cx > 0) & (cy > 0), cx * cy / np.maximum(dm * dm, floor2), 0.0)
     g = np.where(dist <= r, 1.0 / floor2, g)
     if clamp.mode == "gmax":
         g = np.minimum(g, float(np.float32(clamp.value)))
+    if vpls.has_directional:
+        dr = vpls.directional
+        g[:, dr] = np.maximum(_widened_cos(n @ m[dr].T, BOUND_CONE), 0.0)
     wf = np.einsum("jc,ic,c->ij", vpls.weight.astype(np.float64), pts.brdf.astype(np.float64), LUMINANCE)
     return g * wf
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Receivers", "VPLs", "Clamp"]
+__all__ = ["Receivers", "VPLs", "Clamp", "KIND_SURFACE", "KIND_OMNI", "KIND_SPOT", "KIND_DIRECTIONAL"]
 
 
 def _f32(a, shape_tail):
@@ -55,6 +55,10 @@ class Receivers:
         return Receivers(self.position[idx], self.normal[idx], self.ray_origin[idx], self.brdf[idx], self.pixel[idx])
 
 
+#: VPL kinds as the kernels see them (``vomni`` byte; cl/geometry.h AIC_VPL_*)
+KIND_SURFACE, KIND_OMNI, KIND_SPOT, KIND_DIRECTIONAL = 0, 1, 2, 3
+
+
 @dataclass(frozen=True, repr=False)
 class VPLs:
     """Virtual point lights.
@@ -64,8 +68,16 @@ class VPLs:
         i.e. path flux times the BRDF at the VPL (rho / pi for a diffuse bounce, 1 / pi
         for a point on a diffuse emitter) divided by the number of light paths.  The
         contribution at a receiver is ``W * G * f_receiver * V``.
-    omni : (n,) bool, True for point-light VPLs (no cosine at the VPL; ``normal`` unused).
+    omni : (n,) bool, True for point-light and spot-light VPLs (no cosine at the VPL;
+        ``normal`` unused by point lights, the spot's axis for spot lights).
     depth : (n,) int8, 0 for emission VPLs, k for the k-th bounce.
+    spot : (n, 4) float32, for spot-light VPLs ``(cos cutoff, cos beam, cutoff, 1 / (cutoff - beam))``
+        (radians; 0 for a hard edge), zeros for every other VPL: ``G`` gets the spot's falloff
+        (see :class:`aic_cl.scene.SpotLight`).
+    directional : (n,) bool, VPLs at infinity (directional and environment lights):
+        ``normal`` is the unit direction *towards* the light, ``G = max(0, n_x . normal)``
+        (no distance, no bound) and shadow rays run ``far`` along ``normal`` from the receiver.
+    radius : radius of the scene's bounding sphere (directional VPLs' power is W pi radius^2).
     """
 
     position: np.ndarray
@@ -75,12 +87,20 @@ class VPLs:
     omni: np.ndarray
     depth: np.ndarray
     paths: int = 0
+    spot: np.ndarray | None = None
+    directional: np.ndarray | None = None
+    radius: float = 0.0
 
     def __post_init__(self):
         for name in ("position", "normal", "ray_target", "weight"):
             object.__setattr__(self, name, _f32(getattr(self, name), (3,)))
+        n = self.position.shape[0]
         object.__setattr__(self, "omni", np.ascontiguousarray(self.omni, dtype=bool))
         object.__setattr__(self, "depth", np.ascontiguousarray(self.depth, dtype=np.int8))
+        object.__setattr__(self, "spot", np.zeros((n, 4), np.float32) if self.spot is None
+                           else _f32(self.spot, (4,)))
+        object.__setattr__(self, "directional", np.zeros(n, bool) if self.directional is None
+                           else np.ascontiguousarray(self.directional, dtype=bool))
 
     def __len__(self) -> int:
         return int(self.position.shape[0])
@@ -90,11 +110,58 @@ class VPLs:
 
     def take(self, idx) -> "VPLs":
         return VPLs(self.position[idx], self.normal[idx], self.ray_target[idx], self.weight[idx],
-                    self.omni[idx], self.depth[idx], self.paths)
+                    self.omni[idx], self.depth[idx], self.paths, self.spot[idx], self.directional[idx], self.radius)
 
     @property
     def has_omni(self) -> bool:
         return bool(self.omni.any())
+
+    @property
+    def is_spot(self) -> np.ndarray:
+        return self.spot[:, 2] > 0
+
+    @property
+    def has_spot(self) -> bool:
+        return bool(self.is_spot.any())
+
+    @property
+    def has_directional(self) -> bool:
+        return bool(self.directional.any())
+
+    @property
+    def kind(self) -> np.ndarray:
+        """(n,) uint8: KIND_SURFACE, KIND_OMNI, KIND_SPOT or KIND_DIRECTIONAL."""
+        k = np.where(self.omni, KIND_OMNI, KIND_SURFACE)
+        k = np.where(self.omni & self.is_spot, KIND_SPOT, k)
+        return np.where(self.directional, KIND_DIRECTIONAL, k).astype(np.uint8)
+
+    @property
+    def power_scale(self) -> np.ndarray:
+        """(n,) float64: a VPL's power over ``pi Y(W)`` (a surface VPL's): 4 for a point light,
+        the profile's solid angle / pi for a spot, radius^2 for a VPL at infinity."""
+        c, b = self.spot[:, 2].astype(np.float64), np.arccos(np.clip(self.spot[:, 1], -1, 1)).astype(np.float64)
+        width = c - b
+        spot = 2 * np.where(width > 1e-6, 1 - (np.sin(c) - np.sin(b)) / np.where(width > 1e-6, width, 1.0),
+                            1 - np.cos(c))
+        out = np.where(self.omni, np.where(self.is_spot, spot, 4.0), 1.0)
+        return np.where(self.directional, float(self.radius) ** 2, out)
+
+    @property
+    def far(self) -> float:
+        """Length of a directional VPL's shadow ray: from any receiver it leaves the bounding sphere."""
+        return 3.0 * float(self.radius)
+
+    def shadow_targets(self, origins: np.ndarray, j: np.ndarray) -> np.ndarray:
+        """Shadow-ray ends (len(j), 3) for receivers' ``origins`` and VPL indices ``j``:
+        ``ray_target[j]``, or ``origin + far * normal[j]`` for directional VPLs."""
+        t = self.ray_target[j]
+        if not self.has_directional:
+            return t
+        d = self.directional[j]
+        if d.any():
+            t = t.copy()
+            t[d] = np.asarray(origins, np.float32)[d] + np.float32(self.far) * self.normal[j][d]
+        return t
 
 
 @dataclass(frozen=True)

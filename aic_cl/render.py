@@ -81,7 +81,8 @@ class RenderJob:
         the pairs with a positive unoccluded contribution ``lum`` (0 for the others)."""
         ii, jj = np.nonzero(lum > 0)
         vis = np.zeros(lum.shape, np.uint8)
-        vis[ii, jj] = self.tracer.visible(tile.ray_origin[ii], self.vpls.ray_target[jj], kind=kind)
+        vis[ii, jj] = self.tracer.visible(tile.ray_origin[ii], self.vpls.shadow_targets(tile.ray_origin[ii], jj),
+                                          kind=kind)
         return vis
 
     def render_passes(self, mix) -> np.ndarray:
@@ -112,7 +113,8 @@ class RenderJob:
                     with self.stage("shadow_rays"):
                         ii, ss = np.nonzero(j >= 0)
                         vis = np.zeros(j.shape, bool)
-                        vis[ii, ss] = self.tracer.visible(rec.ray_origin[i0 + ii], self.vpls.ray_target[j[ii, ss]])
+                        a = rec.ray_origin[i0 + ii]
+                        vis[ii, ss] = self.tracer.visible(a, self.vpls.shadow_targets(a, j[ii, ss]))
                     with self.stage("accumulate"):
                         total[i0:i0 + cnt] += accumulate(self.queue, vis, est)
                 done += k
@@ -147,6 +149,9 @@ def scene_features(scene: Scene, vpls: VPLs | None, clamp: Clamp, flags=()) -> d
         "textures": any(m.texture is not None for m in scene.materials),
         "area_lights": bool(scene.emissive_mask.any()),
         "point_lights": bool(scene.point_lights),
+        "spot_lights": bool(scene.spot_lights),
+        "directional_lights": bool(scene.directional_lights),
+        "environment": None if scene.environment is None else ("constant" if scene.environment.constant else "envmap"),
         "bounces": int(vpls.depth.max(initial=0)) if vpls is not None and len(vpls) else 0,
         "clamp": clamp.mode,
     }

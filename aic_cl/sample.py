@@ -19,7 +19,7 @@ import pyopencl.array as cla
 
 from . import opencl
 from .cache.distributions import interleave_techniques
-from .contrib import DeviceVPLs, geometry_term_np
+from .contrib import DeviceVPLs, vpl_term_np
 from .points import Receivers, VPLs
 from .rng import rng_words_np, uniform_from_bits
 
@@ -181,8 +181,7 @@ def sample_vpls_np(rec: Receivers, vpls: VPLs, mix: Mixture, pdf: np.ndarray, cd
             if factor == 0:
                 continue
             i = idx[a]
-            g = geometry_term_np(rec.position[i:i + 1], rec.normal[i:i + 1], vpls.position[j:j + 1],
-                                 vpls.normal[j:j + 1], vpls.omni[j:j + 1], clamp)[0, 0]
+            g = vpl_term_np(rec.position[i:i + 1], rec.normal[i:i + 1], vpls.take(slice(j, j + 1)), clamp)[0, 0]
             if g * factor > 0:
                 out_j[a, s] = j
                 est[a, s] = g * factor * vpls.weight[j].astype(np.float64) * rec.brdf[i]

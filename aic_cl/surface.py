@@ -95,7 +95,8 @@ def shading_points(scene: Scene, tracer, cache: SurfaceCache | None = None):
     Returns
     -------
     receivers : :class:`Receivers` for the pixels whose ray hit a surface
-    emitted : (H * W, 3) float32, radiance of emitters seen directly (zero elsewhere)
+    emitted : (H * W, 3) float32, radiance of emitters seen directly (area lights; the
+        environment where the ray leaves the scene; zero elsewhere)
     """
     cache = cache or SurfaceCache(scene)
     cam = scene.camera
@@ -109,6 +110,9 @@ def shading_points(scene: Scene, tracer, cache: SurfaceCache | None = None):
     far = np.maximum(cam.far / np.maximum(cos_axis, 1e-6) - tnear, 0.0)
     hits = tracer.intersect(o_near, d, far)
     emitted = np.zeros((d.shape[0], 3), np.float32)
+    if scene.environment is not None:  # rays that leave the scene see the environment
+        miss = np.flatnonzero(~hits.hit)
+        emitted[miss] = scene.environment.eval(d[miss])
     idx = np.flatnonzero(hits.hit)
     if idx.size == 0:
         return Receivers(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)), emitted

@@ -1,9 +1,16 @@
 """Virtual point lights by light tracing (Keller's instant radiosity, as in Dachsbacher et al. 2014).
 
 A light path starts on a light chosen with probability proportional to its power (area
-lights: Y(L_e) * area * pi; point lights: 4 pi Y(I)), at a uniformly chosen point of it.
-That point is an *emission VPL* (it carries direct light).  The path then leaves in a
-cosine-distributed direction (area lights) or a uniform one (point lights); every
+lights: Y(L_e) * area * pi; point lights: 4 pi Y(I); spot lights: Y(I) times the solid
+angle of their profile; directional lights: Y(E) pi R^2; the environment: pi R^2 times the
+integral of Y(L) over the sphere, R the radius of the scene's bounding sphere), at a
+uniformly chosen point of it.  That point is an *emission VPL* (it carries direct light).
+Lights at infinity give *directional* emission VPLs (no position: the direction towards
+the light, weight E / pmf or L(w) / (pdf(w) pmf) with w drawn by the map's luminance,
+:mod:`aic_cl.envmap`); their paths start on the disc of radius R perpendicular to the
+direction that covers the bounding sphere (pdf 1 / (pi R^2)).  The path then leaves in a
+cosine-distributed direction (area lights), a uniform one (point lights), one uniform in
+the cutoff cone (spot lights) or the light's direction (lights at infinity); every
 diffuse hit is a *bounce VPL* carrying the path's flux times the BRDF there, and the
 path continues with a cosine-distributed direction about the shading normal.  After
 ``rr_depth`` bounces Russian roulette ends a path with probability 1 - min(0.95, max rho).
@@ -25,13 +32,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from .contrib import LUMINANCE
+from .contrib import LUMINANCE, spot_falloff_np
+from .envmap import EnvSampler
 from .errors import SceneError
 from .points import VPLs
 from .scene import Scene
 from .surface import SurfaceCache, surface_at
 
-__all__ = ["trace_vpls", "light_table"]
+__all__ = ["trace_vpls", "light_table", "light_powers"]
 
 
 def _cosine_hemisphere(rng, normal: np.ndarray) -> np.ndarray:
@@ -56,16 +64,60 @@ def _uniform_sphere(rng, n: int) -> np.ndarray:
     return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
 
 
-def light_table(scene: Scene, cache: SurfaceCache):
+def _disc_points(rng, center, axis, radius):
+    """Uniform points (n, 3) on discs of ``radius`` about ``center`` (n, 3) perpendicular to unit ``axis`` (n, 3)."""
+    n = axis.shape[0]
+    r, phi = radius * np.sqrt(rng.random(n)), 2 * np.pi * rng.random(n)
+    s = np.where(axis[:, 2] >= 0, 1.0, -1.0)
+    a = -1.0 / (s + axis[:, 2])
+    b = axis[:, 0] * axis[:, 1] * a
+    t = np.stack([1 + s * axis[:, 0] ** 2 * a, s * b, -s * axis[:, 0]], axis=1)
+    bt = np.stack([b, s + axis[:, 1] ** 2 * a, -axis[:, 1]], axis=1)
+    return center + (r * np.cos(phi))[:, None] * t + (r * np.sin(phi))[:, None] * bt
+
+
+def _cone_directions(rng, axis, cos_max):
+    """Uniform directions (n, 3) in the cones of half-angle acos(cos_max) (n,) about unit ``axis`` (n, 3)."""
+    n = axis.shape[0]
+    z = 1 - rng.random(n) * (1 - cos_max)
+    r, phi = np.sqrt(np.maximum(0.0, 1 - z * z)), 2 * np.pi * rng.random(n)
+    s = np.where(axis[:, 2] >= 0, 1.0, -1.0)
+    a = -1.0 / (s + axis[:, 2])
+    b = axis[:, 0] * axis[:, 1] * a
+    t = np.stack([1 + s * axis[:, 0] ** 2 * a, s * b, -s * axis[:, 0]], axis=1)
+    bt = np.stack([b, s + axis[:, 1] ** 2 * a, -axis[:, 1]], axis=1)
+    return (r * np.cos(phi))[:, None] * t + (r * np.sin(phi))[:, None] * bt + z[:, None] * axis
+
+
+def light_powers(scene: Scene, cache: SurfaceCache, env_sampler=None) -> dict:
+    """Luminance power of each emitter group, the light table's order: ``{"triangles": (tri_ids,
+    power), "point", "spot", "directional", "environment"}`` (arrays of powers; see the module docstring)."""
+    tri_ids = np.flatnonzero(scene.emissive_mask & (cache.area > 0))
+    _, radius = scene.bounding_sphere
+    disc = np.pi * radius ** 2
+    env = []
+    if scene.environment is not None:
+        env = [disc * (env_sampler or EnvSampler(scene.environment)).power_integral]
+    return {
+        "triangles": (tri_ids, (scene.tri_emission[tri_ids] @ LUMINANCE) * cache.area[tri_ids] * np.pi),
+        "point": np.array([4 * np.pi * float(pl.intensity @ LUMINANCE) for pl in scene.point_lights]),
+        "spot": np.array([sl.solid_angle * float(sl.intensity @ LUMINANCE) for sl in scene.spot_lights]),
+        "directional": np.array([disc * float(dl.irradiance @ LUMINANCE) for dl in scene.directional_lights]),
+        "environment": np.array(env, np.float64),
+    }
+
+
+def light_table(scene: Scene, cache: SurfaceCache, env_sampler=None):
     """Emitters and their selection probabilities.
 
     Returns ``(tri_ids, point_ids, pmf)``: pmf over the concatenation of emissive
-    triangles and point lights, proportional to power.
+    triangles, point lights, spot lights, directional lights and the environment (one
+    entry when there is one), proportional to power.
     """
-    tri_ids = np.flatnonzero(scene.emissive_mask & (cache.area > 0))
-    tri_power = (scene.tri_emission[tri_ids] @ LUMINANCE) * cache.area[tri_ids] * np.pi
-    pl_power = np.array([4 * np.pi * float(pl.intensity @ LUMINANCE) for pl in scene.point_lights])
-    power = np.concatenate([tri_power, pl_power]).astype(np.float64)
+    pw = light_powers(scene, cache, env_sampler)
+    tri_ids, tri_power = pw["triangles"]
+    power = np.concatenate([tri_power, pw["point"], pw["spot"], pw["directional"], pw["environment"]])
+    power = power.astype(np.float64)
     total = power.sum()
     if not (total > 0) or not np.isfinite(total):
         raise SceneError(f"{scene.path or scene.name}: the scene's lights emit no power (no emitter with positive area and radiance)")
@@ -85,30 +137,36 @@ def trace_vpls(scene: Scene, tracer, count: int, seed: int = 0, cache: SurfaceCa
     """
     cache = cache or SurfaceCache(scene)
     rng = np.random.Generator(np.random.Philox(key=int(seed)))
-    tri_ids, _, pmf = light_table(scene, cache)
+    env = EnvSampler(scene.environment) if scene.environment is not None else None
+    tri_ids, _, pmf = light_table(scene, cache, env)
     cdf = np.cumsum(pmf)
     cdf[-1] = 1.0
-    n_tri = len(tri_ids)
+    n_tri, n_pt, n_sp, n_dl = len(tri_ids), len(scene.point_lights), len(scene.spot_lights), len(scene.directional_lights)
+    first = np.cumsum([0, n_tri, n_pt, n_sp, n_dl])  # first table entry of each group
+    center, radius = scene.bounding_sphere
     depth_cap = max_bounces if scene.max_depth < 0 else min(max_bounces, scene.max_depth - 2)
     if scene.max_depth >= 0 and scene.max_depth < 2:
         raise ValueError("max_depth < 2 has no VPLs (only emitters seen directly); callers skip VPLs")
 
     eps = tracer.eps
-    chunks = []  # (path_id, depth, pos, normal, target, weight, omni)
+    chunks = []  # (path_id, depth, pos, normal, target, weight, omni, spot, directional)
     n_have, paths_started, batch = 0, 0, int(count)
     while n_have < count:
         b = max(int(batch), 64)
         pid = paths_started + np.arange(b)
         paths_started += b
         k = np.minimum(np.searchsorted(cdf, rng.random(b), side="right"), len(pmf) - 1)
-        on_tri = k < n_tri
+        group = np.searchsorted(first[1:], k, side="right")  # 0 tri, 1 point, 2 spot, 3 directional, 4 env
         pos = np.empty((b, 3))
         nrm = np.zeros((b, 3))
+        target = np.empty((b, 3))
         w = np.empty((b, 3))
         beta = np.empty((b, 3))
         d = np.empty((b, 3))
+        origin = np.empty((b, 3))
+        spot = np.zeros((b, 4))
         # Emission VPLs on area lights: uniform point on the triangle, pdf = pmf / area
-        it = np.flatnonzero(on_tri)
+        it = np.flatnonzero(group == 0)
         if it.size:
             t = tri_ids[k[it]]
             r1, r2 = np.sqrt(rng.random(it.size)), rng.random(it.size)
@@ -118,23 +176,61 @@ def trace_vpls(scene: Scene, tracer, count: int, seed: int = 0, cache: SurfaceCa
             w[it] = le_over_pdf
             beta[it] = np.pi * le_over_pdf
             d[it] = _cosine_hemisphere(rng, nrm[it])
+            target[it] = origin[it] = pos[it] + eps * nrm[it]
         # Emission VPLs at point lights: omnidirectional
-        ip = np.flatnonzero(~on_tri)
+        ip = np.flatnonzero(group == 1)
         if ip.size:
             lights = scene.point_lights
-            li = k[ip] - n_tri
+            li = k[ip] - first[1]
             pos[ip] = np.stack([lights[i].position for i in li])
             inten = np.stack([lights[i].intensity for i in li]) / pmf[k[ip]][:, None]
             w[ip] = inten
             beta[ip] = 4 * np.pi * inten
             d[ip] = _uniform_sphere(rng, ip.size)
-        omni = ~on_tri
-        chunks.append((pid, np.zeros(b, np.int8), pos, nrm, pos + eps * nrm, w, omni))
+            target[ip] = origin[ip] = pos[ip]
+        # Spot lights: the VPL carries I / pmf (its falloff is evaluated per receiver); paths
+        # leave uniformly in the cutoff cone, pdf 1 / (2 pi (1 - cos cutoff)), times the falloff
+        isp = np.flatnonzero(group == 2)
+        if isp.size:
+            lights = [scene.spot_lights[i] for i in k[isp] - first[2]]
+            pos[isp] = np.stack([sl.position for sl in lights])
+            nrm[isp] = np.stack([sl.axis for sl in lights])
+            cut = np.array([sl.cutoff for sl in lights])
+            bw = np.array([sl.beam for sl in lights])
+            width = cut - bw
+            spot[isp] = np.stack([np.cos(cut), np.cos(bw), cut, np.where(width > 0, 1 / np.where(width > 0, width, 1), 0)],
+                                 axis=1)
+            inten = np.stack([sl.intensity for sl in lights]) / pmf[k[isp]][:, None]
+            w[isp] = inten
+            d[isp] = _cone_directions(rng, nrm[isp], np.cos(cut))
+            fall = spot_falloff_np(np.einsum("ij,ij->i", d[isp], nrm[isp])[None], spot[isp])[0]
+            beta[isp] = inten * (2 * np.pi * (1 - np.cos(cut)) * fall)[:, None]
+            target[isp] = origin[isp] = pos[isp]
+        # Lights at infinity: the VPL's normal points towards the light; paths start on the disc of
+        # the bounding sphere's radius perpendicular to their direction, pdf 1 / (pi R^2)
+        idl = np.flatnonzero(group == 3)
+        if idl.size:
+            lights = [scene.directional_lights[i] for i in k[idl] - first[3]]
+            nrm[idl] = -np.stack([dl.direction for dl in lights])
+            w[idl] = np.stack([dl.irradiance for dl in lights]) / pmf[k[idl]][:, None]
+            beta[idl] = w[idl] * (np.pi * radius ** 2)
+        ie = np.flatnonzero(group == 4)
+        if ie.size:
+            wdir, pdf = env.sample(rng.random((ie.size, 3)))
+            nrm[ie] = wdir
+            w[ie] = scene.environment.eval(wdir) / (pdf * pmf[k[ie]])[:, None]
+            beta[ie] = w[ie] * (np.pi * radius ** 2)
+        inf = np.flatnonzero(group >= 3)
+        if inf.size:
+            pos[inf] = target[inf] = center + radius * nrm[inf]
+            d[inf] = -nrm[inf]
+            origin[inf] = _disc_points(rng, center + radius * nrm[inf], nrm[inf], radius)
+        omni = (group == 1) | (group == 2)
+        chunks.append((pid, np.zeros(b, np.int8), pos, nrm, target, w, omni, spot, group >= 3))
         n_have += b
 
         # Bounces
         alive = np.arange(b)
-        origin = pos + eps * nrm
         for depth in range(1, depth_cap + 1):
             if alive.size == 0:
                 break
@@ -151,7 +247,7 @@ def trace_vpls(scene: Scene, tracer, count: int, seed: int = 0, cache: SurfaceCa
                 break
             wv = beta * alb / np.pi
             chunks.append((pid[alive], np.full(alive.size, depth, np.int8), s_pos, s_ns, s_pos + eps * s_ng, wv,
-                           np.zeros(alive.size, bool)))
+                           np.zeros(alive.size, bool), np.zeros((alive.size, 4)), np.zeros(alive.size, bool)))
             n_have += alive.size
             if depth == depth_cap:
                 break
@@ -172,7 +268,7 @@ def trace_vpls(scene: Scene, tracer, count: int, seed: int = 0, cache: SurfaceCa
     pid = np.concatenate([c[0] for c in chunks])
     dep = np.concatenate([c[1] for c in chunks])
     order = np.lexsort((dep, pid))[:count]
-    cols = [np.concatenate([c[i] for c in chunks])[order] for i in range(2, 7)]
+    cols = [np.concatenate([c[i] for c in chunks])[order] for i in range(2, 9)]
     paths = int(pid[order].max()) + 1
     return VPLs(position=cols[0], normal=cols[1], ray_target=cols[2], weight=cols[3] / paths,
-                omni=cols[4], depth=dep[order], paths=paths)
+                omni=cols[4], depth=dep[order], paths=paths, spot=cols[5], directional=cols[6], radius=radius)

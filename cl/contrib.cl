@@ -10,10 +10,16 @@
 // diffuse BRDF (albedo / pi).  Positions and normals are structure-of-arrays, float32.
 #include "geometry.h"
 
-#ifdef AIC_OMNI_VPLS
+// vomni[j] holds the VPL's kind (AIC_VPL_*); vcone[j] a spot VPL's cone (geometry.h)
+#if defined(AIC_OMNI_VPLS) || defined(AIC_DIRECTIONAL_VPLS)
 #define VPL_OMNI(j) (vomni[j])
 #else
 #define VPL_OMNI(j) 0
+#endif
+#ifdef AIC_SPOT_VPLS
+#define VPL_CONE(j) (vcone[j])
+#else
+#define VPL_CONE(j) ((float4)(0.0f))
 #endif
 
 #define VPL_ARGS                                                               \
@@ -24,7 +30,8 @@
     __global const float *restrict mz,                                         \
     __global const float *restrict wr, __global const float *restrict wg,      \
     __global const float *restrict wb,                                         \
-    __global const uchar *restrict vomni
+    __global const uchar *restrict vomni,                                      \
+    __global const float4 *restrict vcone
 
 #define POINT_ARGS                                                             \
     const int np,                                                              \
@@ -42,9 +49,9 @@ __kernel void contrib_lum(POINT_ARGS, VPL_ARGS, __global float *restrict out)
     if (j >= nv || i >= np)
         return;
     // Evaluate the geometry term, then the luminance of the RGB product W_j * f_i
-    float g = geometry_term((float3)(px[i], py[i], pz[i]), (float3)(nx[i], ny[i], nz[i]),
+    float g = vpl_term((float3)(px[i], py[i], pz[i]), (float3)(nx[i], ny[i], nz[i]),
                            (float3)(qx[j], qy[j], qz[j]), (float3)(mx[j], my[j], mz[j]),
-                           VPL_OMNI(j));
+                           VPL_OMNI(j), VPL_CONE(j));
     out[(size_t)i * nv + j] = g * luminance(wr[j] * fr[i], wg[j] * fg[i], wb[j] * fb[i]);
 }
 
@@ -63,8 +70,8 @@ __kernel void contrib_visible_sum(POINT_ARGS, VPL_ARGS,
     for (int j = 0; j < nv; ++j) {
         if (!row[j])
             continue;
-        float g = geometry_term(p, n, (float3)(qx[j], qy[j], qz[j]),
-                                (float3)(mx[j], my[j], mz[j]), VPL_OMNI(j));
+        float g = vpl_term(p, n, (float3)(qx[j], qy[j], qz[j]),
+                           (float3)(mx[j], my[j], mz[j]), VPL_OMNI(j), VPL_CONE(j));
         sr += (double)(g * wr[j]);
         sg += (double)(g * wg[j]);
         sb += (double)(g * wb[j]);
@@ -101,6 +108,14 @@ __kernel void contrib_bound_lum(POINT_ARGS, VPL_ARGS, __global const float *rest
     float dist = length(d);
     float r = rad[i];
     float g;
+#ifdef AIC_DIRECTIONAL_VPLS
+    if (vomni[j] == AIC_VPL_DIRECTIONAL) {
+        // one direction everywhere: only the receiver's normal cone widens the cosine; no bound
+        float gd = widened_cos(dot((float3)(nx[i], ny[i], nz[i]), (float3)(mx[j], my[j], mz[j])), AIC_BOUND_CONE);
+        out[(size_t)i * nv + j] = fmax(gd, 0.0f) * luminance(wr[j] * fr[i], wg[j] * fg[i], wb[j] * fb[i]);
+        return;
+    }
+#endif
     if (dist <= r) {
         // The VPL lies inside the region: only the distance floor bounds G (the host passes
         // r_floor2 >= 1e-30, aic_cl.contrib.bound_floor2)
@@ -111,6 +126,11 @@ __kernel void contrib_bound_lum(POINT_ARGS, VPL_ARGS, __global const float *rest
         float cx = widened_cos(dot((float3)(nx[i], ny[i], nz[i]), d) / dist, alpha + AIC_BOUND_CONE);
 #ifdef AIC_OMNI_VPLS
         float cy = vomni[j] ? 1.0f : widened_cos(-dot((float3)(mx[j], my[j], mz[j]), d) / dist, alpha);
+#ifdef AIC_SPOT_VPLS
+        // the falloff at the smallest angle from the axis the region can have
+        if (vomni[j] == AIC_VPL_SPOT)
+            cy = spot_falloff(widened_cos(-dot((float3)(mx[j], my[j], mz[j]), d) / dist, alpha), vcone[j]);
+#endif
 #else
         float cy = widened_cos(-dot((float3)(mx[j], my[j], mz[j]), d) / dist, alpha);
 #endif

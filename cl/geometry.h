@@ -6,6 +6,12 @@
 //   d = q - p,  r2 = |d|^2
 //   G = cos_x cos_y / r^2 = (n.d)(-m.d) / r^4       surface VPLs
 //   G = cos_x / r^2       = (n.d) / r^3             omni VPLs (point lights), AIC_OMNI_VPLS
+//   G = cos_x / r^2 * falloff(-d/r . m)             spot VPLs (m: the axis), AIC_SPOT_VPLS
+//   G = max(0, n.m)                                 directional VPLs (m: towards the light,
+//                                                   at infinity; no distance, no bound),
+//                                                   AIC_DIRECTIONAL_VPLS
+// vpl_term() dispatches on a VPL's kind (AIC_VPL_*, aic_cl/points.py KIND_*); each kind's
+// branch is compiled only under its flag (spot VPLs also set AIC_OMNI_VPLS).
 // Bounding (one of, chosen at build time):
 //   AIC_CLAMP_RMIN=r_min^2 : the squared distance in the 1/r^2 factor is at least r_min^2
 //   AIC_CLAMP_GMAX=g_max   : G is at most g_max
@@ -44,5 +50,43 @@ inline float geometry_term(float3 p, float3 n, float3 q, float3 m, int omni)
     return (cx / r2) * (cy / r2);
 #endif
 }
+
+// {{{ VPL kinds beyond surface / omni (compiled only when the scene has them)
+#define AIC_VPL_SURFACE 0
+#define AIC_VPL_OMNI 1
+#define AIC_VPL_SPOT 2
+#define AIC_VPL_DIRECTIONAL 3
+
+#ifdef AIC_SPOT_VPLS
+// Mitsuba 3's spot falloff at cos_t = cos(angle from the axis); cone = (cos cutoff,
+// cos beam, cutoff, 1 / (cutoff - beam)): 1 inside the beam, linear in the angle down to 0
+// at the cutoff, 0 outside.
+inline float spot_falloff(float cos_t, float4 cone)
+{
+    if (!(cos_t > cone.x))
+        return 0.0f;
+    if (cos_t >= cone.y)
+        return 1.0f;
+    return clamp((cone.z - acos(fmin(cos_t, 1.0f))) * cone.w, 0.0f, 1.0f);
+}
+#endif
+
+// G of any VPL: the kind's branch, else the surface / omni term.
+inline float vpl_term(float3 p, float3 n, float3 q, float3 m, int kind, float4 cone)
+{
+#ifdef AIC_DIRECTIONAL_VPLS
+    if (kind == AIC_VPL_DIRECTIONAL)
+        return fmax(dot(n, m), 0.0f);
+#endif
+#ifdef AIC_SPOT_VPLS
+    if (kind == AIC_VPL_SPOT) {
+        float g = geometry_term(p, n, q, m, 1);
+        // g > 0 implies r2 > FLT_MIN, so the division is safe
+        return g > 0.0f ? g * spot_falloff(dot(p - q, m) / length(p - q), cone) : 0.0f;
+    }
+#endif
+    return geometry_term(p, n, q, m, kind == AIC_VPL_OMNI);
+}
+// }}}
 
 #endif

@@ -31,10 +31,16 @@
 #define AIC_T 1
 #endif
 
-#ifdef AIC_OMNI_VPLS
+// vomni[j] holds the VPL's kind (AIC_VPL_*); vcone[j] a spot VPL's cone (geometry.h)
+#if defined(AIC_OMNI_VPLS) || defined(AIC_DIRECTIONAL_VPLS)
 #define VPL_OMNI(j) (vomni[j])
 #else
 #define VPL_OMNI(j) 0
+#endif
+#ifdef AIC_SPOT_VPLS
+#define VPL_CONE(j) (vcone[j])
+#else
+#define VPL_CONE(j) ((float4)(0.0f))
 #endif
 
 __kernel void sample_vpls(
@@ -47,7 +53,7 @@ __kernel void sample_vpls(
     __global const float *restrict qx, __global const float *restrict qy, __global const float *restrict qz,
     __global const float *restrict mx, __global const float *restrict my, __global const float *restrict mz,
     __global const float *restrict wr, __global const float *restrict wg, __global const float *restrict wb,
-    __global const uchar *restrict vomni,
+    __global const uchar *restrict vomni, __global const float4 *restrict vcone,
     __global const int *restrict rec, __global const float *restrict recw,
     __global const float *restrict pdfv, __global const float *restrict cdf,
     __global const int *restrict guide, const int gsize,
@@ -142,7 +148,8 @@ __kernel void sample_vpls(
         continue;
 
     // Unoccluded contribution of the drawn VPL, over its pdf
-    float g = geometry_term(p_i, n_i, (float3)(qx[j], qy[j], qz[j]), (float3)(mx[j], my[j], mz[j]), VPL_OMNI(j));
+    float g = vpl_term(p_i, n_i, (float3)(qx[j], qy[j], qz[j]), (float3)(mx[j], my[j], mz[j]), VPL_OMNI(j),
+                       VPL_CONE(j));
     float e = g * factor;
     if (!(e > 0.0f))
         continue;

@@ -31,8 +31,8 @@ class UniformMethod(SampledMethod):
             v = job.vpls
             w = (v.weight.astype(np.float64) @ LUMINANCE).astype(np.float32) if self.by_power \
                 else np.ones(len(v), np.float32)
-            if self.by_power:  # omni and surface VPLs both spread their power over pi or 4 pi
-                w = w * np.where(v.omni, 4.0, 1.0).astype(np.float32)
+            if self.by_power:  # power: pi Y(W) x power_scale (4 for point lights, ...)
+                w = w * v.power_scale.astype(np.float32)
             table = build_cdfs(job.queue, w.reshape(1, -1))
         n = len(job.receivers)
         return Mixture(table=table, techniques=1, rec=np.zeros((n, 1), np.int32), weight=np.ones((n, 1), np.float32),
