@@ -84,3 +84,50 @@ def occluded_scene(res=16, max_depth=3):
     em[6:] = (8.0, 8.0, 8.0)
     cam = Camera(lookat((0.5, -2.2, 2.2), (0, 0, 0.3), (0, 0, 1)), fov_x=60.0, width=res, height=res)
     return make_scene(tris, mats, [0, 0, 0, 0, 0, 0, 1, 1], tri_emission=em, camera=cam, max_depth=max_depth)
+
+
+def plane_scene(albedo=0.6, res=32, half=2.0, occluder=None, **lights):
+    """The diffuse square z = 0 of ``plane_with_point_light`` seen from (0, 0, 3), lit by the
+    lights given as Scene fields (``spot_lights=``, ``directional_lights=``, ``environment=``);
+    ``occluder`` (centre, half-size): a two-sided black square parallel to the plane."""
+    tris = [quad((0, 0, 0), (half, 0, 0), (0, half, 0))]
+    mats = [Material("plane", reflectance=np.full(3, albedo))]
+    tm = [0, 0]
+    if occluder is not None:
+        c, h = occluder
+        tris.append(quad(c, (h, 0, 0), (0, h, 0)))
+        mats.append(Material("occluder", reflectance=np.zeros(3), twosided=True))
+        tm += [1, 1]
+    cam = Camera(lookat((0, 0, 3.0), (0, 0, 0), (0, 1, 0)), fov_x=60.0, width=res, height=res)
+    return make_scene(np.concatenate(tris), mats, tm, camera=cam, max_depth=2).replace(**lights)
+
+
+WINDOW = 0.3  #: half-size of the window of ``window_room``
+
+
+def window_room(res=24, max_depth=3, albedo=0.6, sun=None, environment=None):
+    """A Bitterli-style interior lit only through a window: the inside of the box [-1, 1]^3
+    (faces towards the inside, one-sided) with a square opening |x|, |y| < WINDOW in the
+    ceiling z = 1; a sun (:class:`DirectionalLight`) and / or an environment outside.  The
+    camera stands near the wall y = -1 looking down at the floor."""
+    faces = []
+    for axis in range(3):
+        for s in (-1.0, 1.0):
+            if axis == 2 and s > 0:
+                continue
+            c = np.zeros(3)
+            c[axis] = s
+            u = np.zeros(3)
+            v = np.zeros(3)
+            u[(axis + 1) % 3] = 1.0
+            v[(axis + 2) % 3] = 1.0
+            faces += quad(c, u, v) if s < 0 else quad(c, v, u)
+    # the ceiling around the window, facing down (-z): four strips
+    w = WINDOW
+    for cx, cy, hx, hy in [(0, (1 + w) / 2, 1, (1 - w) / 2), (0, -(1 + w) / 2, 1, (1 - w) / 2),
+                           ((1 + w) / 2, 0, (1 - w) / 2, w), (-(1 + w) / 2, 0, (1 - w) / 2, w)]:
+        faces += quad((cx, cy, 1.0), (0, hy, 0), (hx, 0, 0))
+    mat = Material("walls", reflectance=np.full(3, albedo))
+    cam = Camera(lookat((0, -0.95, 0.6), (0.3, 0.3, -1), (0, 0, 1)), fov_x=80.0, width=res, height=res, near=1e-3)
+    return make_scene(faces, [mat], [0] * len(faces), camera=cam, max_depth=max_depth, name="window-room").replace(
+        directional_lights=(sun,) if sun is not None else (), environment=environment)
