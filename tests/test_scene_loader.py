@@ -583,3 +583,91 @@ def test_degenerate_triangles_counted(tmp_path):
     (tmp_path / "d.obj").write_text("v 0 0 0\nv 1 0 0\nv 2 0 0\nv 0 1 0\nf 1 2 3\nf 1 2 4\n")
     s = load_scene(write_xml(tmp_path, '<shape type="obj"><string name="filename" value="d.obj"/></shape>'))
     assert any("1 degenerate" in w for w in s.warnings)
+
+
+# ---------------------------------------------------------------------------------------
+# spot, directional, constant and envmap emitters
+
+
+def _write_exr(path, img):
+    import OpenImageIO as oiio
+
+    out = oiio.ImageOutput.create(str(path))
+    out.open(str(path), oiio.ImageSpec(img.shape[1], img.shape[0], 3, oiio.FLOAT))
+    out.write_image(np.ascontiguousarray(img, np.float32))
+    out.close()
+
+
+def test_spot_emitter(tmp_path):
+    body = """<shape type="rectangle"/>
+      <emitter type="spot"><rgb name="intensity" value="1, 2, 3"/><float name="cutoff_angle" value="30"/>
+        <transform name="to_world"><lookat origin="0, 0, 2" target="0, 1, 0" up="0, 1, 0"/></transform></emitter>
+      <emitter type="spot"><point name="position" x="1" y="0" z="0"/><point name="target" x="1" y="0" z="-1"/></emitter>"""
+    s = load_scene(write_xml(tmp_path, body, light=False))
+    a, b = s.spot_lights
+    assert np.allclose(a.position, [0, 0, 2]) and np.allclose(a.axis, np.array([0, 1, -2]) / np.sqrt(5))
+    assert np.allclose(a.intensity, [1, 2, 3])
+    assert a.cutoff == pytest.approx(math.radians(30)) and a.beam == pytest.approx(math.radians(22.5))
+    # Mitsuba's defaults: cutoff 20 degrees, beam 3/4 of it, intensity 1
+    assert b.cutoff == pytest.approx(math.radians(20)) and b.beam == pytest.approx(math.radians(15))
+    assert np.allclose(b.axis, [0, 0, -1]) and np.allclose(b.position, [1, 0, 0]) and np.allclose(b.intensity, 1)
+    assert not any("spot" in w for w in s.warnings)
+    wide = '<shape type="rectangle"/><emitter type="spot"><float name="beamWidth" value="40"/></emitter>'
+    s = load_scene(write_xml(tmp_path, wide, "w.xml", light=False))
+    assert s.spot_lights[0].beam == s.spot_lights[0].cutoff and any("beam_width" in w for w in s.warnings)
+    with pytest.raises(SceneError, match="cutoff_angle -1"):
+        load_scene(write_xml(tmp_path, '<emitter type="spot"><float name="cutoff_angle" value="-1"/></emitter>'
+                             '<shape type="rectangle"/>', "c.xml"))
+
+
+def test_directional_emitter(tmp_path):
+    body = """<shape type="rectangle"/>
+      <emitter type="directional"><vector name="direction" x="1" y="0" z="-1"/><rgb name="irradiance" value="2"/></emitter>
+      <emitter type="directional"><transform name="to_world"><rotate x="1" angle="90"/></transform></emitter>"""
+    s = load_scene(write_xml(tmp_path, body, light=False))
+    a, b = s.directional_lights
+    assert np.allclose(a.direction, np.array([1, 0, -1]) / np.sqrt(2)) and np.allclose(a.irradiance, 2)
+    assert np.allclose(b.direction, [0, -1, 0], atol=1e-12) and np.allclose(b.irradiance, 1)
+    with pytest.raises(SceneError, match="direction is zero"):
+        load_scene(write_xml(tmp_path, '<shape type="rectangle"/><emitter type="directional">'
+                             '<vector name="direction" value="0"/></emitter>', "z.xml"))
+
+
+def test_constant_and_envmap_emitters(tmp_path):
+    s = load_scene(write_xml(tmp_path, '<shape type="rectangle"/><emitter type="constant">'
+                             '<rgb name="radiance" value="0.5, 1, 2"/></emitter>', light=False))
+    assert s.environment.constant and np.allclose(s.environment.radiance, [0.5, 1, 2])
+    img = np.random.default_rng(0).random((4, 8, 3)).astype(np.float32)
+    img[0] = (5, 6, 7)  # the map's +y row
+    _write_exr(tmp_path / "sky.exr", img)
+    body = """<shape type="rectangle"/><emitter type="envmap"><string name="filename" value="sky.exr"/>
+      <float name="scale" value="3"/><transform name="to_world"><rotate x="1" angle="-90"/></transform></emitter>"""
+    s = load_scene(write_xml(tmp_path, body, "e.xml", light=False))
+    env = s.environment
+    assert not env.constant and env.filename.endswith("sky.exr")
+    np.testing.assert_allclose(env.image, 3 * img, rtol=1e-6)
+    # the map's +y (row 0, the top) is world -z after rotating -90 degrees about x
+    assert np.allclose(env.eval([[0, 0, -1]]), [15, 18, 21], rtol=1e-5)
+    assert not np.allclose(env.eval([[0, 0, 1]]), [15, 18, 21], rtol=0.1)
+    assert "environment=True" in repr(s)
+
+
+def test_envmap_errors_name_the_problem(tmp_path):
+    with pytest.raises(SceneError, match="envmap file 'nosuch.exr' not found"):
+        load_scene(write_xml(tmp_path, '<shape type="rectangle"/><emitter type="envmap">'
+                             '<string name="filename" value="nosuch.exr"/></emitter>'))
+    with pytest.raises(SceneError, match="envmap without a 'filename'"):
+        load_scene(write_xml(tmp_path, '<shape type="rectangle"/><emitter type="envmap"/>', "n.xml"))
+    with pytest.raises(SceneError, match="a second environment emitter"):
+        load_scene(write_xml(tmp_path, '<shape type="rectangle"/><emitter type="constant"/>'
+                             '<emitter type="constant"/>', "t.xml"))
+    with pytest.raises(SceneError, match="radiance .* must be finite and non-negative"):
+        load_scene(write_xml(tmp_path, '<shape type="rectangle"/><emitter type="constant">'
+                             '<rgb name="radiance" value="-1"/></emitter>', "m.xml"))
+
+
+def test_lights_at_infinity_alone_light_a_scene(tmp_path):
+    s = load_scene(write_xml(tmp_path, '<shape type="rectangle"/><emitter type="constant"/>', light=False))
+    assert s.environment is not None and not s.emissive_mask.any()
+    with pytest.raises(SceneError, match="no light"):
+        load_scene(write_xml(tmp_path, '<shape type="rectangle"/>', "n.xml", light=False))
