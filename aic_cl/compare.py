@@ -211,6 +211,16 @@ def _digest_scene(scene) -> str:
             h.update(m.texture.filter.encode())
     for pl in scene.point_lights:
         h.update(np.asarray(pl.position, np.float64).tobytes() + np.asarray(pl.intensity, np.float64).tobytes())
+    # lights added later hash only when present, so older scenes keep their digests
+    for sl in scene.spot_lights:
+        h.update(b"spot" + np.concatenate([sl.position, sl.axis, sl.intensity, [sl.cutoff, sl.beam]]).tobytes())
+    for dl in scene.directional_lights:
+        h.update(b"directional" + np.concatenate([dl.direction, dl.irradiance]).tobytes())
+    env = scene.environment
+    if env is not None:
+        h.update(b"environment" + np.asarray(env.to_world, np.float64).tobytes())
+        h.update(np.ascontiguousarray(env.image).tobytes() if env.image is not None
+                 else np.asarray(env.radiance, np.float64).tobytes())
     cam = scene.camera
     h.update(np.asarray(cam.to_world, np.float64).tobytes())
     h.update(repr((cam.fov_x, cam.near, cam.far, scene.max_depth)).encode())

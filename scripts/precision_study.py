@@ -72,7 +72,7 @@ def main(argv=None):
     # visible sums with the real visibility
     ii, jj = np.nonzero(lum > 0)
     vis = np.zeros(lum.shape, np.uint8)
-    vis[ii, jj] = job.tracer.visible(tile.ray_origin[ii], vpls.ray_target[jj])
+    vis[ii, jj] = job.tracer.visible(tile.ray_origin[ii], vpls.shadow_targets(tile.ray_origin[ii], jj))
     s32 = contrib_visible_sum(q, tile, job.device_vpls, vis)
     s64 = contrib_visible_sum_np(tile, vpls, clamp, vis)
     mx, md = rel(s32, s64, np.abs(s64))

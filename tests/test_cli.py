@@ -68,6 +68,8 @@ BAD_SCENES = {
     "no_light": (PLANE.format(light=""), "light"),
     "zero_area_light": (PLANE.format(light='<shape type="rectangle"><transform name="to_world"><scale value="0"/></transform><emitter type="area"><rgb name="radiance" value="1"/></emitter></shape>'), "area"),
     "undefined_param": (PLANE.format(light=POINT).replace('value="60"', 'value="$fov"'), "fov"),
+    "missing_envmap": (PLANE.format(light='<emitter type="envmap"><string name="filename" value="sky.exr"/></emitter>'),
+                       "envmap file 'sky.exr' not found"),
 }
 
 

@@ -394,3 +394,17 @@ def test_sampled_methods_are_unbiased_in_the_window_room(method):
     assert abs(m.mean() - ref.mean()) < 3 * m.std(ddof=1) / np.sqrt(len(imgs))
 
 # }}}
+
+
+def test_reference_cache_key_sees_the_new_lights():
+    """aic-compare's cached references are keyed by the scene content: a changed sun, spot or
+    sky gives another key."""
+    from aic_cl.compare import _digest_scene
+    sun = DirectionalLight((0, 0, -1), (1, 1, 1))
+    base = plane_scene(res=4, directional_lights=(sun,))
+    keys = {_digest_scene(base),
+            _digest_scene(base.replace(directional_lights=(DirectionalLight((0, 0, -1), (1, 1, 1.01)),))),
+            _digest_scene(base.replace(spot_lights=(SpotLight((0, 0, 1), (0, 0, -1), (1, 1, 1)),))),
+            _digest_scene(base.replace(environment=EnvironmentLight(radiance=(1, 1, 1)))),
+            _digest_scene(base.replace(environment=EnvironmentLight(image=_random_map())))}
+    assert len(keys) == 5
