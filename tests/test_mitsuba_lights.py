@@ -1,4 +1,4 @@
-"""Lights at infinity against Mitsuba 3's path tracer (slow; skipped without ``mitsuba``).
+"""Spot, directional, constant and envmap emitters against Mitsuba 3's path tracer (slow; skipped without ``mitsuba``).
 
 An independent check of the directional, constant and envmap emitters, loader and renderer
 together: one scene file (a floor and a cube above it, seen from above) rendered by both at
@@ -16,7 +16,8 @@ measured with the scene below (Mitsuba llvm_ad_rgb; its own noise 0.01-0.15 %), 
 
 They catch real errors (checked here every run): the sun's irradiance x0.95 leaves the
 direct window; the envmap mirrored in u (measured -4.7 % red) or shifted by one texel
-(+7.9 %) leaves the envmap window.
+(+7.9 %) leaves the envmap window.  The spot light's profile is compared point by point
+with Mitsuba's spot emitter.
 """
 
 import importlib.util
@@ -126,3 +127,24 @@ def test_envmap_matches_mitsuba(files, mitsuba_means):
     env = s.environment
     mirrored = s.replace(environment=EnvironmentLight(image=env.image[:, ::-1], to_world=env.to_world))
     assert np.any(np.abs(_aic_mean(mirrored, 8192) / mitsuba_means["env2"] - 1) > WINDOW["env2"])
+
+
+def test_spot_profile_matches_mitsuba():
+    """SpotLight's intensity profile against Mitsuba 3's spot emitter (cutoff 40, beam 25
+    degrees), over a plane below it: inside the beam, on the ramp and outside the cone."""
+    import math
+    from aic_cl.scene import SpotLight
+    mi, _ = _setup_mitsuba()
+    em = mi.load_dict({"type": "spot", "cutoff_angle": 40.0, "beam_width": 25.0,
+                       "intensity": {"type": "rgb", "value": [1.0, 2.0, 3.0]},
+                       "to_world": mi.ScalarTransform4f().look_at(origin=[0, 0, 1], target=[0, 0, 0], up=[0, 1, 0])})
+    spot = SpotLight((0, 0, 1), (0, 0, -1), (1, 2, 3), math.radians(40), math.radians(25))
+    xs = np.linspace(0, 1.2, 25)
+    it = mi.Interaction3f()
+    it.p = mi.Point3f(xs, np.zeros_like(xs), np.zeros_like(xs))
+    _, spec = em.sample_direction(it, mi.Point2f(0.5, 0.5))
+    r2 = xs**2 + 1
+    ours = spot.falloff(1 / np.sqrt(r2)) * 2 / r2
+    theirs = np.asarray(spec)[1]
+    np.testing.assert_allclose(theirs, ours, rtol=1e-5, atol=1e-6)
+    assert (ours > 0).sum() > 5 and (ours == 0).sum() > 5 and ((ours > 0) & (ours * r2 < 1.99)).sum() > 3
