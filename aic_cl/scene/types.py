@@ -257,9 +257,9 @@ class EnvironmentLight:
         fx, fy = (x - x0)[:, None], (y - y0)[:, None]
         xa, xb = x0.astype(np.int64) % wd, (x0.astype(np.int64) + 1) % wd
         ya = y0.astype(np.int64)
-        img = self.image.astype(np.float64)
-        top = img[ya, xa] * (1 - fx) + img[ya, xb] * fx
-        bot = img[ya + 1, xa] * (1 - fx) + img[ya + 1, xb] * fx
+        img = self.image  # float32 texels, gathered before widening to float64
+        top = img[ya, xa].astype(np.float64) * (1 - fx) + img[ya, xb].astype(np.float64) * fx
+        bot = img[ya + 1, xa].astype(np.float64) * (1 - fx) + img[ya + 1, xb].astype(np.float64) * fx
         return top * (1 - fy) + bot * fy
 
 
