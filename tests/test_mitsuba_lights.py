@@ -7,14 +7,17 @@ aic_cl's reference with VPL seed 0.  Compared: the image mean per RGB channel,
 aic_cl / Mitsuba - 1.
 
 Windows: 3 sigma + 0.25 % (the pixel-centre versus box-filter difference, as in
-``test_mitsuba_compare``), sigma the largest channel s.d. of aic_cl over VPL seeds 0-3,
-measured with ``python scripts/compare_mitsuba_lights.py --seeds 4`` (Mitsuba llvm_ad_rgb;
-its own noise 0.01-0.15 %), in %:
+``test_mitsuba_compare``), sigma the largest channel s.d. of aic_cl over VPL seeds 0-3
+rounded up, measured with ``python scripts/compare_mitsuba_lights.py --seeds 4`` (Mitsuba
+llvm_ad_rgb, 1024 spp; its own noise 0.01-0.15 %), in %:
 
-    case                           VPLs    s.d. over seeds   seed 0 (R G B)        window
-    sun + constant sky, depth 2    8192    0.53              +0.69 +0.47 -0.02     2.05
-    sun + constant sky, depth 3    16384   1.05              -0.05 -0.30 -0.86     3.85
-    envmap (tilted), depth 2       8192    0.80              +1.32 +0.94 +0.04     2.65
+    case                           VPLs    s.d. over seeds   sigma   seed 0 (R G B)        window
+    sun + constant sky, depth 2    8192    0.53              0.6     +0.74 +0.52 +0.02     2.05
+    sun + constant sky, depth 3    16384   1.05              1.2     -0.01 -0.26 -0.83     3.85
+    envmap (tilted), depth 2       8192    0.47              0.8     +1.24 +0.87 -0.01     2.65
+
+(envmap: sigma 0.8 rather than 0.5, since its seeds' mean is +0.67 % red, +0.49 % green,
++0.07 % blue: within the window, but a 4-seed s.d. can be low by a third.)
 
 They catch real errors (checked here every run): the sun's irradiance x0.95 leaves the
 direct window; the envmap mirrored in u (measured -4.7 % red) leaves the envmap window.
