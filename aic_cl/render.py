@@ -166,6 +166,9 @@ def scene_features(scene: Scene, vpls: VPLs | None, clamp: Clamp, flags=()) -> d
         "textures": any(m.texture is not None for m in scene.materials),
         "area_lights": bool(scene.emissive_mask.any()),
         "point_lights": bool(scene.point_lights),
+        "spot_lights": bool(scene.spot_lights),
+        "directional_lights": bool(scene.directional_lights),
+        "environment": None if scene.environment is None else ("constant" if scene.environment.constant else "envmap"),
         "bounces": int(vpls.depth.max(initial=0)) if vpls is not None and len(vpls) else 0,
         "clamp": clamp.mode,
     }
@@ -196,7 +199,7 @@ def start_job(scene: Scene, settings: RenderSettings) -> RenderJob:
             with job.stage("vpls"):
                 job.vpls = trace_vpls(scene, job.tracer, s.vpls, seed=s.vpl_seed, cache=cache)
                 job.device_vpls = DeviceVPLs(job.queue, job.vpls, clamp)
-                job.rays = RayBuilder(job.queue, job.vpls.ray_target, job.tracer.eps)
+                job.rays = RayBuilder.for_vpls(job.queue, job.vpls, job.tracer.eps)
     except BaseException:
         job.tracer.close()
         raise

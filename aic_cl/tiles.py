@@ -57,7 +57,7 @@ class TileWork:
             self.stage = lambda name: contextlib.nullcontext()
         if self.rays is None:
             from .rays import RayBuilder
-            self.rays = RayBuilder(self.queue, self.vpls.ray_target, self.tracer.eps)
+            self.rays = RayBuilder.for_vpls(self.queue, self.vpls, self.tracer.eps)
 
     def __repr__(self):
         return f"TileWork(receivers={len(self.receivers)}, vpls={len(self.vpls)}, seed={self.seed})"

@@ -78,3 +78,26 @@ def test_batches_trace_as_tracer_visible():
         assert tracer.rays["shadow"] == 2 * ii.size  # only the wanted rays are counted
     finally:
         tracer.close()
+
+
+@pytest.mark.parametrize("n, m", [(1, 3), (63, 130), (257, 1031)])
+def test_directional_rays_match_twins_bitwise(ctx_factory, n, m):
+    """VPLs at infinity: rays run ``far`` along the VPL's normal from the receiver."""
+    queue = cl.CommandQueue(ctx_factory())
+    eps, far = 1e-4, 7.5
+    a, b = _ends(n, m, n + 5 * m, eps)
+    rng = np.random.default_rng(m)
+    directional = rng.random(m) < 0.4
+    normal = rng.standard_normal((m, 3)).astype(np.float32)
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    lum = (rng.random((n, m)) > 0.2).astype(np.float32)
+    rb = RayBuilder(queue, b, eps, directional, normal, far)
+    assert rb.flags == ("-DAIC_DIRECTIONAL_VPLS",)
+    got = rb.pairs(a, lum)
+    _same(got, pair_rays_np(a, b, lum, eps, directional, normal, far))
+    d = np.tile(directional, n) & got.wanted
+    np.testing.assert_allclose(got.tfar[d], far - eps, rtol=1e-5)
+    j = rng.integers(-1, m, (n, 5)).astype(np.int32)
+    rb.set_origins(a)
+    _same(rb.samples(0, j), sample_rays_np(a, b, 0, j, eps, directional, normal, far))
+    assert RayBuilder(queue, b, eps, np.zeros(m, bool), normal, far).flags == ()

@@ -70,7 +70,7 @@ class ImportanceCaching(SampledMethod):
         for r0, w in record_weight_tiles(job, records, fu):
             add(r0, w)
         fallback = np.zeros((1, T, m), np.float32)
-        fallback[0, T - 1] = (v.weight.astype(np.float64) @ LUMINANCE) * np.where(v.omni, 4.0, 1.0)
+        fallback[0, T - 1] = (v.weight.astype(np.float64) @ LUMINANCE) * v.power_scale
         add(R, fallback)
         return table
 
