@@ -311,7 +311,7 @@ def test_bsdf_types_warn_once_and_clamp(tmp_path, caplog):
     plastic = [w for w in s.warnings if "'plastic'" in w]
     assert len(plastic) == 1
     assert sum("'plastic'" in rec.getMessage() for rec in caplog.records) == 1
-    assert any("conductor" in w and "black" in w for w in s.warnings)
+    assert any("conductor" in w and "approximated" in w for w in s.warnings)
     assert any("clamped" in w for w in s.warnings)
     assert not any(m.twosided for m in s.materials)
 
@@ -490,7 +490,8 @@ def test_veach_and_staircase_load():
     assert v.max_depth == 10 and v.emissive_mask.sum() == 5 * M.sphere().face_count
     st = load_scene(shared("staircase2/scene.xml"))
     assert st.triangle_count > 30000 and any(m.texture is not None for m in st.materials)
-    assert sum("not simulated" in w for w in st.warnings) >= 3
+    assert sum("not simulated" in w or "approximated" in w for w in st.warnings) >= 3
+    assert any(m.glossy for m in st.materials) and any(m.glossy for m in v.materials)
 
 
 # ---------------------------------------------------------------------------------------

@@ -37,10 +37,22 @@ missing mesh / texture file            error
 NaN / Inf vertex positions             error      names the shape and file
 ``<bsdf type="diffuse">``              supported  reflectance rgb / srgb / spectrum / float / bitmap / ref
 ``twosided``                           supported  wraps one bsdf (a second, back-side bsdf warns)
-plastic, roughplastic, phong, ward,    warns      once per type: diffuse with its diffuse_reflectance
-roughdiffuse, principled (base_color)             (default 0.5); specular part dropped
-conductor, roughconductor, dielectric, warns      once per type: black diffuse (they have no diffuse
-thindielectric, roughdielectric, null             part; light hitting them is absorbed)
+``<bsdf type="phong">``                supported  diffuse_reflectance (0.5) + normalised Phong lobe with
+                                                  specular_reflectance (0.2) and exponent (30)
+plastic, roughplastic                  warns      once per type: diffuse_reflectance (0.5) + Phong lobe
+                                                  of weight specular_reflectance (1) x the hemispherical
+                                                  mean Fresnel reflectance of int_ior/ext_ior (1.49 /
+                                                  1.000277: 0.09); exponent n = 2 / alpha^2 - 2 (alpha:
+                                                  plastic 0.01, roughplastic 0.1), at most 1000
+conductor, roughconductor              warns      once per type: Phong lobe only (no diffuse part) of
+                                                  weight specular_reflectance (1) x the normal-incidence
+                                                  Fresnel of eta/k (or a ``material`` preset, RGB table;
+                                                  default none: 1); exponent as plastic
+ward, roughdiffuse, principled         warns      once per type: diffuse with its diffuse_reflectance
+(base_color), modifiedphong, irawan               (default 0.5); specular part dropped
+dielectric, thindielectric,            warns      once per type: opaque black (light reaching it is
+roughdielectric, null, ...                        absorbed; it casts shadows); docs/DESIGN.md
+kd + ks above 1 (glossy)               warns      ks scaled down to 1 - kd (energy conservation)
 mask, bumpmap, normalmap, coating,     warns      the nested bsdf is used; the wrapper's effect dropped
 blendbsdf, mixturebsdf
 unknown bsdf types                     warns      diffuse 0.5
@@ -70,6 +82,7 @@ bsdf is not an error).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import re
@@ -83,7 +96,7 @@ from ..errors import SceneError
 from . import meshes as M
 from .spectra import parse_spectrum_text, spectrum_list_to_srgb, uniform_to_srgb
 from .transforms import parse_floats, parse_transform_ops, scale as scale_m, translate
-from .types import Camera, Material, Texture
+from .types import MAX_PHONG_EXPONENT, Camera, Material, Texture
 
 __all__ = ["load_mitsuba_xml", "camel_to_snake", "fov_to_x"]
 
@@ -96,7 +109,13 @@ PATH_LIKE = {
 }
 PROPERTY_TAGS = {"string", "float", "integer", "boolean", "rgb", "srgb", "color", "spectrum", "blackbody",
                  "point", "vector", "transform"}
-PLASTIC_LIKE = {"plastic", "roughplastic", "phong", "ward", "roughdiffuse", "modifiedphong", "irawan"}
+PLASTIC_LIKE = {"ward", "roughdiffuse", "modifiedphong", "irawan"}
+GLOSSY = {"phong", "plastic", "roughplastic", "conductor", "roughconductor"}
+#: normal-incidence reflectance (linear RGB) of Mitsuba's conductor presets, approximated
+#: by Real-Time Rendering (4th ed.) table 9.2 values; presets not listed warn and use Al
+CONDUCTOR_F0 = {"none": (1.0, 1.0, 1.0), "Au": (1.0, 0.71, 0.29), "Ag": (0.95, 0.93, 0.88),
+                "Al": (0.91, 0.92, 0.92), "Cu": (0.95, 0.64, 0.54), "Cr": (0.55, 0.56, 0.55),
+                "Fe": (0.56, 0.57, 0.58), "Ti": (0.54, 0.50, 0.45), "Ni": (0.66, 0.61, 0.53)}
 BLACK_LIKE = {"conductor", "roughconductor", "dielectric", "roughdielectric", "thindielectric", "null",
               "polarizer", "retarder", "measured", "hair", "pplastic"}
 WRAPPERS = {"mask", "bumpmap", "normalmap", "coating", "roughcoating", "bump", "blendbsdf", "mixturebsdf"}
@@ -131,6 +150,41 @@ class _Bsdf:
     texture: Texture | None
     twosided: bool
     name: str
+    kind: str = "diffuse"
+    specular: np.ndarray | None = None  # (3,) for kind "phong"
+    exponent: float = 0.0
+
+    def with_(self, **kw) -> "_Bsdf":
+        return dataclasses.replace(self, **kw)
+
+
+def alpha_to_exponent(alpha: float) -> float:
+    """Phong exponent matching a Beckmann roughness ``alpha``: n = 2 / alpha^2 - 2 (Walter et
+    al. 2007), clamped to [0, MAX_PHONG_EXPONENT]."""
+    a = max(float(alpha), 1e-6)
+    return float(min(max(2.0 / (a * a) - 2.0, 0.0), MAX_PHONG_EXPONENT))
+
+
+def fresnel_dielectric(cos_i: np.ndarray, eta: float) -> np.ndarray:
+    """Unpolarised Fresnel reflectance of a dielectric interface (relative ior ``eta``)."""
+    cos_i = np.clip(cos_i, 0.0, 1.0)
+    sin_t2 = (1.0 - cos_i ** 2) / (eta * eta)
+    cos_t = np.sqrt(np.maximum(0.0, 1.0 - sin_t2))
+    rs = (cos_i - eta * cos_t) / (cos_i + eta * cos_t)
+    rp = (eta * cos_i - cos_t) / (eta * cos_i + cos_t)
+    return np.where(sin_t2 >= 1.0, 1.0, 0.5 * (rs * rs + rp * rp))
+
+
+def mean_fresnel(eta: float) -> float:
+    """Hemispherical (cosine-weighted) mean of the dielectric Fresnel reflectance,
+    2 int_0^1 F(mu) mu dmu (midpoint rule, 4096 steps: error below 1e-6)."""
+    mu = (np.arange(4096) + 0.5) / 4096
+    return float(2.0 * np.mean(fresnel_dielectric(mu, eta) * mu))
+
+
+def conductor_f0(eta: np.ndarray, k: np.ndarray) -> np.ndarray:
+    """Normal-incidence Fresnel reflectance of a conductor: ((eta-1)^2 + k^2) / ((eta+1)^2 + k^2)."""
+    return ((eta - 1) ** 2 + k ** 2) / ((eta + 1) ** 2 + k ** 2)
 
 
 class _Parser:
@@ -485,7 +539,7 @@ class _Parser:
                 self.warn(f"{self.where(el)}: a different back-side bsdf is not simulated; both sides use the first",
                           key=("twosided2",))
             inner = self.bsdf(nested[0])
-            return _Bsdf(inner.reflectance, inner.texture, True, bid or inner.name)
+            return inner.with_(twosided=True, name=bid or inner.name)
         if t in WRAPPERS:
             nested = self._nested_bsdfs(el)
             self.warn(f"bsdf type '{t}' is not simulated; its nested bsdf is used as it is "
@@ -493,9 +547,12 @@ class _Parser:
             if not nested:
                 return _Bsdf(np.full(3, 0.5), None, False, name)
             inner = self.bsdf(nested[0])
-            return _Bsdf(inner.reflectance, inner.texture, inner.twosided, bid or inner.name)
+            return inner.with_(name=bid or inner.name)
+        glossy = None
         if t == "diffuse":
             refl = self.colour(el, p, "reflectance", np.full(3, 0.5), emitter=False, allow_texture=True)
+        elif t in GLOSSY:
+            refl, glossy = self._glossy(el, t, p)
         elif t in PLASTIC_LIKE or t == "principled" or t == "principledthin":
             key = "base_color" if t.startswith("principled") else "diffuse_reflectance"
             if t == "roughdiffuse":
@@ -505,8 +562,8 @@ class _Parser:
                       f"specular part dropped (first: {self.where(el)})", key=("bsdf", t))
         elif t in BLACK_LIKE:
             refl = np.zeros(3)
-            self.warn(f"bsdf type '{t}' is not simulated; treated as black diffuse (it has no diffuse part; light "
-                      f"reaching it is absorbed) (first: {self.where(el)})", key=("bsdf", t))
+            self.warn(f"bsdf type '{t}' is not simulated; treated as opaque black (light reaching it is absorbed, "
+                      f"it casts shadows) (first: {self.where(el)})", key=("bsdf", t))
         else:
             refl = np.full(3, 0.5)
             self.warn(f"unknown bsdf type '{t}'; treated as diffuse 0.5 (first: {self.where(el)})", key=("bsdf", t))
@@ -525,11 +582,80 @@ class _Parser:
                 self.warn(f"{self.where(el)}: reflectance {np.round(refl, 4).tolist()} outside [0, 1] clamped to "
                           f"{np.round(c, 4).tolist()} (energy conservation)")
                 refl = c
-        return _Bsdf(refl, tex, False, name)
+        if glossy is None:
+            return _Bsdf(refl, tex, False, name)
+        ks, n = glossy
+        kd_max = np.asarray(refl, np.float64)
+        if np.any(kd_max + ks > 1.0 + 1e-6):
+            scaled = np.minimum(ks, np.maximum(1.0 - kd_max, 0.0))
+            self.warn(f"{self.where(el)}: diffuse {np.round(kd_max, 4).tolist()} + specular "
+                      f"{np.round(ks, 4).tolist()} exceeds 1; specular scaled to {np.round(scaled, 4).tolist()} "
+                      "(energy conservation)")
+            ks = scaled
+        return _Bsdf(refl, tex, False, name, kind="phong", specular=ks, exponent=n)
+
+    def _glossy(self, el, t, p):
+        """(diffuse reflectance or Texture, (specular (3,), exponent)) of a bsdf mapped to the
+        diffuse + normalised Phong model (table in the module docstring)."""
+        def spec_colour(default):
+            ks = self.colour(el, p, "specular_reflectance", np.full(3, default), emitter=False, allow_texture=True)
+            if isinstance(ks, Texture):
+                mean = ks.image.reshape(-1, 3).mean(axis=0).astype(np.float64)
+                self.warn(f"{self.where(el)}: textured specular_reflectance is not simulated; using its mean "
+                          f"{np.round(mean, 4).tolist()}", key=("spectex",))
+                ks = mean
+            return np.clip(np.asarray(ks, np.float64), 0.0, 1.0)
+
+        if t == "phong":
+            kd = self.colour(el, p, "diffuse_reflectance", np.full(3, 0.5), emitter=False, allow_texture=True)
+            ks = spec_colour(0.2)
+            n = self.get_float(p, "exponent", 30.0)
+            if not (n >= 0):
+                self.fail(p["exponent"], f"Phong exponent must be non-negative, got {n}")
+            if n > MAX_PHONG_EXPONENT:
+                self.warn(f"{self.where(el)}: Phong exponent {n:g} clamped to {MAX_PHONG_EXPONENT:g}",
+                          key=("phongmax",))
+                n = MAX_PHONG_EXPONENT
+            return kd, (ks, float(n))
+        rough = t.startswith("rough")
+        alpha = self.get_float(p, "alpha", 0.1) if rough else 0.01
+        if not (alpha > 0):
+            self.fail(p.get("alpha", el), f"roughness alpha must be positive, got {alpha}")
+        n = alpha_to_exponent(alpha)
+        if t.endswith("plastic"):
+            kd = self.colour(el, p, "diffuse_reflectance", np.full(3, 0.5), emitter=False, allow_texture=True)
+            eta = self.get_float(p, "int_ior", 1.49) / self.get_float(p, "ext_ior", 1.000277)
+            if not (eta > 0):
+                self.fail(el, f"int_ior / ext_ior must be positive, got {eta}")
+            f = mean_fresnel(eta)
+            self.warn(f"bsdf type '{t}' is approximated: diffuse_reflectance + a normalised Phong lobe of weight "
+                      f"specular_reflectance x mean Fresnel {f:.4f} and exponent {n:g} (alpha {alpha:g}) "
+                      f"(first: {self.where(el)})", key=("bsdf", t))
+            return kd, (spec_colour(1.0) * f, n)
+        # conductor / roughconductor: a lobe only
+        if "eta" in p or "k" in p:
+            eta = np.asarray(self.colour(el, p, "eta", np.zeros(3), emitter=False, allow_texture=False), np.float64)
+            k = np.asarray(self.colour(el, p, "k", np.ones(3), emitter=False, allow_texture=False), np.float64)
+            f0 = conductor_f0(eta, k)
+            what = "normal-incidence Fresnel of eta/k"
+        else:
+            preset = self.get_str(p, "material", "none")
+            if preset not in CONDUCTOR_F0:
+                self.warn(f"{self.where(el)}: conductor material '{preset}' is not in the preset table; using Al",
+                          key=("conductor", preset))
+                preset = "Al"
+            f0 = np.array(CONDUCTOR_F0[preset])
+            what = f"preset '{preset}'"
+        self.warn(f"bsdf type '{t}' is approximated: a normalised Phong lobe (no diffuse part) of weight "
+                  f"specular_reflectance x {what} and exponent {n:g} (alpha {alpha:g}) (first: {self.where(el)})",
+                  key=("bsdf", t))
+        return np.zeros(3), (spec_colour(1.0) * np.clip(f0, 0.0, 1.0), n)
 
     def material_index(self, b: _Bsdf, key) -> int:
         return self.builder.material(
-            key, lambda: Material(name=b.name, reflectance=b.reflectance, texture=b.texture, twosided=b.twosided)
+            key, lambda: Material(name=b.name, reflectance=b.reflectance, texture=b.texture, twosided=b.twosided,
+                                  kind=b.kind, specular=b.specular if b.specular is not None else np.zeros(3),
+                                  exponent=b.exponent)
         )
 
     # ---- shapes --------------------------------------------------------------------

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Texture", "Material", "PointLight", "Camera", "Scene"]
+__all__ = ["Texture", "Material", "PointLight", "Camera", "Scene", "MAX_PHONG_EXPONENT"]
 
 
 def _array_repr(a) -> str:
@@ -74,12 +74,24 @@ class Texture:
         return (top * (1 - fy) + bot * fy).astype(np.float32)
 
 
+#: largest Phong exponent kept (sharper lobes are clamped to it; see docs/DESIGN.md)
+MAX_PHONG_EXPONENT = 1000.0
+
+
 @dataclass(frozen=True, repr=False)
 class Material:
-    """A diffuse BSDF: ``reflectance`` (3,) linear RGB albedo, or a ``texture``.
+    """A BSDF of the project's material model (docs/DESIGN.md, "Materials").
 
+    ``kind`` is ``"diffuse"`` (Lambertian ``reflectance`` / pi) or ``"phong"``: the
+    diffuse part plus an energy-conserving normalised Phong lobe
+
+        f(wi, wo) = kd / pi + ks (n + 2) / (2 pi) max(0, cos alpha)^n,
+
+    alpha the angle between wi and the mirror direction of wo about the shading normal,
+    ``kd`` = ``reflectance`` (3,) (or a ``texture``), ``ks`` = ``specular`` (3,), ``n`` =
+    ``exponent``.  ``kd + ks`` is at most 1 per channel (the loader scales ``ks`` down).
     ``twosided`` False means the back side (against the geometric normal) is black,
-    as Mitsuba's one-sided ``diffuse``.
+    as Mitsuba's one-sided BSDFs.
     """
 
     name: str
@@ -87,16 +99,33 @@ class Material:
     texture: Texture | None = None
     twosided: bool = False
     kind: str = "diffuse"
+    specular: np.ndarray = field(default_factory=lambda: np.zeros(3, np.float32))
+    exponent: float = 0.0
 
     def __post_init__(self):
         r = np.asarray(self.reflectance, dtype=np.float32).reshape(3)
         object.__setattr__(self, "reflectance", r)
-        if self.kind != "diffuse":
-            raise ValueError(f"material {self.name!r}: unsupported kind {self.kind!r}")
+        ks = np.asarray(self.specular, dtype=np.float32).reshape(3)
+        object.__setattr__(self, "specular", ks)
+        object.__setattr__(self, "exponent", float(self.exponent))
+        if self.kind not in ("diffuse", "phong"):
+            raise ValueError(f"material {self.name!r}: unsupported kind {self.kind!r} (diffuse, phong)")
+        if self.kind == "diffuse" and (ks.any() or self.exponent):
+            raise ValueError(f"material {self.name!r}: a diffuse material has no specular lobe")
+        if self.kind == "phong" and not (np.all(ks >= 0) and 0 <= self.exponent <= MAX_PHONG_EXPONENT):
+            raise ValueError(f"material {self.name!r}: specular {ks.tolist()} must be >= 0 and exponent "
+                             f"{self.exponent} in [0, {MAX_PHONG_EXPONENT}]")
+
+    @property
+    def glossy(self) -> bool:
+        """True when the material has a specular lobe with some weight."""
+        return self.kind == "phong" and bool(self.specular.any())
 
     def __repr__(self) -> str:
         refl = self.texture if self.texture is not None else np.round(self.reflectance, 4).tolist()
-        return f"Material({self.name!r}, {self.kind}, reflectance={refl}, twosided={self.twosided})"
+        extra = (f", specular={np.round(self.specular, 4).tolist()}, exponent={self.exponent:g}"
+                 if self.kind == "phong" else "")
+        return f"Material({self.name!r}, {self.kind}, reflectance={refl}{extra}, twosided={self.twosided})"
 
 
 @dataclass(frozen=True, repr=False)
