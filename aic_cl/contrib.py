@@ -5,7 +5,10 @@ The unoccluded contribution of VPL j at receiver i, towards the viewer, is
     C_ij = W_j * G_ij * f_i          (RGB; W: VPL weight, f: receiver BRDF, see points.py)
 
 with the bounded geometry term G of ``cl/geometry.h`` (bound: :class:`aic_cl.points.Clamp`).
-The full contribution is C_ij * V_ij with V from Embree shadow rays.
+The full contribution is C_ij * V_ij with V from Embree shadow rays.  In a glossy build
+(``AIC_GLOSSY``) W and f gain their Phong lobes, evaluated along the pair's direction:
+
+    C_ij = (W_j + S_j lobe_j(-d_ij)) * G_ij * (f_i + ks_i lobe_i(d_ij))
 
 Launchers take numpy arrays, run on the queue the caller gives, and return numpy arrays.
 VPLs are uploaded once (:class:`DeviceVPLs`) and reused for every tile of receivers.
@@ -19,9 +22,9 @@ import pyopencl as cl
 import pyopencl.array as cla
 
 from . import opencl
-from .points import Clamp, Receivers, VPLs
+from .points import Clamp, Lobes, Receivers, VPLs
 
-__all__ = ["DeviceVPLs", "contrib_lum", "contrib_visible_sum", "contrib_bound_lum", "contrib_lum_np",
+__all__ = ["DeviceVPLs", "kernel_features", "lobes_for", "receiver_columns", "contrib_rgb_np", "contrib_lum", "contrib_visible_sum", "contrib_bound_lum", "contrib_lum_np",
            "contrib_visible_sum_np", "contrib_bound_lum_np", "geometry_term_np", "LUMINANCE"]
 
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
@@ -32,32 +35,66 @@ def _columns(queue, a):
     return [cla.to_device(queue, np.ascontiguousarray(a[:, k])) for k in range(3)]
 
 
-def _features(clamp: Clamp, omni: bool) -> tuple[str, ...]:
-    return opencl.flags_from_features({**clamp.features, "omni_vpls": bool(omni)})
+def kernel_features(clamp: Clamp, vpls: VPLs) -> dict:
+    """The kernel features a VPL set needs by itself: the clamp, ``omni_vpls`` when some VPL is
+    a point light, ``glossy`` when it carries lobes (the driver passes the scene's instead)."""
+    return {**clamp.features, "omni_vpls": vpls.has_omni, "glossy": vpls.glossy is not None}
+
+
+def lobes_for(pts, glossy: bool) -> Lobes | None:
+    """The lobes a kernel build needs of ``pts`` (receivers or VPLs): theirs, zeros for diffuse
+    points in a glossy build, None in a diffuse build (an error if ``pts`` has a lobe)."""
+    if glossy:
+        return pts.glossy if pts.glossy is not None else Lobes.zeros(len(pts))
+    if pts.glossy is not None and pts.glossy.spec.any():
+        raise ValueError("points with glossy lobes need a build with the 'glossy' feature")
+    return None
+
+
+def _lobe_columns(queue, lobes: Lobes | None):
+    if lobes is None:
+        return []
+    e = cla.to_device(queue, lobes.exponent if len(lobes) else np.zeros(1, np.float32))
+    return _columns(queue, lobes.w) + _columns(queue, lobes.spec) + [e]
 
 
 class DeviceVPLs:
     """VPL arrays on the device, plus the build flags their kernels need.
 
-    ``omni`` kernels are built only when some VPL is omnidirectional (a point light).
+    ``features`` (see :func:`kernel_features`, the default) decide the build: ``omni``
+    kernels only when some VPL is omnidirectional (a point light), ``glossy`` kernels only
+    for scenes with glossy materials.  A feature may be on without the VPLs needing it (a
+    general build): the kernels then give the same results.
     """
 
-    def __init__(self, queue: cl.CommandQueue, vpls: VPLs, clamp: Clamp):
+    def __init__(self, queue: cl.CommandQueue, vpls: VPLs, clamp: Clamp, features: dict | None = None):
         self.queue = queue
         self.n = len(vpls)
         self.clamp = clamp
-        self.flags = _features(clamp, vpls.has_omni)
+        feats = dict(features) if features is not None else kernel_features(clamp, vpls)
+        if vpls.has_omni and not feats.get("omni_vpls"):
+            raise ValueError("point-light VPLs need a build with the 'omni_vpls' feature")
+        self.features = feats
+        self.glossy = bool(feats.get("glossy"))
+        self.flags = opencl.flags_from_features(feats)
         cols = _columns(queue, vpls.position) + _columns(queue, vpls.normal) + _columns(queue, vpls.weight)
         omni = cla.to_device(queue, vpls.omni.astype(np.uint8) if self.n else np.zeros(1, np.uint8))
-        self._args = [np.int32(self.n)] + [c.data for c in cols] + [omni.data]
-        self._keep = cols + [omni]
+        lobe_cols = _lobe_columns(queue, lobes_for(vpls, self.glossy))
+        self._args = [np.int32(self.n)] + [c.data for c in cols] + [omni.data] + [c.data for c in lobe_cols]
+        self._keep = cols + [omni] + lobe_cols
 
     def args(self):
         return self._args
 
 
-def _point_args(queue, pts: Receivers):
-    cols = _columns(queue, pts.position) + _columns(queue, pts.normal) + _columns(queue, pts.brdf)
+def receiver_columns(queue, pts: Receivers, glossy: bool):
+    """Device columns of receivers: position, normal, brdf (and lobe w, spec, exponent when ``glossy``)."""
+    return (_columns(queue, pts.position) + _columns(queue, pts.normal) + _columns(queue, pts.brdf)
+            + _lobe_columns(queue, lobes_for(pts, glossy)))
+
+
+def _point_args(queue, pts: Receivers, dv: DeviceVPLs):
+    cols = receiver_columns(queue, pts, dv.glossy)
     return cols, [np.int32(len(pts))] + [c.data for c in cols]
 
 
@@ -66,7 +103,7 @@ def contrib_lum(queue: cl.CommandQueue, pts: Receivers, dv: DeviceVPLs) -> np.nd
     n, m = len(pts), dv.n
     out = cla.empty(queue, (max(n * m, 1),), np.float32)
     if n and m:
-        keep, pargs = _point_args(queue, pts)
+        keep, pargs = _point_args(queue, pts, dv)
         k = opencl.kernel(queue.context, "contrib", "contrib_lum", dv.flags)
         k.set_args(*pargs, *dv.args(), out.data)
         opencl.launch(queue, k, (m, n))
@@ -80,7 +117,7 @@ def contrib_visible_sum(queue: cl.CommandQueue, pts: Receivers, dv: DeviceVPLs, 
         raise ValueError(f"visibility shape {vis.shape} != ({n}, {m})")
     if not (n and m):
         return np.zeros((n, 3), np.float32)
-    keep, pargs = _point_args(queue, pts)
+    keep, pargs = _point_args(queue, pts, dv)
     vis_d = cla.to_device(queue, np.ascontiguousarray(vis, dtype=np.uint8).reshape(-1))
     out = cla.empty(queue, (3 * n,), np.float32)
     k = opencl.kernel(queue.context, "contrib", "contrib_visible_sum", dv.flags)
@@ -107,7 +144,7 @@ def contrib_bound_lum(queue: cl.CommandQueue, pts: Receivers, radius: np.ndarray
     n, m = len(pts), dv.n
     out = cla.empty(queue, (max(n * m, 1),), np.float32)
     if n and m:
-        keep, pargs = _point_args(queue, pts)
+        keep, pargs = _point_args(queue, pts, dv)
         rad = cla.to_device(queue, np.ascontiguousarray(radius, np.float32))
         k = opencl.kernel(queue.context, "contrib", "contrib_bound_lum", dv.flags)
         k.set_args(*pargs, *dv.args(), rad.data, np.float32(bound_floor2(dv.clamp, radius)), out.data)
@@ -135,18 +172,42 @@ def geometry_term_np(p, n, q, m, omni, clamp: Clamp) -> np.ndarray:
     return np.where(ok, g, 0.0)
 
 
+def _phong_np(w, n, v, e):
+    """(e + 2) / (2 pi) max(0, reflect(w, n) . v)^e for w, n (k, 3) against v (..., k, 3)."""
+    w, n = np.asarray(w, np.float64), np.asarray(n, np.float64)
+    r = 2.0 * np.einsum("kc,kc->k", w, n)[:, None] * n - w
+    c = np.maximum(np.einsum("...kc,kc->...k", v, r), 0.0)
+    e = np.asarray(e, np.float64)
+    return (e + 2.0) / (2.0 * np.pi) * np.power(c, e)
+
+
+def contrib_rgb_np(pts: Receivers, vpls: VPLs, clamp: Clamp) -> np.ndarray:
+    """Unoccluded RGB contributions C_ij (len(pts), len(vpls), 3), float64 (the kernels' definition)."""
+    g = geometry_term_np(pts.position, pts.normal, vpls.position, vpls.normal, vpls.omni, clamp)
+    w = np.broadcast_to(vpls.weight.astype(np.float64)[None], g.shape + (3,))
+    f = np.broadcast_to(pts.brdf.astype(np.float64)[:, None], g.shape + (3,))
+    if pts.glossy is not None or vpls.glossy is not None:
+        d = vpls.position[None].astype(np.float64) - pts.position[:, None].astype(np.float64)
+        dn = np.linalg.norm(d, axis=-1, keepdims=True)
+        dhat = d / np.where(dn > 0, dn, 1.0)
+        if vpls.glossy is not None:
+            lv = vpls.glossy
+            w = w + lv.spec.astype(np.float64)[None] * _phong_np(lv.w, vpls.normal, -dhat, lv.exponent)[..., None]
+        if pts.glossy is not None:
+            lr = pts.glossy
+            lobe = _phong_np(lr.w, pts.normal, np.swapaxes(dhat, 0, 1), lr.exponent).T  # (n, m)
+            f = f + lr.spec.astype(np.float64)[:, None] * lobe[..., None]
+    return np.where(g[..., None] > 0, g[..., None] * w * f, 0.0)
+
+
 def contrib_lum_np(pts: Receivers, vpls: VPLs, clamp: Clamp) -> np.ndarray:
     """Twin of :func:`contrib_lum`, float64."""
-    g = geometry_term_np(pts.position, pts.normal, vpls.position, vpls.normal, vpls.omni, clamp)
-    wf = np.einsum("jc,ic,c->ij", vpls.weight.astype(np.float64), pts.brdf.astype(np.float64), LUMINANCE)
-    return g * wf
+    return contrib_rgb_np(pts, vpls, clamp) @ LUMINANCE
 
 
 def contrib_visible_sum_np(pts: Receivers, vpls: VPLs, clamp: Clamp, vis: np.ndarray) -> np.ndarray:
     """Twin of :func:`contrib_visible_sum`, float64."""
-    g = geometry_term_np(pts.position, pts.normal, vpls.position, vpls.normal, vpls.omni, clamp)
-    s = (g * np.asarray(vis, np.float64)) @ vpls.weight.astype(np.float64)
-    return s * pts.brdf.astype(np.float64)
+    return np.einsum("ijc,ij->ic", contrib_rgb_np(pts, vpls, clamp), np.asarray(vis, np.float64))
 
 def _widened_cos(c, widen):
     a = np.arccos(np.clip(c, -1, 1)) - widen
@@ -170,7 +231,19 @@ def contrib_bound_lum_np(pts: Receivers, radius: np.ndarray, vpls: VPLs, clamp: 
     g = np.where(dist <= r, 1.0 / floor2, g)
     if clamp.mode == "gmax":
         g = np.minimum(g, float(np.float32(clamp.value)))
-    wf = np.einsum("jc,ic,c->ij", vpls.weight.astype(np.float64), pts.brdf.astype(np.float64), LUMINANCE)
-    return g * wf
+    w = np.broadcast_to(vpls.weight.astype(np.float64)[None], g.shape + (3,))
+    f = np.broadcast_to(pts.brdf.astype(np.float64)[:, None], g.shape + (3,))
+    if vpls.glossy is not None:
+        lv = vpls.glossy
+        e = lv.exponent.astype(np.float64)
+        mv = vpls.normal.astype(np.float64)
+        axis = 2.0 * np.einsum("jc,jc->j", lv.w, mv)[:, None] * mv - lv.w
+        c = _widened_cos(-np.einsum("jc,ijc->ij", axis, d) / safe, alpha)
+        lobe = (e + 2) / (2 * np.pi) * np.where(dist > r, np.power(np.maximum(c, 0.0), e), 1.0)
+        w = w + lv.spec.astype(np.float64)[None] * lobe[..., None]
+    if pts.glossy is not None:
+        lr = pts.glossy
+        f = f + (lr.spec.astype(np.float64) * ((lr.exponent.astype(np.float64) + 2) / (2 * np.pi))[:, None])[:, None]
+    return g * ((w * f) @ LUMINANCE)
 
 # }}}

@@ -13,7 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Receivers", "VPLs", "Clamp"]
+__all__ = ["Receivers", "VPLs", "Lobes", "Clamp"]
+
+_LUMINANCE = np.array([0.2126, 0.7152, 0.0722])  # as aic_cl.contrib.LUMINANCE
 
 
 def _f32(a, shape_tail):
@@ -31,6 +33,9 @@ class Receivers:
     brdf : (n, 3) float32, the diffuse BRDF value albedo / pi (1/sr); zero where the
         surface is black from this side (one-sided material seen from the back).
     pixel : (n,) int64, flat pixel index (row-major) the point shades.
+    glossy : :class:`Lobes` of the receivers (``w`` = unit direction to the viewer), or
+        None when the scene has no glossy material.  The BRDF towards the viewer is then
+        ``brdf + spec * (e + 2) / (2 pi) max(0, reflect(w, normal) . wi)^e``.
     """
 
     position: np.ndarray
@@ -38,11 +43,13 @@ class Receivers:
     ray_origin: np.ndarray
     brdf: np.ndarray
     pixel: np.ndarray
+    glossy: "Lobes | None" = None
 
     def __post_init__(self):
         for name in ("position", "normal", "ray_origin", "brdf"):
             object.__setattr__(self, name, _f32(getattr(self, name), (3,)))
         object.__setattr__(self, "pixel", np.ascontiguousarray(self.pixel, dtype=np.int64))
+        _check_lobes(self.glossy, len(self))
 
     def __len__(self) -> int:
         return int(self.position.shape[0])
@@ -52,7 +59,8 @@ class Receivers:
 
     def take(self, idx) -> "Receivers":
         """The subset ``idx`` (a slice, index array or mask)."""
-        return Receivers(self.position[idx], self.normal[idx], self.ray_origin[idx], self.brdf[idx], self.pixel[idx])
+        return Receivers(self.position[idx], self.normal[idx], self.ray_origin[idx], self.brdf[idx], self.pixel[idx],
+                         None if self.glossy is None else self.glossy.take(idx))
 
 
 @dataclass(frozen=True, repr=False)
@@ -66,6 +74,12 @@ class VPLs:
         contribution at a receiver is ``W * G * f_receiver * V``.
     omni : (n,) bool, True for point-light VPLs (no cosine at the VPL; ``normal`` unused).
     depth : (n,) int8, 0 for emission VPLs, k for the k-th bounce.
+    glossy : :class:`Lobes` of the VPLs, or None when the scene has no glossy material.
+        ``w`` is the unit direction the light path arrived from (towards its previous
+        vertex) and ``spec`` the path flux times ks per path count, *without* the lobe,
+        which the kernels evaluate towards each receiver: the VPL sends
+        ``weight + spec * (e + 2) / (2 pi) max(0, reflect(w, normal) . wo)^e`` towards
+        ``wo``.  Diffuse VPLs have ``spec`` 0, so their ``weight`` keeps its meaning.
     """
 
     position: np.ndarray
@@ -75,12 +89,14 @@ class VPLs:
     omni: np.ndarray
     depth: np.ndarray
     paths: int = 0
+    glossy: "Lobes | None" = None
 
     def __post_init__(self):
         for name in ("position", "normal", "ray_target", "weight"):
             object.__setattr__(self, name, _f32(getattr(self, name), (3,)))
         object.__setattr__(self, "omni", np.ascontiguousarray(self.omni, dtype=bool))
         object.__setattr__(self, "depth", np.ascontiguousarray(self.depth, dtype=np.int8))
+        _check_lobes(self.glossy, len(self))
 
     def __len__(self) -> int:
         return int(self.position.shape[0])
@@ -90,11 +106,64 @@ class VPLs:
 
     def take(self, idx) -> "VPLs":
         return VPLs(self.position[idx], self.normal[idx], self.ray_target[idx], self.weight[idx],
-                    self.omni[idx], self.depth[idx], self.paths)
+                    self.omni[idx], self.depth[idx], self.paths,
+                    None if self.glossy is None else self.glossy.take(idx))
 
     @property
     def has_omni(self) -> bool:
         return bool(self.omni.any())
+
+    def power(self) -> np.ndarray:
+        """(n,) float64, proportional to the power each VPL sends: Y(W) (x4 for point lights,
+        which spread it over 4 pi rather than pi), plus Y(S) / pi for a glossy lobe (a
+        lobe sends at most S, a diffuse VPL pi W)."""
+        y = self.weight.astype(np.float64) @ _LUMINANCE
+        p = y * np.where(self.omni, 4.0, 1.0)
+        if self.glossy is not None:
+            p = p + (self.glossy.spec.astype(np.float64) @ _LUMINANCE) / np.pi
+        return p
+
+
+@dataclass(frozen=True, repr=False)
+class Lobes:
+    """Normalised Phong lobes at a point set (receivers or VPLs), see docs/DESIGN.md.
+
+    w : (n, 3) float32 unit direction whose mirror image about the point's normal is the
+        lobe's axis (receivers: towards the viewer; VPLs: towards the light's previous vertex)
+    spec : (n, 3) float32 lobe weight (receivers: ks; VPLs: path flux x ks / paths); 0
+        for diffuse points
+    exponent : (n,) float32 Phong exponent (0 for diffuse points)
+    """
+
+    w: np.ndarray
+    spec: np.ndarray
+    exponent: np.ndarray
+
+    def __post_init__(self):
+        object.__setattr__(self, "w", _f32(self.w, (3,)))
+        object.__setattr__(self, "spec", _f32(self.spec, (3,)))
+        object.__setattr__(self, "exponent", np.ascontiguousarray(self.exponent, dtype=np.float32).reshape(-1))
+
+    def __len__(self) -> int:
+        return int(self.w.shape[0])
+
+    def __repr__(self) -> str:
+        return f"Lobes(n={len(self)}, glossy={int(self.spec.any(axis=1).sum())})"
+
+    def take(self, idx) -> "Lobes":
+        return Lobes(self.w[idx], self.spec[idx], self.exponent[idx])
+
+    @classmethod
+    def zeros(cls, n: int) -> "Lobes":
+        """Lobes of ``n`` diffuse points (no specular weight)."""
+        w = np.zeros((n, 3), np.float32)
+        w[:, 2] = 1.0
+        return cls(w, np.zeros((n, 3), np.float32), np.zeros(n, np.float32))
+
+
+def _check_lobes(lobes, n):
+    if lobes is not None and (len(lobes) != n or lobes.exponent.shape != (n,)):
+        raise ValueError(f"glossy lobes of {len(lobes)} points for a set of {n}")
 
 
 @dataclass(frozen=True)

@@ -7,8 +7,9 @@
     radiance  = method.run(job)                             # reference / sampled methods
     image     = emitted + radiance scattered to pixels
 
-The features a scene calls for (point-light VPLs, bounces, textures) decide which
-kernels are built (``-D`` flags) and which stages run; they are listed in the stats.
+The features a scene calls for (:func:`aic_cl.features.scene_features`: materials, light
+kinds, bounces, clamp) decide which kernels are built (``-D`` flags) and which stages run;
+they are listed in the stats.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ import numpy as np
 from . import __version__, opencl
 from .contrib import DeviceVPLs
 from .embree import Tracer
+from .features import Features, scene_features
 from .methods import get_method
 from .points import Clamp, VPLs
 from .sample import DeviceMixture, DeviceReceivers, accumulate, sample_vpls
@@ -58,6 +60,7 @@ class RenderJob:
     clamp: Clamp
     tracer: Tracer
     queue: object
+    features: Features = None
     receivers: object = None
     emitted: np.ndarray | None = None
     vpls: VPLs | None = None
@@ -93,7 +96,8 @@ class RenderJob:
         """
         s, rec, n = self.settings, self.receivers, len(self.receivers)
         with self.stage("upload"):
-            dr, dm = DeviceReceivers(self.queue, rec), DeviceMixture(self.queue, mix)
+            dr = DeviceReceivers(self.queue, rec, glossy=self.device_vpls.glossy)
+            dm = DeviceMixture(self.queue, mix)
         total = np.zeros((n, 3), np.float64)
         done, passes, pass_spp, last = 0, 0, 1, 0.0
         stop = threading.Event()
@@ -140,20 +144,6 @@ class RenderJob:
         return tqdm(iterable, leave=False, **kw)
 
 
-def scene_features(scene: Scene, vpls: VPLs | None, clamp: Clamp, flags=()) -> dict:
-    """What this scene makes the renderer simulate (recorded as ``features`` in the stats)."""
-    feats = {
-        "materials": sorted({m.kind for m in scene.materials}),
-        "textures": any(m.texture is not None for m in scene.materials),
-        "area_lights": bool(scene.emissive_mask.any()),
-        "point_lights": bool(scene.point_lights),
-        "bounces": int(vpls.depth.max(initial=0)) if vpls is not None and len(vpls) else 0,
-        "clamp": clamp.mode,
-    }
-    feats["kernel_flags"] = list(flags)
-    return feats
-
-
 def start_job(scene: Scene, settings: RenderSettings) -> RenderJob:
     """Resolve the settings against the scene and run the stages every method shares:
     the BVH, the camera's shading points and the VPLs.  The caller closes ``job.tracer``."""
@@ -162,12 +152,13 @@ def start_job(scene: Scene, settings: RenderSettings) -> RenderJob:
     if (s.width, s.height) != (scene.camera.width, scene.camera.height):
         scene = scene.replace(camera=scene.camera.with_resolution(s.width, s.height))
     clamp = Clamp(s.clamp_mode, s.clamp or 0.0)
+    feats = scene_features(scene, clamp)
     cache = SurfaceCache(scene)
-    has_vpls = scene.max_depth < 0 or scene.max_depth >= 2  # max_depth 0, 1: no light paths
+    has_vpls = feats.vpl_stage  # max_depth 0, 1: no light paths
     if has_vpls:
         light_table(scene, cache)  # fails early on lights without power
     job = RenderJob(scene=scene, settings=s, clamp=clamp, tracer=None, queue=opencl.get_queue(opencl.get_context()),
-                    t_start=t_start)
+                    features=feats, t_start=t_start)
     with job.stage("bvh"):
         job.tracer = Tracer(scene.positions, scene.triangles, threads=s.threads)
     try:
@@ -176,7 +167,7 @@ def start_job(scene: Scene, settings: RenderSettings) -> RenderJob:
         if has_vpls:
             with job.stage("vpls"):
                 job.vpls = trace_vpls(scene, job.tracer, s.vpls, seed=s.vpl_seed, cache=cache)
-                job.device_vpls = DeviceVPLs(job.queue, job.vpls, clamp)
+                job.device_vpls = DeviceVPLs(job.queue, job.vpls, clamp, feats.kernel)
     except BaseException:
         job.tracer.close()
         raise
@@ -229,7 +220,7 @@ def render(scene: Scene, method: str = "reference", settings: RenderSettings | N
         "vpl_seed": s.vpl_seed,
         "max_depth": scene.max_depth,
         "clamp": {"mode": clamp.mode, "value": clamp.value},
-        "features": scene_features(scene, job.vpls, clamp, job.device_vpls.flags if job.device_vpls else ()),
+        "features": job.features.stats(job.vpls),
         "triangles": scene.triangle_count,
         "time_s": elapsed,
         "stages": {k: round(v, 6) for k, v in job.stages.items()},

@@ -19,7 +19,7 @@ import pyopencl.array as cla
 
 from . import opencl
 from .cache.distributions import interleave_techniques
-from .contrib import DeviceVPLs, geometry_term_np
+from .contrib import DeviceVPLs, contrib_rgb_np, geometry_term_np, receiver_columns
 from .points import Receivers, VPLs
 from .rng import rng_words_np, uniform_from_bits
 
@@ -32,12 +32,13 @@ _WG = 64
 
 
 class DeviceReceivers:
-    """Receiver arrays on the device (uploaded once per render)."""
+    """Receiver arrays on the device (uploaded once per render); ``glossy``: the build has the
+    glossy feature (None: when the receivers carry lobes), so their lobes are uploaded too."""
 
-    def __init__(self, queue: cl.CommandQueue, rec: Receivers):
+    def __init__(self, queue: cl.CommandQueue, rec: Receivers, glossy: bool | None = None):
         self.n = len(rec)
-        cols = [cla.to_device(queue, np.ascontiguousarray(a[:, k])) for a in (rec.position, rec.normal, rec.brdf)
-                for k in range(3)]
+        self.glossy = rec.glossy is not None if glossy is None else bool(glossy)
+        cols = receiver_columns(queue, rec, self.glossy)
         pix = cla.to_device(queue, rec.pixel.astype(np.uint32) if self.n else np.zeros(1, np.uint32))
         self._keep = cols + [pix]
         self.args = [pix.data] + [c.data for c in cols]
@@ -103,6 +104,8 @@ def sample_vpls(queue, dr: DeviceReceivers, dv: DeviceVPLs, dm: DeviceMixture, i
     out_j = cla.empty(queue, (max(count * spp, 1),), np.int32)
     out_e = cla.empty(queue, (max(3 * count * spp, 1),), np.float32)
     if count and spp:
+        if dr.glossy != dv.glossy:
+            raise ValueError("receivers and VPLs were uploaded for different builds (glossy feature)")
         k = opencl.kernel(queue.context, "sample", "sample_vpls", dv.flags + dm.mix.flags)
         vargs = dv.args()
         k.set_args(np.int32(i0), np.int32(count), np.int32(spp), np.uint32(base), np.uint32(seed),
@@ -138,7 +141,7 @@ def sample_vpls_np(rec: Receivers, vpls: VPLs, mix: Mixture, pdf: np.ndarray, cd
                    i0: int, count: int, spp: int, base: int, seed: int):
     """Twin of :func:`sample_vpls` (pdf, cdf: (rows, nv) host arrays of the table); float64 arithmetic."""
     T, M = mix.techniques, mix.rec.shape[1]
-    nv = len(vpls)
+    glossy = rec.glossy is not None or vpls.glossy is not None
     idx = np.arange(i0, i0 + count)
     r = mix.rec[idx]                                    # (count, M)
     flags = np.asarray(mix.table.flags)
@@ -183,16 +186,18 @@ def sample_vpls_np(rec: Receivers, vpls: VPLs, mix: Mixture, pdf: np.ndarray, cd
             i = idx[a]
             g = geometry_term_np(rec.position[i:i + 1], rec.normal[i:i + 1], vpls.position[j:j + 1],
                                  vpls.normal[j:j + 1], vpls.omni[j:j + 1], clamp)[0, 0]
-            if g * factor > 0:
+            c_ij = contrib_rgb_np(rec.take(slice(i, i + 1)), vpls.take(slice(j, j + 1)), clamp)[0, 0]
+            # a glossy build drops draws outside both lobes (no shadow ray for them)
+            if g * factor > 0 and (not glossy or c_ij.sum() > 0):
                 out_j[a, s] = j
-                est[a, s] = g * factor * vpls.weight[j].astype(np.float64) * rec.brdf[i]
+                est[a, s] = c_ij * factor
     return out_j, est
 
 
 def mixture_np(mix: Mixture, pdf: np.ndarray, i: int):
     """Technique probabilities ``c`` (T,), mixture pdfs ``p`` (T, nv) and MIS weights ``w`` (T, nv)
     of receiver ``i``, as the kernel defines them (for tests of the estimator's structure)."""
-    T, M = mix.techniques, mix.rec.shape[1]
+    T = mix.techniques
     r = mix.rec[i]
     flags = np.asarray(mix.table.flags)
     nv = pdf.shape[1]

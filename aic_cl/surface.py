@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .points import Receivers
+from .points import Lobes, Receivers
 from .scene import Scene
 
 __all__ = ["SurfaceCache", "SurfaceHits", "surface_at", "shading_points"]
@@ -36,6 +36,11 @@ class SurfaceCache:
             else np.zeros((1, 3))
         self.twosided = np.array([m.twosided for m in scene.materials] or [False])
         self.textured = [i for i, m in enumerate(scene.materials) if m.texture is not None]
+        #: the scene has a material with a Phong lobe: hits then carry their lobes
+        self.glossy = any(m.glossy for m in scene.materials)
+        if self.glossy:
+            self.spec = np.stack([m.specular for m in scene.materials]).astype(np.float64)
+            self.exponent = np.array([m.exponent for m in scene.materials], np.float64)
 
 
 @dataclass(frozen=True, repr=False)
@@ -44,7 +49,9 @@ class SurfaceHits:
 
     position (n, 3) float64; ng, ns (n, 3) unit geometric / shading normals on the side
     the ray came from; albedo (n, 3) (zero on the back of one-sided materials);
-    emission (n, 3) radiance towards the ray origin (zero from an emitter's back).
+    emission (n, 3) radiance towards the ray origin (zero from an emitter's back);
+    spec (n, 3), exponent (n,): the Phong lobe (ks zero where albedo is), None when the
+    scene has no glossy material.
     """
 
     position: np.ndarray
@@ -52,6 +59,8 @@ class SurfaceHits:
     ns: np.ndarray
     albedo: np.ndarray
     emission: np.ndarray
+    spec: np.ndarray | None = None
+    exponent: np.ndarray | None = None
 
     def __repr__(self):
         return f"SurfaceHits(n={len(self.position)})"
@@ -84,9 +93,15 @@ def surface_at(cache: SurfaceCache, prim: np.ndarray, u: np.ndarray, v: np.ndarr
             uvs = scene.uvs[tri[sel]].astype(np.float64)
             uv = w[sel] * uvs[:, 0] + u[sel] * uvs[:, 1] + v[sel] * uvs[:, 2]
             albedo[sel] = scene.materials[mi].texture.lookup(uv)
-    albedo[~(front | cache.twosided[mat])] = 0.0
+    black = ~(front | cache.twosided[mat])
+    albedo[black] = 0.0
     emission = np.where(front[:, None], scene.tri_emission[prim], 0.0)
-    return SurfaceHits(pos, ng * sign, ns * sign, albedo, emission)
+    spec = exponent = None
+    if cache.glossy:
+        spec = cache.spec[mat].copy()
+        spec[black] = 0.0
+        exponent = cache.exponent[mat]
+    return SurfaceHits(pos, ng * sign, ns * sign, albedo, emission, spec, exponent)
 
 
 def shading_points(scene: Scene, tracer, cache: SurfaceCache | None = None):
@@ -111,14 +126,17 @@ def shading_points(scene: Scene, tracer, cache: SurfaceCache | None = None):
     emitted = np.zeros((d.shape[0], 3), np.float32)
     idx = np.flatnonzero(hits.hit)
     if idx.size == 0:
-        return Receivers(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)), emitted
+        return Receivers(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0),
+                         Lobes.zeros(0) if cache.glossy else None), emitted
     s = surface_at(cache, hits.prim[idx], hits.u[idx], hits.v[idx], d[idx])
     emitted[idx] = s.emission
+    lobes = Lobes(-d[idx], s.spec, s.exponent) if cache.glossy else None
     rec = Receivers(
         position=s.position,
         normal=s.ns,
         ray_origin=s.position + tracer.eps * s.ng,
         brdf=s.albedo / np.pi,
         pixel=idx,
+        glossy=lobes,
     )
     return rec, emitted

@@ -8,6 +8,12 @@ diffuse hit is a *bounce VPL* carrying the path's flux times the BRDF there, and
 path continues with a cosine-distributed direction about the shading normal.  After
 ``rr_depth`` bounces Russian roulette ends a path with probability 1 - min(0.95, max rho).
 
+In scenes with glossy (Phong) materials a bounce VPL also keeps its lobe (the arrival
+direction and flux x ks, see :class:`aic_cl.points.VPLs`) and the path continues by
+one-sample MIS over the lobes (:func:`sample_glossy`): throughput x f cos / pdf with pdf
+the lobe mixture, roulette on max(kd + ks).  Diffuse scenes take the diffuse code path
+and draw exactly the random numbers they always did.
+
 Depth follows Mitsuba's ``max_depth`` (the longest camera-to-light path, in segments):
 bounce VPLs of depth k light camera paths of length k + 2, so max_depth 2 gives only
 emission VPLs (direct light), 3 adds one bounce, -1 is unbounded (roulette alone).
@@ -27,11 +33,22 @@ import numpy as np
 
 from .contrib import LUMINANCE
 from .errors import SceneError
-from .points import VPLs
+from .points import Lobes, VPLs
 from .scene import Scene
 from .surface import SurfaceCache, surface_at
 
-__all__ = ["trace_vpls", "light_table"]
+__all__ = ["trace_vpls", "light_table", "sample_glossy", "glossy_pdf", "glossy_brdf", "phong_lobe", "reflect"]
+
+
+def _to_world(local: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """Directions ``local`` (n, 3) in the frame whose z axis is unit ``normal`` (n, 3), to world."""
+    # Orthonormal basis (Duff et al. 2017)
+    s = np.where(normal[:, 2] >= 0, 1.0, -1.0)
+    a = -1.0 / (s + normal[:, 2])
+    b = normal[:, 0] * normal[:, 1] * a
+    t = np.stack([1 + s * normal[:, 0] ** 2 * a, s * b, -s * normal[:, 0]], axis=1)
+    bt = np.stack([b, s + normal[:, 1] ** 2 * a, -normal[:, 1]], axis=1)
+    return local[:, :1] * t + local[:, 1:2] * bt + local[:, 2:3] * normal
 
 
 def _cosine_hemisphere(rng, normal: np.ndarray) -> np.ndarray:
@@ -40,13 +57,68 @@ def _cosine_hemisphere(rng, normal: np.ndarray) -> np.ndarray:
     u1, u2 = rng.random(n), rng.random(n)
     r, phi = np.sqrt(u1), 2 * np.pi * u2
     local = np.stack([r * np.cos(phi), r * np.sin(phi), np.sqrt(np.maximum(0.0, 1 - u1))], axis=1)
-    # Orthonormal basis (Duff et al. 2017)
-    s = np.where(normal[:, 2] >= 0, 1.0, -1.0)
-    a = -1.0 / (s + normal[:, 2])
-    b = normal[:, 0] * normal[:, 1] * a
-    t = np.stack([1 + s * normal[:, 0] ** 2 * a, s * b, -s * normal[:, 0]], axis=1)
-    bt = np.stack([b, s + normal[:, 1] ** 2 * a, -normal[:, 1]], axis=1)
-    return local[:, :1] * t + local[:, 1:2] * bt + local[:, 2:3] * normal
+    return _to_world(local, normal)
+
+
+# {{{ glossy bounces (scenes with Phong lobes only; diffuse scenes never get here)
+
+def reflect(w: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """Mirror image of unit directions ``w`` (n, 3) about unit normals ``n``: 2 (w.n) n - w."""
+    return 2.0 * np.einsum("ij,ij->i", w, n)[:, None] * n - w
+
+
+def phong_lobe(cos_alpha: np.ndarray, exponent: np.ndarray) -> np.ndarray:
+    """Normalised Phong lobe (e + 2) / (2 pi) max(0, cos alpha)^e (1/sr), float64."""
+    e = np.asarray(exponent, np.float64)
+    return (e + 2.0) / (2.0 * np.pi) * np.power(np.maximum(cos_alpha, 0.0), e)
+
+
+def _phong_directions(rng, axis: np.ndarray, exponent: np.ndarray) -> np.ndarray:
+    """Directions about unit ``axis`` with pdf (e + 1) / (2 pi) cos^e alpha (cos alpha = u^(1/(e+1)))."""
+    n = axis.shape[0]
+    u1, u2 = rng.random(n), rng.random(n)
+    ca = np.power(u1, 1.0 / (np.asarray(exponent, np.float64) + 1.0))
+    sa, phi = np.sqrt(np.maximum(0.0, 1 - ca * ca)), 2 * np.pi * u2
+    return _to_world(np.stack([sa * np.cos(phi), sa * np.sin(phi), ca], axis=1), axis)
+
+
+def glossy_pdf(d, ns, wi, kd, ks, exponent):
+    """Solid-angle pdf of :func:`sample_glossy`'s directions ``d`` (n, 3): the lobe-mixture
+    pd cos / pi + (1 - pd) (e + 1) / (2 pi) cos^e alpha, pd = Y(kd) / (Y(kd) + Y(ks))."""
+    yd, ys = kd @ LUMINANCE, ks @ LUMINANCE
+    pd = np.where(yd + ys > 0, yd / np.where(yd + ys > 0, yd + ys, 1.0), 1.0)
+    ca = np.einsum("ij,ij->i", d, reflect(wi, ns))
+    e = np.asarray(exponent, np.float64)
+    return (pd * np.maximum(np.einsum("ij,ij->i", d, ns), 0.0) / np.pi
+            + (1 - pd) * (e + 1) / (2 * np.pi) * np.power(np.maximum(ca, 0.0), e))
+
+
+def glossy_brdf(d, ns, wi, kd, ks, exponent):
+    """Diffuse + normalised Phong BRDF f(wi, d) (n, 3), float64."""
+    ca = np.einsum("ij,ij->i", d, reflect(wi, ns))
+    return kd / np.pi + ks * phong_lobe(ca, exponent)[:, None]
+
+
+def sample_glossy(rng, ns, wi, kd, ks, exponent):
+    """One-sample MIS over the two lobes: the diffuse lobe (cosine sampling about ``ns``) with
+    probability pd = Y(kd) / (Y(kd) + Y(ks)), else the Phong lobe about reflect(wi, ns).
+
+    Returns directions (n, 3) and throughput weights f cos / pdf (n, 3), with pdf the
+    mixture pdf (:func:`glossy_pdf`), so the weight does not depend on which lobe drew the
+    direction; directions below the shading surface get weight 0.
+    """
+    yd, ys = kd @ LUMINANCE, ks @ LUMINANCE
+    pd = np.where(yd + ys > 0, yd / np.where(yd + ys > 0, yd + ys, 1.0), 1.0)
+    use_d = rng.random(len(ns)) < pd
+    d = np.where(use_d[:, None], _cosine_hemisphere(rng, ns), _phong_directions(rng, reflect(wi, ns), exponent))
+    cos = np.einsum("ij,ij->i", d, ns)
+    pdf = glossy_pdf(d, ns, wi, kd, ks, exponent)
+    ok = (cos > 0) & (pdf > 0)
+    f = glossy_brdf(d, ns, wi, kd, ks, exponent)
+    thr = np.where(ok[:, None], f * (np.where(ok, cos, 0.0) / np.where(ok, pdf, 1.0))[:, None], 0.0)
+    return d, thr
+
+# }}}
 
 
 def _uniform_sphere(rng, n: int) -> np.ndarray:
@@ -94,7 +166,8 @@ def trace_vpls(scene: Scene, tracer, count: int, seed: int = 0, cache: SurfaceCa
         raise ValueError("max_depth < 2 has no VPLs (only emitters seen directly); callers skip VPLs")
 
     eps = tracer.eps
-    chunks = []  # (path_id, depth, pos, normal, target, weight, omni)
+    glossy = cache.glossy
+    chunks = []  # (path_id, depth, pos, normal, target, weight, omni[, lobe w, spec, exponent])
     n_have, paths_started, batch = 0, 0, int(count)
     while n_have < count:
         b = max(int(batch), 64)
@@ -129,7 +202,8 @@ def trace_vpls(scene: Scene, tracer, count: int, seed: int = 0, cache: SurfaceCa
             beta[ip] = 4 * np.pi * inten
             d[ip] = _uniform_sphere(rng, ip.size)
         omni = ~on_tri
-        chunks.append((pid, np.zeros(b, np.int8), pos, nrm, pos + eps * nrm, w, omni))
+        chunks.append((pid, np.zeros(b, np.int8), pos, nrm, pos + eps * nrm, w, omni)
+                      + ((nrm, np.zeros((b, 3)), np.zeros(b)) if glossy else ()))
         n_have += b
 
         # Bounces
@@ -145,22 +219,37 @@ def trace_vpls(scene: Scene, tracer, count: int, seed: int = 0, cache: SurfaceCa
                 break
             s = surface_at(cache, hits.prim[keep], hits.u[keep], hits.v[keep], d)
             lit = np.any(s.albedo > 0, axis=1)
+            if glossy:
+                lit |= np.any(s.spec > 0, axis=1)
             alive, d, beta, s_pos, s_ns, s_ng, alb = (alive[lit], d[lit], beta[lit], s.position[lit],
                                                       s.ns[lit], s.ng[lit], s.albedo[lit])
             if alive.size == 0:
                 break
             wv = beta * alb / np.pi
+            lobe = ()
+            if glossy:
+                # A glossy VPL keeps its lobe (weight beta ks, axis from the arrival direction)
+                ks, ex, wi = s.spec[lit], s.exponent[lit], -d
+                lobe = (wi, beta * ks, ex)
             chunks.append((pid[alive], np.full(alive.size, depth, np.int8), s_pos, s_ns, s_pos + eps * s_ng, wv,
-                           np.zeros(alive.size, bool)))
+                           np.zeros(alive.size, bool)) + lobe)
             n_have += alive.size
             if depth == depth_cap:
                 break
-            # Continue: cosine about the shading normal; throughput *= rho
-            d = _cosine_hemisphere(rng, s_ns)
-            above = np.einsum("ij,ij->i", d, s_ng) > 0
-            beta = beta * alb
+            if glossy:
+                # Continue: one-sample MIS over the diffuse and Phong lobes; throughput *= f cos / pdf
+                d, thr = sample_glossy(rng, s_ns, wi, alb, ks, ex)
+                above = (np.einsum("ij,ij->i", d, s_ng) > 0) & np.any(thr > 0, axis=1)
+                beta = beta * thr
+                refl = alb + ks
+            else:
+                # Continue: cosine about the shading normal; throughput *= rho
+                d = _cosine_hemisphere(rng, s_ns)
+                above = np.einsum("ij,ij->i", d, s_ng) > 0
+                beta = beta * alb
+                refl = alb
             if depth >= rr_depth:
-                q = np.minimum(0.95, alb.max(axis=1))
+                q = np.minimum(0.95, refl.max(axis=1))
                 above &= rng.random(alive.size) < q
                 beta = beta / np.where(q > 0, q, 1.0)[:, None]
             alive, d, beta = alive[above], d[above], beta[above]
@@ -172,7 +261,8 @@ def trace_vpls(scene: Scene, tracer, count: int, seed: int = 0, cache: SurfaceCa
     pid = np.concatenate([c[0] for c in chunks])
     dep = np.concatenate([c[1] for c in chunks])
     order = np.lexsort((dep, pid))[:count]
-    cols = [np.concatenate([c[i] for c in chunks])[order] for i in range(2, 7)]
+    cols = [np.concatenate([c[i] for c in chunks])[order] for i in range(2, len(chunks[0]))]
     paths = int(pid[order].max()) + 1
+    lobes = Lobes(cols[5], cols[6] / paths, cols[7]) if glossy else None
     return VPLs(position=cols[0], normal=cols[1], ray_target=cols[2], weight=cols[3] / paths,
-                omni=cols[4], depth=dep[order], paths=paths)
+                omni=cols[4], depth=dep[order], paths=paths, glossy=lobes)

@@ -8,6 +8,7 @@
 //   out[i] = f_i * sum_j vis[i * nv + j] * W_j * G(i, j)
 // with W_j the VPL's weight (flux times its BRDF, per path count) and f_i the receiver's
 // diffuse BRDF (albedo / pi).  Positions and normals are structure-of-arrays, float32.
+// With AIC_GLOSSY, W_j and f_i become the direction-dependent W'_j and F_i of geometry.h.
 #include "geometry.h"
 
 #ifdef AIC_OMNI_VPLS
@@ -24,7 +25,7 @@
     __global const float *restrict mz,                                         \
     __global const float *restrict wr, __global const float *restrict wg,      \
     __global const float *restrict wb,                                         \
-    __global const uchar *restrict vomni
+    __global const uchar *restrict vomni GLOSSY_VPL_ARGS
 
 #define POINT_ARGS                                                             \
     const int np,                                                              \
@@ -33,7 +34,7 @@
     __global const float *restrict nx, __global const float *restrict ny,      \
     __global const float *restrict nz,                                         \
     __global const float *restrict fr, __global const float *restrict fg,      \
-    __global const float *restrict fb
+    __global const float *restrict fb GLOSSY_POINT_ARGS
 
 __kernel void contrib_lum(POINT_ARGS, VPL_ARGS, __global float *restrict out)
 {
@@ -45,7 +46,20 @@ __kernel void contrib_lum(POINT_ARGS, VPL_ARGS, __global float *restrict out)
     float g = geometry_term((float3)(px[i], py[i], pz[i]), (float3)(nx[i], ny[i], nz[i]),
                            (float3)(qx[j], qy[j], qz[j]), (float3)(mx[j], my[j], mz[j]),
                            VPL_OMNI(j));
+#ifdef AIC_GLOSSY
+    // g > 0 implies r2 > FLT_MIN, so dhat is finite
+    float lum = 0.0f;
+    if (g > 0.0f) {
+        float3 d = (float3)(qx[j] - px[i], qy[j] - py[i], qz[j] - pz[i]);
+        float3 dhat = d * rsqrt(dot(d, d));
+        float3 wv = VPL_WEIGHT(j, dhat);
+        float3 fv = RECEIVER_BRDF(i, (float3)(nx[i], ny[i], nz[i]), dhat);
+        lum = luminance(wv.x * fv.x, wv.y * fv.y, wv.z * fv.z);
+    }
+    out[(size_t)i * nv + j] = g * lum;
+#else
     out[(size_t)i * nv + j] = g * luminance(wr[j] * fr[i], wg[j] * fg[i], wb[j] * fb[i]);
+#endif
 }
 
 __kernel void contrib_visible_sum(POINT_ARGS, VPL_ARGS,
@@ -60,18 +74,44 @@ __kernel void contrib_visible_sum(POINT_ARGS, VPL_ARGS,
     __global const uchar *row = vis + (size_t)i * nv;
     // Accumulate in double: a row sums up to 1e5 terms spanning many magnitudes
     double sr = 0.0, sg = 0.0, sb = 0.0;
+#ifdef AIC_GLOSSY
+    // The receiver's lobe part, summed apart: out = f_i * sum g W' + ks_i * sum g W' lobe_i
+    const float3 wo = (float3)(pwx[i], pwy[i], pwz[i]);
+    double tr = 0.0, tg = 0.0, tb = 0.0;
+#endif
     for (int j = 0; j < nv; ++j) {
         if (!row[j])
             continue;
         float g = geometry_term(p, n, (float3)(qx[j], qy[j], qz[j]),
                                 (float3)(mx[j], my[j], mz[j]), VPL_OMNI(j));
+#ifdef AIC_GLOSSY
+        if (!(g > 0.0f))
+            continue;
+        float3 d = (float3)(qx[j], qy[j], qz[j]) - p;
+        float3 dhat = d * rsqrt(dot(d, d));
+        float3 wv = VPL_WEIGHT(j, dhat);
+        float lobe = phong_lobe(wo, n, dhat, pe[i]);
+        sr += (double)(g * wv.x);
+        sg += (double)(g * wv.y);
+        sb += (double)(g * wv.z);
+        tr += (double)(g * wv.x * lobe);
+        tg += (double)(g * wv.y * lobe);
+        tb += (double)(g * wv.z * lobe);
+#else
         sr += (double)(g * wr[j]);
         sg += (double)(g * wg[j]);
         sb += (double)(g * wb[j]);
+#endif
     }
+#ifdef AIC_GLOSSY
+    out[3 * i + 0] = (float)(sr * fr[i] + tr * psr[i]);
+    out[3 * i + 1] = (float)(sg * fg[i] + tg * psg[i]);
+    out[3 * i + 2] = (float)(sb * fb[i] + tb * psb[i]);
+#else
     out[3 * i + 0] = (float)(sr * fr[i]);
     out[3 * i + 1] = (float)(sg * fg[i]);
     out[3 * i + 2] = (float)(sb * fb[i]);
+#endif
 }
 
 // Upper bound of the unoccluded geometry term over a record's region: a sphere of
@@ -79,6 +119,9 @@ __kernel void contrib_visible_sum(POINT_ARGS, VPL_ARGS,
 // (radians) of n_i.  Both cosines are bounded by widening their angle by the sphere's
 // half-angle (and the receiver's by the normal cone), the distance by dist - rad.
 //   out[i * nv + j] = Y(W_j * f_i) * Gbound(i, j)
+// With AIC_GLOSSY the factors are bounded too: the receiver's lobe by its maximum
+// (e + 2) / (2 pi) (its normal and view direction vary over the region), the VPL's lobe
+// by widening the angle between its axis and the direction to p_i by the half-angle.
 #ifndef AIC_BOUND_CONE
 #define AIC_BOUND_CONE 0.7853982f
 #endif
@@ -120,5 +163,20 @@ __kernel void contrib_bound_lum(POINT_ARGS, VPL_ARGS, __global const float *rest
 #ifdef AIC_CLAMP_GMAX
     g = fmin(g, (float)(AIC_CLAMP_GMAX));
 #endif
+#ifdef AIC_GLOSSY
+    const float inv2pi = 0.5f * M_1_PI_F;
+    float lobe_r = (pe[i] + 2.0f) * inv2pi;
+    float lobe_v = (ve[j] + 2.0f) * inv2pi;
+    if (dist > r) {
+        float3 m = (float3)(mx[j], my[j], mz[j]), wi = (float3)(vwx[j], vwy[j], vwz[j]);
+        float3 axis = 2.0f * dot(wi, m) * m - wi;
+        float c = widened_cos(-dot(axis, d) / dist, asin(r / dist));
+        lobe_v *= pow(fmax(c, 0.0f), ve[j]);
+    }
+    float3 wv = (float3)(wr[j], wg[j], wb[j]) + (float3)(vsr[j], vsg[j], vsb[j]) * lobe_v;
+    float3 fv = (float3)(fr[i], fg[i], fb[i]) + (float3)(psr[i], psg[i], psb[i]) * lobe_r;
+    out[(size_t)i * nv + j] = g * luminance(wv.x * fv.x, wv.y * fv.y, wv.z * fv.z);
+#else
     out[(size_t)i * nv + j] = g * luminance(wr[j] * fr[i], wg[j] * fg[i], wb[j] * fb[i]);
+#endif
 }

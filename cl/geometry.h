@@ -10,6 +10,7 @@
 //   AIC_CLAMP_RMIN=r_min^2 : the squared distance in the 1/r^2 factor is at least r_min^2
 //   AIC_CLAMP_GMAX=g_max   : G is at most g_max
 //   neither                : unbounded
+// Glossy points (AIC_GLOSSY, only for scenes with Phong materials): see the block at the end.
 #ifndef AIC_GEOMETRY_H
 #define AIC_GEOMETRY_H
 
@@ -44,5 +45,46 @@ inline float geometry_term(float3 p, float3 n, float3 q, float3 m, int omni)
     return (cx / r2) * (cy / r2);
 #endif
 }
+
+#ifdef AIC_GLOSSY
+// Normalised Phong lobes (docs/DESIGN.md, "Materials").  A receiver's BRDF towards a VPL
+// in unit direction dhat, and the radiant intensity per unit cosine a VPL sends towards
+// the receiver (direction -dhat), are
+//   F_i = f_i + ks_i * lobe(wo_i, n_i, dhat, e_i)      (wo_i: towards the viewer)
+//   W'_j = W_j + S_j * lobe(wi_j, m_j, -dhat, e_j)     (wi_j: towards the light's previous vertex)
+//   lobe(w, n, v, e) = (e + 2) / (2 pi) max(0, reflect(w, n) . v)^e,  reflect(w, n) = 2 (w.n) n - w
+// Diffuse points have ks = S = 0 and e = 0, so F_i = f_i and W'_j = W_j exactly (the lobe
+// is finite: at most (e + 2) / (2 pi)); a general build renders a diffuse scene as the
+// diffuse build does.
+inline float phong_lobe(float3 w, float3 n, float3 v, float e)
+{
+    float3 r = 2.0f * dot(w, n) * n - w;
+    // pow(x, 0) = 1 for every x, also pow(0, 0)
+    return (e + 2.0f) * (0.5f * M_1_PI_F) * pow(fmax(dot(r, v), 0.0f), e);
+}
+
+// Extra kernel arguments of glossy receivers (p*) and glossy VPLs (v*), structure-of-arrays
+#define GLOSSY_POINT_ARGS                                                      \
+    , __global const float *restrict pwx, __global const float *restrict pwy,  \
+    __global const float *restrict pwz,                                        \
+    __global const float *restrict psr, __global const float *restrict psg,    \
+    __global const float *restrict psb, __global const float *restrict pe
+#define GLOSSY_VPL_ARGS                                                        \
+    , __global const float *restrict vwx, __global const float *restrict vwy,  \
+    __global const float *restrict vwz,                                        \
+    __global const float *restrict vsr, __global const float *restrict vsg,    \
+    __global const float *restrict vsb, __global const float *restrict ve
+
+// F_i and W'_j for a unit direction dhat from receiver i (normal n) to VPL j
+#define RECEIVER_BRDF(i, n, dhat)                                              \
+    ((float3)(fr[i], fg[i], fb[i]) + (float3)(psr[i], psg[i], psb[i]) *        \
+     phong_lobe((float3)(pwx[i], pwy[i], pwz[i]), (n), (dhat), pe[i]))
+#define VPL_WEIGHT(j, dhat)                                                    \
+    ((float3)(wr[j], wg[j], wb[j]) + (float3)(vsr[j], vsg[j], vsb[j]) *        \
+     phong_lobe((float3)(vwx[j], vwy[j], vwz[j]), (float3)(mx[j], my[j], mz[j]), -(dhat), ve[j]))
+#else
+#define GLOSSY_POINT_ARGS
+#define GLOSSY_VPL_ARGS
+#endif
 
 #endif

@@ -42,12 +42,13 @@ __kernel void sample_vpls(
     __global const uint *restrict pixel,
     __global const float *restrict px, __global const float *restrict py, __global const float *restrict pz,
     __global const float *restrict nx, __global const float *restrict ny, __global const float *restrict nz,
-    __global const float *restrict fr, __global const float *restrict fg, __global const float *restrict fb,
+    __global const float *restrict fr, __global const float *restrict fg, __global const float *restrict fb
+    GLOSSY_POINT_ARGS,
     const int nv,
     __global const float *restrict qx, __global const float *restrict qy, __global const float *restrict qz,
     __global const float *restrict mx, __global const float *restrict my, __global const float *restrict mz,
     __global const float *restrict wr, __global const float *restrict wg, __global const float *restrict wb,
-    __global const uchar *restrict vomni,
+    __global const uchar *restrict vomni GLOSSY_VPL_ARGS,
     __global const int *restrict rec, __global const float *restrict recw,
     __global const float *restrict pdfv, __global const float *restrict cdf,
     __global const int *restrict guide, const int gsize,
@@ -146,10 +147,25 @@ __kernel void sample_vpls(
     float e = g * factor;
     if (!(e > 0.0f))
         continue;
+#ifdef AIC_GLOSSY
+    // The same contribution as contrib_lum: direction-dependent W'_j and F_i (e > 0: r2 > 0);
+    // a draw outside both lobes carries nothing and needs no shadow ray
+    float3 d = (float3)(qx[j], qy[j], qz[j]) - p_i;
+    float3 dhat = d * rsqrt(dot(d, d));
+    float3 wv = VPL_WEIGHT(j, dhat);
+    float3 fv = RECEIVER_BRDF(i, n_i, dhat);
+    if (!(wv.x * fv.x + wv.y * fv.y + wv.z * fv.z > 0.0f))
+        continue;
+    out_j[o] = j;
+    out_e[3 * o + 0] = e * wv.x * fv.x;
+    out_e[3 * o + 1] = e * wv.y * fv.y;
+    out_e[3 * o + 2] = e * wv.z * fv.z;
+#else
     out_j[o] = j;
     out_e[3 * o + 0] = e * wr[j] * fr[i];
     out_e[3 * o + 1] = e * wg[j] * fg[i];
     out_e[3 * o + 2] = e * wb[j] * fb[i];
+#endif
     }
 }
 

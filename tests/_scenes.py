@@ -84,3 +84,18 @@ def occluded_scene(res=16, max_depth=3):
     em[6:] = (8.0, 8.0, 8.0)
     cam = Camera(lookat((0.5, -2.2, 2.2), (0, 0, 0.3), (0, 0, 1)), fov_x=60.0, width=res, height=res)
     return make_scene(tris, mats, [0, 0, 0, 0, 0, 0, 1, 1], tri_emission=em, camera=cam, max_depth=max_depth)
+
+
+def glossy_scene(res=16, max_depth=3, exponent=20.0):
+    """:func:`occluded_scene` with glossy surfaces: a Phong floor (kd 0.4 + ks 0.4), a
+    metal-like wall (lobe only, ks 0.8, exponent 2x) and the diffuse blocker, so glossy
+    receivers, glossy VPLs and lobe-only VPLs (W = 0) all occur."""
+    base = occluded_scene(res=res, max_depth=max_depth)
+    mats = [Material("floor", reflectance=np.full(3, 0.4), kind="phong", specular=np.full(3, 0.4), exponent=exponent,
+                     twosided=True),
+            Material("light", reflectance=np.zeros(3)),
+            Material("grey", reflectance=np.full(3, 0.7), twosided=True),
+            Material("metal", reflectance=np.zeros(3), kind="phong", specular=(0.8, 0.7, 0.5), exponent=2 * exponent,
+                     twosided=True)]
+    return base.replace(materials=tuple(mats), tri_material=np.array([0, 0, 2, 2, 3, 3, 1, 1], np.int32),
+                        name="glossy")

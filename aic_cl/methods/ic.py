@@ -20,7 +20,6 @@ import numpy as np
 from ..cache import (TECHNIQUES, CacheRecords, alpha_max_premultiply, equal_weights, nearest_records, place_random,
                      record_radius, record_weights)
 from ..cdf import build_cdfs
-from ..contrib import LUMINANCE
 from ..sample import Mixture
 from .base import SampledMethod
 
@@ -57,7 +56,7 @@ class ImportanceCaching(SampledMethod):
         R, T, m = weights.shape
         fallback = np.zeros((1, T, m), np.float32)
         v = job.vpls
-        fallback[0, T - 1] = (v.weight.astype(np.float64) @ LUMINANCE) * np.where(v.omni, 4.0, 1.0)
+        fallback[0, T - 1] = v.power()
         w = np.concatenate([weights, fallback])
         # compare sample densities alpha_t c_t p_t, as the kernel does at the receiver
         part = alpha_max_premultiply(job.queue, w, np.asarray(s.alpha) * np.asarray(s.technique_fractions))

@@ -10,7 +10,6 @@ from __future__ import annotations
 import numpy as np
 
 from ..cdf import build_cdfs
-from ..contrib import LUMINANCE
 from ..sample import Mixture
 from .base import SampledMethod
 
@@ -29,10 +28,7 @@ class UniformMethod(SampledMethod):
     def prepare(self, job) -> Mixture:
         with job.stage("cache_distributions"):
             v = job.vpls
-            w = (v.weight.astype(np.float64) @ LUMINANCE).astype(np.float32) if self.by_power \
-                else np.ones(len(v), np.float32)
-            if self.by_power:  # omni and surface VPLs both spread their power over pi or 4 pi
-                w = w * np.where(v.omni, 4.0, 1.0).astype(np.float32)
+            w = v.power().astype(np.float32) if self.by_power else np.ones(len(v), np.float32)
             table = build_cdfs(job.queue, w.reshape(1, -1))
         n = len(job.receivers)
         return Mixture(table=table, techniques=1, rec=np.zeros((n, 1), np.int32), weight=np.ones((n, 1), np.float32),

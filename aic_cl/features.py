@@ -1,0 +1,118 @@
+"""What a scene calls for: one features dict decides the kernel builds and the stages run.
+
+    feats = scene_features(scene, clamp)   # before any work: materials, lights, depth, clamp
+    feats.kernel                           # {"clamp_rmin": "0.0108f", "glossy": False, "omni_vpls": True}
+    feats.flags                            # ("-DAIC_CLAMP_RMIN=0.0108f", "-DAIC_OMNI_VPLS")
+    feats.stats(vpls)                      # the JSON sidecar's ``features``
+
+Kernel features (``-D AIC_<NAME>`` when on, see :func:`aic_cl.opencl.flags_from_features`):
+
+=============  =====================================  ============================================
+feature        on when                                what it compiles in
+=============  =====================================  ============================================
+clamp_rmin /   the geometry-term bound (always one,   the bound of ``cl/geometry.h``
+clamp_gmax     or none for ``clamp_mode=none``)
+omni_vpls      the scene has point lights             VPLs without a cosine (``cl/geometry.h``)
+glossy         some material has a Phong lobe         lobes at receivers and VPLs (``AIC_GLOSSY``)
+=============  =====================================  ============================================
+
+Stages follow the same dict: no light tracing at ``max_depth`` 0 or 1 (``vpl_stage``), no
+lobes traced, stored or uploaded for a diffuse scene, textures looked up on the host only
+for textured materials.  Kernels that do not evaluate VPLs (CDFs, weights, random numbers)
+read no scene feature and are built without these flags.
+
+``AIC_FORCE_FEATURES`` (environment, a comma-separated list of kernel features or ``all``)
+turns kernel features on although the scene does not call for them: a *general* build, for
+tests that it renders a scene as its specialised build does and for benchmarks of what the
+specialisation saves.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+
+from . import opencl
+from .errors import SettingsError
+from .points import Clamp, VPLs
+from .scene import Scene
+
+__all__ = ["Features", "scene_features", "KERNEL_FEATURES", "FORCE_ENV"]
+
+#: kernel features a scene may call for (besides the clamp), in flag order
+KERNEL_FEATURES = ("glossy", "omni_vpls")
+#: environment variable that forces kernel features on (a general build)
+FORCE_ENV = "AIC_FORCE_FEATURES"
+
+
+def forced_features() -> tuple[str, ...]:
+    """Kernel features forced on by ``AIC_FORCE_FEATURES`` (empty when unset)."""
+    raw = os.environ.get(FORCE_ENV, "").strip()
+    if not raw:
+        return ()
+    names = [n.strip().lower() for n in raw.split(",") if n.strip()]
+    if names == ["all"]:
+        return KERNEL_FEATURES
+    bad = [n for n in names if n not in KERNEL_FEATURES]
+    if bad:
+        raise SettingsError(f"{FORCE_ENV}={raw!r}: unknown kernel feature(s) {', '.join(bad)} "
+                            f"(known: {', '.join(KERNEL_FEATURES)}, or all)")
+    return tuple(n for n in KERNEL_FEATURES if n in names)
+
+
+@dataclass(frozen=True)
+class Features:
+    """What a scene makes the renderer simulate; see the module docstring."""
+
+    materials: tuple[str, ...]
+    textures: bool
+    area_lights: bool
+    point_lights: bool
+    glossy: bool
+    vpl_stage: bool
+    clamp: Clamp
+    forced: tuple[str, ...] = ()
+    kernel: dict = field(default_factory=dict)
+
+    @property
+    def flags(self) -> tuple[str, ...]:
+        """``-D`` flags of every kernel build that evaluates VPLs."""
+        return opencl.flags_from_features(self.kernel)
+
+    def stats(self, vpls: VPLs | None = None) -> dict:
+        """The JSON sidecar's ``features``: the scene's features, the bounces its VPLs have
+        and the kernel flags used."""
+        return {
+            "materials": list(self.materials),
+            "textures": self.textures,
+            "area_lights": self.area_lights,
+            "point_lights": self.point_lights,
+            "glossy": self.glossy,
+            "bounces": int(vpls.depth.max(initial=0)) if vpls is not None and len(vpls) else 0,
+            "vpl_stage": self.vpl_stage,
+            "clamp": self.clamp.mode,
+            "kernel_flags": list(self.flags),
+            "forced": list(self.forced),
+        }
+
+
+def scene_features(scene: Scene, clamp: Clamp, force: tuple[str, ...] | None = None) -> Features:
+    """Inspect ``scene`` (materials, textures, light kinds, bounce depth) and the clamp.
+
+    ``force``: kernel features to turn on regardless (None: from ``AIC_FORCE_FEATURES``).
+    """
+    force = forced_features() if force is None else tuple(force)
+    glossy = any(m.glossy for m in scene.materials)
+    point = bool(scene.point_lights)
+    kernel = {**clamp.features, "glossy": glossy or "glossy" in force, "omni_vpls": point or "omni_vpls" in force}
+    return Features(
+        materials=tuple(sorted({"phong" if m.glossy else "diffuse" for m in scene.materials})),
+        textures=any(m.texture is not None for m in scene.materials),
+        area_lights=bool(scene.emissive_mask.any()),
+        point_lights=point,
+        glossy=glossy,
+        vpl_stage=scene.max_depth < 0 or scene.max_depth >= 2,
+        clamp=clamp,
+        forced=tuple(force),
+        kernel=kernel,
+    )
