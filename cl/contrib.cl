@@ -77,6 +77,7 @@ __kernel void contrib_visible_sum(POINT_ARGS, VPL_ARGS,
 #ifdef AIC_GLOSSY
     // The receiver's lobe part, summed apart: out = f_i * sum g W' + ks_i * sum g W' lobe_i
     const float3 wo = (float3)(pwx[i], pwy[i], pwz[i]);
+    const int lobe_i = psr[i] > 0.0f || psg[i] > 0.0f || psb[i] > 0.0f;
     double tr = 0.0, tg = 0.0, tb = 0.0;
 #endif
     for (int j = 0; j < nv; ++j) {
@@ -90,7 +91,7 @@ __kernel void contrib_visible_sum(POINT_ARGS, VPL_ARGS,
         float3 d = (float3)(qx[j], qy[j], qz[j]) - p;
         float3 dhat = d * rsqrt(dot(d, d));
         float3 wv = VPL_WEIGHT(j, dhat);
-        float lobe = phong_lobe(wo, n, dhat, pe[i]);
+        float lobe = lobe_i ? phong_lobe(wo, n, dhat, pe[i]) : 0.0f;
         sr += (double)(g * wv.x);
         sg += (double)(g * wv.y);
         sb += (double)(g * wv.z);
@@ -167,7 +168,8 @@ __kernel void contrib_bound_lum(POINT_ARGS, VPL_ARGS, __global const float *rest
     const float inv2pi = 0.5f * M_1_PI_F;
     float lobe_r = (pe[i] + 2.0f) * inv2pi;
     float lobe_v = (ve[j] + 2.0f) * inv2pi;
-    if (dist > r) {
+    const int glossy_j = vsr[j] > 0.0f || vsg[j] > 0.0f || vsb[j] > 0.0f;
+    if (glossy_j && dist > r) {
         float3 m = (float3)(mx[j], my[j], mz[j]), wi = (float3)(vwx[j], vwy[j], vwz[j]);
         float3 axis = 2.0f * dot(wi, m) * m - wi;
         float c = widened_cos(-dot(axis, d) / dist, asin(r / dist));

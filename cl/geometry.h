@@ -63,6 +63,14 @@ inline float phong_lobe(float3 w, float3 n, float3 v, float e)
     return (e + 2.0f) * (0.5f * M_1_PI_F) * pow(fmax(dot(r, v), 0.0f), e);
 }
 
+// base + spec * lobe(w, n, v, e), the lobe evaluated only where spec is not zero
+inline float3 with_lobe(float3 base, float3 spec, float3 w, float3 n, float3 v, float e)
+{
+    if (!(spec.x > 0.0f || spec.y > 0.0f || spec.z > 0.0f))
+        return base;
+    return base + spec * phong_lobe(w, n, v, e);
+}
+
 // Extra kernel arguments of glossy receivers (p*) and glossy VPLs (v*), structure-of-arrays
 #define GLOSSY_POINT_ARGS                                                      \
     , __global const float *restrict pwx, __global const float *restrict pwy,  \
@@ -77,11 +85,11 @@ inline float phong_lobe(float3 w, float3 n, float3 v, float e)
 
 // F_i and W'_j for a unit direction dhat from receiver i (normal n) to VPL j
 #define RECEIVER_BRDF(i, n, dhat)                                              \
-    ((float3)(fr[i], fg[i], fb[i]) + (float3)(psr[i], psg[i], psb[i]) *        \
-     phong_lobe((float3)(pwx[i], pwy[i], pwz[i]), (n), (dhat), pe[i]))
+    with_lobe((float3)(fr[i], fg[i], fb[i]), (float3)(psr[i], psg[i], psb[i]), \
+              (float3)(pwx[i], pwy[i], pwz[i]), (n), (dhat), pe[i])
 #define VPL_WEIGHT(j, dhat)                                                    \
-    ((float3)(wr[j], wg[j], wb[j]) + (float3)(vsr[j], vsg[j], vsb[j]) *        \
-     phong_lobe((float3)(vwx[j], vwy[j], vwz[j]), (float3)(mx[j], my[j], mz[j]), -(dhat), ve[j]))
+    with_lobe((float3)(wr[j], wg[j], wb[j]), (float3)(vsr[j], vsg[j], vsb[j]), \
+              (float3)(vwx[j], vwy[j], vwz[j]), (float3)(mx[j], my[j], mz[j]), -(dhat), ve[j])
 #else
 #define GLOSSY_POINT_ARGS
 #define GLOSSY_VPL_ARGS
