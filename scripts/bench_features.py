@@ -5,10 +5,12 @@ general build (every kernel feature on: glossy lobes, point-light VPLs), in one 
     python scripts/bench_features.py [SCENE] [--size 128] [--vpls 1024] [--cache-points 256] [--spp 8]
 
 1. Kernel times: each VPL kernel (contrib_lum, contrib_visible_sum, contrib_bound_lum,
-   sample_vpls) on the same receivers and VPLs with both builds, best of ``--repeat``
-   after a warm-up launch (compilation not counted).
+   sample_vpls) on the same receivers and VPLs with both builds, after a warm-up launch
+   (compilation not counted); the builds alternate ``--repeat`` times and the best of each
+   is kept, so a load that comes and goes on a shared machine hits both alike.
 2. Whole renders (``ic``): seconds of every stage and in total with both builds
-   (``AIC_FORCE_FEATURES=all`` for the general one), and whether the images are equal.
+   (``AIC_FORCE_FEATURES=all`` for the general one), alternating ``--repeat`` times, best
+   of each; and whether the images are equal.
 
 Prints the ratios general / specialised, measured in this one run.
 """
@@ -30,14 +32,17 @@ from aic_cl.sample import DeviceMixture, DeviceReceivers, sample_vpls
 from aic_cl.settings import RenderSettings
 
 
-def best_of(fn, repeat):
-    fn()  # warm-up: builds the program
-    times = []
+def best_of_alternating(fns: dict, repeat: int) -> dict:
+    """Best seconds of each callable, calling them in turn ``repeat`` times after a warm-up."""
+    for fn in fns.values():
+        fn()  # warm-up: builds the program
+    best = {k: float("inf") for k in fns}
     for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
+        for k, fn in fns.items():
+            t0 = time.perf_counter()
+            fn()
+            best[k] = min(best[k], time.perf_counter() - t0)
+    return best
 
 
 def kernel_times(scene, args):
@@ -53,15 +58,19 @@ def kernel_times(scene, args):
         radius = np.full(len(tile), 0.05 * scene.extent)
         mix = get_method("ic").prepare(job)
         dm = DeviceMixture(q, mix)
-        out = {}
-        for name, dv in builds.items():
-            dr = DeviceReceivers(q, rec, glossy=dv.glossy)
-            out[name] = {
-                "contrib_lum": best_of(lambda: contrib_lum(q, tile, dv), args.repeat),
-                "contrib_visible_sum": best_of(lambda: contrib_visible_sum(q, tile, dv, vis), args.repeat),
-                "contrib_bound_lum": best_of(lambda: contrib_bound_lum(q, tile, radius, dv), args.repeat),
-                "sample_vpls": best_of(lambda: sample_vpls(q, dr, dv, dm, 0, len(rec), args.spp, 0, 0), args.repeat),
-            }
+        drs = {name: DeviceReceivers(q, rec, glossy=dv.glossy) for name, dv in builds.items()}
+        kernels = {
+            "contrib_lum": lambda dv, dr: contrib_lum(q, tile, dv),
+            "contrib_visible_sum": lambda dv, dr: contrib_visible_sum(q, tile, dv, vis),
+            "contrib_bound_lum": lambda dv, dr: contrib_bound_lum(q, tile, radius, dv),
+            "sample_vpls": lambda dv, dr: sample_vpls(q, dr, dv, dm, 0, len(rec), args.spp, 0, 0),
+        }
+        out = {name: {} for name in builds}
+        for k, fn in kernels.items():
+            best = best_of_alternating({name: (lambda dv=dv, dr=drs[name]: fn(dv, dr)) for name, dv in builds.items()},
+                                       args.repeat)
+            for name in builds:
+                out[name][k] = best[name]
         return out, len(tile), len(vpls), builds
     finally:
         job.tracer.close()
@@ -70,18 +79,30 @@ def kernel_times(scene, args):
 def render_times(scene, args):
     kw = dict(method="ic", vpls=args.vpls, cache_points=args.cache_points, spp=args.spp, width=args.size,
               height=args.size)
-    out = {}
     old = os.environ.pop(FORCE_ENV, None)
+
+    def run(name):
+        if name == "general":
+            os.environ[FORCE_ENV] = "all"
+        try:
+            return aic_cl.render(scene, **kw)
+        finally:
+            os.environ.pop(FORCE_ENV, None)
+
+    runs = {"specialised": [], "general": []}
     try:
-        aic_cl.render(scene, **kw)  # warm-up: programs of both
-        out["specialised"] = aic_cl.render(scene, **kw)
-        os.environ[FORCE_ENV] = "all"
-        aic_cl.render(scene, **kw)
-        out["general"] = aic_cl.render(scene, **kw)
+        for name in runs:
+            run(name)  # warm-up: programs of both
+        for _ in range(args.repeat):
+            for name in runs:
+                runs[name].append(run(name))
     finally:
-        os.environ.pop(FORCE_ENV, None)
         if old is not None:
             os.environ[FORCE_ENV] = old
+    out = {}
+    for name, rs in runs.items():
+        stages = {k: min(r.stats["stages"].get(k, 0.0) for r in rs) for k in rs[0].stats["stages"]}
+        out[name] = (rs[0].image, stages, min(r.stats["time_s"] for r in rs))
     return out
 
 
@@ -106,15 +127,15 @@ def main(argv=None):
         a, b = kt["specialised"][k], kt["general"][k]
         print(f"  {k:22s} {a * 1e3:10.2f}ms {b * 1e3:10.2f}ms {b / a:12.2f}x")
     rt = render_times(scene, args)
-    sp, ge = rt["specialised"].stats, rt["general"].stats
-    print(f"\nrender (ic, {args.cache_points} records, {args.spp} spp): stage seconds")
+    (img_s, sp, ts), (img_g, ge, tg) = rt["specialised"], rt["general"]
+    print(f"\nrender (ic, {args.cache_points} records, {args.spp} spp): stage seconds, best of {args.repeat}")
     print(f"  {'stage':22s} {'specialised':>12s} {'general':>12s} {'general/spec':>13s}")
-    for k in sp["stages"]:
-        a, b = sp["stages"][k], ge["stages"].get(k, 0.0)
+    for k in sp:
+        a, b = sp[k], ge.get(k, 0.0)
         ratio = f"{b / a:12.2f}x" if a > 0 else f"{'-':>13s}"
         print(f"  {k:22s} {a:11.3f}s {b:11.3f}s {ratio}")
-    print(f"  {'total (time_s)':22s} {sp['time_s']:11.3f}s {ge['time_s']:11.3f}s {ge['time_s'] / sp['time_s']:12.2f}x")
-    same = np.array_equal(rt["specialised"].image, rt["general"].image)
+    print(f"  {'total (time_s)':22s} {ts:11.3f}s {tg:11.3f}s {tg / ts:12.2f}x")
+    same = np.array_equal(img_s, img_g)
     print(f"\nimages bitwise equal: {same}")
 
 
