@@ -4,7 +4,7 @@ sampler, light tracing's energy at glossy bounces, and unbiased sampled renders.
 import numpy as np
 import pyopencl as cl
 import pytest
-from pyopencl.tools import pytest_generate_tests_for_pyopencl as pytest_generate_tests  # noqa: F401
+from pyopencl.tools import pytest_generate_tests_for_pyopencl
 
 import aic_cl
 from aic_cl import contrib
@@ -14,6 +14,8 @@ from aic_cl.scene import Material
 from aic_cl.vpl import glossy_brdf, glossy_pdf, phong_lobe, sample_glossy, trace_vpls
 
 from _scenes import closed_box, glossy_scene
+
+pytest_generate_tests = pytest_generate_tests_for_pyopencl  # the ctx_factory fixture
 
 CLAMPS = [Clamp("rmin", 0.05), Clamp("gmax", 10.0), Clamp("none")]
 

@@ -20,11 +20,12 @@ def test_kernel_sources_ship_with_the_package():
     assert os.path.isfile(aic_cl.bundled_scene("cornell-box"))
 
 
-@pytest.mark.parametrize("clamp, omni", list(itertools.product(
-    [Clamp("rmin", 0.1), Clamp("gmax", 5.0), Clamp("none")], [False, True])))
-def test_every_kernel_builds(ctx_factory, clamp, omni):
+@pytest.mark.parametrize("clamp, omni, glossy", [(c, o, False) for c, o in itertools.product(
+    [Clamp("rmin", 0.1), Clamp("gmax", 5.0), Clamp("none")], [False, True])]
+    + [(Clamp("rmin", 0.1), False, True), (Clamp("none"), True, True)])
+def test_every_kernel_builds(ctx_factory, clamp, omni, glossy):
     ctx = ctx_factory()
-    flags = opencl.flags_from_features({**clamp.features, "omni_vpls": omni})
+    flags = opencl.flags_from_features({**clamp.features, "omni_vpls": omni, "glossy": glossy})
     for path in glob.glob(os.path.join(opencl.cl_dir(), "*.cl")):
         stem = os.path.splitext(os.path.basename(path))[0]
         prg = opencl.build_program(ctx, stem, flags)
