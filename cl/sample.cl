@@ -20,6 +20,9 @@
 //     (the max heuristic compares sample densities c_s p_s, as n_s p_s in Veach's form)
 //   balance (AIC_MIS_BALANCE): 1 / sum_s c_s p_s(j)
 // Both are unbiased wherever some technique can draw j.
+// The estimate's contribution is contrib_lum's (cl/contrib.cl), glossy lobes included under
+// AIC_GLOSSY (cl/geometry.h: VPL_WEIGHT, RECEIVER_BRDF); a glossy build drops draws that
+// fall outside both lobes (out_j = -1: no shadow ray).
 #include "geometry.h"
 #include "rng.h"
 #include "cdf.h"
