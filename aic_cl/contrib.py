@@ -7,6 +7,12 @@ The unoccluded contribution of VPL j at receiver i, towards the viewer, is
 with the bounded geometry term G of ``cl/geometry.h`` (bound: :class:`aic_cl.points.Clamp`).
 The full contribution is C_ij * V_ij with V from Embree shadow rays.  Spot VPLs multiply G
 by their falloff; VPLs at infinity (directional, environment) have ``G = max(0, n_i . m_j)``.
+In a glossy build (``AIC_GLOSSY``) W and f gain their Phong lobes, evaluated along the
+pair's unit direction d_ij (receiver to VPL; a VPL at infinity's normal m_j):
+
+    C_ij = (W_j + S_j lobe_j(-d_ij)) * G_ij * (f_i + ks_i lobe_i(d_ij))
+
+Emission VPLs have S_j = 0; a glossy receiver evaluates its lobe towards every kind of VPL.
 
 Launchers take numpy arrays, run on the queue the caller gives, and return numpy arrays.
 VPLs are uploaded once (:class:`DeviceVPLs`) and reused for every tile of receivers.
@@ -20,11 +26,11 @@ import pyopencl as cl
 import pyopencl.array as cla
 
 from . import opencl
-from .points import Clamp, Receivers, VPLs
+from .points import Clamp, Lobes, Receivers, VPLs
 
-__all__ = ["DeviceVPLs", "contrib_lum", "contrib_visible_sum", "contrib_bound_lum", "contrib_lum_np",
-           "contrib_visible_sum_np", "contrib_bound_lum_np", "geometry_term_np", "vpl_term_np", "spot_falloff_np",
-           "LUMINANCE"]
+__all__ = ["DeviceVPLs", "kernel_features", "lobes_for", "receiver_columns", "contrib_rgb_np", "contrib_lum",
+           "contrib_visible_sum", "contrib_bound_lum", "contrib_lum_np", "contrib_visible_sum_np",
+           "contrib_bound_lum_np", "geometry_term_np", "vpl_term_np", "vpl_dir_np", "spot_falloff_np", "LUMINANCE"]
 
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 
@@ -34,9 +40,29 @@ def _columns(queue, a):
     return [cla.to_device(queue, np.ascontiguousarray(a[:, k])) for k in range(3)]
 
 
-def _features(clamp: Clamp, omni: bool, spot: bool = False, directional: bool = False) -> tuple[str, ...]:
-    return opencl.flags_from_features({**clamp.features, "omni_vpls": bool(omni), "spot_vpls": bool(spot),
-                                       "directional_vpls": bool(directional)})
+def kernel_features(clamp: Clamp, vpls: VPLs) -> dict:
+    """The kernel features a VPL set needs by itself: the clamp, ``omni_vpls`` when some VPL is
+    a point or spot light, ``spot_vpls`` / ``directional_vpls`` for spot VPLs / VPLs at infinity,
+    ``glossy`` when it carries lobes (the driver passes the scene's instead)."""
+    return {**clamp.features, "glossy": vpls.glossy is not None, "omni_vpls": vpls.has_omni,
+            "spot_vpls": vpls.has_spot, "directional_vpls": vpls.has_directional}
+
+
+def lobes_for(pts, glossy: bool) -> Lobes | None:
+    """The lobes a kernel build needs of ``pts`` (receivers or VPLs): theirs, zeros for diffuse
+    points in a glossy build, None in a diffuse build (an error if ``pts`` has a lobe)."""
+    if glossy:
+        return pts.glossy if pts.glossy is not None else Lobes.zeros(len(pts))
+    if pts.glossy is not None and pts.glossy.spec.any():
+        raise ValueError("points with glossy lobes need a build with the 'glossy' feature")
+    return None
+
+
+def _lobe_columns(queue, lobes: Lobes | None):
+    if lobes is None:
+        return []
+    e = cla.to_device(queue, lobes.exponent if len(lobes) else np.zeros(1, np.float32))
+    return _columns(queue, lobes.w) + _columns(queue, lobes.spec) + [e]
 
 
 class DeviceVPLs:
@@ -46,26 +72,44 @@ class DeviceVPLs:
     the spot falloff only with spot VPLs (``AIC_SPOT_VPLS``), the term of VPLs at infinity
     only with directional / environment VPLs (``AIC_DIRECTIONAL_VPLS``).  The per-VPL byte
     ``vomni`` holds the kind (:data:`aic_cl.points.KIND_SURFACE` ...), ``vcone`` the spot cones.
+    ``features`` (see :func:`kernel_features`, the default) decide the build; ``glossy``
+    kernels only for scenes with glossy materials.  A feature may be on without the VPLs
+    needing it (a general build): the kernels then give the same results.
     """
 
-    def __init__(self, queue: cl.CommandQueue, vpls: VPLs, clamp: Clamp):
+    def __init__(self, queue: cl.CommandQueue, vpls: VPLs, clamp: Clamp, features: dict | None = None):
         self.queue = queue
         self.n = len(vpls)
         self.clamp = clamp
-        self.flags = _features(clamp, vpls.has_omni, vpls.has_spot, vpls.has_directional)
+        feats = dict(features) if features is not None else kernel_features(clamp, vpls)
+        for need, name, what in ((vpls.has_omni, "omni_vpls", "point- and spot-light"),
+                                 (vpls.has_spot, "spot_vpls", "spot-light"),
+                                 (vpls.has_directional, "directional_vpls", "directional and environment")):
+            if need and not feats.get(name):
+                raise ValueError(f"{what} VPLs need a build with the {name!r} feature")
+        self.features = feats
+        self.glossy = bool(feats.get("glossy"))
+        self.flags = opencl.flags_from_features(feats)
         cols = _columns(queue, vpls.position) + _columns(queue, vpls.normal) + _columns(queue, vpls.weight)
         omni = cla.to_device(queue, vpls.kind if self.n else np.zeros(1, np.uint8))
         cone = cla.to_device(queue, np.ascontiguousarray(vpls.spot, np.float32).reshape(-1) if self.n and vpls.has_spot
                              else np.zeros(4, np.float32))
-        self._args = [np.int32(self.n)] + [c.data for c in cols] + [omni.data, cone.data]
-        self._keep = cols + [omni, cone]
+        lobe_cols = _lobe_columns(queue, lobes_for(vpls, self.glossy))
+        self._args = [np.int32(self.n)] + [c.data for c in cols] + [omni.data, cone.data] + [c.data for c in lobe_cols]
+        self._keep = cols + [omni, cone] + lobe_cols
 
     def args(self):
         return self._args
 
 
-def _point_args(queue, pts: Receivers):
-    cols = _columns(queue, pts.position) + _columns(queue, pts.normal) + _columns(queue, pts.brdf)
+def receiver_columns(queue, pts: Receivers, glossy: bool):
+    """Device columns of receivers: position, normal, brdf (and lobe w, spec, exponent when ``glossy``)."""
+    return (_columns(queue, pts.position) + _columns(queue, pts.normal) + _columns(queue, pts.brdf)
+            + _lobe_columns(queue, lobes_for(pts, glossy)))
+
+
+def _point_args(queue, pts: Receivers, dv: DeviceVPLs):
+    cols = receiver_columns(queue, pts, dv.glossy)
     return cols, [np.int32(len(pts))] + [c.data for c in cols]
 
 
@@ -74,7 +118,7 @@ def contrib_lum(queue: cl.CommandQueue, pts: Receivers, dv: DeviceVPLs) -> np.nd
     n, m = len(pts), dv.n
     out = cla.empty(queue, (max(n * m, 1),), np.float32)
     if n and m:
-        keep, pargs = _point_args(queue, pts)
+        keep, pargs = _point_args(queue, pts, dv)
         k = opencl.kernel(queue.context, "contrib", "contrib_lum", dv.flags)
         k.set_args(*pargs, *dv.args(), out.data)
         opencl.launch(queue, k, (m, n))
@@ -88,7 +132,7 @@ def contrib_visible_sum(queue: cl.CommandQueue, pts: Receivers, dv: DeviceVPLs, 
         raise ValueError(f"visibility shape {vis.shape} != ({n}, {m})")
     if not (n and m):
         return np.zeros((n, 3), np.float32)
-    keep, pargs = _point_args(queue, pts)
+    keep, pargs = _point_args(queue, pts, dv)
     vis_d = cla.to_device(queue, np.ascontiguousarray(vis, dtype=np.uint8).reshape(-1))
     out = cla.empty(queue, (3 * n,), np.float32)
     k = opencl.kernel(queue.context, "contrib", "contrib_visible_sum", dv.flags)
@@ -115,7 +159,7 @@ def contrib_bound_lum(queue: cl.CommandQueue, pts: Receivers, radius: np.ndarray
     n, m = len(pts), dv.n
     out = cla.empty(queue, (max(n * m, 1),), np.float32)
     if n and m:
-        keep, pargs = _point_args(queue, pts)
+        keep, pargs = _point_args(queue, pts, dv)
         rad = cla.to_device(queue, np.ascontiguousarray(radius, np.float32))
         k = opencl.kernel(queue.context, "contrib", "contrib_bound_lum", dv.flags)
         k.set_args(*pargs, *dv.args(), rad.data, np.float32(bound_floor2(dv.clamp, radius)), out.data)
@@ -166,18 +210,52 @@ def vpl_term_np(p, n, vpls: VPLs, clamp: Clamp) -> np.ndarray:
     return g
 
 
+def vpl_dir_np(p, vpls: VPLs) -> np.ndarray:
+    """Unit directions (len(p), len(vpls), 3) float64 from receivers ``p`` towards each VPL, as
+    ``vpl_dir`` (cl/geometry.h): towards its position, or its normal for a VPL at infinity."""
+    d = vpls.position[None].astype(np.float64) - np.asarray(p, np.float64)[:, None]
+    dn = np.linalg.norm(d, axis=-1, keepdims=True)
+    dhat = d / np.where(dn > 0, dn, 1.0)
+    if vpls.has_directional:
+        dr = vpls.directional
+        dhat[:, dr] = vpls.normal[dr].astype(np.float64)[None]
+    return dhat
+
+
+def _phong_np(w, n, v, e):
+    """(e + 2) / (2 pi) max(0, reflect(w, n) . v)^e for w, n (k, 3) against v (..., k, 3)."""
+    w, n = np.asarray(w, np.float64), np.asarray(n, np.float64)
+    r = 2.0 * np.einsum("kc,kc->k", w, n)[:, None] * n - w
+    c = np.maximum(np.einsum("...kc,kc->...k", v, r), 0.0)
+    e = np.asarray(e, np.float64)
+    return (e + 2.0) / (2.0 * np.pi) * np.power(c, e)
+
+
+def contrib_rgb_np(pts: Receivers, vpls: VPLs, clamp: Clamp) -> np.ndarray:
+    """Unoccluded RGB contributions C_ij (len(pts), len(vpls), 3), float64 (the kernels' definition)."""
+    g = vpl_term_np(pts.position, pts.normal, vpls, clamp)
+    w = np.broadcast_to(vpls.weight.astype(np.float64)[None], g.shape + (3,))
+    f = np.broadcast_to(pts.brdf.astype(np.float64)[:, None], g.shape + (3,))
+    if pts.glossy is not None or vpls.glossy is not None:
+        dhat = vpl_dir_np(pts.position, vpls)
+        if vpls.glossy is not None:
+            lv = vpls.glossy
+            w = w + lv.spec.astype(np.float64)[None] * _phong_np(lv.w, vpls.normal, -dhat, lv.exponent)[..., None]
+        if pts.glossy is not None:
+            lr = pts.glossy
+            lobe = _phong_np(lr.w, pts.normal, np.swapaxes(dhat, 0, 1), lr.exponent).T  # (n, m)
+            f = f + lr.spec.astype(np.float64)[:, None] * lobe[..., None]
+    return np.where(g[..., None] > 0, g[..., None] * w * f, 0.0)
+
+
 def contrib_lum_np(pts: Receivers, vpls: VPLs, clamp: Clamp) -> np.ndarray:
     """Twin of :func:`contrib_lum`, float64."""
-    g = vpl_term_np(pts.position, pts.normal, vpls, clamp)
-    wf = np.einsum("jc,ic,c->ij", vpls.weight.astype(np.float64), pts.brdf.astype(np.float64), LUMINANCE)
-    return g * wf
+    return contrib_rgb_np(pts, vpls, clamp) @ LUMINANCE
 
 
 def contrib_visible_sum_np(pts: Receivers, vpls: VPLs, clamp: Clamp, vis: np.ndarray) -> np.ndarray:
     """Twin of :func:`contrib_visible_sum`, float64."""
-    g = vpl_term_np(pts.position, pts.normal, vpls, clamp)
-    s = (g * np.asarray(vis, np.float64)) @ vpls.weight.astype(np.float64)
-    return s * pts.brdf.astype(np.float64)
+    return np.einsum("ijc,ij->ic", contrib_rgb_np(pts, vpls, clamp), np.asarray(vis, np.float64))
 
 def _widened_cos(c, widen):
     a = np.arccos(np.clip(c, -1, 1)) - widen
@@ -208,7 +286,21 @@ def contrib_bound_lum_np(pts: Receivers, radius: np.ndarray, vpls: VPLs, clamp: 
     if vpls.has_directional:
         dr = vpls.directional
         g[:, dr] = np.maximum(_widened_cos(n @ m[dr].T, BOUND_CONE), 0.0)
-    wf = np.einsum("jc,ic,c->ij", vpls.weight.astype(np.float64), pts.brdf.astype(np.float64), LUMINANCE)
-    return g * wf
+    w = np.broadcast_to(vpls.weight.astype(np.float64)[None], g.shape + (3,))
+    f = np.broadcast_to(pts.brdf.astype(np.float64)[:, None], g.shape + (3,))
+    if vpls.glossy is not None:
+        lv = vpls.glossy
+        e = lv.exponent.astype(np.float64)
+        mv = vpls.normal.astype(np.float64)
+        axis = 2.0 * np.einsum("jc,jc->j", lv.w, mv)[:, None] * mv - lv.w
+        c = _widened_cos(-np.einsum("jc,ijc->ij", axis, d) / safe, alpha)
+        lobe = (e + 2) / (2 * np.pi) * np.where(dist > r, np.power(np.maximum(c, 0.0), e), 1.0)
+        if vpls.has_directional:
+            lobe[:, vpls.directional] = 0.0  # VPLs at infinity are emission VPLs: never glossy
+        w = w + lv.spec.astype(np.float64)[None] * lobe[..., None]
+    if pts.glossy is not None:
+        lr = pts.glossy
+        f = f + (lr.spec.astype(np.float64) * ((lr.exponent.astype(np.float64) + 2) / (2 * np.pi))[:, None])[:, None]
+    return g * ((w * f) @ LUMINANCE)
 
 # }}}

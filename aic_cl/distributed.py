@@ -120,6 +120,7 @@ class _Shared:
     receivers: object
     vpls: object
     clamp: object
+    features: dict         # the render's kernel features (aic_cl.features): the same builds as locally
     mixture: object        # sampled methods: the Mixture with a HostTable; None: the reference
     seed: int
     tile_entries: int
@@ -129,7 +130,9 @@ class _Shared:
 
 
 def _arrays_nbytes(obj) -> int:
-    return sum(int(v.nbytes) for v in vars(obj).values() if isinstance(v, np.ndarray))
+    n = sum(int(v.nbytes) for v in vars(obj).values() if isinstance(v, np.ndarray))
+    lobes = getattr(obj, "glossy", None)  # receivers' and VPLs' Phong lobes (glossy scenes)
+    return n + (_arrays_nbytes(lobes) if lobes is not None and not isinstance(lobes, bool) else 0)
 
 
 def scatter_nbytes(shared: _Shared) -> int:
@@ -169,7 +172,8 @@ def _scatter(job, mixture=None):
     shared = _Shared(token=uuid.uuid4().hex, geometry=_geometry_digest(job.scene),
                      positions=np.ascontiguousarray(job.scene.positions, np.float32),
                      triangles=np.ascontiguousarray(job.scene.triangles, np.int32), receivers=job.receivers,
-                     vpls=job.vpls, clamp=job.clamp, mixture=None if mixture is None else mixture_to_host(mixture),
+                     vpls=job.vpls, clamp=job.clamp,
+                     features=dict(job.device_vpls.features), mixture=None if mixture is None else mixture_to_host(mixture),
                      seed=job.settings.seed, tile_entries=job.settings.tile_entries)
     with job.stage("scatter"):
         t0 = time.perf_counter()
@@ -223,10 +227,10 @@ def _work(shared: _Shared):
         old.close()
     queue = opencl.get_queue(opencl.get_context())
     w = TileWork(queue=queue, tracer=tracer, receivers=shared.receivers, vpls=shared.vpls,
-                 device_vpls=DeviceVPLs(queue, shared.vpls, shared.clamp), seed=shared.seed,
+                 device_vpls=DeviceVPLs(queue, shared.vpls, shared.clamp, shared.features), seed=shared.seed,
                  tile_entries=shared.tile_entries)
     if shared.mixture is not None:
-        w.device_receivers = DeviceReceivers(queue, shared.receivers)
+        w.device_receivers = DeviceReceivers(queue, shared.receivers, glossy=w.device_vpls.glossy)
         w.device_mixture = DeviceMixture(queue, shared.mixture)
         w.rays.set_origins(shared.receivers.ray_origin)
     _WORKS[shared.token] = w

@@ -60,7 +60,8 @@ class RayBuilder:
         normal[j]`` (``normal``: (m, 3) float32 unit vectors towards the light)
     """
 
-    def __init__(self, queue, targets: np.ndarray, eps: float, directional=None, normal=None, far: float = 0.0):
+    def __init__(self, queue, targets: np.ndarray, eps: float, directional=None, normal=None, far: float = 0.0,
+                 force_directional: bool = False):
         self.queue = queue
         self.m = len(targets)
         self.eps = np.float32(eps)
@@ -68,17 +69,21 @@ class RayBuilder:
         self._origins = None
         self.flags = ()
         self._end = []
-        if directional is not None and np.any(directional):
+        if directional is not None and self.m and (np.any(directional) or force_directional):
             self.flags = ("-DAIC_DIRECTIONAL_VPLS",)
             self._keep = (cla.to_device(queue, np.ascontiguousarray(directional, np.uint8)),
                           cla.to_device(queue, _rows(normal)))
             self._end = [self._keep[0].data, self._keep[1].data, np.float32(far)]
 
     @classmethod
-    def for_vpls(cls, queue, vpls, eps: float) -> "RayBuilder":
-        """The builder towards a :class:`aic_cl.points.VPLs` set (its targets, and its VPLs at infinity)."""
-        if getattr(vpls, "has_directional", False):
-            return cls(queue, vpls.ray_target, eps, vpls.directional, vpls.normal, vpls.far)
+    def for_vpls(cls, queue, vpls, eps: float, features: dict | None = None) -> "RayBuilder":
+        """The builder towards a :class:`aic_cl.points.VPLs` set (its targets, and its VPLs at infinity).
+
+        ``features``: the render's kernel features (:mod:`aic_cl.features`); ``directional_vpls``
+        on builds the VPLs-at-infinity code even if no VPL needs it (a general build)."""
+        force = bool((features or {}).get("directional_vpls"))
+        if getattr(vpls, "has_directional", False) or force:
+            return cls(queue, vpls.ray_target, eps, vpls.directional, vpls.normal, vpls.far, force_directional=force)
         return cls(queue, vpls.ray_target, eps)
 
     def __repr__(self):

@@ -19,7 +19,7 @@ import pyopencl.array as cla
 
 from . import opencl
 from .cdf import CdfTable, MixtureTable, cdf_steps_np
-from .contrib import DeviceVPLs, vpl_term_np
+from .contrib import DeviceVPLs, contrib_rgb_np, receiver_columns, vpl_term_np
 from .points import Receivers, VPLs
 from .rng import rng_words_np, uniform_from_bits
 
@@ -32,12 +32,13 @@ _WG = 64
 
 
 class DeviceReceivers:
-    """Receiver arrays on the device (uploaded once per render)."""
+    """Receiver arrays on the device (uploaded once per render); ``glossy``: the build has the
+    glossy feature (None: when the receivers carry lobes), so their lobes are uploaded too."""
 
-    def __init__(self, queue: cl.CommandQueue, rec: Receivers):
+    def __init__(self, queue: cl.CommandQueue, rec: Receivers, glossy: bool | None = None):
         self.n = len(rec)
-        cols = [cla.to_device(queue, np.ascontiguousarray(a[:, k])) for a in (rec.position, rec.normal, rec.brdf)
-                for k in range(3)]
+        self.glossy = rec.glossy is not None if glossy is None else bool(glossy)
+        cols = receiver_columns(queue, rec, self.glossy)
         pix = cla.to_device(queue, rec.pixel.astype(np.uint32) if self.n else np.zeros(1, np.uint32))
         self._keep = cols + [pix]
         self.args = [pix.data] + [c.data for c in cols]
@@ -156,6 +157,8 @@ def sample_vpls(queue, dr: DeviceReceivers, dv: DeviceVPLs, dm: DeviceMixture, i
     out_j = cla.empty(queue, (max(count * spp, 1),), np.int32)
     out_e = cla.empty(queue, (max(3 * count * spp, 1),), np.float32)
     if count and spp:
+        if dr.glossy != dv.glossy:
+            raise ValueError("receivers and VPLs were uploaded for different builds (glossy feature)")
         k = opencl.kernel(queue.context, "sample", "sample_vpls", dv.flags + dm.mix.flags)
         vargs = dv.args()
         k.set_args(np.int32(i0), np.int32(count), np.int32(spp), np.uint32(base), np.uint32(seed),
@@ -193,6 +196,7 @@ def sample_vpls_np(rec: Receivers, vpls: VPLs, mix: Mixture, cdf: np.ndarray, cl
     their float32 steps); float64 arithmetic."""
     pdf = cdf_steps_np(cdf)
     T, M = mix.techniques, mix.rec.shape[1]
+    glossy = rec.glossy is not None or vpls.glossy is not None
     idx = np.arange(i0, i0 + count)
     r = mix.rec[idx]                                    # (count, M)
     flags = np.asarray(mix.table.flags)
@@ -236,9 +240,11 @@ def sample_vpls_np(rec: Receivers, vpls: VPLs, mix: Mixture, cdf: np.ndarray, cl
                 continue
             i = idx[a]
             g = vpl_term_np(rec.position[i:i + 1], rec.normal[i:i + 1], vpls.take(slice(j, j + 1)), clamp)[0, 0]
-            if g * factor > 0:
+            c_ij = contrib_rgb_np(rec.take(slice(i, i + 1)), vpls.take(slice(j, j + 1)), clamp)[0, 0]
+            # a glossy build drops draws outside both lobes (no shadow ray for them)
+            if g * factor > 0 and (not glossy or c_ij.sum() > 0):
                 out_j[a, s] = j
-                est[a, s] = g * factor * vpls.weight[j].astype(np.float64) * rec.brdf[i]
+                est[a, s] = c_ij * factor
     return out_j, est
 
 

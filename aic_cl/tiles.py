@@ -57,7 +57,7 @@ class TileWork:
             self.stage = lambda name: contextlib.nullcontext()
         if self.rays is None:
             from .rays import RayBuilder
-            self.rays = RayBuilder.for_vpls(self.queue, self.vpls, self.tracer.eps)
+            self.rays = RayBuilder.for_vpls(self.queue, self.vpls, self.tracer.eps, getattr(self.device_vpls, "features", None))
 
     def __repr__(self):
         return f"TileWork(receivers={len(self.receivers)}, vpls={len(self.vpls)}, seed={self.seed})"

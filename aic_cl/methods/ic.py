@@ -8,7 +8,7 @@
 * Sampling: one-sample MIS over the four techniques' mixtures (``cl/sample.cl``).
 
 Fallback: the table carries one extra record whose only row is the VPL power
-distribution; a receiver with no usable record (no records at all, or, for methods with
+distribution (:meth:`aic_cl.points.VPLs.power`); a receiver with no usable record (no records at all, or, for methods with
 distance-limited weights, none in range) mixes that one, so it still gets an unbiased
 estimate.
 """
@@ -20,7 +20,6 @@ import numpy as np
 from ..cache import (TECHNIQUES, CacheRecords, alpha_max_premultiply, equal_weights, nearest_records, place_random,
                      record_radius, record_weight_tiles)
 from ..cdf import MixtureTable, build_cdfs
-from ..contrib import LUMINANCE
 from ..sample import Mixture
 from .base import SampledMethod
 
@@ -70,7 +69,7 @@ class ImportanceCaching(SampledMethod):
         for r0, w in record_weight_tiles(job, records, fu):
             add(r0, w)
         fallback = np.zeros((1, T, m), np.float32)
-        fallback[0, T - 1] = (v.weight.astype(np.float64) @ LUMINANCE) * v.power_scale
+        fallback[0, T - 1] = v.power()
         add(R, fallback)
         return table
 
