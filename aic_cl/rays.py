@@ -9,6 +9,11 @@ so the kernels here write them straight into the arrays embreex reads:
   unoccluded contribution is positive (the reference and the cache records);
 * :meth:`RayBuilder.samples` -- one ray per drawn sample (the render passes).
 
+A VPL at infinity (directional and environment lights, ``VPLs.directional``) has no
+target point: its ray runs ``far`` along its normal from the receiver
+(:meth:`aic_cl.points.VPLs.shadow_targets`); that code is built only for scenes that have
+such VPLs (``-DAIC_DIRECTIONAL_VPLS``).
+
 A pair that needs no ray gets ``tfar = -1``, which Embree rejects before traversal, so
 batches stay dense: no compaction on the host and no scatter of the answers back.  The
 float32 arithmetic is the one of ``Tracer.visible`` (same operations, same order, no
@@ -51,14 +56,35 @@ class RayBuilder:
     queue : the OpenCL queue
     targets : (m, 3) float32 VPL ray targets (``VPLs.ray_target``)
     eps : the tracer's offset (:attr:`aic_cl.embree.Tracer.eps`)
+    directional : (m,) bool VPLs at infinity, or None; their rays end at ``origin + far *
+        normal[j]`` (``normal``: (m, 3) float32 unit vectors towards the light)
     """
 
-    def __init__(self, queue, targets: np.ndarray, eps: float):
+    def __init__(self, queue, targets: np.ndarray, eps: float, directional=None, normal=None, far: float = 0.0,
+                 force_directional: bool = False):
         self.queue = queue
         self.m = len(targets)
         self.eps = np.float32(eps)
         self._targets = cla.to_device(queue, _rows(targets))
         self._origins = None
+        self.flags = ()
+        self._end = []
+        if directional is not None and self.m and (np.any(directional) or force_directional):
+            self.flags = ("-DAIC_DIRECTIONAL_VPLS",)
+            self._keep = (cla.to_device(queue, np.ascontiguousarray(directional, np.uint8)),
+                          cla.to_device(queue, _rows(normal)))
+            self._end = [self._keep[0].data, self._keep[1].data, np.float32(far)]
+
+    @classmethod
+    def for_vpls(cls, queue, vpls, eps: float, features: dict | None = None) -> "RayBuilder":
+        """The builder towards a :class:`aic_cl.points.VPLs` set (its targets, and its VPLs at infinity).
+
+        ``features``: the render's kernel features (:mod:`aic_cl.features`); ``directional_vpls``
+        on builds the VPLs-at-infinity code even if no VPL needs it (a general build)."""
+        force = bool((features or {}).get("directional_vpls"))
+        if getattr(vpls, "has_directional", False) or force:
+            return cls(queue, vpls.ray_target, eps, vpls.directional, vpls.normal, vpls.far, force_directional=force)
+        return cls(queue, vpls.ray_target, eps)
 
     def __repr__(self):
         return f"RayBuilder(m={self.m}, eps={float(self.eps):.3g})"
@@ -82,9 +108,9 @@ class RayBuilder:
         if n and m:
             o_d = cla.to_device(self.queue, _rows(origins))
             l_d = cla.to_device(self.queue, np.ascontiguousarray(lum, np.float32).reshape(-1))
-            k = opencl.kernel(self.queue.context, "rays", "pair_rays")
+            k = opencl.kernel(self.queue.context, "rays", "pair_rays", self.flags)
             k.set_args(np.int32(n), np.int32(m), self.eps, o_d.data, self._targets.data, l_d.data,
-                       org.data, dirs.data, tfar.data)
+                       org.data, dirs.data, tfar.data, *self._end)
             opencl.launch(self.queue, k, (m, n), (_WG, 1))
         return self._get(org, dirs, tfar, n * m, wanted)
 
@@ -101,9 +127,9 @@ class RayBuilder:
         wanted = j.reshape(-1) >= 0
         if n:
             j_d = cla.to_device(self.queue, np.ascontiguousarray(j, np.int32).reshape(-1))
-            k = opencl.kernel(self.queue.context, "rays", "sample_rays")
+            k = opencl.kernel(self.queue.context, "rays", "sample_rays", self.flags)
             k.set_args(np.int32(i0), np.int32(count), np.int32(spp), self.eps, self._origins.data,
-                       self._targets.data, j_d.data, org.data, dirs.data, tfar.data)
+                       self._targets.data, j_d.data, org.data, dirs.data, tfar.data, *self._end)
             opencl.launch(self.queue, k, (n,), (_WG,))
         return self._get(org, dirs, tfar, n, wanted)
 
@@ -125,20 +151,28 @@ def _rays_np(a: np.ndarray, b: np.ndarray, eps: float, wanted: np.ndarray) -> Ra
     return RayBatch(a.copy(), d, np.where(ok, dist - e, np.float32(-1)).astype(np.float32), wanted)
 
 
-def pair_rays_np(origins, targets, lum, eps) -> RayBatch:
+def _ends_np(a, targets, jj, directional, normal, far):
+    b = np.asarray(targets, np.float32)[jj]
+    if directional is not None:
+        d = np.asarray(directional, bool)[jj]
+        b[d] = a[d] + np.float32(far) * np.asarray(normal, np.float32)[jj][d]
+    return b
+
+
+def pair_rays_np(origins, targets, lum, eps, directional=None, normal=None, far=0.0) -> RayBatch:
     """Twin of :meth:`RayBuilder.pairs`."""
     n, m = lum.shape
     a = np.repeat(np.asarray(origins, np.float32), m, axis=0)
-    b = np.tile(np.asarray(targets, np.float32), (n, 1))
+    b = _ends_np(a, targets, np.tile(np.arange(m), n), directional, normal, far)
     return _rays_np(a, b, eps, np.asarray(lum).reshape(-1) > 0)
 
 
-def sample_rays_np(origins, targets, i0, j, eps) -> RayBatch:
+def sample_rays_np(origins, targets, i0, j, eps, directional=None, normal=None, far=0.0) -> RayBatch:
     """Twin of :meth:`RayBuilder.samples`."""
     count, spp = j.shape
     jj = np.asarray(j).reshape(-1)
     a = np.repeat(np.asarray(origins, np.float32)[i0:i0 + count], spp, axis=0)
-    b = np.asarray(targets, np.float32)[np.maximum(jj, 0)]
+    b = _ends_np(a, targets, np.maximum(jj, 0), directional, normal, far)
     return _rays_np(a, b, eps, jj >= 0)
 
 # }}}

@@ -19,11 +19,11 @@ import pyopencl.array as cla
 
 from . import opencl
 from .cdf import CdfTable, MixtureTable, cdf_steps_np
-from .contrib import DeviceVPLs, geometry_term_np
+from .contrib import DeviceVPLs, contrib_rgb_np, receiver_columns, vpl_term_np
 from .points import Receivers, VPLs
 from .rng import rng_words_np, uniform_from_bits
 
-__all__ = ["Mixture", "DeviceReceivers", "DeviceMixture", "sample_vpls", "accumulate", "sample_vpls_np",
+__all__ = ["Mixture", "HostTable", "mixture_to_host", "DeviceReceivers", "DeviceMixture", "sample_vpls", "accumulate", "sample_vpls_np",
            "accumulate_np", "mixture_np", "cdf_search_np"]
 
 
@@ -32,12 +32,13 @@ _WG = 64
 
 
 class DeviceReceivers:
-    """Receiver arrays on the device (uploaded once per render)."""
+    """Receiver arrays on the device (uploaded once per render); ``glossy``: the build has the
+    glossy feature (None: when the receivers carry lobes), so their lobes are uploaded too."""
 
-    def __init__(self, queue: cl.CommandQueue, rec: Receivers):
+    def __init__(self, queue: cl.CommandQueue, rec: Receivers, glossy: bool | None = None):
         self.n = len(rec)
-        cols = [cla.to_device(queue, np.ascontiguousarray(a[:, k])) for a in (rec.position, rec.normal, rec.brdf)
-                for k in range(3)]
+        self.glossy = rec.glossy is not None if glossy is None else bool(glossy)
+        cols = receiver_columns(queue, rec, self.glossy)
         pix = cla.to_device(queue, rec.pixel.astype(np.uint32) if self.n else np.zeros(1, np.uint32))
         self._keep = cols + [pix]
         self.args = [pix.data] + [c.data for c in cols]
@@ -76,15 +77,66 @@ class Mixture:
             ("-DAIC_MIS_BALANCE",) if self.balance else ())
 
 
+@dataclass(frozen=True, repr=False)
+class HostTable:
+    """What the sampling kernel reads of a :class:`aic_cl.cdf.MixtureTable`, as host arrays: a
+    table that can travel to another process (:func:`mixture_to_host`).
+
+    cdf : (records * n * T,) float32, interleaved;  guide : (records * T, guide_size) int32;
+    flags : (records * T,) uint8;  mass : (records * T,) float64
+    """
+
+    cdf: np.ndarray
+    guide: np.ndarray
+    flags: np.ndarray
+    mass: np.ndarray
+    records: int
+    techniques: int
+    n: int
+
+    def __repr__(self):
+        return f"HostTable(records={self.records}, T={self.techniques}, n={self.n}, {self.nbytes} bytes)"
+
+    @property
+    def rows(self) -> int:
+        return self.records * self.techniques
+
+    @property
+    def nbytes(self) -> int:
+        return int(self.cdf.nbytes + self.guide.nbytes + self.flags.nbytes + self.mass.nbytes)
+
+    def to_device(self, queue) -> MixtureTable:
+        return MixtureTable.from_host(queue, self.cdf, self.guide, self.flags, self.mass, self.records,
+                                      self.techniques, self.n)
+
+
+def mixture_to_host(mix: Mixture) -> Mixture:
+    """The same mixture with its table as a :class:`HostTable` (picklable, for other processes)."""
+    t = mix.table
+    if isinstance(t, CdfTable):
+        t = MixtureTable.from_rows(t.cdf.queue, t, mix.techniques)
+    if not isinstance(t, HostTable):
+        cdf = np.concatenate([b.get() for b in t.banks])[: t.records * t.n * t.techniques]
+        t = HostTable(cdf, t.guide.get()[: t.rows], np.asarray(t.flags, np.uint8).copy(), np.asarray(t.mass).copy(),
+                      t.records, t.techniques, t.n)
+    return Mixture(table=t, techniques=mix.techniques, rec=np.ascontiguousarray(mix.rec, np.int32),
+                   weight=np.ascontiguousarray(mix.weight, np.float32), fractions=np.asarray(mix.fractions, np.float32),
+                   alpha=np.asarray(mix.alpha, np.float32), balance=mix.balance)
+
+
 class DeviceMixture:
-    """A :class:`Mixture`'s per-receiver arrays on the device."""
+    """A :class:`Mixture`'s per-receiver arrays on the device, and its table as a
+    :class:`aic_cl.cdf.MixtureTable` (uploaded when it is a :class:`HostTable`, interleaved
+    when it is a row-major :class:`aic_cl.cdf.CdfTable`)."""
 
     def __init__(self, queue, mix: Mixture):
         self.mix = mix
         self.rec = cla.to_device(queue, np.ascontiguousarray(mix.rec, np.int32).reshape(-1))
         self.w = cla.to_device(queue, np.ascontiguousarray(mix.weight, np.float32).reshape(-1))
         table = mix.table
-        if isinstance(table, CdfTable):
+        if isinstance(table, HostTable):
+            table = table.to_device(queue)
+        elif isinstance(table, CdfTable):
             table = MixtureTable.from_rows(queue, table, mix.techniques)
         self.table = table
         self.row_flags = cla.to_device(queue, np.ascontiguousarray(table.flags, np.uint8))
@@ -105,6 +157,8 @@ def sample_vpls(queue, dr: DeviceReceivers, dv: DeviceVPLs, dm: DeviceMixture, i
     out_j = cla.empty(queue, (max(count * spp, 1),), np.int32)
     out_e = cla.empty(queue, (max(3 * count * spp, 1),), np.float32)
     if count and spp:
+        if dr.glossy != dv.glossy:
+            raise ValueError("receivers and VPLs were uploaded for different builds (glossy feature)")
         k = opencl.kernel(queue.context, "sample", "sample_vpls", dv.flags + dm.mix.flags)
         vargs = dv.args()
         k.set_args(np.int32(i0), np.int32(count), np.int32(spp), np.uint32(base), np.uint32(seed),
@@ -142,7 +196,7 @@ def sample_vpls_np(rec: Receivers, vpls: VPLs, mix: Mixture, cdf: np.ndarray, cl
     their float32 steps); float64 arithmetic."""
     pdf = cdf_steps_np(cdf)
     T, M = mix.techniques, mix.rec.shape[1]
-    nv = len(vpls)
+    glossy = rec.glossy is not None or vpls.glossy is not None
     idx = np.arange(i0, i0 + count)
     r = mix.rec[idx]                                    # (count, M)
     flags = np.asarray(mix.table.flags)
@@ -185,18 +239,19 @@ def sample_vpls_np(rec: Receivers, vpls: VPLs, mix: Mixture, cdf: np.ndarray, cl
             if factor == 0:
                 continue
             i = idx[a]
-            g = geometry_term_np(rec.position[i:i + 1], rec.normal[i:i + 1], vpls.position[j:j + 1],
-                                 vpls.normal[j:j + 1], vpls.omni[j:j + 1], clamp)[0, 0]
-            if g * factor > 0:
+            g = vpl_term_np(rec.position[i:i + 1], rec.normal[i:i + 1], vpls.take(slice(j, j + 1)), clamp)[0, 0]
+            c_ij = contrib_rgb_np(rec.take(slice(i, i + 1)), vpls.take(slice(j, j + 1)), clamp)[0, 0]
+            # a glossy build drops draws outside both lobes (no shadow ray for them)
+            if g * factor > 0 and (not glossy or c_ij.sum() > 0):
                 out_j[a, s] = j
-                est[a, s] = g * factor * vpls.weight[j].astype(np.float64) * rec.brdf[i]
+                est[a, s] = c_ij * factor
     return out_j, est
 
 
 def mixture_np(mix: Mixture, pdf: np.ndarray, i: int):
     """Technique probabilities ``c`` (T,), mixture pdfs ``p`` (T, nv) and MIS weights ``w`` (T, nv)
     of receiver ``i``, as the kernel defines them (for tests of the estimator's structure)."""
-    T, M = mix.techniques, mix.rec.shape[1]
+    T = mix.techniques
     r = mix.rec[i]
     flags = np.asarray(mix.table.flags)
     nv = pdf.shape[1]

@@ -1,12 +1,25 @@
 """Virtual point lights by light tracing (Keller's instant radiosity, as in Dachsbacher et al. 2014).
 
 A light path starts on a light chosen with probability proportional to its power (area
-lights: Y(L_e) * area * pi; point lights: 4 pi Y(I)), at a uniformly chosen point of it.
-That point is an *emission VPL* (it carries direct light).  The path then leaves in a
-cosine-distributed direction (area lights) or a uniform one (point lights); every
+lights: Y(L_e) * area * pi; point lights: 4 pi Y(I); spot lights: Y(I) times the solid
+angle of their profile; directional lights: Y(E) pi R^2; the environment: pi R^2 times the
+integral of Y(L) over the sphere, R the radius of the scene's bounding sphere), at a
+uniformly chosen point of it.  That point is an *emission VPL* (it carries direct light).
+Lights at infinity give *directional* emission VPLs (no position: the direction towards
+the light, weight E / pmf or L(w) / (pdf(w) pmf) with w drawn by the map's luminance,
+:mod:`aic_cl.envmap`); their paths start on the disc of radius R perpendicular to the
+direction that covers the bounding sphere (pdf 1 / (pi R^2)).  The path then leaves in a
+cosine-distributed direction (area lights), a uniform one (point lights), one uniform in
+the cutoff cone (spot lights) or the light's direction (lights at infinity); every
 diffuse hit is a *bounce VPL* carrying the path's flux times the BRDF there, and the
 path continues with a cosine-distributed direction about the shading normal.  After
 ``rr_depth`` bounces Russian roulette ends a path with probability 1 - min(0.95, max rho).
+
+In scenes with glossy (Phong) materials a bounce VPL also keeps its lobe (the arrival
+direction and flux x ks, see :class:`aic_cl.points.VPLs`) and the path continues by
+one-sample MIS over the lobes (:func:`sample_glossy`): throughput x f cos / pdf with pdf
+the lobe mixture, roulette on max(kd + ks).  Diffuse scenes take the diffuse code path
+and draw exactly the random numbers they always did.
 
 Depth follows Mitsuba's ``max_depth`` (the longest camera-to-light path, in segments):
 bounce VPLs of depth k light camera paths of length k + 2, so max_depth 2 gives only
@@ -25,21 +38,19 @@ from __future__ import annotations
 
 import numpy as np
 
-from .contrib import LUMINANCE
+from .contrib import LUMINANCE, spot_falloff_np
+from .envmap import EnvSampler
 from .errors import SceneError
-from .points import VPLs
+from .points import Lobes, VPLs
 from .scene import Scene
 from .surface import SurfaceCache, surface_at
 
-__all__ = ["trace_vpls", "light_table"]
+__all__ = ["trace_vpls", "light_table", "light_powers", "sample_glossy", "glossy_pdf", "glossy_brdf", "phong_lobe",
+           "reflect"]
 
 
-def _cosine_hemisphere(rng, normal: np.ndarray) -> np.ndarray:
-    """Cosine-distributed unit directions about unit ``normal`` (n, 3)."""
-    n = normal.shape[0]
-    u1, u2 = rng.random(n), rng.random(n)
-    r, phi = np.sqrt(u1), 2 * np.pi * u2
-    local = np.stack([r * np.cos(phi), r * np.sin(phi), np.sqrt(np.maximum(0.0, 1 - u1))], axis=1)
+def _to_world(local: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """Directions ``local`` (n, 3) in the frame whose z axis is unit ``normal`` (n, 3), to world."""
     # Orthonormal basis (Duff et al. 2017)
     s = np.where(normal[:, 2] >= 0, 1.0, -1.0)
     a = -1.0 / (s + normal[:, 2])
@@ -49,6 +60,76 @@ def _cosine_hemisphere(rng, normal: np.ndarray) -> np.ndarray:
     return local[:, :1] * t + local[:, 1:2] * bt + local[:, 2:3] * normal
 
 
+def _cosine_hemisphere(rng, normal: np.ndarray) -> np.ndarray:
+    """Cosine-distributed unit directions about unit ``normal`` (n, 3)."""
+    n = normal.shape[0]
+    u1, u2 = rng.random(n), rng.random(n)
+    r, phi = np.sqrt(u1), 2 * np.pi * u2
+    local = np.stack([r * np.cos(phi), r * np.sin(phi), np.sqrt(np.maximum(0.0, 1 - u1))], axis=1)
+    return _to_world(local, normal)
+
+
+# {{{ glossy bounces (scenes with Phong lobes only; diffuse scenes never get here)
+
+def reflect(w: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """Mirror image of unit directions ``w`` (n, 3) about unit normals ``n``: 2 (w.n) n - w."""
+    return 2.0 * np.einsum("ij,ij->i", w, n)[:, None] * n - w
+
+
+def phong_lobe(cos_alpha: np.ndarray, exponent: np.ndarray) -> np.ndarray:
+    """Normalised Phong lobe (e + 2) / (2 pi) max(0, cos alpha)^e (1/sr), float64."""
+    e = np.asarray(exponent, np.float64)
+    return (e + 2.0) / (2.0 * np.pi) * np.power(np.maximum(cos_alpha, 0.0), e)
+
+
+def _phong_directions(rng, axis: np.ndarray, exponent: np.ndarray) -> np.ndarray:
+    """Directions about unit ``axis`` with pdf (e + 1) / (2 pi) cos^e alpha (cos alpha = u^(1/(e+1)))."""
+    n = axis.shape[0]
+    u1, u2 = rng.random(n), rng.random(n)
+    ca = np.power(u1, 1.0 / (np.asarray(exponent, np.float64) + 1.0))
+    sa, phi = np.sqrt(np.maximum(0.0, 1 - ca * ca)), 2 * np.pi * u2
+    return _to_world(np.stack([sa * np.cos(phi), sa * np.sin(phi), ca], axis=1), axis)
+
+
+def glossy_pdf(d, ns, wi, kd, ks, exponent):
+    """Solid-angle pdf of :func:`sample_glossy`'s directions ``d`` (n, 3): the lobe-mixture
+    pd cos / pi + (1 - pd) (e + 1) / (2 pi) cos^e alpha, pd = Y(kd) / (Y(kd) + Y(ks))."""
+    yd, ys = kd @ LUMINANCE, ks @ LUMINANCE
+    pd = np.where(yd + ys > 0, yd / np.where(yd + ys > 0, yd + ys, 1.0), 1.0)
+    ca = np.einsum("ij,ij->i", d, reflect(wi, ns))
+    e = np.asarray(exponent, np.float64)
+    return (pd * np.maximum(np.einsum("ij,ij->i", d, ns), 0.0) / np.pi
+            + (1 - pd) * (e + 1) / (2 * np.pi) * np.power(np.maximum(ca, 0.0), e))
+
+
+def glossy_brdf(d, ns, wi, kd, ks, exponent):
+    """Diffuse + normalised Phong BRDF f(wi, d) (n, 3), float64."""
+    ca = np.einsum("ij,ij->i", d, reflect(wi, ns))
+    return kd / np.pi + ks * phong_lobe(ca, exponent)[:, None]
+
+
+def sample_glossy(rng, ns, wi, kd, ks, exponent):
+    """One-sample MIS over the two lobes: the diffuse lobe (cosine sampling about ``ns``) with
+    probability pd = Y(kd) / (Y(kd) + Y(ks)), else the Phong lobe about reflect(wi, ns).
+
+    Returns directions (n, 3) and throughput weights f cos / pdf (n, 3), with pdf the
+    mixture pdf (:func:`glossy_pdf`), so the weight does not depend on which lobe drew the
+    direction; directions below the shading surface get weight 0.
+    """
+    yd, ys = kd @ LUMINANCE, ks @ LUMINANCE
+    pd = np.where(yd + ys > 0, yd / np.where(yd + ys > 0, yd + ys, 1.0), 1.0)
+    use_d = rng.random(len(ns)) < pd
+    d = np.where(use_d[:, None], _cosine_hemisphere(rng, ns), _phong_directions(rng, reflect(wi, ns), exponent))
+    cos = np.einsum("ij,ij->i", d, ns)
+    pdf = glossy_pdf(d, ns, wi, kd, ks, exponent)
+    ok = (cos > 0) & (pdf > 0)
+    f = glossy_brdf(d, ns, wi, kd, ks, exponent)
+    thr = np.where(ok[:, None], f * (np.where(ok, cos, 0.0) / np.where(ok, pdf, 1.0))[:, None], 0.0)
+    return d, thr
+
+# }}}
+
+
 def _uniform_sphere(rng, n: int) -> np.ndarray:
     z = 1 - 2 * rng.random(n)
     r = np.sqrt(np.maximum(0.0, 1 - z * z))
@@ -56,16 +137,60 @@ def _uniform_sphere(rng, n: int) -> np.ndarray:
     return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
 
 
-def light_table(scene: Scene, cache: SurfaceCache):
+def _disc_points(rng, center, axis, radius):
+    """Uniform points (n, 3) on discs of ``radius`` about ``center`` (n, 3) perpendicular to unit ``axis`` (n, 3)."""
+    n = axis.shape[0]
+    r, phi = radius * np.sqrt(rng.random(n)), 2 * np.pi * rng.random(n)
+    s = np.where(axis[:, 2] >= 0, 1.0, -1.0)
+    a = -1.0 / (s + axis[:, 2])
+    b = axis[:, 0] * axis[:, 1] * a
+    t = np.stack([1 + s * axis[:, 0] ** 2 * a, s * b, -s * axis[:, 0]], axis=1)
+    bt = np.stack([b, s + axis[:, 1] ** 2 * a, -axis[:, 1]], axis=1)
+    return center + (r * np.cos(phi))[:, None] * t + (r * np.sin(phi))[:, None] * bt
+
+
+def _cone_directions(rng, axis, cos_max):
+    """Uniform directions (n, 3) in the cones of half-angle acos(cos_max) (n,) about unit ``axis`` (n, 3)."""
+    n = axis.shape[0]
+    z = 1 - rng.random(n) * (1 - cos_max)
+    r, phi = np.sqrt(np.maximum(0.0, 1 - z * z)), 2 * np.pi * rng.random(n)
+    s = np.where(axis[:, 2] >= 0, 1.0, -1.0)
+    a = -1.0 / (s + axis[:, 2])
+    b = axis[:, 0] * axis[:, 1] * a
+    t = np.stack([1 + s * axis[:, 0] ** 2 * a, s * b, -s * axis[:, 0]], axis=1)
+    bt = np.stack([b, s + axis[:, 1] ** 2 * a, -axis[:, 1]], axis=1)
+    return (r * np.cos(phi))[:, None] * t + (r * np.sin(phi))[:, None] * bt + z[:, None] * axis
+
+
+def light_powers(scene: Scene, cache: SurfaceCache, env_sampler=None) -> dict:
+    """Luminance power of each emitter group, the light table's order: ``{"triangles": (tri_ids,
+    power), "point", "spot", "directional", "environment"}`` (arrays of powers; see the module docstring)."""
+    tri_ids = np.flatnonzero(scene.emissive_mask & (cache.area > 0))
+    _, radius = scene.bounding_sphere
+    disc = np.pi * radius ** 2
+    env = []
+    if scene.environment is not None:
+        env = [disc * (env_sampler or EnvSampler(scene.environment)).power_integral]
+    return {
+        "triangles": (tri_ids, (scene.tri_emission[tri_ids] @ LUMINANCE) * cache.area[tri_ids] * np.pi),
+        "point": np.array([4 * np.pi * float(pl.intensity @ LUMINANCE) for pl in scene.point_lights]),
+        "spot": np.array([sl.solid_angle * float(sl.intensity @ LUMINANCE) for sl in scene.spot_lights]),
+        "directional": np.array([disc * float(dl.irradiance @ LUMINANCE) for dl in scene.directional_lights]),
+        "environment": np.array(env, np.float64),
+    }
+
+
+def light_table(scene: Scene, cache: SurfaceCache, env_sampler=None):
     """Emitters and their selection probabilities.
 
     Returns ``(tri_ids, point_ids, pmf)``: pmf over the concatenation of emissive
-    triangles and point lights, proportional to power.
+    triangles, point lights, spot lights, directional lights and the environment (one
+    entry when there is one), proportional to power.
     """
-    tri_ids = np.flatnonzero(scene.emissive_mask & (cache.area > 0))
-    tri_power = (scene.tri_emission[tri_ids] @ LUMINANCE) * cache.area[tri_ids] * np.pi
-    pl_power = np.array([4 * np.pi * float(pl.intensity @ LUMINANCE) for pl in scene.point_lights])
-    power = np.concatenate([tri_power, pl_power]).astype(np.float64)
+    pw = light_powers(scene, cache, env_sampler)
+    tri_ids, tri_power = pw["triangles"]
+    power = np.concatenate([tri_power, pw["point"], pw["spot"], pw["directional"], pw["environment"]])
+    power = power.astype(np.float64)
     total = power.sum()
     if not (total > 0) or not np.isfinite(total):
         raise SceneError(f"{scene.path or scene.name}: the scene's lights emit no power (no emitter with positive area and radiance)")
@@ -85,30 +210,37 @@ def trace_vpls(scene: Scene, tracer, count: int, seed: int = 0, cache: SurfaceCa
     """
     cache = cache or SurfaceCache(scene)
     rng = np.random.Generator(np.random.Philox(key=int(seed)))
-    tri_ids, _, pmf = light_table(scene, cache)
+    env = EnvSampler(scene.environment) if scene.environment is not None else None
+    tri_ids, _, pmf = light_table(scene, cache, env)
     cdf = np.cumsum(pmf)
     cdf[-1] = 1.0
-    n_tri = len(tri_ids)
+    n_tri, n_pt, n_sp, n_dl = len(tri_ids), len(scene.point_lights), len(scene.spot_lights), len(scene.directional_lights)
+    first = np.cumsum([0, n_tri, n_pt, n_sp, n_dl])  # first table entry of each group
+    center, radius = scene.bounding_sphere
     depth_cap = max_bounces if scene.max_depth < 0 else min(max_bounces, scene.max_depth - 2)
     if scene.max_depth >= 0 and scene.max_depth < 2:
         raise ValueError("max_depth < 2 has no VPLs (only emitters seen directly); callers skip VPLs")
 
     eps = tracer.eps
-    chunks = []  # (path_id, depth, pos, normal, target, weight, omni)
+    glossy = cache.glossy
+    chunks = []  # (path_id, depth, pos, normal, target, weight, omni, spot, directional[, lobe w, spec, exponent])
     n_have, paths_started, batch = 0, 0, int(count)
     while n_have < count:
         b = max(int(batch), 64)
         pid = paths_started + np.arange(b)
         paths_started += b
         k = np.minimum(np.searchsorted(cdf, rng.random(b), side="right"), len(pmf) - 1)
-        on_tri = k < n_tri
+        group = np.searchsorted(first[1:], k, side="right")  # 0 tri, 1 point, 2 spot, 3 directional, 4 env
         pos = np.empty((b, 3))
         nrm = np.zeros((b, 3))
+        target = np.empty((b, 3))
         w = np.empty((b, 3))
         beta = np.empty((b, 3))
         d = np.empty((b, 3))
+        origin = np.empty((b, 3))
+        spot = np.zeros((b, 4))
         # Emission VPLs on area lights: uniform point on the triangle, pdf = pmf / area
-        it = np.flatnonzero(on_tri)
+        it = np.flatnonzero(group == 0)
         if it.size:
             t = tri_ids[k[it]]
             r1, r2 = np.sqrt(rng.random(it.size)), rng.random(it.size)
@@ -118,23 +250,63 @@ def trace_vpls(scene: Scene, tracer, count: int, seed: int = 0, cache: SurfaceCa
             w[it] = le_over_pdf
             beta[it] = np.pi * le_over_pdf
             d[it] = _cosine_hemisphere(rng, nrm[it])
+            target[it] = origin[it] = pos[it] + eps * nrm[it]
         # Emission VPLs at point lights: omnidirectional
-        ip = np.flatnonzero(~on_tri)
+        ip = np.flatnonzero(group == 1)
         if ip.size:
             lights = scene.point_lights
-            li = k[ip] - n_tri
+            li = k[ip] - first[1]
             pos[ip] = np.stack([lights[i].position for i in li])
             inten = np.stack([lights[i].intensity for i in li]) / pmf[k[ip]][:, None]
             w[ip] = inten
             beta[ip] = 4 * np.pi * inten
             d[ip] = _uniform_sphere(rng, ip.size)
-        omni = ~on_tri
-        chunks.append((pid, np.zeros(b, np.int8), pos, nrm, pos + eps * nrm, w, omni))
+            target[ip] = origin[ip] = pos[ip]
+        # Spot lights: the VPL carries I / pmf (its falloff is evaluated per receiver); paths
+        # leave uniformly in the cutoff cone, pdf 1 / (2 pi (1 - cos cutoff)), times the falloff
+        isp = np.flatnonzero(group == 2)
+        if isp.size:
+            lights = [scene.spot_lights[i] for i in k[isp] - first[2]]
+            pos[isp] = np.stack([sl.position for sl in lights])
+            nrm[isp] = np.stack([sl.axis for sl in lights])
+            cut = np.array([sl.cutoff for sl in lights])
+            bw = np.array([sl.beam for sl in lights])
+            width = cut - bw
+            spot[isp] = np.stack([np.cos(cut), np.cos(bw), cut, np.where(width > 0, 1 / np.where(width > 0, width, 1), 0)],
+                                 axis=1)
+            inten = np.stack([sl.intensity for sl in lights]) / pmf[k[isp]][:, None]
+            w[isp] = inten
+            d[isp] = _cone_directions(rng, nrm[isp], np.cos(cut))
+            fall = spot_falloff_np(np.einsum("ij,ij->i", d[isp], nrm[isp])[None], spot[isp])[0]
+            beta[isp] = inten * (2 * np.pi * (1 - np.cos(cut)) * fall)[:, None]
+            target[isp] = origin[isp] = pos[isp]
+        # Lights at infinity: the VPL's normal points towards the light; paths start on the disc of
+        # the bounding sphere's radius perpendicular to their direction, pdf 1 / (pi R^2)
+        idl = np.flatnonzero(group == 3)
+        if idl.size:
+            lights = [scene.directional_lights[i] for i in k[idl] - first[3]]
+            nrm[idl] = -np.stack([dl.direction for dl in lights])
+            w[idl] = np.stack([dl.irradiance for dl in lights]) / pmf[k[idl]][:, None]
+            beta[idl] = w[idl] * (np.pi * radius ** 2)
+        ie = np.flatnonzero(group == 4)
+        if ie.size:
+            wdir, pdf = env.sample(rng.random((ie.size, 3)))
+            nrm[ie] = wdir
+            w[ie] = scene.environment.eval(wdir) / (pdf * pmf[k[ie]])[:, None]
+            beta[ie] = w[ie] * (np.pi * radius ** 2)
+        inf = np.flatnonzero(group >= 3)
+        if inf.size:
+            pos[inf] = target[inf] = center + radius * nrm[inf]
+            d[inf] = -nrm[inf]
+            origin[inf] = _disc_points(rng, center + radius * nrm[inf], nrm[inf], radius)
+        omni = (group == 1) | (group == 2)
+        # emission VPLs are never glossy (zero lobes)
+        chunks.append((pid, np.zeros(b, np.int8), pos, nrm, target, w, omni, spot, group >= 3)
+                      + ((nrm, np.zeros((b, 3)), np.zeros(b)) if glossy else ()))
         n_have += b
 
         # Bounces
         alive = np.arange(b)
-        origin = pos + eps * nrm
         for depth in range(1, depth_cap + 1):
             if alive.size == 0:
                 break
@@ -145,22 +317,37 @@ def trace_vpls(scene: Scene, tracer, count: int, seed: int = 0, cache: SurfaceCa
                 break
             s = surface_at(cache, hits.prim[keep], hits.u[keep], hits.v[keep], d)
             lit = np.any(s.albedo > 0, axis=1)
+            if glossy:
+                lit |= np.any(s.spec > 0, axis=1)
             alive, d, beta, s_pos, s_ns, s_ng, alb = (alive[lit], d[lit], beta[lit], s.position[lit],
                                                       s.ns[lit], s.ng[lit], s.albedo[lit])
             if alive.size == 0:
                 break
             wv = beta * alb / np.pi
+            lobe = ()
+            if glossy:
+                # A glossy VPL keeps its lobe (weight beta ks, axis from the arrival direction)
+                ks, ex, wi = s.spec[lit], s.exponent[lit], -d
+                lobe = (wi, beta * ks, ex)
             chunks.append((pid[alive], np.full(alive.size, depth, np.int8), s_pos, s_ns, s_pos + eps * s_ng, wv,
-                           np.zeros(alive.size, bool)))
+                           np.zeros(alive.size, bool), np.zeros((alive.size, 4)), np.zeros(alive.size, bool)) + lobe)
             n_have += alive.size
             if depth == depth_cap:
                 break
-            # Continue: cosine about the shading normal; throughput *= rho
-            d = _cosine_hemisphere(rng, s_ns)
-            above = np.einsum("ij,ij->i", d, s_ng) > 0
-            beta = beta * alb
+            if glossy:
+                # Continue: one-sample MIS over the diffuse and Phong lobes; throughput *= f cos / pdf
+                d, thr = sample_glossy(rng, s_ns, wi, alb, ks, ex)
+                above = (np.einsum("ij,ij->i", d, s_ng) > 0) & np.any(thr > 0, axis=1)
+                beta = beta * thr
+                refl = alb + ks
+            else:
+                # Continue: cosine about the shading normal; throughput *= rho
+                d = _cosine_hemisphere(rng, s_ns)
+                above = np.einsum("ij,ij->i", d, s_ng) > 0
+                beta = beta * alb
+                refl = alb
             if depth >= rr_depth:
-                q = np.minimum(0.95, alb.max(axis=1))
+                q = np.minimum(0.95, refl.max(axis=1))
                 above &= rng.random(alive.size) < q
                 beta = beta / np.where(q > 0, q, 1.0)[:, None]
             alive, d, beta = alive[above], d[above], beta[above]
@@ -172,7 +359,9 @@ def trace_vpls(scene: Scene, tracer, count: int, seed: int = 0, cache: SurfaceCa
     pid = np.concatenate([c[0] for c in chunks])
     dep = np.concatenate([c[1] for c in chunks])
     order = np.lexsort((dep, pid))[:count]
-    cols = [np.concatenate([c[i] for c in chunks])[order] for i in range(2, 7)]
+    cols = [np.concatenate([c[i] for c in chunks])[order] for i in range(2, len(chunks[0]))]
     paths = int(pid[order].max()) + 1
+    lobes = Lobes(cols[7], cols[8] / paths, cols[9]) if glossy else None
     return VPLs(position=cols[0], normal=cols[1], ray_target=cols[2], weight=cols[3] / paths,
-                omni=cols[4], depth=dep[order], paths=paths)
+                omni=cols[4], depth=dep[order], paths=paths, spot=cols[5], directional=cols[6], radius=radius,
+                glossy=lobes)

@@ -8,12 +8,19 @@
 //   out[i] = f_i * sum_j vis[i * nv + j] * W_j * G(i, j)
 // with W_j the VPL's weight (flux times its BRDF, per path count) and f_i the receiver's
 // diffuse BRDF (albedo / pi).  Positions and normals are structure-of-arrays, float32.
+// With AIC_GLOSSY, W_j and f_i become the direction-dependent W'_j and F_i of geometry.h.
 #include "geometry.h"
 
-#ifdef AIC_OMNI_VPLS
+// vomni[j] holds the VPL's kind (AIC_VPL_*); vcone[j] a spot VPL's cone (geometry.h)
+#if defined(AIC_OMNI_VPLS) || defined(AIC_DIRECTIONAL_VPLS)
 #define VPL_OMNI(j) (vomni[j])
 #else
 #define VPL_OMNI(j) 0
+#endif
+#ifdef AIC_SPOT_VPLS
+#define VPL_CONE(j) (vcone[j])
+#else
+#define VPL_CONE(j) ((float4)(0.0f))
 #endif
 
 #define VPL_ARGS                                                               \
@@ -24,7 +31,8 @@
     __global const float *restrict mz,                                         \
     __global const float *restrict wr, __global const float *restrict wg,      \
     __global const float *restrict wb,                                         \
-    __global const uchar *restrict vomni
+    __global const uchar *restrict vomni,                                      \
+    __global const float4 *restrict vcone GLOSSY_VPL_ARGS
 
 #define POINT_ARGS                                                             \
     const int np,                                                              \
@@ -33,7 +41,7 @@
     __global const float *restrict nx, __global const float *restrict ny,      \
     __global const float *restrict nz,                                         \
     __global const float *restrict fr, __global const float *restrict fg,      \
-    __global const float *restrict fb
+    __global const float *restrict fb GLOSSY_POINT_ARGS
 
 __kernel void contrib_lum(POINT_ARGS, VPL_ARGS, __global float *restrict out)
 {
@@ -42,10 +50,23 @@ __kernel void contrib_lum(POINT_ARGS, VPL_ARGS, __global float *restrict out)
     if (j >= nv || i >= np)
         return;
     // Evaluate the geometry term, then the luminance of the RGB product W_j * f_i
-    float g = geometry_term((float3)(px[i], py[i], pz[i]), (float3)(nx[i], ny[i], nz[i]),
+    float g = vpl_term((float3)(px[i], py[i], pz[i]), (float3)(nx[i], ny[i], nz[i]),
                            (float3)(qx[j], qy[j], qz[j]), (float3)(mx[j], my[j], mz[j]),
-                           VPL_OMNI(j));
+                           VPL_OMNI(j), VPL_CONE(j));
+#ifdef AIC_GLOSSY
+    // g > 0 implies r2 > FLT_MIN for point-like VPLs, so dhat is finite
+    float lum = 0.0f;
+    if (g > 0.0f) {
+        float3 dhat = vpl_dir((float3)(px[i], py[i], pz[i]), (float3)(qx[j], qy[j], qz[j]),
+                              (float3)(mx[j], my[j], mz[j]), VPL_OMNI(j));
+        float3 wv = VPL_WEIGHT(j, dhat);
+        float3 fv = RECEIVER_BRDF(i, (float3)(nx[i], ny[i], nz[i]), dhat);
+        lum = luminance(wv.x * fv.x, wv.y * fv.y, wv.z * fv.z);
+    }
+    out[(size_t)i * nv + j] = g * lum;
+#else
     out[(size_t)i * nv + j] = g * luminance(wr[j] * fr[i], wg[j] * fg[i], wb[j] * fb[i]);
+#endif
 }
 
 __kernel void contrib_visible_sum(POINT_ARGS, VPL_ARGS,
@@ -60,18 +81,44 @@ __kernel void contrib_visible_sum(POINT_ARGS, VPL_ARGS,
     __global const uchar *row = vis + (size_t)i * nv;
     // Accumulate in double: a row sums up to 1e5 terms spanning many magnitudes
     double sr = 0.0, sg = 0.0, sb = 0.0;
+#ifdef AIC_GLOSSY
+    // The receiver's lobe part, summed apart: out = f_i * sum g W' + ks_i * sum g W' lobe_i
+    const float3 wo = (float3)(pwx[i], pwy[i], pwz[i]);
+    const int lobe_i = psr[i] > 0.0f || psg[i] > 0.0f || psb[i] > 0.0f;
+    double tr = 0.0, tg = 0.0, tb = 0.0;
+#endif
     for (int j = 0; j < nv; ++j) {
         if (!row[j])
             continue;
-        float g = geometry_term(p, n, (float3)(qx[j], qy[j], qz[j]),
-                                (float3)(mx[j], my[j], mz[j]), VPL_OMNI(j));
+        float g = vpl_term(p, n, (float3)(qx[j], qy[j], qz[j]),
+                           (float3)(mx[j], my[j], mz[j]), VPL_OMNI(j), VPL_CONE(j));
+#ifdef AIC_GLOSSY
+        if (!(g > 0.0f))
+            continue;
+        float3 dhat = vpl_dir(p, (float3)(qx[j], qy[j], qz[j]), (float3)(mx[j], my[j], mz[j]), VPL_OMNI(j));
+        float3 wv = VPL_WEIGHT(j, dhat);
+        float lobe = lobe_i ? phong_lobe(wo, n, dhat, pe[i]) : 0.0f;
+        sr += (double)(g * wv.x);
+        sg += (double)(g * wv.y);
+        sb += (double)(g * wv.z);
+        tr += (double)(g * wv.x * lobe);
+        tg += (double)(g * wv.y * lobe);
+        tb += (double)(g * wv.z * lobe);
+#else
         sr += (double)(g * wr[j]);
         sg += (double)(g * wg[j]);
         sb += (double)(g * wb[j]);
+#endif
     }
+#ifdef AIC_GLOSSY
+    out[3 * i + 0] = (float)(sr * fr[i] + tr * psr[i]);
+    out[3 * i + 1] = (float)(sg * fg[i] + tg * psg[i]);
+    out[3 * i + 2] = (float)(sb * fb[i] + tb * psb[i]);
+#else
     out[3 * i + 0] = (float)(sr * fr[i]);
     out[3 * i + 1] = (float)(sg * fg[i]);
     out[3 * i + 2] = (float)(sb * fb[i]);
+#endif
 }
 
 // Upper bound of the unoccluded geometry term over a record's region: a sphere of
@@ -79,6 +126,9 @@ __kernel void contrib_visible_sum(POINT_ARGS, VPL_ARGS,
 // (radians) of n_i.  Both cosines are bounded by widening their angle by the sphere's
 // half-angle (and the receiver's by the normal cone), the distance by dist - rad.
 //   out[i * nv + j] = Y(W_j * f_i) * Gbound(i, j)
+// With AIC_GLOSSY the factors are bounded too: the receiver's lobe by its maximum
+// (e + 2) / (2 pi) (its normal and view direction vary over the region), the VPL's lobe
+// by widening the angle between its axis and the direction to p_i by the half-angle.
 #ifndef AIC_BOUND_CONE
 #define AIC_BOUND_CONE 0.7853982f
 #endif
@@ -103,6 +153,21 @@ __kernel void contrib_bound_lum(POINT_ARGS, VPL_ARGS, __global const float *rest
     float dist = length(d);
     float r = rad[i];
     float g;
+#ifdef AIC_DIRECTIONAL_VPLS
+    if (vomni[j] == AIC_VPL_DIRECTIONAL) {
+        // one direction everywhere: only the receiver's normal cone widens the cosine; no bound
+        float gd = widened_cos(dot((float3)(nx[i], ny[i], nz[i]), (float3)(mx[j], my[j], mz[j])), cos(AIC_BOUND_CONE),
+                               sin(AIC_BOUND_CONE));
+#ifdef AIC_GLOSSY
+        // emission VPLs are never glossy; the receiver's lobe is bounded by its maximum
+        float3 fd = (float3)(fr[i], fg[i], fb[i]) + (float3)(psr[i], psg[i], psb[i]) * ((pe[i] + 2.0f) * (0.5f * M_1_PI_F));
+        out[(size_t)i * nv + j] = fmax(gd, 0.0f) * luminance(wr[j] * fd.x, wg[j] * fd.y, wb[j] * fd.z);
+#else
+        out[(size_t)i * nv + j] = fmax(gd, 0.0f) * luminance(wr[j] * fr[i], wg[j] * fg[i], wb[j] * fb[i]);
+#endif
+        return;
+    }
+#endif
     if (dist <= r) {
         // The VPL lies inside the region: only the distance floor bounds G (the host passes
         // r_floor2 >= 1e-30, aic_cl.contrib.bound_floor2)
@@ -116,6 +181,11 @@ __kernel void contrib_bound_lum(POINT_ARGS, VPL_ARGS, __global const float *rest
                                sin_a * cos_c + cos_a * sin_c);
 #ifdef AIC_OMNI_VPLS
         float cy = vomni[j] ? 1.0f : widened_cos(-dot((float3)(mx[j], my[j], mz[j]), d) / dist, cos_a, sin_a);
+#ifdef AIC_SPOT_VPLS
+        // the falloff at the smallest angle from the axis the region can have
+        if (vomni[j] == AIC_VPL_SPOT)
+            cy = spot_falloff(widened_cos(-dot((float3)(mx[j], my[j], mz[j]), d) / dist, cos_a, sin_a), vcone[j]);
+#endif
 #else
         float cy = widened_cos(-dot((float3)(mx[j], my[j], mz[j]), d) / dist, cos_a, sin_a);
 #endif
@@ -125,5 +195,22 @@ __kernel void contrib_bound_lum(POINT_ARGS, VPL_ARGS, __global const float *rest
 #ifdef AIC_CLAMP_GMAX
     g = fmin(g, (float)(AIC_CLAMP_GMAX));
 #endif
+#ifdef AIC_GLOSSY
+    const float inv2pi = 0.5f * M_1_PI_F;
+    float lobe_r = (pe[i] + 2.0f) * inv2pi;
+    float lobe_v = (ve[j] + 2.0f) * inv2pi;
+    const int glossy_j = vsr[j] > 0.0f || vsg[j] > 0.0f || vsb[j] > 0.0f;
+    if (glossy_j && dist > r) {
+        float3 m = (float3)(mx[j], my[j], mz[j]), wi = (float3)(vwx[j], vwy[j], vwz[j]);
+        float3 axis = 2.0f * dot(wi, m) * m - wi;
+        const float sin_a = r / dist, cos_a = sqrt(fmax(1.0f - sin_a * sin_a, 0.0f));
+        float c = widened_cos(-dot(axis, d) / dist, cos_a, sin_a);
+        lobe_v *= pow(fmax(c, 0.0f), ve[j]);
+    }
+    float3 wv = (float3)(wr[j], wg[j], wb[j]) + (float3)(vsr[j], vsg[j], vsb[j]) * lobe_v;
+    float3 fv = (float3)(fr[i], fg[i], fb[i]) + (float3)(psr[i], psg[i], psb[i]) * lobe_r;
+    out[(size_t)i * nv + j] = g * luminance(wv.x * fv.x, wv.y * fv.y, wv.z * fv.z);
+#else
     out[(size_t)i * nv + j] = g * luminance(wr[j] * fr[i], wg[j] * fg[i], wb[j] * fb[i]);
+#endif
 }

@@ -6,10 +6,17 @@
 //   d = q - p,  r2 = |d|^2
 //   G = cos_x cos_y / r^2 = (n.d)(-m.d) / r^4       surface VPLs
 //   G = cos_x / r^2       = (n.d) / r^3             omni VPLs (point lights), AIC_OMNI_VPLS
+//   G = cos_x / r^2 * falloff(-d/r . m)             spot VPLs (m: the axis), AIC_SPOT_VPLS
+//   G = max(0, n.m)                                 directional VPLs (m: towards the light,
+//                                                   at infinity; no distance, no bound),
+//                                                   AIC_DIRECTIONAL_VPLS
+// vpl_term() dispatches on a VPL's kind (AIC_VPL_*, aic_cl/points.py KIND_*); each kind's
+// branch is compiled only under its flag (spot VPLs also set AIC_OMNI_VPLS).
 // Bounding (one of, chosen at build time):
 //   AIC_CLAMP_RMIN=r_min^2 : the squared distance in the 1/r^2 factor is at least r_min^2
 //   AIC_CLAMP_GMAX=g_max   : G is at most g_max
 //   neither                : unbounded
+// Glossy points (AIC_GLOSSY, only for scenes with Phong materials): see the block at the end.
 #ifndef AIC_GEOMETRY_H
 #define AIC_GEOMETRY_H
 
@@ -44,5 +51,103 @@ inline float geometry_term(float3 p, float3 n, float3 q, float3 m, int omni)
     return (cx / r2) * (cy / r2);
 #endif
 }
+
+// {{{ VPL kinds beyond surface / omni (compiled only when the scene has them)
+#define AIC_VPL_SURFACE 0
+#define AIC_VPL_OMNI 1
+#define AIC_VPL_SPOT 2
+#define AIC_VPL_DIRECTIONAL 3
+
+#ifdef AIC_SPOT_VPLS
+// Mitsuba 3's spot falloff at cos_t = cos(angle from the axis); cone = (cos cutoff,
+// cos beam, cutoff, 1 / (cutoff - beam)): 1 inside the beam, linear in the angle down to 0
+// at the cutoff, 0 outside.
+inline float spot_falloff(float cos_t, float4 cone)
+{
+    if (!(cos_t > cone.x))
+        return 0.0f;
+    if (cos_t >= cone.y)
+        return 1.0f;
+    return clamp((cone.z - acos(fmin(cos_t, 1.0f))) * cone.w, 0.0f, 1.0f);
+}
+#endif
+
+// G of any VPL: the kind's branch, else the surface / omni term.
+inline float vpl_term(float3 p, float3 n, float3 q, float3 m, int kind, float4 cone)
+{
+#ifdef AIC_DIRECTIONAL_VPLS
+    if (kind == AIC_VPL_DIRECTIONAL)
+        return fmax(dot(n, m), 0.0f);
+#endif
+#ifdef AIC_SPOT_VPLS
+    if (kind == AIC_VPL_SPOT) {
+        float g = geometry_term(p, n, q, m, 1);
+        // g > 0 implies r2 > FLT_MIN, so the division is safe
+        return g > 0.0f ? g * spot_falloff(dot(p - q, m) / length(p - q), cone) : 0.0f;
+    }
+#endif
+    return geometry_term(p, n, q, m, kind == AIC_VPL_OMNI);
+}
+
+// Unit direction dhat from receiver p towards VPL j: towards q, or the VPL's normal m
+// (towards the light) for a VPL at infinity.  Called only where G > 0, so q != p.
+inline float3 vpl_dir(float3 p, float3 q, float3 m, int kind)
+{
+#ifdef AIC_DIRECTIONAL_VPLS
+    if (kind == AIC_VPL_DIRECTIONAL)
+        return m;
+#endif
+    float3 d = q - p;
+    return d * rsqrt(dot(d, d));
+}
+// }}}
+#ifdef AIC_GLOSSY
+// Normalised Phong lobes (docs/DESIGN.md, "Materials").  A receiver's BRDF towards a VPL
+// in unit direction dhat, and the radiant intensity per unit cosine a VPL sends towards
+// the receiver (direction -dhat), are
+//   F_i = f_i + ks_i * lobe(wo_i, n_i, dhat, e_i)      (wo_i: towards the viewer)
+//   W'_j = W_j + S_j * lobe(wi_j, m_j, -dhat, e_j)     (wi_j: towards the light's previous vertex)
+//   lobe(w, n, v, e) = (e + 2) / (2 pi) max(0, reflect(w, n) . v)^e,  reflect(w, n) = 2 (w.n) n - w
+// Diffuse points have ks = S = 0 and e = 0, so F_i = f_i and W'_j = W_j exactly (the lobe
+// is finite: at most (e + 2) / (2 pi)); a general build renders a diffuse scene as the
+// diffuse build does.
+inline float phong_lobe(float3 w, float3 n, float3 v, float e)
+{
+    float3 r = 2.0f * dot(w, n) * n - w;
+    // pow(x, 0) = 1 for every x, also pow(0, 0)
+    return (e + 2.0f) * (0.5f * M_1_PI_F) * pow(fmax(dot(r, v), 0.0f), e);
+}
+
+// base + spec * lobe(w, n, v, e), the lobe evaluated only where spec is not zero
+inline float3 with_lobe(float3 base, float3 spec, float3 w, float3 n, float3 v, float e)
+{
+    if (!(spec.x > 0.0f || spec.y > 0.0f || spec.z > 0.0f))
+        return base;
+    return base + spec * phong_lobe(w, n, v, e);
+}
+
+// Extra kernel arguments of glossy receivers (p*) and glossy VPLs (v*), structure-of-arrays
+#define GLOSSY_POINT_ARGS                                                      \
+    , __global const float *restrict pwx, __global const float *restrict pwy,  \
+    __global const float *restrict pwz,                                        \
+    __global const float *restrict psr, __global const float *restrict psg,    \
+    __global const float *restrict psb, __global const float *restrict pe
+#define GLOSSY_VPL_ARGS                                                        \
+    , __global const float *restrict vwx, __global const float *restrict vwy,  \
+    __global const float *restrict vwz,                                        \
+    __global const float *restrict vsr, __global const float *restrict vsg,    \
+    __global const float *restrict vsb, __global const float *restrict ve
+
+// F_i and W'_j for a unit direction dhat from receiver i (normal n) to VPL j
+#define RECEIVER_BRDF(i, n, dhat)                                              \
+    with_lobe((float3)(fr[i], fg[i], fb[i]), (float3)(psr[i], psg[i], psb[i]), \
+              (float3)(pwx[i], pwy[i], pwz[i]), (n), (dhat), pe[i])
+#define VPL_WEIGHT(j, dhat)                                                    \
+    with_lobe((float3)(wr[j], wg[j], wb[j]), (float3)(vsr[j], vsg[j], vsb[j]), \
+              (float3)(vwx[j], vwy[j], vwz[j]), (float3)(mx[j], my[j], mz[j]), -(dhat), ve[j])
+#else
+#define GLOSSY_POINT_ARGS
+#define GLOSSY_VPL_ARGS
+#endif
 
 #endif

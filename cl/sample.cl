@@ -22,6 +22,9 @@
 //     (the max heuristic compares sample densities c_s p_s, as n_s p_s in Veach's form)
 //   balance (AIC_MIS_BALANCE): 1 / sum_s c_s p_s(j)
 // Both are unbiased wherever some technique can draw j.
+// The estimate's contribution is contrib_lum's (cl/contrib.cl), glossy lobes included under
+// AIC_GLOSSY (cl/geometry.h: VPL_WEIGHT, RECEIVER_BRDF); a glossy build drops draws that
+// fall outside both lobes (out_j = -1: no shadow ray).
 #include "geometry.h"
 #include "rng.h"
 #include "cdf.h"
@@ -33,10 +36,16 @@
 #define AIC_T 1
 #endif
 
-#ifdef AIC_OMNI_VPLS
+// vomni[j] holds the VPL's kind (AIC_VPL_*); vcone[j] a spot VPL's cone (geometry.h)
+#if defined(AIC_OMNI_VPLS) || defined(AIC_DIRECTIONAL_VPLS)
 #define VPL_OMNI(j) (vomni[j])
 #else
 #define VPL_OMNI(j) 0
+#endif
+#ifdef AIC_SPOT_VPLS
+#define VPL_CONE(j) (vcone[j])
+#else
+#define VPL_CONE(j) ((float4)(0.0f))
 #endif
 
 __kernel void sample_vpls(
@@ -44,12 +53,13 @@ __kernel void sample_vpls(
     __global const uint *restrict pixel,
     __global const float *restrict px, __global const float *restrict py, __global const float *restrict pz,
     __global const float *restrict nx, __global const float *restrict ny, __global const float *restrict nz,
-    __global const float *restrict fr, __global const float *restrict fg, __global const float *restrict fb,
+    __global const float *restrict fr, __global const float *restrict fg, __global const float *restrict fb
+    GLOSSY_POINT_ARGS,
     const int nv,
     __global const float *restrict qx, __global const float *restrict qy, __global const float *restrict qz,
     __global const float *restrict mx, __global const float *restrict my, __global const float *restrict mz,
     __global const float *restrict wr, __global const float *restrict wg, __global const float *restrict wb,
-    __global const uchar *restrict vomni,
+    __global const uchar *restrict vomni, __global const float4 *restrict vcone GLOSSY_VPL_ARGS,
     __global const int *restrict rec, __global const float *restrict recw,
     __global const float *restrict bank0, __global const float *restrict bank1,
     __global const float *restrict bank2, __global const float *restrict bank3, const int bank_records,
@@ -151,14 +161,29 @@ __kernel void sample_vpls(
         continue;
 
     // Unoccluded contribution of the drawn VPL, over its pdf
-    float g = geometry_term(p_i, n_i, (float3)(qx[j], qy[j], qz[j]), (float3)(mx[j], my[j], mz[j]), VPL_OMNI(j));
+    float g = vpl_term(p_i, n_i, (float3)(qx[j], qy[j], qz[j]), (float3)(mx[j], my[j], mz[j]), VPL_OMNI(j),
+                       VPL_CONE(j));
     float e = g * factor;
     if (!(e > 0.0f))
         continue;
+#ifdef AIC_GLOSSY
+    // The same contribution as contrib_lum: direction-dependent W'_j and F_i (e > 0: r2 > 0);
+    // a draw outside both lobes carries nothing and needs no shadow ray
+    float3 dhat = vpl_dir(p_i, (float3)(qx[j], qy[j], qz[j]), (float3)(mx[j], my[j], mz[j]), VPL_OMNI(j));
+    float3 wv = VPL_WEIGHT(j, dhat);
+    float3 fv = RECEIVER_BRDF(i, n_i, dhat);
+    if (!(wv.x * fv.x + wv.y * fv.y + wv.z * fv.z > 0.0f))
+        continue;
+    out_j[o] = j;
+    out_e[3 * o + 0] = e * wv.x * fv.x;
+    out_e[3 * o + 1] = e * wv.y * fv.y;
+    out_e[3 * o + 2] = e * wv.z * fv.z;
+#else
     out_j[o] = j;
     out_e[3 * o + 0] = e * wr[j] * fr[i];
     out_e[3 * o + 1] = e * wg[j] * fg[i];
     out_e[3 * o + 2] = e * wb[j] * fb[i];
+#endif
     }
 }
 

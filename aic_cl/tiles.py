@@ -1,0 +1,123 @@
+"""The per-tile work of a render: a range of receivers in, their radiance sums out.
+
+Both drivers call these functions, the local one (:mod:`aic_cl.render`,
+:mod:`aic_cl.methods.reference`) and the distributed one (:mod:`aic_cl.distributed`,
+one task per receiver range), so a tile's result cannot depend on which machine, process
+or tile split computed it:
+
+* every random number is keyed by (seed, pixel, sample index, dimension)
+  (``cl/rng.h``), never by the tile, worker or launch;
+* every kernel computes a receiver's value from that receiver alone, so splitting a range
+  into launches of ``tile_entries`` pairs changes nothing;
+* sums over passes are float64 additions in pass order, starting from zero.
+
+A :class:`TileWork` holds what the functions read: the queue, the tracer, the shadow-ray
+builder and the device-resident receivers, VPLs and (for sampled methods) mixture.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from dataclasses import dataclass
+
+import numpy as np
+
+from .contrib import contrib_lum, contrib_visible_sum
+from .sample import accumulate, sample_vpls
+
+__all__ = ["TileWork", "visible_pairs", "reference_tile", "sampled_tile", "pass_plan"]
+
+#: most samples per receiver drawn by one launch of the sampling kernel
+PASS_SPP = 8
+
+
+@dataclass
+class TileWork:
+    """What a tile reads: ``queue``, ``tracer`` (:class:`aic_cl.embree.Tracer`), ``receivers``
+    and ``vpls`` (host arrays), ``device_vpls``, ``device_receivers`` and ``device_mixture``
+    (uploaded once per render; the latter two for sampled methods only), ``seed`` and
+    ``tile_entries`` (receiver x sample or receiver x VPL pairs per launch), ``rays`` the
+    :class:`aic_cl.rays.RayBuilder` towards the VPLs (with every receiver's origin set for
+    sampled methods).  ``stage(name)`` times a block (a no-op by default)."""
+
+    queue: object
+    tracer: object
+    receivers: object
+    vpls: object
+    device_vpls: object
+    seed: int
+    tile_entries: int
+    device_receivers: object = None
+    device_mixture: object = None
+    stage: object = None
+    rays: object = None
+
+    def __post_init__(self):
+        if self.stage is None:
+            self.stage = lambda name: contextlib.nullcontext()
+        if self.rays is None:
+            from .rays import RayBuilder
+            self.rays = RayBuilder.for_vpls(self.queue, self.vpls, self.tracer.eps, getattr(self.device_vpls, "features", None))
+
+    def __repr__(self):
+        return f"TileWork(receivers={len(self.receivers)}, vpls={len(self.vpls)}, seed={self.seed})"
+
+
+def visible_pairs(tracer, rays, origins: np.ndarray, lum: np.ndarray, kind: str = "shadow") -> np.ndarray:
+    """(n, m) uint8: 1 where ``origins[i]`` and the ``rays`` builder's target j see each other,
+    traced only for the pairs with a positive unoccluded contribution ``lum`` (0 for the others)."""
+    b = rays.pairs(origins, lum)
+    blocked = tracer.occluded(b.origin, b.direction, b.tfar, kind=kind, count=np.count_nonzero(b.wanted))
+    return (b.wanted & ~blocked).view(np.uint8).reshape(lum.shape)
+
+
+def reference_tile(w: TileWork, i0: int, count: int) -> tuple[np.ndarray, int]:
+    """The all-VPL sum at receivers ``[i0, i0 + count)``: ((count, 3) float32, shadow rays traced).
+
+    Launches hold at most ``tile_entries`` (receiver, VPL) pairs."""
+    m = len(w.vpls)
+    out = np.zeros((count, 3), np.float32)
+    rays = 0
+    if count == 0 or m == 0:
+        return out, rays
+    rows = max(1, w.tile_entries // m)
+    for s in range(i0, i0 + count, rows):
+        tile = w.receivers.take(slice(s, min(s + rows, i0 + count)))
+        with w.stage("contributions"):
+            lum = contrib_lum(w.queue, tile, w.device_vpls)
+        with w.stage("shadow_rays"):
+            vis = visible_pairs(w.tracer, w.rays, tile.ray_origin, lum)
+            rays += int((lum > 0).sum())
+        with w.stage("accumulate"):
+            out[s - i0:s - i0 + len(tile)] = contrib_visible_sum(w.queue, tile, w.device_vpls, vis)
+    return out, rays
+
+
+def pass_plan(base: int, spp: int) -> list[tuple[int, int]]:
+    """The passes ``(first sample, samples)`` that take samples ``base .. spp - 1``, at most
+    :data:`PASS_SPP` each: the split every driver uses for a fixed sample count."""
+    return [(b, min(PASS_SPP, spp - b)) for b in range(base, spp, PASS_SPP)]
+
+
+def sampled_tile(w: TileWork, i0: int, count: int, passes) -> tuple[np.ndarray, int]:
+    """Sums of the visible estimates at receivers ``[i0, i0 + count)`` over ``passes``
+    (``(first sample, samples)`` pairs, in order): ((count, 3) float64, shadow rays traced).
+
+    Each pass's float32 per-receiver sums are added to a float64 total that starts at zero,
+    pass after pass, whatever the launches' split (``tile_entries`` pairs at most)."""
+    total, rays = np.zeros((count, 3), np.float64), 0
+    for base, k in passes:
+        rows = max(1, w.tile_entries // k)
+        for s in range(i0, i0 + count, rows):
+            cnt = min(rows, i0 + count - s)
+            with w.stage("sampling"):
+                j, est = sample_vpls(w.queue, w.device_receivers, w.device_vpls, w.device_mixture, s, cnt, k, base,
+                                     w.seed)
+            with w.stage("shadow_rays"):
+                b = w.rays.samples(s, j)
+                wanted = int(np.count_nonzero(b.wanted))
+                vis = (b.wanted & ~w.tracer.occluded(b.origin, b.direction, b.tfar, count=wanted)).reshape(j.shape)
+                rays += wanted
+            with w.stage("accumulate"):
+                total[s - i0:s - i0 + cnt] += accumulate(w.queue, vis, est)
+    return total, rays
