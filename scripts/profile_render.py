@@ -65,12 +65,14 @@ class RayLog:
             r[1] += seconds
 
     def keep(self, kind, *arrays):
-        """Keep the first rays of a batch, so the sample spreads over every batch."""
+        """Keep an evenly strided share of a batch's rays, so the sample spreads over every
+        batch and over every part of each batch (image rows differ in cost)."""
         n = len(arrays[0])
         share = max(1, self.limit // 64)
         take = min(n, share, self.limit - self.kept)
         if take > 0:
-            self.samples[kind].append(tuple(np.array(a[:take]) for a in arrays))
+            step = max(1, n // take)
+            self.samples[kind].append(tuple(np.array(a[::step][:take]) for a in arrays))
             self.kept += take
 
 
@@ -86,12 +88,10 @@ def install(log: RayLog):
         if log.kept >= log.limit:
             return out
         a32, b32 = np.asarray(a, np.float32), np.asarray(b, np.float32)
-        take = min(len(a32), max(1, log.limit // 64))
-        d = b32[:take] - a32[:take]
+        d = b32 - a32
         dist = np.sqrt(np.einsum("ij,ij->i", d, d))
         ok = dist > self.eps
-        d = d[ok] / dist[ok, None]
-        log.keep("occluded", a32[:take][ok], d, dist[ok] - np.float32(self.eps))
+        log.keep("occluded", a32[ok], d[ok] / dist[ok, None], dist[ok] - np.float32(self.eps))
         return out
 
     def occluded(self, o, d, tfar, kind="shadow", count=None):
@@ -102,7 +102,9 @@ def install(log: RayLog):
             return out
         o, d = np.asarray(o, np.float32), np.asarray(d, np.float32)
         far = np.broadcast_to(np.asarray(tfar, np.float32), (len(o),))
-        ok = far >= 0  # the rays that stand for a pair (RayBuilder batches)
+        ok = np.flatnonzero(far >= 0)  # the rays that stand for a pair (RayBuilder batches)
+        step = max(1, len(ok) // max(1, log.limit // 64))
+        ok = ok[::step]
         log.keep("occluded", o[ok], d[ok], far[ok])
         return out
 
