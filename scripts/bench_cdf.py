@@ -120,12 +120,12 @@ def main(argv=None):
         for method in (None, "rows", "blocks"):
             name = method or "default"
             table = cdf.build_cdfs(queue, wd, method=method)  # compiles, and the table to rebuild
-            fns[f"(a) {name}, fresh"] = lambda m=method: cdf.build_cdfs(queue, wd, method=m)
-            fns[f"(a) {name}, in place"] = lambda m=method, t=table: cdf.build_cdfs(queue, wd, method=m, out=t)
+            fns[f"(a) {name}, fresh"] = lambda m=method, wd=wd: cdf.build_cdfs(queue, wd, method=m)
+            fns[f"(a) {name}, in place"] = lambda m=method, t=table, wd=wd: cdf.build_cdfs(queue, wd, method=m, out=t)
         default_method = cdf._choose(rows, n, None, None)
         bufs = seg.buffers(queue, rows, n)
         seg(queue, wd, bufs)
-        fns["(b) segmented GenericScanKernel"] = lambda: seg(queue, wd, bufs)
+        fns["(b) segmented GenericScanKernel"] = lambda wd=wd, bufs=bufs: seg(queue, wd, bufs)
         times = best_interleaved(fns, args.repeat)
         times["(c) numpy twin"] = best_interleaved({"np": lambda: cdf.build_cdfs_np(w)}, args.numpy_repeat)["np"]
 
