@@ -14,7 +14,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pyopencl as cl
 import pyopencl.array as cla
 
 from .. import opencl
