@@ -1,7 +1,6 @@
 """Property-based tests (hypothesis) of the CDF build/sample pair and the interpolation weights."""
 
 import numpy as np
-import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
