@@ -20,7 +20,8 @@
 //   flags  uchar per row: 0 ok; CDF_ZERO_MASS (1): every cleaned weight is 0 (legitimate,
 //          e.g. every VPL occluded): pdf and cdf are all 0, the row is never divided by
 //          and must never be sampled; CDF_INVALID (2): the row had invalid entries.
-//   The pdf that goes with a sample is read from the stored pdf, never from CDF differences.
+//   The pdf that goes with a sample of a row-major table is its stored pdf; the interleaved
+//   tables at the end of this file (MixtureTable) store no pdf and use the CDF step instead.
 //
 // Sampling (cdf_search): u is clamped into [0, 1 - 2^-24] (NaN -> 0); the result is the
 // smallest i with cdf[i] > u (upper bound: u == cdf[i] goes to i + 1), clamped to
