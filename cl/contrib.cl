@@ -11,18 +11,6 @@
 // With AIC_GLOSSY, W_j and f_i become the direction-dependent W'_j and F_i of geometry.h.
 #include "geometry.h"
 
-// vomni[j] holds the VPL's kind (AIC_VPL_*); vcone[j] a spot VPL's cone (geometry.h)
-#if defined(AIC_OMNI_VPLS) || defined(AIC_DIRECTIONAL_VPLS)
-#define VPL_OMNI(j) (vomni[j])
-#else
-#define VPL_OMNI(j) 0
-#endif
-#ifdef AIC_SPOT_VPLS
-#define VPL_CONE(j) (vcone[j])
-#else
-#define VPL_CONE(j) ((float4)(0.0f))
-#endif
-
 #define VPL_ARGS                                                               \
     const int nv,                                                              \
     __global const float *restrict qx, __global const float *restrict qy,      \

@@ -58,6 +58,20 @@ inline float geometry_term(float3 p, float3 n, float3 q, float3 m, int omni)
 #define AIC_VPL_SPOT 2
 #define AIC_VPL_DIRECTIONAL 3
 
+// For kernels with the VPL arguments vomni (kind byte) and vcone (spot cone):
+// VPL_OMNI(j) is VPL j's kind (AIC_VPL_*), the constant AIC_VPL_SURFACE in a build without
+// point, spot or directional VPLs; VPL_CONE(j) its spot cone, zeros without spot VPLs.
+#if defined(AIC_OMNI_VPLS) || defined(AIC_DIRECTIONAL_VPLS)
+#define VPL_OMNI(j) (vomni[j])
+#else
+#define VPL_OMNI(j) 0
+#endif
+#ifdef AIC_SPOT_VPLS
+#define VPL_CONE(j) (vcone[j])
+#else
+#define VPL_CONE(j) ((float4)(0.0f))
+#endif
+
 #ifdef AIC_SPOT_VPLS
 // Mitsuba 3's spot falloff at cos_t = cos(angle from the axis); cone = (cos cutoff,
 // cos beam, cutoff, 1 / (cutoff - beam)): 1 inside the beam, linear in the angle down to 0

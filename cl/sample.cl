@@ -36,18 +36,6 @@
 #define AIC_T 1
 #endif
 
-// vomni[j] holds the VPL's kind (AIC_VPL_*); vcone[j] a spot VPL's cone (geometry.h)
-#if defined(AIC_OMNI_VPLS) || defined(AIC_DIRECTIONAL_VPLS)
-#define VPL_OMNI(j) (vomni[j])
-#else
-#define VPL_OMNI(j) 0
-#endif
-#ifdef AIC_SPOT_VPLS
-#define VPL_CONE(j) (vcone[j])
-#else
-#define VPL_CONE(j) ((float4)(0.0f))
-#endif
-
 __kernel void sample_vpls(
     const int i0, const int count, const int spp, const uint base, const uint seed,
     __global const uint *restrict pixel,
