@@ -144,3 +144,14 @@ def glossy_scene(res=16, max_depth=3, exponent=20.0):
                      twosided=True)]
     return base.replace(materials=tuple(mats), tri_material=np.array([0, 0, 2, 2, 3, 3, 1, 1], np.int32),
                         name="glossy")
+
+
+def region_points(rng, radius, k, cone):
+    """``k`` positions uniform in the ball of ``radius`` about the origin and unit normals
+    uniform in the cone of half-angle ``cone`` about +z: receivers a record's bound covers."""
+    offs = rng.standard_normal((k, 3))
+    offs *= (radius * rng.random(k) ** (1 / 3) / np.linalg.norm(offs, axis=1))[:, None]
+    theta = np.arccos(1 - rng.random(k) * (1 - np.cos(cone)))
+    phi = rng.uniform(0, 2 * np.pi, k)
+    nrm = np.stack([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)], axis=1)
+    return offs, nrm

@@ -8,6 +8,8 @@ from pyopencl.tools import pytest_generate_tests_for_pyopencl as pytest_generate
 from aic_cl import contrib
 from aic_cl.points import Clamp, Receivers, VPLs
 
+from _scenes import region_points
+
 CLAMPS = [Clamp("rmin", 0.05), Clamp("gmax", 10.0), Clamp("none")]
 
 
@@ -124,12 +126,7 @@ def test_bound_holds_over_the_region():
     vpls = type(vpls)(vpls.position * 4 - 2, vpls.normal, vpls.ray_target, vpls.weight, vpls.omni, vpls.depth)
     bound = contrib.contrib_bound_lum_np(centre, radius, vpls, clamp)[0]
     k = 400
-    offs = rng.standard_normal((k, 3))
-    offs *= (radius[0] * rng.random(k) ** (1 / 3) / np.linalg.norm(offs, axis=1))[:, None]
-    # normals within BOUND_CONE of +z
-    theta = np.arccos(1 - rng.random(k) * (1 - np.cos(contrib.BOUND_CONE)))
-    phi = rng.uniform(0, 2 * np.pi, k)
-    nrm = np.stack([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)], axis=1)
+    offs, nrm = region_points(rng, radius[0], k, contrib.BOUND_CONE)
     pts = Receivers(offs, nrm, offs, np.tile(centre.brdf, (k, 1)), np.arange(k))
     actual = contrib.contrib_lum_np(pts, vpls, clamp)
     assert np.all(actual <= bound[None] * (1 + 1e-9))

@@ -13,7 +13,7 @@ from aic_cl.points import Clamp, Lobes, Receivers, VPLs
 from aic_cl.scene import Material
 from aic_cl.vpl import glossy_brdf, glossy_pdf, phong_lobe, sample_glossy, trace_vpls
 
-from _scenes import closed_box, glossy_scene
+from _scenes import closed_box, glossy_scene, region_points
 
 pytest_generate_tests = pytest_generate_tests_for_pyopencl  # the ctx_factory fixture
 
@@ -189,11 +189,7 @@ def test_glossy_bound_holds_over_the_region():
                 glossy=vpls.glossy)
     bound = contrib.contrib_bound_lum_np(centre, radius, vpls, clamp)[0]
     k = 400
-    offs = rng.standard_normal((k, 3))
-    offs *= (radius[0] * rng.random(k) ** (1 / 3) / np.linalg.norm(offs, axis=1))[:, None]
-    theta = np.arccos(1 - rng.random(k) * (1 - np.cos(contrib.BOUND_CONE)))
-    phi = rng.uniform(0, 2 * np.pi, k)
-    nrm = np.stack([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)], axis=1)
+    offs, nrm = region_points(rng, radius[0], k, contrib.BOUND_CONE)
     wo = _unit(rng.standard_normal((k, 3)))
     pts = Receivers(offs, nrm, offs, np.tile(centre.brdf, (k, 1)), np.arange(k),
                     glossy=Lobes(wo, np.tile(ks, (k, 1)), np.full(k, e[0])))

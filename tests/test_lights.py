@@ -16,7 +16,7 @@ from aic_cl.render import start_job
 from aic_cl.scene import DirectionalLight, EnvironmentLight, PointLight, SpotLight
 from aic_cl.settings import RenderSettings
 
-from _scenes import WINDOW, plane_scene, window_room
+from _scenes import WINDOW, plane_scene, region_points, window_room
 
 
 def _plane_points(scene):
@@ -289,11 +289,7 @@ def test_bound_holds_for_spot_and_directional_vpls():
                 directional=v.directional, radius=2.0)
     bound = contrib.contrib_bound_lum_np(centre, radius, vpls, clamp)[0]
     k = 400
-    offs = rng.standard_normal((k, 3))
-    offs *= (radius[0] * rng.random(k) ** (1 / 3) / np.linalg.norm(offs, axis=1))[:, None]
-    theta = np.arccos(1 - rng.random(k) * (1 - np.cos(contrib.BOUND_CONE)))
-    phi = rng.uniform(0, 2 * np.pi, k)
-    nrm = np.stack([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)], axis=1)
+    offs, nrm = region_points(rng, radius[0], k, contrib.BOUND_CONE)
     pts = Receivers(offs, nrm, offs, np.tile(centre.brdf, (k, 1)), np.arange(k))
     actual = contrib.contrib_lum_np(pts, vpls, clamp)
     assert np.all(actual <= bound[None] * (1 + 1e-9))
