@@ -14,6 +14,7 @@ from aic_cl.scene import Material
 from aic_cl.vpl import glossy_brdf, glossy_pdf, phong_lobe, sample_glossy, trace_vpls
 
 from _scenes import closed_box, glossy_scene, region_points
+from _stats import assert_mean_matches_reference
 
 pytest_generate_tests = pytest_generate_tests_for_pyopencl  # the ctx_factory fixture
 
@@ -370,13 +371,6 @@ def test_sampled_methods_are_unbiased_on_a_glossy_scene(glossy_reference, method
     scene, ref = glossy_reference
     imgs = np.stack([aic_cl.render(scene, method=method, vpls=400, cache_points=24, spp=64, seed=s).image
                      for s in range(16)])
-    blocks = imgs.reshape(16, 4, 4, 4, 4, 3).mean(axis=(2, 4))
-    ref_b = ref.image.reshape(4, 4, 4, 4, 3).mean(axis=(1, 3))
-    se = blocks.std(axis=0, ddof=1) / np.sqrt(len(imgs))
-    lit = se > 1e-6 * ref.image.max()
-    z = (blocks.mean(axis=0) - ref_b)[lit] / se[lit]
-    assert lit.sum() >= 30 and np.abs(z).max() < 4.5, np.abs(z).max()
-    img_means = imgs.mean(axis=(1, 2, 3))
-    assert abs(img_means.mean() - ref.image.mean()) < 3 * img_means.std(ddof=1) / np.sqrt(len(imgs))
+    assert_mean_matches_reference(imgs, ref.image)
 
 # }}}

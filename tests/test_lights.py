@@ -17,6 +17,7 @@ from aic_cl.scene import DirectionalLight, EnvironmentLight, PointLight, SpotLig
 from aic_cl.settings import RenderSettings
 
 from _scenes import WINDOW, plane_scene, region_points, window_room
+from _stats import assert_mean_matches_reference
 
 
 def _plane_points(scene):
@@ -379,14 +380,7 @@ def test_sampled_methods_are_unbiased_in_the_window_room(method):
     ref = aic_cl.render(scene, vpls=300).image
     imgs = np.stack([aic_cl.render(scene, method=method, vpls=300, cache_points=24, spp=16, seed=s).image
                      for s in range(16)])
-    blocks = imgs.reshape(16, 4, 4, 4, 4, 3).mean(axis=(2, 4))
-    ref_b = ref.reshape(4, 4, 4, 4, 3).mean(axis=(1, 3))
-    se = blocks.std(axis=0, ddof=1) / np.sqrt(len(imgs))
-    lit = se > 1e-6 * ref.max()
-    z = (blocks.mean(axis=0) - ref_b)[lit] / se[lit]
-    assert lit.sum() >= 30 and np.abs(z).max() < 4.5, np.abs(z).max()
-    m = imgs.mean(axis=(1, 2, 3))
-    assert abs(m.mean() - ref.mean()) < 3 * m.std(ddof=1) / np.sqrt(len(imgs))
+    assert_mean_matches_reference(imgs, ref)
 
 # }}}
 

@@ -11,6 +11,7 @@ from aic_cl.sample import DeviceMixture, DeviceReceivers, mixture_np, sample_vpl
 from aic_cl.settings import RenderSettings
 
 from _scenes import occluded_scene
+from _stats import assert_mean_matches_reference
 
 
 def test_registry_and_unknown_method():
@@ -85,14 +86,7 @@ def test_sampled_methods_are_unbiased(method):
     ref = aic_cl.render(scene, vpls=400).image
     imgs = np.stack([aic_cl.render(scene, method=method, vpls=400, cache_points=24, spp=16, seed=s).image
                      for s in range(16)])
-    blocks = imgs.reshape(16, 4, 4, 4, 4, 3).mean(axis=(2, 4))
-    ref_b = ref.reshape(4, 4, 4, 4, 3).mean(axis=(1, 3))
-    se = blocks.std(axis=0, ddof=1) / np.sqrt(len(imgs))
-    lit = se > 1e-6 * ref.max()
-    z = (blocks.mean(axis=0) - ref_b)[lit] / se[lit]
-    assert lit.sum() >= 30 and np.abs(z).max() < 4.5, np.abs(z).max()
-    img_means = imgs.mean(axis=(1, 2, 3))
-    assert abs(img_means.mean() - ref.mean()) < 3 * img_means.std(ddof=1) / np.sqrt(len(imgs))
+    assert_mean_matches_reference(imgs, ref)
 
 
 def test_rmse_falls_with_spp():
