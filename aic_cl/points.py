@@ -170,17 +170,6 @@ class VPLs:
         """Length of a directional VPL's shadow ray: from any receiver it leaves the bounding sphere."""
         return 3.0 * float(self.radius)
 
-    def shadow_targets(self, origins: np.ndarray, j: np.ndarray) -> np.ndarray:
-        """Shadow-ray ends (len(j), 3) for receivers' ``origins`` and VPL indices ``j``:
-        ``ray_target[j]``, or ``origin + far * normal[j]`` for directional VPLs."""
-        t = self.ray_target[j]
-        if not self.has_directional:
-            return t
-        d = self.directional[j]
-        if d.any():
-            t = t.copy()
-            t[d] = np.asarray(origins, np.float32)[d] + np.float32(self.far) * self.normal[j][d]
-        return t
     def power(self) -> np.ndarray:
         """(n,) float64, proportional to the power each VPL sends: Y(W) * :attr:`power_scale`
         (x4 for point lights, which spread it over 4 pi rather than pi; the profile's solid

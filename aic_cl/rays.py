@@ -10,9 +10,9 @@ so the kernels here write them straight into the arrays embreex reads:
 * :meth:`RayBuilder.samples` -- one ray per drawn sample (the render passes).
 
 A VPL at infinity (directional and environment lights, ``VPLs.directional``) has no
-target point: its ray runs ``far`` along its normal from the receiver
-(:meth:`aic_cl.points.VPLs.shadow_targets`); that code is built only for scenes that have
-such VPLs (``-DAIC_DIRECTIONAL_VPLS``).
+target point: its ray runs ``far`` (:attr:`aic_cl.points.VPLs.far`) along its normal from
+the receiver; that code is built only for scenes that have such VPLs
+(``-DAIC_DIRECTIONAL_VPLS``).
 
 A pair that needs no ray gets ``tfar = -1``, which Embree rejects before traversal, so
 batches stay dense: no compaction on the host and no scatter of the answers back.  The

@@ -11,7 +11,7 @@
 // layout embreex takes without a copy.
 //
 // AIC_DIRECTIONAL_VPLS: a VPL at infinity (vdir[j] != 0) has no position; its ray ends at
-// b = a + far * n_j (n_j its unit normal, pointing at the light), as VPLs.shadow_targets.
+// b = a + far * n_j (n_j its unit normal, pointing at the light; far = VPLs.far).
 
 #pragma OPENCL FP_CONTRACT OFF  // no fused multiply-add: the rays must equal the host's, bit for bit
 

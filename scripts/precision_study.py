@@ -69,10 +69,8 @@ def main(argv=None):
     mx, md = rel(lum, lum64, mag)
     print(f"{'contributions (lum)':<28} {mx:>14.3e} {md:>12.3e}")
 
-    # visible sums with the real visibility
-    ii, jj = np.nonzero(lum > 0)
-    vis = np.zeros(lum.shape, np.uint8)
-    vis[ii, jj] = job.tracer.visible(tile.ray_origin[ii], vpls.shadow_targets(tile.ray_origin[ii], jj))
+    # visible sums with the real visibility, traced as the renderer traces it
+    vis = job.visibility(tile, lum)
     s32 = contrib_visible_sum(q, tile, job.device_vpls, vis)
     s64 = contrib_visible_sum_np(tile, vpls, clamp, vis)
     mx, md = rel(s32, s64, np.abs(s64))
