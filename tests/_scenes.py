@@ -51,12 +51,14 @@ def plane_with_point_light(albedo=0.6, height=1.0, intensity=(2.0, 3.0, 4.0), re
                       camera=cam, max_depth=2)
 
 
-def closed_box(albedo=0.5, radiance=1.0, max_depth=-1, res=32):
-    """The furnace: the inside of the cube [-1, 1]^3, every face emitting ``radiance`` inwards
-    with diffuse ``albedo``; the camera at the centre sees exactly the face z = 1 (fov 90)."""
+def cube_inside(skip=()):
+    """Triangles of the faces of the cube [-1, 1]^3 with their front sides inwards, but the
+    faces ``(axis, side)`` in ``skip``."""
     faces = []
     for axis in range(3):
         for s in (-1.0, 1.0):
+            if (axis, s) in skip:
+                continue
             c = np.zeros(3)
             c[axis] = s
             u = np.zeros(3)
@@ -65,6 +67,13 @@ def closed_box(albedo=0.5, radiance=1.0, max_depth=-1, res=32):
             v[(axis + 2) % 3] = 1.0
             # front side (u x v) must point inwards, i.e. along -s * axis
             faces += quad(c, u, v) if s < 0 else quad(c, v, u)
+    return faces
+
+
+def closed_box(albedo=0.5, radiance=1.0, max_depth=-1, res=32):
+    """The furnace: the inside of the cube [-1, 1]^3, every face emitting ``radiance`` inwards
+    with diffuse ``albedo``; the camera at the centre sees exactly the face z = 1 (fov 90)."""
+    faces = cube_inside()
     mat = Material("box", reflectance=np.full(3, albedo), twosided=False)
     cam = Camera(lookat((0, 0, 0), (0, 0, 1), (0, 1, 0)), fov_x=90.0, width=res, height=res, near=1e-3)
     return make_scene(faces, [mat], [0] * len(faces), tri_emission=np.full((len(faces), 3), radiance),
@@ -110,18 +119,7 @@ def window_room(res=24, max_depth=3, albedo=0.6, sun=None, environment=None):
     (faces towards the inside, one-sided) with a square opening |x|, |y| < WINDOW in the
     ceiling z = 1; a sun (:class:`DirectionalLight`) and / or an environment outside.  The
     camera stands near the wall y = -1 looking down at the floor."""
-    faces = []
-    for axis in range(3):
-        for s in (-1.0, 1.0):
-            if axis == 2 and s > 0:
-                continue
-            c = np.zeros(3)
-            c[axis] = s
-            u = np.zeros(3)
-            v = np.zeros(3)
-            u[(axis + 1) % 3] = 1.0
-            v[(axis + 2) % 3] = 1.0
-            faces += quad(c, u, v) if s < 0 else quad(c, v, u)
+    faces = cube_inside(skip=((2, 1.0),))  # no ceiling: it is built around the window below
     # the ceiling around the window, facing down (-z): four strips
     w = WINDOW
     for cx, cy, hx, hy in [(0, (1 + w) / 2, 1, (1 - w) / 2), (0, -(1 + w) / 2, 1, (1 - w) / 2),
