@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import time
 
 import numpy as np
 import pyopencl.array as cla
@@ -29,6 +28,8 @@ from pyopencl.elementwise import ElementwiseKernel
 from pyopencl.scan import GenericScanKernel
 
 from aic_cl import cdf, opencl
+
+from _bench import best_interleaved
 
 BYTES_PER_ENTRY = 12
 
@@ -84,16 +85,6 @@ def check_segscan(w, pdf, cdf_, mass):
     last_one = bool(np.all(cdf_[mass > 0, -1] == 1.0))
     return (f"max {ulps(cdf_, cdf_t).max():.0f} ulp from the twin's cdf, {steps_at_zero} steps at zero weights, "
             f"{decreasing} decreasing, last entries 1: {last_one}")
-
-
-def best_interleaved(fns: dict, repeat: int) -> dict:
-    best = {k: float("inf") for k in fns}
-    for _ in range(repeat):
-        for k, fn in fns.items():
-            t0 = time.perf_counter()
-            fn()
-            best[k] = min(best[k], time.perf_counter() - t0)
-    return best
 
 
 def main(argv=None):

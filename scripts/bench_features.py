@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import time
 
 import numpy as np
 
@@ -31,18 +30,14 @@ from aic_cl.render import start_job
 from aic_cl.sample import DeviceMixture, DeviceReceivers, sample_vpls
 from aic_cl.settings import RenderSettings
 
+from _bench import best_interleaved
+
 
 def best_of_alternating(fns: dict, repeat: int) -> dict:
     """Best seconds of each callable, calling them in turn ``repeat`` times after a warm-up."""
     for fn in fns.values():
         fn()  # warm-up: builds the program
-    best = {k: float("inf") for k in fns}
-    for _ in range(repeat):
-        for k, fn in fns.items():
-            t0 = time.perf_counter()
-            fn()
-            best[k] = min(best[k], time.perf_counter() - t0)
-    return best
+    return best_interleaved(fns, repeat)
 
 
 def kernel_times(scene, args):
