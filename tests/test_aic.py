@@ -47,6 +47,78 @@ def test_clustering_covers_every_point_exactly_once(n, target):
     assert np.array_equal(~ok, np.bincount(labels) == 1)  # -1 exactly where the cluster is used up
 
 
+def _cluster_points_by_index_sets(keys, target, min_extent=1e-3):
+    """The clustering in its plain form (index sets split at box midpoints, biggest first)."""
+    import heapq
+    n = len(keys)
+    heap, final, tie = [(-n, 0, np.arange(n))], [], 1
+    while heap and len(heap) + len(final) < target:
+        _, _, idx = heapq.heappop(heap)
+        k = keys[idx]
+        lo, hi = k.min(axis=0), k.max(axis=0)
+        axis = int(np.argmax(hi - lo))
+        if (hi - lo)[axis] <= min_extent or len(idx) < 2:
+            final.append(idx)
+            continue
+        left = k[:, axis] <= (lo[axis] + hi[axis]) / 2
+        for part in (idx[left], idx[~left]):
+            heapq.heappush(heap, (-len(part), tie, part))
+            tie += 1
+    final.extend(item[2] for item in heap)
+    final.sort(key=lambda a: int(a.min()))
+    labels = np.empty(n, np.int64)
+    for c, idx in enumerate(final):
+        labels[idx] = c
+    return labels
+
+
+def _one_per_cluster_by_lexsort(labels, rng, exclude=None):
+    n, k = len(labels), int(labels.max()) + 1
+    key = rng.random(n)
+    if exclude is not None:
+        key = np.where(exclude, np.inf, key)
+    order = np.lexsort((key, labels))
+    first = np.searchsorted(labels[order], np.arange(k))
+    pick = order[np.minimum(first, n - 1)]
+    ok = (first < n) & (labels[pick] == np.arange(k)) & np.isfinite(key[pick])
+    return np.where(ok, pick, -1)
+
+
+@pytest.mark.parametrize("case", ["random", "duplicates", "grid", "tiny extent"])
+def test_clustering_equals_its_plain_form(case):
+    rng = np.random.default_rng(7)
+    n = 5000
+    if case == "random":
+        keys = cluster_keys(rng.random((n, 3)) * [10, 1, 3], _unit(rng.standard_normal((n, 3))))
+    elif case == "duplicates":  # many equal points: ties at the midpoints and unsplittable boxes
+        keys = np.repeat(rng.random((40, 6)), n // 40, axis=0)[rng.permutation(n)]
+    elif case == "grid":  # coordinates exactly on the midpoints
+        keys = np.stack(np.meshgrid(*[np.arange(4.0)] * 3, indexing="ij"), -1).reshape(-1, 3)
+        keys = np.hstack([np.repeat(keys, 5, axis=0), np.zeros((320, 3))]) / 3
+    else:
+        keys = 1 + rng.random((n, 6)) * 2e-3
+    for target in (1, 7, 64, 999, 20000):
+        labels = cluster_points(keys, target)
+        assert np.array_equal(labels, _cluster_points_by_index_sets(keys, target)), target
+        for seed in range(3):
+            taken = np.random.default_rng(seed + 10).random(len(keys)) < 0.6 if seed else None
+            got = one_per_cluster(labels, np.random.default_rng(seed), exclude=taken)
+            want = _one_per_cluster_by_lexsort(labels, np.random.default_rng(seed), exclude=taken)
+            assert np.array_equal(got, want), (target, seed)
+
+
+def test_one_per_cluster_ties_and_empty_clusters():
+    labels = np.array([2, 0, 2, 2, 0, 5])  # clusters 1, 3 and 4 have no member
+
+    class Fixed:
+        def random(self, n):
+            return np.array([0.5, 0.7, 0.25, 0.25, 0.7, 0.1])
+
+    assert one_per_cluster(labels, Fixed()).tolist() == [1, -1, 2, -1, -1, 5]
+    excl = np.array([False, False, True, False, False, True])
+    assert one_per_cluster(labels, Fixed(), exclude=excl).tolist() == [1, -1, 3, -1, -1, -1]
+
+
 def test_identical_points_are_not_split_forever():
     keys = np.zeros((100, 6))
     assert np.array_equal(cluster_points(keys, 10), np.zeros(100))

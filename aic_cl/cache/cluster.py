@@ -35,47 +35,73 @@ def cluster_points(keys: np.ndarray, target: int, min_extent: float = 1e-3) -> n
 
     Every point gets exactly one label.  A cluster whose box is below ``min_extent`` on
     every axis (in the normalised units) is never split.
+
+    The biggest cluster (ties: the one made first) is split next.  Each cluster is a
+    contiguous range of a permuted copy of the keys, one row per dimension, so a split
+    reads its range in place and partitions it stably; labels go to clusters in order of
+    their smallest member.  (The same clusters as splitting index sets, in a fraction of
+    the time: ``tests/test_aic.py`` keeps that form as the reference.)
     """
     n = len(keys)
     if n == 0:
         return np.zeros(0, np.int64)
     target = max(1, int(target))
-    # heap of (-count, tie, member indices); members are index arrays into keys
-    heap = [(-n, 0, np.arange(n))]
+    kt = np.ascontiguousarray(np.asarray(keys, np.float64).T)  # (d, n), permuted with `member`
+    member = np.arange(n)
+    # heap of (-count, tie, start, stop): the cluster is member[start:stop]
+    heap = [(-n, 0, 0, n)]
     final = []
     tie = 1
     while heap and len(heap) + len(final) < target:
-        negc, _, idx = heapq.heappop(heap)
-        k = keys[idx]
-        lo, hi = k.min(axis=0), k.max(axis=0)
+        _, _, a, b = heapq.heappop(heap)
+        k = kt[:, a:b]
+        lo, hi = k.min(axis=1), k.max(axis=1)
         ext = hi - lo
         axis = int(np.argmax(ext))
-        if ext[axis] <= min_extent or len(idx) < 2:
-            final.append(idx)
+        if ext[axis] <= min_extent or b - a < 2:
+            final.append((a, b))
             continue
-        left = k[:, axis] <= (lo[axis] + hi[axis]) / 2  # the midpoint of a real extent: both halves non-empty
-        for part in (idx[left], idx[~left]):
-            heapq.heappush(heap, (-len(part), tie, part))
+        left = k[axis] <= (lo[axis] + hi[axis]) / 2  # the midpoint of a real extent: both halves non-empty
+        perm = np.concatenate([np.flatnonzero(left), np.flatnonzero(~left)])  # a stable partition
+        nl = int(np.count_nonzero(left))
+        kt[:, a:b] = k.take(perm, axis=1)
+        member[a:b] = member[a:b][perm]
+        for part in ((a, a + nl), (a + nl, b)):
+            heapq.heappush(heap, (-(part[1] - part[0]), tie) + part)
             tie += 1
-    final.extend(item[2] for item in heap)
+    final.extend(item[2:] for item in heap)
     labels = np.empty(n, np.int64)
     # label clusters in order of their smallest member, so labels do not depend on heap order
-    final.sort(key=lambda a: int(a.min()))
-    for c, idx in enumerate(final):
-        labels[idx] = c
+    final.sort(key=lambda r: int(member[r[0]:r[1]].min()))
+    for c, (a, b) in enumerate(final):
+        labels[member[a:b]] = c
     return labels
 
 
 def one_per_cluster(labels: np.ndarray, rng: np.random.Generator, exclude: np.ndarray | None = None) -> np.ndarray:
     """One random member per cluster (index (K,) into the points; -1 for a cluster with no
-    member left when ``exclude`` (a bool mask of points already taken) is given)."""
+    member left when ``exclude`` (a bool mask of points already taken) is given).
+
+    Every point gets a uniform key (``rng.random(n)``, excluded points +inf); a cluster's
+    pick is its member with the smallest key, the lowest index among equal keys."""
+    labels = np.asarray(labels)
     n = len(labels)
     k = int(labels.max()) + 1 if n else 0
     key = rng.random(n)
     if exclude is not None:
         key = np.where(exclude, np.inf, key)
-    order = np.lexsort((key, labels))          # by cluster, then by random key
-    first = np.searchsorted(labels[order], np.arange(k))
-    pick = order[np.minimum(first, n - 1)]
-    ok = (first < n) & (labels[pick] == np.arange(k)) & np.isfinite(key[pick])
-    return np.where(ok, pick, -1)
+    pick = np.full(k, -1, np.int64)
+    if n == 0:
+        return pick
+    by = np.argsort(labels, kind="stable")        # by cluster, members in index order
+    counts = np.bincount(labels, minlength=k)
+    seg = np.repeat(np.arange(k), counts)          # cluster of each position of `by`
+    ks = key[by]
+    starts = np.cumsum(counts) - counts
+    used = counts > 0
+    low = np.full(k, np.inf)
+    low[used] = np.minimum.reduceat(ks, starts[used])
+    at = np.flatnonzero(ks == low[seg])             # members holding their cluster's smallest key
+    first = at[np.r_[True, seg[at[1:]] != seg[at[:-1]]]]
+    pick[seg[first]] = by[first]
+    return np.where((pick >= 0) & np.isfinite(key[np.maximum(pick, 0)]), pick, -1)
