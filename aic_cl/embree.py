@@ -92,8 +92,9 @@ class Tracer:
             self._pool.shutdown(wait=True)
             self._pool = None
 
-    def _map(self, fn, n: int):
-        """Run ``fn(slice)`` over chunks of [0, n), in parallel when worthwhile."""
+    def map_chunks(self, fn, n: int):
+        """Run ``fn(slice)`` over chunks of [0, n) on the tracer's threads, in parallel when
+        worthwhile (numpy and Embree release the GIL); returns once every chunk is done."""
         if self._pool is None or n <= _CHUNK:
             fn(slice(0, n))
             return
@@ -116,7 +117,7 @@ class Tracer:
             u[s], v[s], t[s] = r["u"], r["v"], r["tfar"]
 
         if n:
-            self._map(run, n)
+            self.map_chunks(run, n)
         with self._lock:
             self.rays["closest"] += n
         return Hits(prim, u, v, t)
@@ -139,7 +140,7 @@ class Tracer:
             out[s] = self._scene.run(o[s], d[s], dists=far[s], query="OCCLUDED") != -1
 
         if n:
-            self._map(run, n)
+            self.map_chunks(run, n)
         with self._lock:
             self.rays[kind] = self.rays.get(kind, 0) + (n if count is None else int(count))
         return out
@@ -166,7 +167,7 @@ class Tracer:
             vis[s] = (hit == -1) | ~ok
 
         if n:
-            self._map(run, n)
+            self.map_chunks(run, n)
         with self._lock:
             self.rays[kind] = self.rays.get(kind, 0) + n
         return vis

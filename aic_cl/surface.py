@@ -9,6 +9,7 @@ ray per pixel through its centre.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -104,6 +105,25 @@ def surface_at(cache: SurfaceCache, prim: np.ndarray, u: np.ndarray, v: np.ndarr
     return SurfaceHits(pos, ng * sign, ns * sign, albedo, emission, spec, exponent)
 
 
+def _surface_chunks(tracer, cache: SurfaceCache, prim, u, v, direction) -> SurfaceHits:
+    """:func:`surface_at` over chunks of the hits on the tracer's threads (every value is
+    computed per hit, so the chunks change nothing but the time)."""
+    parts = {}
+
+    def run(s):
+        parts[s.start] = surface_at(cache, prim[s], u[s], v[s], direction[s])
+
+    tracer.map_chunks(run, len(prim))
+    parts = [parts[k] for k in sorted(parts)]
+    if len(parts) == 1:
+        return parts[0]
+    cat = {}
+    for f in dataclasses.fields(SurfaceHits):
+        vals = [getattr(p, f.name) for p in parts]
+        cat[f.name] = None if vals[0] is None else np.concatenate(vals)
+    return SurfaceHits(**cat)
+
+
 def shading_points(scene: Scene, tracer, cache: SurfaceCache | None = None):
     """Shading points of the scene's camera, one ray per pixel through its centre.
 
@@ -132,7 +152,7 @@ def shading_points(scene: Scene, tracer, cache: SurfaceCache | None = None):
     if idx.size == 0:
         return Receivers(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0),
                          Lobes.zeros(0) if cache.glossy else None), emitted
-    s = surface_at(cache, hits.prim[idx], hits.u[idx], hits.v[idx], d[idx])
+    s = _surface_chunks(tracer, cache, hits.prim[idx], hits.u[idx], hits.v[idx], d[idx])
     emitted[idx] = s.emission
     lobes = Lobes(-d[idx], s.spec, s.exponent) if cache.glossy else None
     rec = Receivers(

@@ -52,6 +52,25 @@ def test_threaded_batches_equal_single_thread(n):
     t1.close(), t2.close()
 
 
+def test_shading_points_in_chunks_equal_one_chunk():
+    """Surface data of the camera hits is computed in chunks on the tracer's threads when
+    there are more than 65536 hits; every field must equal the one-chunk result."""
+    import dataclasses
+
+    from aic_cl.surface import shading_points
+
+    scene = dataclasses.replace(closed_box(res=300), name="chunks")  # 90,000 camera rays
+    out = []
+    for threads in (1, 2):
+        t = Tracer(scene.positions, scene.triangles, threads=threads)
+        out.append(shading_points(scene, t))
+        t.close()
+    (r1, e1), (r2, e2) = out
+    assert len(r1) > 65536 and np.array_equal(e1, e2)
+    for f in ("position", "normal", "ray_origin", "brdf", "pixel"):
+        assert np.array_equal(getattr(r1, f), getattr(r2, f)), f
+
+
 @pytest.mark.parametrize("scale, shift", [(1e-3, 0.0), (1.0, 0.0), (1e4, 0.0), (1.0, 1e3)])
 def test_offsets_scale_with_the_scene(scale, shift):
     """Points pushed off a surface by eps see each other across it, never the surface itself."""
