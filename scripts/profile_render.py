@@ -19,6 +19,10 @@ Targets, each printed as a ratio measured in this run:
   scene's Table 1 settings at 1024 x 768, ``--spp`` VPL samples per pixel); target < 1;
 * peak resident memory (the OpenCL device is the CPU, so it includes device buffers).
 
+Then where the distance to the ray limit comes from: the sampling kernel's rate, with the
+ratio it alone would give if every other stage took no time, and the time of the stages
+before the render passes (cache generation, shading points) outside Embree.
+
 ``--paper`` takes the paper's resolution and the VPL / cache-point counts the scene file
 carries as defaults (the paper's Table 1 counts for the bundled paper scenes).
 """
@@ -37,7 +41,7 @@ import numpy as np
 import aic_cl
 import importlib
 
-from aic_cl import embree
+from aic_cl import embree, tiles
 
 render_mod = importlib.import_module("aic_cl.render")
 from aic_cl.settings import RenderSettings
@@ -56,6 +60,7 @@ class RayLog:
         self.per_stage: dict[str, list] = {}   # stage -> [rays, seconds in tracer calls]
         self.samples: dict[str, list] = {"occluded": [], "closest": []}
         self.kept = 0
+        self.drawn = 0  # VPL samples drawn by the sampling kernel
         self.lock = threading.Lock()
 
     def add(self, n, seconds):
@@ -116,6 +121,14 @@ def install(log: RayLog):
         return out
 
     T.visible, T.occluded, T.intersect = visible, occluded, intersect
+
+    orig_sample = tiles.sample_vpls
+
+    def sample_vpls(queue, dr, dv, dm, i0, count, spp, base, seed):
+        log.drawn += count * spp
+        return orig_sample(queue, dr, dv, dm, i0, count, spp, base, seed)
+
+    tiles.sample_vpls = sample_vpls
 
     orig_stage = render_mod.RenderJob.stage
 
@@ -244,6 +257,16 @@ def main(argv=None):
     print(f"  total {st['time_s']:.3f} s (driver wall {wall:.3f} s), {total_rays:,} rays; "
           f"ray-bound limit {bound:.3f} s")
     print(f"  target total / ray-bound limit <= 1.25: {st['time_s'] / bound:.2f}" if bound else "  no rays traced")
+    samp = st["stages"].get("sampling", 0.0)
+    if bound and log.drawn and samp > 0:
+        fixed = sum(v for k, v in st["stages"].items() if k not in ("sampling", "shadow_rays", "accumulate", "film"))
+        fixed_rays = sum(log.per_stage.get(k, (0, 0.0))[0] / (clo if k in ("shading_points", "vpls") else occ)
+                         for k in st["stages"] if k not in ("sampling", "shadow_rays", "accumulate", "film"))
+        print(f"  sampling kernel: {log.drawn:,} samples at {log.drawn / samp / 1e6:.2f} M samples/s, "
+              f"{occ / (log.drawn / samp):.2f} x the time raw Embree takes per shadow ray; "
+              f"alone it puts total / limit at {(bound + samp) / bound:.2f}")
+        print(f"  stages before the passes: {fixed:.3f} s, of which {max(0.0, fixed - fixed_rays):.3f} s outside "
+              f"Embree ({max(0.0, fixed - fixed_rays) / bound:.2f} x the limit)")
     key = os.path.basename(os.path.dirname(os.path.abspath(path)))
     if key in PAPER_TIME and (st["width"], st["height"]) == (1024, 768):
         print(f"  target total / paper's total ({PAPER_TIME[key]} s on 4 cores / 8 threads) < 1: "
