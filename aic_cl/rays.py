@@ -89,6 +89,26 @@ class RayBuilder:
     def __repr__(self):
         return f"RayBuilder(m={self.m}, eps={float(self.eps):.3g})"
 
+    @property
+    def origins(self):
+        """The receivers' ray origins on the device (:meth:`set_origins`), or None."""
+        return self._origins
+
+    @property
+    def targets(self):
+        """The VPLs' ray targets on the device."""
+        return self._targets
+
+    @property
+    def end_args(self) -> list:
+        """Kernel arguments of the VPLs at infinity (``RAY_END_ARGS`` in ``cl/rays.h``); empty
+        when this builder has none."""
+        return list(self._end)
+
+    def out_buffers(self, n):
+        """Device buffers for ``n`` rays: origins (3n), directions (3n), tfar (n)."""
+        return self._out(n)
+
     def _out(self, n):
         q = self.queue
         return (cla.empty(q, (max(3 * n, 3),), np.float32), cla.empty(q, (max(3 * n, 3),), np.float32),

@@ -23,8 +23,8 @@ from .contrib import DeviceVPLs, contrib_rgb_np, receiver_columns, vpl_term_np
 from .points import Receivers, VPLs
 from .rng import rng_words_np, uniform_from_bits
 
-__all__ = ["Mixture", "HostTable", "mixture_to_host", "DeviceReceivers", "DeviceMixture", "sample_vpls", "accumulate", "sample_vpls_np",
-           "accumulate_np", "mixture_np", "cdf_search_np"]
+__all__ = ["Mixture", "HostTable", "mixture_to_host", "DeviceReceivers", "DeviceMixture", "sample_vpls", "sample_pass",
+           "SampledPass", "accumulate", "sample_vpls_np", "accumulate_np", "mixture_np", "cdf_search_np"]
 
 
 #: work-group size of the sampling kernel (one work-item per receiver)
@@ -147,6 +147,43 @@ class DeviceMixture:
                                hostbuf=np.ascontiguousarray(mix.alpha, np.float32))
 
 
+_DIRECTIONAL = "-DAIC_DIRECTIONAL_VPLS"
+
+
+def _launch_sampling(queue, dr: DeviceReceivers, dv: DeviceVPLs, dm: DeviceMixture, i0: int, count: int,
+                     spp: int, base: int, seed: int, rays=None):
+    """Enqueue ``sample_vpls`` for ``count * spp`` samples: ``(out_j, out_e, ray buffers or None)``."""
+    n = count * spp
+    out_j = cla.empty(queue, (max(n, 1),), np.int32)
+    out_e = cla.empty(queue, (max(3 * n, 1),), np.float32)
+    ray_out = None
+    if count and spp:
+        if dr.glossy != dv.glossy:
+            raise ValueError("receivers and VPLs were uploaded for different builds (glossy feature)")
+        flags = dv.flags + dm.mix.flags
+        directional = _DIRECTIONAL in flags
+        if rays is not None:
+            if rays.origins is None:
+                raise ValueError("the ray builder has no receiver origins (RayBuilder.set_origins)")
+            if directional != bool(rays.end_args):
+                raise ValueError("the ray builder and the VPL build disagree on VPLs at infinity")
+            ray_out = rays.out_buffers(n)
+            ray_args = [np.int32(1), rays.eps, rays.origins.data, rays.targets.data] + [b.data for b in ray_out]
+            ray_args += rays.end_args
+        else:
+            dummy = out_e.data
+            ray_args = [np.int32(0), np.float32(0), dummy, dummy, dummy, dummy, dummy]
+            if directional:
+                ray_args += [dummy, dummy, np.float32(0)]
+        k = opencl.kernel(queue.context, "sample", "sample_vpls", flags)
+        k.set_args(np.int32(i0), np.int32(count), np.int32(spp), np.uint32(base), np.uint32(seed),
+                   *dr.args, *dv.args(), dm.rec.data, dm.w.data, *dm.table.bank_args(),
+                   dm.table.guide.data, np.int32(dm.table.guide_size), dm.row_flags.data, dm.frac, dm.alpha,
+                   out_j.data, out_e.data, *ray_args)
+        opencl.launch(queue, k, (count,), (_WG,))
+    return out_j, out_e, ray_out
+
+
 def sample_vpls(queue, dr: DeviceReceivers, dv: DeviceVPLs, dm: DeviceMixture, i0: int, count: int,
                 spp: int, base: int, seed: int):
     """Draw ``spp`` VPLs for receivers ``[i0, i0 + count)``, samples ``base .. base + spp - 1``.
@@ -154,28 +191,70 @@ def sample_vpls(queue, dr: DeviceReceivers, dv: DeviceVPLs, dm: DeviceMixture, i
     Returns ``j`` (count, spp) int32 (-1: no estimate) and ``est`` (count, spp, 3) float32,
     the unoccluded estimate of each sample (contribution x MIS weight / pdf).
     """
-    out_j = cla.empty(queue, (max(count * spp, 1),), np.int32)
-    out_e = cla.empty(queue, (max(3 * count * spp, 1),), np.float32)
-    if count and spp:
-        if dr.glossy != dv.glossy:
-            raise ValueError("receivers and VPLs were uploaded for different builds (glossy feature)")
-        k = opencl.kernel(queue.context, "sample", "sample_vpls", dv.flags + dm.mix.flags)
-        vargs = dv.args()
-        k.set_args(np.int32(i0), np.int32(count), np.int32(spp), np.uint32(base), np.uint32(seed),
-                   *dr.args, *vargs, dm.rec.data, dm.w.data, *dm.table.bank_args(),
-                   dm.table.guide.data, np.int32(dm.table.guide_size), dm.row_flags.data, dm.frac, dm.alpha,
-                   out_j.data, out_e.data)
-        opencl.launch(queue, k, (count,), (_WG,))
+    out_j, out_e, _ = _launch_sampling(queue, dr, dv, dm, i0, count, spp, base, seed)
     return out_j.get()[: count * spp].reshape(count, spp), out_e.get()[: 3 * count * spp].reshape(count, spp, 3)
 
 
-def accumulate(queue, vis: np.ndarray, est: np.ndarray) -> np.ndarray:
-    """Per-receiver sum of visible estimates: ``vis`` (n, spp) bool, ``est`` (n, spp, 3) -> (n, 3) float32."""
+class SampledPass:
+    """One launch of :func:`sample_pass`: ``j`` (count, spp) int32 on the host, ``est`` the
+    estimates on the device (for :func:`accumulate`), and ``rays`` the samples' shadow rays
+    (:class:`aic_cl.rays.RayBatch`), read in place from the device buffers where the device
+    shares host memory (mapped).  :meth:`release` (or leaving a ``with`` block) unmaps them;
+    ``rays`` must not be used after."""
+
+    def __init__(self, j, est, rays, maps):
+        self.j, self.est, self.rays, self._maps = j, est, rays, maps
+
+    def release(self):
+        self.rays = None
+        for m in self._maps:
+            m.base.release()
+        self._maps = []
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.release()
+
+    def __repr__(self):
+        return f"SampledPass(samples={self.j.size})"
+
+
+def sample_pass(queue, dr: DeviceReceivers, dv: DeviceVPLs, dm: DeviceMixture, rays, i0: int, count: int,
+                spp: int, base: int, seed: int) -> SampledPass:
+    """:func:`sample_vpls` and :meth:`aic_cl.rays.RayBuilder.samples` in one launch: the same
+    ``j`` and estimates, bit for bit, and the same ray batch, with no round trip of ``j``
+    and no second kernel; ``rays`` is the :class:`aic_cl.rays.RayBuilder` (``set_origins``
+    called) whose ends the rays take."""
+    from .rays import RayBatch
+
+    n = count * spp
+    out_j, out_e, ray_out = _launch_sampling(queue, dr, dv, dm, i0, count, spp, base, seed, rays)
+    j = out_j.get()[:n].reshape(count, spp)
+    if ray_out is None:
+        empty = np.zeros((0, 3), np.float32)
+        return SampledPass(j, out_e, RayBatch(empty, empty, np.zeros(0, np.float32), np.zeros(0, bool)), [])
+    mf = cl.map_flags.READ | cl.map_flags.WRITE  # embreex wants writable arrays; nothing writes them
+    maps = [cl.enqueue_map_buffer(queue, b.data, mf, 0, (b.size,), np.float32)[0] for b in ray_out]
+    org, dirs, tfar = maps
+    batch = RayBatch(org[: 3 * n].reshape(n, 3), dirs[: 3 * n].reshape(n, 3), tfar[:n], j.reshape(-1) >= 0)
+    return SampledPass(j, out_e, batch, maps)
+
+
+def accumulate(queue, vis: np.ndarray, est) -> np.ndarray:
+    """Per-receiver sum of visible estimates: ``vis`` (n, spp) bool, ``est`` (n, spp, 3) -> (n, 3)
+    float32; ``est`` may be the device array of a :class:`SampledPass` (not copied)."""
     n, spp = vis.shape
     out = cla.empty(queue, (max(3 * n, 1),), np.float32)
     if n and spp:
         vis_d = cla.to_device(queue, np.ascontiguousarray(vis, np.uint8).reshape(-1))
-        est_d = cla.to_device(queue, np.ascontiguousarray(est, np.float32).reshape(-1))
+        if isinstance(est, cla.Array):
+            if est.size < 3 * n * spp:
+                raise ValueError(f"{est.size} estimates on the device, {3 * n * spp} needed")
+            est_d = est
+        else:
+            est_d = cla.to_device(queue, np.ascontiguousarray(est, np.float32).reshape(-1))
         k = opencl.kernel(queue.context, "sample", "accumulate")
         k.set_args(np.int32(n), np.int32(spp), vis_d.data, est_d.data, out.data)
         opencl.launch(queue, k, (n,))

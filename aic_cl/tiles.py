@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .contrib import contrib_lum, contrib_visible_sum
-from .sample import accumulate, sample_vpls
+from .sample import accumulate, sample_pass
 
 __all__ = ["TileWork", "visible_pairs", "reference_tile", "sampled_tile", "pass_plan"]
 
@@ -110,14 +110,14 @@ def sampled_tile(w: TileWork, i0: int, count: int, passes) -> tuple[np.ndarray, 
         rows = max(1, w.tile_entries // k)
         for s in range(i0, i0 + count, rows):
             cnt = min(rows, i0 + count - s)
-            with w.stage("sampling"):
-                j, est = sample_vpls(w.queue, w.device_receivers, w.device_vpls, w.device_mixture, s, cnt, k, base,
-                                     w.seed)
-            with w.stage("shadow_rays"):
-                b = w.rays.samples(s, j)
+            with w.stage("sampling"):  # the samples and their shadow rays, in one launch
+                p = sample_pass(w.queue, w.device_receivers, w.device_vpls, w.device_mixture, w.rays, s, cnt, k,
+                                base, w.seed)
+            with p, w.stage("shadow_rays"):
+                b = p.rays
                 wanted = int(np.count_nonzero(b.wanted))
-                vis = (b.wanted & ~w.tracer.occluded(b.origin, b.direction, b.tfar, count=wanted)).reshape(j.shape)
+                vis = (b.wanted & ~w.tracer.occluded(b.origin, b.direction, b.tfar, count=wanted)).reshape(p.j.shape)
                 rays += wanted
             with w.stage("accumulate"):
-                total[s - i0:s - i0 + cnt] += accumulate(w.queue, vis, est)
+                total[s - i0:s - i0 + cnt] += accumulate(w.queue, vis, p.est)
     return total, rays

@@ -22,12 +22,18 @@
 //     (the max heuristic compares sample densities c_s p_s, as n_s p_s in Veach's form)
 //   balance (AIC_MIS_BALANCE): 1 / sum_s c_s p_s(j)
 // Both are unbiased wherever some technique can draw j.
+//
+// want_rays != 0: the kernel also writes each sample's shadow ray, exactly the ray
+// sample_rays (cl/rays.cl) would write for out_j (cl/rays.h: from origin[i], the receivers'
+// ray origins, to target[j], eps short; tfar = -1 where out_j = -1), so a pass needs no
+// separate ray kernel and no round trip of out_j.  want_rays == 0: those buffers are not read.
 // The estimate's contribution is contrib_lum's (cl/contrib.cl), glossy lobes included under
 // AIC_GLOSSY (cl/geometry.h: VPL_WEIGHT, RECEIVER_BRDF); a glossy build drops draws that
 // fall outside both lobes (out_j = -1: no shadow ray).
 #include "geometry.h"
 #include "rng.h"
 #include "cdf.h"
+#include "rays.h"
 
 #ifndef AIC_M
 #define AIC_M 1
@@ -54,7 +60,10 @@ __kernel void sample_vpls(
     __global const int *restrict guide, const int gsize,
     __global const uchar *restrict row_flags,
     __constant float *tech_frac, __constant float *alpha,
-    __global int *restrict out_j, __global float *restrict out_e)
+    __global int *restrict out_j, __global float *restrict out_e,
+    const int want_rays, const float eps, __global const float *restrict origin, __global const float *restrict target,
+    __global float *restrict ray_org, __global float *restrict ray_dir, __global float *restrict ray_tfar
+    RAY_END_ARGS)
 {
     const int ii = get_global_id(0);
     if (ii >= count)
@@ -89,12 +98,15 @@ __kernel void sample_vpls(
     }
     const float3 p_i = (float3)(px[i], py[i], pz[i]);
     const float3 n_i = (float3)(nx[i], ny[i], nz[i]);
+    const float3 a_i = want_rays ? load3(origin, (size_t)i) : (float3)(0.0f);
     for (int s = 0; s < spp; ++s) {
     const size_t o = (size_t)ii * spp + s;
     out_j[o] = -1;
     out_e[3 * o + 0] = 0.0f;
     out_e[3 * o + 1] = 0.0f;
     out_e[3 * o + 2] = 0.0f;
+    if (want_rays)  // no ray unless a VPL is drawn below (sample_rays' ray for j = -1)
+        write_ray(o, a_i, RAY_END((size_t)0, a_i), eps, 0, ray_org, ray_dir, ray_tfar);
     if (!(csum > 0.0f))
         continue;  // no record at all: the caller gives such receivers a table of their own
 
@@ -172,6 +184,8 @@ __kernel void sample_vpls(
     out_e[3 * o + 1] = e * wg[j] * fg[i];
     out_e[3 * o + 2] = e * wb[j] * fb[i];
 #endif
+    if (want_rays)
+        write_ray(o, a_i, RAY_END((size_t)j, a_i), eps, 1, ray_org, ray_dir, ray_tfar);
     }
 }
 

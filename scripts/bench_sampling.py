@@ -4,8 +4,9 @@
     python scripts/bench_sampling.py [SCENE] [--method aic] [--res 1024x768] [--repeat 3]
 
 Builds ``SCENE``'s cache for ``--method`` as a render would (the scene's VPL and
-cache-point counts), then times ``sample_vpls`` over every receiver, one pass of 8
-samples each, in the render's launches (best of ``--repeat``):
+cache-point counts), then times the render's sampling launches (``sample_pass``: the
+samples and their shadow rays) over every receiver, one pass of 8 samples each (best of
+``--repeat``):
 
 * ``table``: as rendered, each receiver drawing from its own records' rows;
 * ``hot``: every receiver given the records and weights of one receiver, so the rows the
@@ -25,7 +26,7 @@ import numpy as np
 
 import aic_cl
 from aic_cl import tiles
-from aic_cl.sample import sample_vpls
+from aic_cl.sample import sample_pass
 
 HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -38,17 +39,17 @@ def capture(scene, method, width, height):
     """The first pass's sampling arguments of a render (the render stops there)."""
     got = {}
 
-    def hook(queue, dr, dv, dm, i0, count, spp, base, seed):
-        got.update(queue=queue, dr=dr, dv=dv, dm=dm, count=count)
+    def hook(queue, dr, dv, dm, rays, i0, count, spp, base, seed):
+        got.update(queue=queue, dr=dr, dv=dv, dm=dm, rays=rays, count=count)
         raise _Captured
 
-    orig, tiles.sample_vpls = tiles.sample_vpls, hook
+    orig, tiles.sample_pass = tiles.sample_pass, hook
     try:
         aic_cl.render(scene, method=method, spp=tiles.PASS_SPP, width=width, height=height, quiet=True)
     except _Captured:
         pass
     finally:
-        tiles.sample_vpls = orig
+        tiles.sample_pass = orig
     if not got:
         raise SystemExit(f"method {method!r} draws no samples")
     return got
@@ -65,13 +66,13 @@ def main(argv=None):
     w, h = (int(x) for x in args.res.lower().split("x"))
     scene = aic_cl.load_scene(path)
     c = capture(scene, args.method, w, h)
-    q, dr, dv, dm, step = c["queue"], c["dr"], c["dv"], c["dm"], c["count"]
+    q, dr, dv, dm, rays, step = c["queue"], c["dr"], c["dv"], c["dm"], c["rays"], c["count"]
     M = dm.rec.shape[0] // dr.n if dr.n else 1
     n, spp = dr.n, tiles.PASS_SPP
 
     def run():
         for i0 in range(0, n, step):
-            sample_vpls(q, dr, dv, dm, i0, min(step, n - i0), spp, 0, 1)
+            sample_pass(q, dr, dv, dm, rays, i0, min(step, n - i0), spp, 0, 1).release()
 
     def best():
         run()

@@ -122,13 +122,13 @@ def install(log: RayLog):
 
     T.visible, T.occluded, T.intersect = visible, occluded, intersect
 
-    orig_sample = tiles.sample_vpls
+    orig_sample = tiles.sample_pass
 
-    def sample_vpls(queue, dr, dv, dm, i0, count, spp, base, seed):
+    def sample_pass(queue, dr, dv, dm, rays, i0, count, spp, base, seed):
         log.drawn += count * spp
-        return orig_sample(queue, dr, dv, dm, i0, count, spp, base, seed)
+        return orig_sample(queue, dr, dv, dm, rays, i0, count, spp, base, seed)
 
-    tiles.sample_vpls = sample_vpls
+    tiles.sample_pass = sample_pass
 
     orig_stage = render_mod.RenderJob.stage
 

@@ -101,3 +101,68 @@ def test_directional_rays_match_twins_bitwise(ctx_factory, n, m):
     rb.set_origins(a)
     _same(rb.samples(0, j), sample_rays_np(a, b, 0, j, eps, directional, normal, far))
     assert RayBuilder(queue, b, eps, np.zeros(m, bool), normal, far).flags == ()
+
+
+def _light_kinds_scene():
+    from aic_cl.scene import DirectionalLight, EnvironmentLight, PointLight, SpotLight
+
+    from _scenes import window_room
+    env = np.random.default_rng(4).random((6, 12, 3)).astype(np.float32) + 0.1
+    scene = window_room(res=12, sun=DirectionalLight((0.3, 0.2, -1), (3, 3, 3)), environment=EnvironmentLight(image=env))
+    return scene.replace(point_lights=(PointLight((0, 0, 0), (0.5, 0.5, 0.5)),),
+                         spot_lights=(SpotLight((0.5, 0.5, 0.5), (0, 0, -1), (2, 2, 2), 0.6, 0.3),))
+
+
+@pytest.mark.parametrize("kind", ["point", "light kinds", "glossy"])
+def test_sample_pass_equals_sampling_then_ray_batch(kind):
+    """The render's fused launch (sample_pass: samples and their rays together) gives bit for
+    bit what sample_vpls then RayBuilder.samples give, at awkward tile sizes, also for VPLs
+    at infinity (AIC_DIRECTIONAL_VPLS) and glossy builds; the estimates it leaves on the
+    device accumulate as the host copies do."""
+    from aic_cl.methods import get_method
+    from aic_cl.render import start_job
+    from aic_cl.sample import DeviceMixture, DeviceReceivers, accumulate, sample_pass, sample_vpls
+    from aic_cl.settings import RenderSettings
+
+    from _scenes import glossy_scene
+    scene = {"point": lambda: occluded_scene(res=12), "light kinds": _light_kinds_scene,
+             "glossy": lambda: glossy_scene(res=12)}[kind]()
+    job = start_job(scene, RenderSettings(vpls=301, cache_points=16, spp=1))
+    try:
+        mix = get_method("ic").prepare(job)
+        q = job.queue
+        dr, dm = DeviceReceivers(q, job.receivers, glossy=job.device_vpls.glossy), DeviceMixture(q, mix)
+        job.rays.set_origins(job.receivers.ray_origin)
+        n = len(job.receivers)
+        if kind == "light kinds":
+            assert "-DAIC_DIRECTIONAL_VPLS" in job.device_vpls.flags and job.rays.end_args
+        for i0, cnt, spp in [(0, 1, 1), (3, min(65, n - 3), 7), (1, n - 1, 8)]:
+            j, est = sample_vpls(q, dr, job.device_vpls, dm, i0, cnt, spp, base=5, seed=3)
+            want = job.rays.samples(i0, j)
+            with sample_pass(q, dr, job.device_vpls, dm, job.rays, i0, cnt, spp, base=5, seed=3) as p:
+                np.testing.assert_array_equal(p.j, j)
+                _same(p.rays, want)
+                assert np.array_equal(p.est.get()[: est.size].view(np.uint32), est.reshape(-1).view(np.uint32))
+                vis = np.random.default_rng(cnt).random(j.shape) < 0.7
+                assert np.array_equal(accumulate(q, vis, p.est), accumulate(q, vis, est))
+            assert p.rays is None  # released with the block
+            assert (j >= 0).any()
+    finally:
+        job.tracer.close()
+
+
+def test_sample_pass_needs_the_receivers_origins():
+    from aic_cl.methods import get_method
+    from aic_cl.render import start_job
+    from aic_cl.sample import DeviceMixture, DeviceReceivers, sample_pass
+    from aic_cl.settings import RenderSettings
+
+    job = start_job(occluded_scene(res=8), RenderSettings(vpls=50, cache_points=4, spp=1))
+    try:
+        mix = get_method("ic").prepare(job)
+        q = job.queue
+        with pytest.raises(ValueError, match="set_origins"):
+            sample_pass(q, DeviceReceivers(q, job.receivers), job.device_vpls, DeviceMixture(q, mix), job.rays, 0, 4,
+                        2, 0, 1)
+    finally:
+        job.tracer.close()
