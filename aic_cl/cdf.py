@@ -44,7 +44,7 @@ import pyopencl.array as cla
 
 from . import opencl
 
-__all__ = ["CdfTable", "MixtureTable", "build_cdfs", "cdf_steps_np", "guide_size", "build_cdfs_np", "sample_rows", "sample_rows_np",
+__all__ = ["CdfTable", "MixtureTable", "build_cdfs", "cdf_steps_np", "guide_size", "guide_np", "build_cdfs_np", "sample_rows", "sample_rows_np",
            "CDF_ZERO_MASS", "CDF_INVALID", "U_MAX", "WG_MAX"]
 
 CDF_ZERO_MASS = 1
@@ -189,7 +189,7 @@ def build_cdfs(queue: cl.CommandQueue, w, method: str | None = None, block: int 
         g = t.guide_size
         kg = opencl.kernel(ctx, "cdf", "cdf_guide")
         kg.set_args(np.int32(rows), np.int32(n), np.int32(g), t.cdf.data, t.guide.data)
-        opencl.launch(queue, kg, (g, rows))
+        opencl.launch(queue, kg, (rows,))
         t.mass = t.mass64_dev.get()
         t.flags = t.flags_dev.get()
     elif rows:  # no entries: every row has zero mass
@@ -374,6 +374,16 @@ def sample_rows(queue: cl.CommandQueue, table: CdfTable, row, u):
 
 
 # {{{ numpy twins
+
+def guide_np(cdf_rows: np.ndarray, g: int) -> np.ndarray:
+    """Twin of the ``cdf_guide`` kernel: (rows, g) int32, entry k of row r the search of u = k / g
+    (the smallest i with cdf[i] > u, clamped to n - 1)."""
+    cdf_rows = np.atleast_2d(np.asarray(cdf_rows, np.float32))
+    n = cdf_rows.shape[1]
+    u = np.arange(g, dtype=np.float32) / np.float32(g)
+    out = [np.minimum(np.searchsorted(row, u, side="right"), max(n - 1, 0)) for row in cdf_rows]
+    return np.asarray(out, np.int32).reshape(len(cdf_rows), g)
+
 
 def build_cdfs_np(w, block: int | None = None):
     """Twin of :func:`build_cdfs`: (pdf float32, cdf float32, mass float64, flags uint8).

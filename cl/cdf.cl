@@ -229,13 +229,22 @@ __kernel void cdf_sample(const int rows, const int n, __global const float *rest
 }
 
 // Guide tables: guide[r * g + k] = cdf_search(cdf row r, k / g), g a power of two.
-// Index space (2-D): dim 0 k in [0, g), dim 1 r in [0, rows).
+// Index space (1-D): one work-item per row r in [0, rows).  The answers are non-decreasing
+// in k, so one walk along the row gives them all: n + g steps instead of g searches of
+// log2(n) probes each, the same indices.
 __kernel void cdf_guide(const int rows, const int n, const int g, __global const float *restrict cdf,
                         __global int *restrict guide)
 {
-    const int k = get_global_id(0);
-    const int r = get_global_id(1);
-    if (k >= g || r >= rows)
+    const int r = get_global_id(0);
+    if (r >= rows)
         return;
-    guide[(size_t)r * g + k] = cdf_search(cdf + (size_t)r * n, n, (float)k / (float)g);
+    __global const float *row = cdf + (size_t)r * n;
+    __global int *out = guide + (size_t)r * g;
+    int i = 0;
+    for (int k = 0; k < g; ++k) {
+        const float u = cdf_clamp_u((float)k / (float)g);
+        while (i < n && row[i] <= u)  // cdf_upper_bound: the first i with cdf[i] > u
+            ++i;
+        out[k] = min(i, n - 1);
+    }
 }

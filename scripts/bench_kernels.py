@@ -29,14 +29,15 @@ import time
 import numpy as np
 
 import aic_cl
-from aic_cl import contrib, rays as rays_mod
+from aic_cl import contrib, opencl, rays as rays_mod
 from aic_cl.cache import alpha_max_premultiply, alpha_max_premultiply_np, nearest_records
 from aic_cl.cache.distributions import record_weight_tiles
 from aic_cl.cache.weights import clarberg_weights, clarberg_weights_np, interpolation_l1, interpolation_l1_np
-from aic_cl.cdf import MixtureTable, build_cdfs, build_cdfs_np
+from aic_cl.cdf import MixtureTable, build_cdfs, build_cdfs_np, guide_np
 from aic_cl.methods import get_method
 from aic_cl.render import start_job
-from aic_cl.sample import DeviceMixture, DeviceReceivers, accumulate, accumulate_np, sample_vpls, sample_vpls_np
+from aic_cl.sample import (DeviceMixture, DeviceReceivers, accumulate, accumulate_np, sample_pass, sample_vpls,
+                           sample_vpls_np)
 from aic_cl.settings import RenderSettings
 
 HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -127,6 +128,11 @@ def main(argv=None):
     part = alpha_max_premultiply_np(wt, alpha).reshape(rt * 4, m)
     add("build_cdfs", f"{rt * 4}x{m}", lambda: build_cdfs(q, part), lambda: build_cdfs_np(part), 3 * part.nbytes)
     table = build_cdfs(q, part)
+    gk = opencl.kernel(q.context, "cdf", "cdf_guide")
+    gk.set_args(np.int32(rt * 4), np.int32(m), np.int32(table.guide_size), table.cdf.data, table.guide.data)
+    cdf_host = table.cdf.get()
+    add("cdf_guide", f"{rt * 4}x{table.guide_size}", lambda: opencl.launch(q, gk, (rt * 4,)).wait(),
+        lambda: guide_np(cdf_host, table.guide_size), part.nbytes + 4 * rt * 4 * table.guide_size)
     big = MixtureTable(q, rt, 4, m)
     add("interleave_into", f"{rt}x4x{m}", lambda: (big.set_records(q, 0, table), q.finish()),
         lambda: np.ascontiguousarray(part.reshape(rt, 4, m).transpose(0, 2, 1)), 2 * part.nbytes)
@@ -137,6 +143,10 @@ def main(argv=None):
     add("sample_vpls", f"{cnt}x{spp}", lambda: sample_vpls(q, dr, dv, dm, 0, cnt, spp, 0, 1),
         lambda: sample_vpls_np(rec, vpls, mix, cdf_rows, clamp, 0, sub, spp, 0, 1), 16 * cnt * spp,
         np_scale=cnt / sub, note=f"twin timed on {sub} receivers, scaled")
+    add("sample_pass", f"{cnt}x{spp}", lambda: sample_pass(q, dr, dv, dm, job.rays, 0, cnt, spp, 0, 1).release(),
+        lambda: rays_mod.sample_rays_np(rec.ray_origin, vpls.ray_target, 0,
+                                        sample_vpls_np(rec, vpls, mix, cdf_rows, clamp, 0, sub, spp, 0, 1)[0], job.tracer.eps),
+        44 * cnt * spp, np_scale=cnt / sub, note=f"sample_vpls with its rays; twin timed on {sub} receivers, scaled")
     visb = j >= 0
     add("accumulate", f"{cnt}x{spp}", lambda: accumulate(q, visb, est), lambda: accumulate_np(visb, est),
         13 * cnt * spp + 12 * cnt)

@@ -348,6 +348,25 @@ def test_guided_search_equals_the_full_search(ctx_factory, n):
         assert np.array_equal(idx, expect)
 
 
+@pytest.mark.parametrize("rows, n", [(1, 1), (3, 7), (65, 1019), (2, 5000), (130, 8)])
+def test_guide_entries_are_the_searches_of_the_bucket_edges(ctx_factory, rows, n):
+    """guide[r, k] = cdf_search(row r, k / G), exactly: rows with ties, trailing zeros (the CDF
+    reaches 1 early), a zero-mass row and a row whose mass sits in its last entry."""
+    queue = cl.CommandQueue(ctx_factory())
+    rng = np.random.default_rng(rows * 7 + n)
+    w = rng.random((rows, n)).astype(np.float32)
+    w[rng.random(w.shape) < 0.4] = 0
+    w[0, n // 2:] = 0
+    if rows > 1:
+        w[1] = 0
+    if rows > 2:
+        w[2] = 0
+        w[2, -1] = 1
+    table = cdf.build_cdfs(queue, w)
+    cdf_h = table.get()[1]
+    np.testing.assert_array_equal(table.guide.get(), cdf.guide_np(cdf_h, table.guide_size))
+
+
 # {{{ the interleaved table of the sampling kernel
 
 @pytest.mark.parametrize("records, T, n", [(1, 1, 1), (3, 4, 7), (5, 4, 1031), (2, 3, 4099)])
