@@ -25,11 +25,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import pyopencl as cl
 import pyopencl.array as cla
 
 from . import opencl
 
-__all__ = ["RayBatch", "RayBuilder", "pair_rays_np", "sample_rays_np"]
+__all__ = ["RayBatch", "RayBuilder", "map_array", "pair_rays_np", "sample_rays_np"]
 
 _WG = 64
 
@@ -114,9 +115,11 @@ class RayBuilder:
         return (cla.empty(q, (max(3 * n, 3),), np.float32), cla.empty(q, (max(3 * n, 3),), np.float32),
                 cla.empty(q, (max(n, 1),), np.float32))
 
-    @staticmethod
-    def _get(org, dirs, tfar, n, wanted):
-        return RayBatch(org.get()[: 3 * n].reshape(n, 3), dirs.get()[: 3 * n].reshape(n, 3), tfar.get()[:n], wanted)
+    def _get(self, org, dirs, tfar, n, wanted):
+        """The batch over the device buffers, mapped rather than copied (on a CPU device the
+        mapping is the buffer's own memory); each mapping ends with its array."""
+        org_h, dirs_h, tfar_h = (map_array(self.queue, b) for b in (org, dirs, tfar))
+        return RayBatch(org_h[: 3 * n].reshape(n, 3), dirs_h[: 3 * n].reshape(n, 3), tfar_h[:n], wanted)
 
     def pairs(self, origins: np.ndarray, lum: np.ndarray) -> RayBatch:
         """Rays for every pair of ``origins`` (n, 3) x the targets, row-major; wanted where ``lum`` (n, m) > 0."""
@@ -152,6 +155,13 @@ class RayBuilder:
                        self._targets.data, j_d.data, org.data, dirs.data, tfar.data, *self._end)
             opencl.launch(self.queue, k, (n,), (_WG,))
         return self._get(org, dirs, tfar, n, wanted)
+
+
+def map_array(queue, a: cla.Array) -> np.ndarray:
+    """A host view of a float32 device array: mapped for reading (writable, as embreex wants),
+    unmapped when the view and its slices are gone."""
+    mf = cl.map_flags.READ | cl.map_flags.WRITE
+    return cl.enqueue_map_buffer(queue, a.data, mf, 0, (a.size,), np.float32)[0]
 
 
 def _rows(a) -> np.ndarray:

@@ -227,7 +227,7 @@ def sample_pass(queue, dr: DeviceReceivers, dv: DeviceVPLs, dm: DeviceMixture, r
     ``j`` and estimates, bit for bit, and the same ray batch, with no round trip of ``j``
     and no second kernel; ``rays`` is the :class:`aic_cl.rays.RayBuilder` (``set_origins``
     called) whose ends the rays take."""
-    from .rays import RayBatch
+    from .rays import RayBatch, map_array
 
     n = count * spp
     out_j, out_e, ray_out = _launch_sampling(queue, dr, dv, dm, i0, count, spp, base, seed, rays)
@@ -235,8 +235,7 @@ def sample_pass(queue, dr: DeviceReceivers, dv: DeviceVPLs, dm: DeviceMixture, r
     if ray_out is None:
         empty = np.zeros((0, 3), np.float32)
         return SampledPass(j, out_e, RayBatch(empty, empty, np.zeros(0, np.float32), np.zeros(0, bool)), [])
-    mf = cl.map_flags.READ | cl.map_flags.WRITE  # embreex wants writable arrays; nothing writes them
-    maps = [cl.enqueue_map_buffer(queue, b.data, mf, 0, (b.size,), np.float32)[0] for b in ray_out]
+    maps = [map_array(queue, b) for b in ray_out]
     org, dirs, tfar = maps
     batch = RayBatch(org[: 3 * n].reshape(n, 3), dirs[: 3 * n].reshape(n, 3), tfar[:n], j.reshape(-1) >= 0)
     return SampledPass(j, out_e, batch, maps)
