@@ -12,3 +12,21 @@ __kernel void rng_fill(const uint seed, const uint stream, const int n,
     uint4 w = rng_words(seed, pixel[i], sample[i], stream);
     vstore4(w, i, out);
 }
+
+// The 8-lane form: out[4 * (8 * g + l) + k] = word k of counter (pixel[g], sample[g] + l, stream, 0)
+__kernel void rng_fill8(const uint seed, const uint stream, const int n,
+                        __global const uint *restrict pixel, __global const uint *restrict sample,
+                        __global uint *restrict out)
+{
+    const int g = get_global_id(0);
+    if (g >= n)
+        return;
+    uint8 w[4];
+    rng_words8(seed, pixel[g], (uint8)(sample[g]) + (uint8)(0, 1, 2, 3, 4, 5, 6, 7), stream, w);
+    for (int k = 0; k < 4; ++k) {
+        uint v[8];
+        vstore8(w[k], 0, v);
+        for (int l = 0; l < 8; ++l)
+            out[4 * (8 * (size_t)g + l) + k] = v[l];
+    }
+}

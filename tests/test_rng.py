@@ -41,3 +41,26 @@ def test_uniforms_are_in_range_and_uniform():
     counts = np.bincount((u * 64).astype(int), minlength=64)
     from scipy.stats import chisquare
     assert chisquare(counts).pvalue > 1e-3
+
+
+@pytest.mark.parametrize("n", [1, 63, 1000])
+def test_eight_lane_words_equal_the_one_lane_words(ctx_factory, n):
+    """rng_words8 (the sampler's form: 8 consecutive sample counters at once) gives exactly
+    rng_words' words for each lane, including sample counters that wrap past 2^32."""
+    import pyopencl.array as cla
+
+    from aic_cl import opencl
+    queue = cl.CommandQueue(ctx_factory())
+    r = np.random.default_rng(n)
+    pixel = r.integers(0, 2**32, n, dtype=np.uint64).astype(np.uint32)
+    sample = r.integers(0, 2**32, n, dtype=np.uint64).astype(np.uint32)
+    sample[0] = 2**32 - 3  # lanes 3.. wrap to 0, 1, ...
+    out = cla.empty(queue, (32 * n,), np.uint32)
+    p_d, s_d = cla.to_device(queue, pixel), cla.to_device(queue, sample)
+    k = opencl.kernel(queue.context, "rng", "rng_fill8")
+    k.set_args(np.uint32(77), np.uint32(5), np.int32(n), p_d.data, s_d.data, out.data)
+    opencl.launch(queue, k, (n,))
+    got = out.get().reshape(n * 8, 4)
+    lanes = (sample[:, None].astype(np.uint64) + np.arange(8, dtype=np.uint64)) % 2**32
+    want = rng.rng_words_np(77, np.repeat(pixel, 8), lanes.reshape(-1), 5)
+    np.testing.assert_array_equal(got, want)
