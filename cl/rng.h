@@ -44,7 +44,7 @@ inline uint8 mulhi8(const uint8 a, const uint m)
     const uint8 al = a & 0xFFFFu, ah = a >> 16;
     const uint ml = m & 0xFFFFu, mh = m >> 16;
     const uint8 ll = al * ml, hl = ah * ml, lh = al * mh, hh = ah * mh;
-    const uint8 mid = (ll >> 16) + (hl & 0xFFFFu) + lh;  // < 2^16 + 2^16 + 2^32 - 2^17 + 1: no wrap
+    const uint8 mid = (ll >> 16) + (hl & 0xFFFFu) + lh;  // at most 2 (2^16 - 1) + (2^16 - 1)^2 = 2^32 - 1
     return hh + (hl >> 16) + (mid >> 16);
 }
 
