@@ -7,13 +7,16 @@
 Renders ``SCENE`` (default: the bundled Cornell box) once with ``--method`` and prints,
 per stage: wall seconds, rays traced in it, their rate, and the share of the stage spent
 outside Embree (ray building, gathers, kernels, Python).  In the same run it re-traces a
-sample of the very rays the render traced (every batch contributes its first rays, up
-to ``--raw-rays`` in all) with raw embreex -- one ``run`` call per thread, no offsets, no
-gathers -- on 1 and on all threads, which gives this machine's raw rate on these rays.
+sample of the very rays the render traced (every batch contributes an evenly strided
+share, up to ``--raw-rays`` in all) with raw embreex -- one ``run`` call per thread, no
+offsets, no gathers -- on 1 and on all threads, which gives this machine's raw rate on
+these rays.  The rate is measured per stage on that stage's own rays (``raw M/s``): the
+records' pair rays (to every VPL) are longer than the passes' sampled ones and cost more.
 
 Targets, each printed as a ratio measured in this run:
 
-* total wall time / ray-bound limit (rays traced / raw embreex rays/s on all threads);
+* total wall time / ray-bound limit (the sum over stages of rays traced / raw embreex
+  rays/s on all threads on those rays);
   target <= 1.25;
 * total wall time / the paper's total for its method on this scene (``--paper``: the
   scene's Table 1 settings at 1024 x 768, ``--spp`` VPL samples per pixel); target < 1;
@@ -77,7 +80,7 @@ class RayLog:
         take = min(n, share, self.limit - self.kept)
         if take > 0:
             step = max(1, n // take)
-            self.samples[kind].append(tuple(np.array(a[::step][:take]) for a in arrays))
+            self.samples[kind].append((self.stage, tuple(np.array(a[::step][:take]) for a in arrays)))
             self.kept += take
 
 
@@ -148,17 +151,17 @@ def install(log: RayLog):
     render_mod.RenderJob.stage = stage
 
 
-def raw_rate(scene, samples, threads: int) -> tuple[float, float]:
-    """(occlusion rays/s, closest-hit rays/s) of raw embreex on the kept rays."""
+def raw_rates(scene, samples, threads: int) -> dict:
+    """Raw embreex rays/s on the kept rays, per (kind, stage): a stage's own rays, since
+    stages trace rays of different lengths (the records' pair rays against the passes'
+    sampled ones).  Also ``(kind, None)``: the rate over all of that kind's kept rays."""
     from embreex import rtcore_scene
     from embreex.mesh_construction import TriangleMesh
 
     raw = rtcore_scene.EmbreeScene()
     TriangleMesh(raw, np.ascontiguousarray(scene.positions, np.float32), np.ascontiguousarray(scene.triangles, np.int32))
 
-    def rate(batches, query):
-        if not batches:
-            return float("nan")
+    def seconds(batches, query):
         cols = [np.ascontiguousarray(np.concatenate(c)) for c in zip(*batches)]
         n = len(cols[0])
         raw.run(cols[0][:1024], cols[1][:1024], query=query)  # lazy BVH build
@@ -175,9 +178,20 @@ def raw_rate(scene, samples, threads: int) -> tuple[float, float]:
             [t.start() for t in ts]
             [t.join() for t in ts]
             best = min(best, time.perf_counter() - t0)
-        return n / best
+        return n, best
 
-    return rate(samples["occluded"], "OCCLUDED"), rate(samples["closest"], "INTERSECT")
+    out = {}
+    for kind, query in (("occluded", "OCCLUDED"), ("closest", "INTERSECT")):
+        stages = {}
+        for stage, arrays in samples[kind]:
+            stages.setdefault(stage, []).append(arrays)
+        n_all, t_all = 0, 0.0
+        for stage, batches in stages.items():
+            n, t = seconds(batches, query)
+            out[(kind, stage)] = n / t
+            n_all, t_all = n_all + n, t_all + t
+        out[(kind, None)] = n_all / t_all if t_all > 0 else float("nan")
+    return out
 
 
 def scene_path(name):
@@ -228,8 +242,10 @@ def main(argv=None):
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # MiB (Linux: KiB)
     st = result.stats
 
-    occ1, clo1 = raw_rate(scene, log.samples, 1)
-    occ, clo = raw_rate(scene, log.samples, threads)
+    rates1 = raw_rates(scene, log.samples, 1)
+    rates = raw_rates(scene, log.samples, threads)
+    occ1, clo1 = rates1[("occluded", None)], rates1[("closest", None)]
+    occ, clo = rates[("occluded", None)], rates[("closest", None)]
 
     print(f"scene {path}")
     print(f"  {st['triangles']:,} triangles, {st['width']}x{st['height']}, {st['vpls']:,} VPLs, "
@@ -237,21 +253,23 @@ def main(argv=None):
     print(f"  raw embreex on {log.kept:,} of this run's rays: occlusion {occ1 / 1e6:.2f} M rays/s on 1 thread, "
           f"{occ / 1e6:.2f} M on {threads}; closest hit {clo1 / 1e6:.2f} / {clo / 1e6:.2f} M")
     print()
-    print(f"  {'stage':<22}{'wall s':>9}{'share':>7}{'rays':>14}{'M rays/s':>10}{'vs raw':>8}{'outside Embree':>16}")
+    print(f"  {'stage':<22}{'wall s':>9}{'share':>7}{'rays':>14}{'M rays/s':>10}{'raw M/s':>9}{'vs raw':>8}"
+          f"{'outside Embree':>16}")
     total_rays, bound = 0, 0.0
+    stage_limit = {}
     for name, secs in st["stages"].items():
         rays, in_tracer = log.per_stage.get(name, (0, 0.0))
         line = f"  {name:<22}{secs:9.3f}{secs / st['time_s']:7.1%}"
         if rays:
-            closest = name == "shading_points" or name == "vpls"
-            raw = clo if closest else occ
-            limit = rays / raw
+            kind = "closest" if name in ("shading_points", "vpls") else "occluded"
+            raw = rates.get((kind, name), rates[(kind, None)])  # the stage's own rays when kept
+            limit = stage_limit[name] = rays / raw
             total_rays += rays
             bound += limit
             outside = max(0.0, secs - limit) / secs if secs > 0 else 0.0
-            line += f"{rays:14,}{rays / secs / 1e6:10.2f}{limit / secs:8.2f}{outside:16.1%}"
+            line += f"{rays:14,}{rays / secs / 1e6:10.2f}{raw / 1e6:9.2f}{limit / secs:8.2f}{outside:16.1%}"
         else:
-            line += f"{'':14}{'':10}{'':8}{1:16.1%}"
+            line += f"{'':14}{'':10}{'':9}{'':8}{1:16.1%}"
         print(line)
     print()
     print(f"  total {st['time_s']:.3f} s (driver wall {wall:.3f} s), {total_rays:,} rays; "
@@ -260,10 +278,10 @@ def main(argv=None):
     samp = st["stages"].get("sampling", 0.0)
     if bound and log.drawn and samp > 0:
         fixed = sum(v for k, v in st["stages"].items() if k not in ("sampling", "shadow_rays", "accumulate", "film"))
-        fixed_rays = sum(log.per_stage.get(k, (0, 0.0))[0] / (clo if k in ("shading_points", "vpls") else occ)
-                         for k in st["stages"] if k not in ("sampling", "shadow_rays", "accumulate", "film"))
+        fixed_rays = sum(v for k, v in stage_limit.items() if k not in ("sampling", "shadow_rays", "accumulate", "film"))
         print(f"  sampling kernel: {log.drawn:,} samples at {log.drawn / samp / 1e6:.2f} M samples/s, "
-              f"{occ / (log.drawn / samp):.2f} x the time raw Embree takes per shadow ray; "
+              f"{rates.get(('occluded', 'shadow_rays'), occ) / (log.drawn / samp):.2f} x the time raw Embree takes "
+              f"per shadow ray of the passes; "
               f"alone it puts total / limit at {(bound + samp) / bound:.2f}")
         print(f"  stages before the passes: {fixed:.3f} s, of which {max(0.0, fixed - fixed_rays):.3f} s outside "
               f"Embree ({max(0.0, fixed - fixed_rays) / bound:.2f} x the limit)")
