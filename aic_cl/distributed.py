@@ -164,14 +164,16 @@ def _geometry_digest(scene) -> str:
     return h.hexdigest()
 
 
-def _scatter(job, mixture=None):
-    """Scatter ``job``'s tile inputs to every worker once; the future and its stats."""
+def _scatter(job, mixture=None, receivers=None):
+    """Scatter ``job``'s tile inputs to every worker once (``receivers``: the job's, or the
+    same in the order the passes take them); the future and its stats."""
     from .sample import mixture_to_host
 
     client = job.client
     shared = _Shared(token=uuid.uuid4().hex, geometry=_geometry_digest(job.scene),
                      positions=np.ascontiguousarray(job.scene.positions, np.float32),
-                     triangles=np.ascontiguousarray(job.scene.triangles, np.int32), receivers=job.receivers,
+                     triangles=np.ascontiguousarray(job.scene.triangles, np.int32),
+                     receivers=job.receivers if receivers is None else receivers,
                      vpls=job.vpls, clamp=job.clamp,
                      features=dict(job.device_vpls.features), mixture=None if mixture is None else mixture_to_host(mixture),
                      seed=job.settings.seed, tile_entries=job.settings.tile_entries)
@@ -314,10 +316,11 @@ def _run(job, task, fut, n: int, width: int, dtype, args=(), name="tiles") -> np
     return out
 
 
-def sampled_rounds(job, mix):
-    """Scatter the render's inputs; a function ``passes -> (n, 3) float64`` sums that runs
-    one round of tile tasks (see :meth:`aic_cl.render.RenderJob.render_passes`)."""
-    _, fut = _scatter(job, mix)
+def sampled_rounds(job, mix, receivers=None):
+    """Scatter the render's inputs (``receivers`` and ``mix`` in the passes' order); a
+    function ``passes -> (n, 3) float64`` sums that runs one round of tile tasks (see
+    :meth:`aic_cl.render.RenderJob.render_passes`)."""
+    _, fut = _scatter(job, mix, receivers)
     n = len(job.receivers)
     return lambda passes: _run(job, _sampled_task, fut, n, 3, np.float64, (list(passes),), "sampled")
 

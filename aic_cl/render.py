@@ -29,7 +29,7 @@ from .features import Features, scene_features
 from .methods import get_method
 from .points import Clamp, VPLs
 from .rays import RayBuilder
-from .sample import DeviceMixture, DeviceReceivers
+from .sample import DeviceMixture, DeviceReceivers, sample_order
 from .scene import Scene
 from .settings import RenderSettings
 from .surface import SurfaceCache, shading_points
@@ -90,16 +90,18 @@ class RenderJob:
         the pairs with a positive unoccluded contribution ``lum`` (0 for the others)."""
         return visible_pairs(self.tracer, self.rays, tile.ray_origin, lum, kind=kind)
 
-    def tile_work(self, mix=None) -> TileWork:
-        """This job's :class:`aic_cl.tiles.TileWork` (``mix``: a sampled method's mixture, uploaded here)."""
-        w = TileWork(queue=self.queue, tracer=self.tracer, receivers=self.receivers, vpls=self.vpls,
+    def tile_work(self, mix=None, receivers=None) -> TileWork:
+        """This job's :class:`aic_cl.tiles.TileWork` (``mix``: a sampled method's mixture, uploaded
+        here, for ``receivers``: the job's by default, or the same in another order)."""
+        receivers = self.receivers if receivers is None else receivers
+        w = TileWork(queue=self.queue, tracer=self.tracer, receivers=receivers, vpls=self.vpls,
                      device_vpls=self.device_vpls, seed=self.settings.seed, tile_entries=self.settings.tile_entries,
                      stage=self.stage, rays=self.rays)
         if mix is not None:
             with self.stage("upload"):
-                w.device_receivers = DeviceReceivers(self.queue, self.receivers, glossy=self.device_vpls.glossy)
+                w.device_receivers = DeviceReceivers(self.queue, receivers, glossy=self.device_vpls.glossy)
                 w.device_mixture = DeviceMixture(self.queue, mix)
-                self.rays.set_origins(self.receivers.ray_origin)
+                self.rays.set_origins(receivers.ray_origin)
         return w
 
     def render_passes(self, mix) -> np.ndarray:
@@ -114,11 +116,18 @@ class RenderJob:
         fixed ``spp`` in one round of tile tasks, or one pass per round under a time budget.
         """
         s, n = self.settings, len(self.receivers)
+        # The passes take the receivers grouped by their nearest record: neighbouring
+        # receivers draw from the same rows of the cache table, which then stay in cache.
+        # Every value is per receiver (random numbers keyed by its pixel), so the order
+        # changes nothing but the time; the result goes back to the job's order below.
+        order = sample_order(mix)
+        receivers = self.receivers if order is None else self.receivers.take(order)
+        mix = mix if order is None else mix.take(order)
         if self.client is not None:
             from . import distributed
-            run_round = distributed.sampled_rounds(self, mix)
+            run_round = distributed.sampled_rounds(self, mix, receivers)
         else:
-            work = self.tile_work(mix)
+            work = self.tile_work(mix, receivers)
             run_round = lambda passes: sampled_tile(work, 0, n, passes)[0]  # noqa: E731
         total = np.zeros((n, 3), np.float64)
         done, passes, pass_spp, last = 0, 0, 1, 0.0
@@ -152,7 +161,12 @@ class RenderJob:
             if old is not None:
                 signal.signal(signal.SIGINT, old)
         self.extra.update(spp=done, passes=passes, interrupted=stop.is_set())
-        return (total / max(done, 1)).astype(np.float32)
+        out = (total / max(done, 1)).astype(np.float32)
+        if order is not None:
+            back = np.empty_like(out)
+            back[order] = out
+            out = back
+        return out
 
     def progress(self, iterable, **kw):
         """A progress bar over ``iterable`` unless the settings say quiet."""

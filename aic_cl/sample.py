@@ -11,6 +11,7 @@ Launchers take device-resident receivers and VPLs; each has a numpy twin.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -23,7 +24,7 @@ from .contrib import DeviceVPLs, contrib_rgb_np, receiver_columns, vpl_term_np
 from .points import Receivers, VPLs
 from .rng import rng_words_np, uniform_from_bits
 
-__all__ = ["Mixture", "HostTable", "mixture_to_host", "DeviceReceivers", "DeviceMixture", "sample_vpls", "sample_pass",
+__all__ = ["Mixture", "sample_order", "HostTable", "mixture_to_host", "DeviceReceivers", "DeviceMixture", "sample_vpls", "sample_pass",
            "SampledPass", "accumulate", "sample_vpls_np", "accumulate_np", "mixture_np", "cdf_search_np"]
 
 
@@ -75,6 +76,24 @@ class Mixture:
     def flags(self) -> tuple[str, ...]:
         return ("-DAIC_M=%d" % self.rec.shape[1], "-DAIC_T=%d" % self.techniques) + (
             ("-DAIC_MIS_BALANCE",) if self.balance else ())
+
+    def take(self, order: np.ndarray) -> "Mixture":
+        """The same mixture for the receivers in ``order`` (their records and weights; the table is shared)."""
+        return dataclasses.replace(self, rec=np.ascontiguousarray(self.rec[order]),
+                                   weight=np.ascontiguousarray(self.weight[order]))
+
+
+def sample_order(mix: Mixture) -> np.ndarray | None:
+    """An order of the receivers for the render passes: grouped by their nearest record (the
+    first of ``mix.rec``), in their own order within a group; None when that is the order
+    they are in.  A group's samples read the same rows of the table, so a launch's rows stay
+    in cache (``scripts/bench_sampling.py``, sorted against unsorted)."""
+    if mix.rec.ndim != 2 or not len(mix.rec):
+        return None
+    first = mix.rec[:, 0]
+    if np.all(first[1:] >= first[:-1]):
+        return None
+    return np.argsort(first, kind="stable")
 
 
 @dataclass(frozen=True, repr=False)

@@ -31,6 +31,33 @@ def test_tile_entries_do_not_change_the_image(cornell, method):
     assert a.image.max() > 0  # the comparison is not between two black images
 
 
+@pytest.mark.parametrize("method", ["ic", "aic"])
+def test_receiver_order_of_the_passes_does_not_change_the_image(cornell, method, monkeypatch):
+    """The passes take the receivers grouped by nearest record (aic_cl.sample.sample_order);
+    rendering them in pixel order instead gives the same bits, by time budget's passes too."""
+    import importlib
+
+    from aic_cl.sample import sample_order
+    render_mod = importlib.import_module("aic_cl.render")  # the module (aic_cl.render is also the function)
+
+    seen = []
+
+    def spy(mix):
+        order = sample_order(mix)
+        seen.append(order)
+        return order
+
+    kw = dict(vpls=150, spp=11, cache_points=40, seed=5)
+    monkeypatch.setattr(render_mod, "sample_order", spy)
+    a = aic_cl.render(cornell, method, **kw)
+    order = seen[-1]
+    assert order is not None and not np.array_equal(order, np.arange(len(order)))  # a real reordering
+    monkeypatch.setattr(render_mod, "sample_order", lambda mix: None)
+    b = aic_cl.render(cornell, method, **kw)
+    assert np.array_equal(a.image, b.image) and a.stats["rays"] == b.stats["rays"]
+    assert a.image.max() > 0
+
+
 def test_point_light_scene_too():
     scene = plane_with_point_light(res=13)
     a = aic_cl.render(scene, "ic", vpls=64, spp=9, cache_points=8)
