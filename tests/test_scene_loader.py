@@ -672,3 +672,23 @@ def test_lights_at_infinity_alone_light_a_scene(tmp_path):
     assert s.environment is not None and not s.emissive_mask.any()
     with pytest.raises(SceneError, match="no light"):
         load_scene(write_xml(tmp_path, '<shape type="rectangle"/>', "n.xml", light=False))
+
+
+def test_bbox_is_the_float64_box_of_geometry_and_lights_once():
+    """Scene.bbox (computed once per scene, per coordinate on the stored float32 positions)
+    equals the float64 box of the widened positions and the point and spot lights."""
+    from aic_cl.scene import PointLight, SpotLight
+
+    from _scenes import closed_box
+    rng = np.random.default_rng(2)
+    base = closed_box()
+    pos = (rng.standard_normal(base.positions.shape) * 1e3).astype(np.float32)
+    s = base.replace(positions=pos, point_lights=(PointLight((5e3, 0, 0), (1, 1, 1)),),
+                     spot_lights=(SpotLight((0, -7e3, 1), (0, 0, -1), (1, 1, 1), 0.5, 0.2),))
+    p = np.concatenate([pos.astype(np.float64), [[5e3, 0, 0], [0, -7e3, 1]]])
+    lo, hi = s.bbox
+    assert np.array_equal(lo, p.min(axis=0)) and np.array_equal(hi, p.max(axis=0))
+    assert lo.dtype == np.float64 and s.bbox is s.bbox  # one computation per scene
+    assert s.extent == pytest.approx(float(np.linalg.norm(p.max(axis=0) - p.min(axis=0))))
+    moved = s.replace(point_lights=())
+    assert moved.bbox[1][0] == pos[:, 0].max()  # a replaced scene has its own box

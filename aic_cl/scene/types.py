@@ -20,6 +20,7 @@ Geometry is one triangle soup for the whole scene:
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -381,16 +382,27 @@ class Scene:
         """(T,) bool: triangles of area lights."""
         return np.any(self.tri_emission > 0, axis=1)
 
-    @property
+    @functools.cached_property
     def bbox(self) -> tuple[np.ndarray, np.ndarray]:
-        """World bounding box (lo, hi) of the geometry, point and spot lights, float64."""
-        pts = [self.positions.astype(np.float64)]
-        if self.point_lights:
-            pts.append(np.stack([pl.position for pl in self.point_lights]))
+        """World bounding box (lo, hi) of the geometry, point and spot lights, float64.
+
+        Computed once per scene (a render asks for it about ten times; a scene is not
+        changed in place, :meth:`replace` makes a new one), per coordinate on the
+        positions as stored: min and max commute with the exact widening to float64."""
+        pos = np.asarray(self.positions)
+        if len(pos):
+            cols = [np.ascontiguousarray(pos[:, k]) for k in range(3)]
+            lo = np.array([c.min() for c in cols], np.float64)
+            hi = np.array([c.max() for c in cols], np.float64)
+        else:
+            lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+        pts = [np.stack([pl.position for pl in self.point_lights])] if self.point_lights else []
         if self.spot_lights:
             pts.append(np.stack([sl.position for sl in self.spot_lights]))
-        p = np.concatenate(pts)
-        return p.min(axis=0), p.max(axis=0)
+        if pts:
+            p = np.concatenate(pts).astype(np.float64)
+            lo, hi = np.minimum(lo, p.min(axis=0)), np.maximum(hi, p.max(axis=0))
+        return lo, hi
 
     @property
     def extent(self) -> float:
