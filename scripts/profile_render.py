@@ -2,7 +2,7 @@
 """Where a render's time goes: per stage wall seconds, rays, and the distance to the ray limit.
 
     python scripts/profile_render.py [SCENE] [--method aic] [--res WxH] [--spp N]
-        [--vpls N] [--cache-points N] [--raw-rays N] [--paper]
+        [--vpls N] [--cache-points N] [--raw-rays N] [--paper] [--repeat N]
 
 Renders ``SCENE`` (default: the bundled Cornell box) once with ``--method`` and prints,
 per stage: wall seconds, rays traced in it, their rate, and the share of the stage spent
@@ -214,6 +214,9 @@ def main(argv=None):
     ap.add_argument("--raw-rays", type=int, default=4_000_000, help="rays kept for the raw embreex rate")
     ap.add_argument("--paper", action="store_true", help="the paper's resolution (1024x768)")
     ap.add_argument("--threads", type=int, default=None)
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="renders in all; every one is followed by its own raw measurement, and the ratio "
+                         "total / ray-bound limit is printed for each and as their median (the machine drifts)")
     args = ap.parse_args(argv)
 
     path = scene_path(args.scene)
@@ -290,6 +293,18 @@ def main(argv=None):
         print(f"  target total / paper's total ({PAPER_TIME[key]} s on 4 cores / 8 threads) < 1: "
               f"{st['time_s'] / PAPER_TIME[key]:.2f}")
     print(f"  peak resident memory {peak:,.0f} MiB")
+    if args.repeat > 1 and bound:
+        ratios = [st["time_s"] / bound]
+        for _ in range(args.repeat - 1):
+            log.__init__(args.raw_rays)
+            again = aic_cl.render(scene, method=args.method, settings=settings).stats
+            r = raw_rates(scene, log.samples, threads)
+            limit = sum(rays / r.get(("closest" if name in ("shading_points", "vpls") else "occluded", name),
+                                     r[("closest" if name in ("shading_points", "vpls") else "occluded", None)])
+                        for name, (rays, _) in log.per_stage.items() if rays)
+            ratios.append(again["time_s"] / limit)
+        print(f"  total / ray-bound limit over {len(ratios)} renders, each with its own raw measurement: "
+              f"{', '.join(f'{x:.2f}' for x in ratios)}; median {float(np.median(ratios)):.2f}")
     return 0
 
 
