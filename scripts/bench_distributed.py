@@ -23,13 +23,7 @@ import numpy as np
 
 import aic_cl
 from aic_cl import distributed as ad
-
-
-def scene_path(name: str) -> str:
-    if os.path.isfile(name):
-        return name
-    here = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "scenes", name, "scene.xml")
-    return here if os.path.isfile(here) else aic_cl.bundled_scene(name)
+from _bench import scene_path
 
 
 def gib(n: float) -> str:

@@ -39,8 +39,7 @@ from aic_cl.render import start_job
 from aic_cl.sample import (DeviceMixture, DeviceReceivers, accumulate, accumulate_np, sample_pass, sample_vpls,
                            sample_vpls_np)
 from aic_cl.settings import RenderSettings
-
-HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+from _bench import scene_path
 
 
 def best(fn, repeat):
@@ -68,9 +67,7 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args(argv)
 
-    path = args.scene or aic_cl.bundled_scene()
-    if not os.path.isfile(path) and os.path.isfile(os.path.join(HERE, "scenes", path, "scene.xml")):
-        path = os.path.join(HERE, "scenes", path, "scene.xml")
+    path = scene_path(args.scene)
     scene = aic_cl.load_scene(path)
     w, h = (int(x) for x in args.res.lower().split("x"))
     over = {"width": w, "height": h, "quiet": True, "spp": 8}

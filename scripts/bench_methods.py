@@ -19,22 +19,15 @@ Kernels are built once before anything is timed, so compile time is not counted.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 
 import numpy as np
 
 import aic_cl
+from _bench import scene_path
 
 CACHE_STAGES = ("cache_points", "cache_clusters", "cache_contributions", "cache_shadow_rays", "cache_insertion",
                 "cache_distributions", "lookup", "weights")
-
-
-def scene_path(name: str) -> str:
-    if os.path.isfile(name):
-        return name
-    here = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "scenes", name, "scene.xml")
-    return here if os.path.isfile(here) else aic_cl.bundled_scene(name)
 
 
 def rmse(a, b) -> float:

@@ -20,8 +20,7 @@ import numpy as np
 
 import aic_cl
 from aic_cl.sample import sample_order
-
-HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+from _bench import scene_path
 
 
 def main(argv=None):
@@ -31,7 +30,7 @@ def main(argv=None):
     ap.add_argument("--spp", type=int, default=16)
     ap.add_argument("--method", default="aic")
     args = ap.parse_args(argv)
-    path = args.scene if os.path.isfile(args.scene) else os.path.join(HERE, "scenes", args.scene, "scene.xml")
+    path = scene_path(args.scene)
     render_mod = importlib.import_module("aic_cl.render")  # the module (aic_cl.render is also the function)
     scene = aic_cl.load_scene(path)
     aic_cl.render(scene, args.method, width=64, height=48, spp=1)  # build the kernels

@@ -27,8 +27,7 @@ import numpy as np
 import aic_cl
 from aic_cl import tiles
 from aic_cl.sample import sample_pass
-
-HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+from _bench import scene_path
 
 
 class _Captured(Exception):
@@ -62,7 +61,7 @@ def main(argv=None):
     ap.add_argument("--res", default="1024x768")
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args(argv)
-    path = args.scene if os.path.isfile(args.scene) else os.path.join(HERE, "scenes", args.scene, "scene.xml")
+    path = scene_path(args.scene)
     w, h = (int(x) for x in args.res.lower().split("x"))
     scene = aic_cl.load_scene(path)
     c = capture(scene, args.method, w, h)

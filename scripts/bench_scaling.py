@@ -24,15 +24,14 @@ Best of ``--repeat`` runs each (kernels are built by a warm-up render first).
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 
 import numpy as np
 
 import aic_cl
 from aic_cl.settings import RenderSettings
+from _bench import scene_path
 
-HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CACHE = ("cache_points", "cache_clusters", "cache_contributions", "cache_shadow_rays", "cache_insertion",
          "cache_distributions", "weights", "lookup")
 
@@ -69,9 +68,7 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=2)
     args = ap.parse_args(argv)
 
-    path = args.scene
-    if not os.path.isfile(path):
-        path = os.path.join(HERE, "scenes", args.scene, "scene.xml")
+    path = scene_path(args.scene)
     scene = aic_cl.load_scene(path)
     w, h = (int(x) for x in args.res.lower().split("x"))
     base = RenderSettings(width=w, height=h, vpls=args.vpls, cache_points=args.cache_points, spp=args.spp, quiet=True)

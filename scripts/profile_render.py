@@ -48,10 +48,10 @@ from aic_cl import embree, tiles
 
 render_mod = importlib.import_module("aic_cl.render")
 from aic_cl.settings import RenderSettings
+from _bench import scene_path
 
 #: the paper's total times (s) of its method at 1024 x 768 on a 4-core, 8-thread Xeon E3 1270
 PAPER_TIME = {"sibenik": 36.6, "sponza": 24.7, "conference": 18.7}
-HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 class RayLog:
@@ -192,15 +192,6 @@ def raw_rates(scene, samples, threads: int) -> dict:
             n_all, t_all = n_all + n, t_all + t
         out[(kind, None)] = n_all / t_all if t_all > 0 else float("nan")
     return out
-
-
-def scene_path(name):
-    if name is None:
-        return aic_cl.bundled_scene()
-    if os.path.isfile(name):
-        return name
-    p = os.path.join(HERE, "scenes", name, "scene.xml")
-    return p if os.path.isfile(p) else name
 
 
 def main(argv=None):
