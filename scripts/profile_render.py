@@ -194,6 +194,21 @@ def raw_rates(scene, samples, threads: int) -> dict:
     return out
 
 
+#: the stages of the render passes (the rest comes before them, once per render)
+PASS_STAGES = ("sampling", "shadow_rays", "accumulate", "film")
+
+
+def stage_limits(per_stage: dict, rates: dict) -> dict:
+    """Each stage's ray-bound seconds: its rays over raw embreex's rate on its own kept rays
+    (``raw_rates``), or over the rate of all rays of that kind when none of its were kept."""
+    out = {}
+    for name, (rays, _) in per_stage.items():
+        if rays:
+            kind = "closest" if name in ("shading_points", "vpls") else "occluded"
+            out[name] = rays / rates.get((kind, name), rates[(kind, None)])
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("scene", nargs="?", default=None, help="scene file or a name under scenes/ (default: Cornell box)")
@@ -250,14 +265,13 @@ def main(argv=None):
     print(f"  {'stage':<22}{'wall s':>9}{'share':>7}{'rays':>14}{'M rays/s':>10}{'raw M/s':>9}{'vs raw':>8}"
           f"{'outside Embree':>16}")
     total_rays, bound = 0, 0.0
-    stage_limit = {}
+    stage_limit = stage_limits(log.per_stage, rates)
     for name, secs in st["stages"].items():
         rays, in_tracer = log.per_stage.get(name, (0, 0.0))
         line = f"  {name:<22}{secs:9.3f}{secs / st['time_s']:7.1%}"
         if rays:
-            kind = "closest" if name in ("shading_points", "vpls") else "occluded"
-            raw = rates.get((kind, name), rates[(kind, None)])  # the stage's own rays when kept
-            limit = stage_limit[name] = rays / raw
+            limit = stage_limit[name]
+            raw = rays / limit
             total_rays += rays
             bound += limit
             outside = max(0.0, secs - limit) / secs if secs > 0 else 0.0
@@ -271,8 +285,8 @@ def main(argv=None):
     print(f"  target total / ray-bound limit <= 1.25: {st['time_s'] / bound:.2f}" if bound else "  no rays traced")
     samp = st["stages"].get("sampling", 0.0)
     if bound and log.drawn and samp > 0:
-        fixed = sum(v for k, v in st["stages"].items() if k not in ("sampling", "shadow_rays", "accumulate", "film"))
-        fixed_rays = sum(v for k, v in stage_limit.items() if k not in ("sampling", "shadow_rays", "accumulate", "film"))
+        fixed = sum(v for k, v in st["stages"].items() if k not in PASS_STAGES)
+        fixed_rays = sum(v for k, v in stage_limit.items() if k not in PASS_STAGES)
         print(f"  sampling kernel: {log.drawn:,} samples at {log.drawn / samp / 1e6:.2f} M samples/s, "
               f"{rates.get(('occluded', 'shadow_rays'), occ) / (log.drawn / samp):.2f} x the time raw Embree takes "
               f"per shadow ray of the passes; "
@@ -289,10 +303,7 @@ def main(argv=None):
         for _ in range(args.repeat - 1):
             log.__init__(args.raw_rays)
             again = aic_cl.render(scene, method=args.method, settings=settings).stats
-            r = raw_rates(scene, log.samples, threads)
-            limit = sum(rays / r.get(("closest" if name in ("shading_points", "vpls") else "occluded", name),
-                                     r[("closest" if name in ("shading_points", "vpls") else "occluded", None)])
-                        for name, (rays, _) in log.per_stage.items() if rays)
+            limit = sum(stage_limits(log.per_stage, raw_rates(scene, log.samples, threads)).values())
             ratios.append(again["time_s"] / limit)
         print(f"  total / ray-bound limit over {len(ratios)} renders, each with its own raw measurement: "
               f"{', '.join(f'{x:.2f}' for x in ratios)}; median {float(np.median(ratios)):.2f}")
