@@ -108,9 +108,6 @@ class RayBuilder:
 
     def out_buffers(self, n):
         """Device buffers for ``n`` rays: origins (3n), directions (3n), tfar (n)."""
-        return self._out(n)
-
-    def _out(self, n):
         q = self.queue
         return (cla.empty(q, (max(3 * n, 3),), np.float32), cla.empty(q, (max(3 * n, 3),), np.float32),
                 cla.empty(q, (max(n, 1),), np.float32))
@@ -127,7 +124,7 @@ class RayBuilder:
         if m != self.m or len(origins) != n:
             raise ValueError(f"lum shape {lum.shape} does not match {len(origins)} origins x {self.m} targets")
         wanted = lum.reshape(-1) > 0
-        org, dirs, tfar = self._out(n * m)
+        org, dirs, tfar = self.out_buffers(n * m)
         if n and m:
             o_d = cla.to_device(self.queue, _rows(origins))
             l_d = cla.to_device(self.queue, np.ascontiguousarray(lum, np.float32).reshape(-1))
@@ -146,7 +143,7 @@ class RayBuilder:
         first); wanted where ``j >= 0``."""
         count, spp = j.shape
         n = count * spp
-        org, dirs, tfar = self._out(n)
+        org, dirs, tfar = self.out_buffers(n)
         wanted = j.reshape(-1) >= 0
         if n:
             j_d = cla.to_device(self.queue, np.ascontiguousarray(j, np.int32).reshape(-1))

@@ -22,6 +22,7 @@ from . import opencl
 from .cdf import CdfTable, MixtureTable, cdf_steps_np
 from .contrib import DeviceVPLs, contrib_rgb_np, receiver_columns, vpl_term_np
 from .points import Receivers, VPLs
+from .rays import RayBatch, map_array
 from .rng import rng_words_np, uniform_from_bits
 
 __all__ = ["Mixture", "sample_order", "HostTable", "mixture_to_host", "DeviceReceivers", "DeviceMixture", "sample_vpls", "sample_pass",
@@ -246,8 +247,6 @@ def sample_pass(queue, dr: DeviceReceivers, dv: DeviceVPLs, dm: DeviceMixture, r
     ``j`` and estimates, bit for bit, and the same ray batch, with no round trip of ``j``
     and no second kernel; ``rays`` is the :class:`aic_cl.rays.RayBuilder` (``set_origins``
     called) whose ends the rays take."""
-    from .rays import RayBatch, map_array
-
     n = count * spp
     out_j, out_e, ray_out = _launch_sampling(queue, dr, dv, dm, i0, count, spp, base, seed, rays)
     j = out_j.get()[:n].reshape(count, spp)
