@@ -1,5 +1,7 @@
 """Small analytic scenes built directly from arrays (no scene file), for tests with known answers."""
 
+import contextlib
+
 import numpy as np
 
 from aic_cl.scene import Camera, Material, PointLight, Scene  # noqa: F401 (re-exported for tests)
@@ -129,6 +131,34 @@ def window_room(res=24, max_depth=3, albedo=0.6, sun=None, environment=None):
     cam = Camera(lookat((0, -0.95, 0.6), (0.3, 0.3, -1), (0, 0, 1)), fov_x=80.0, width=res, height=res, near=1e-3)
     return make_scene(faces, [mat], [0] * len(faces), camera=cam, max_depth=max_depth, name="window-room").replace(
         directional_lights=(sun,) if sun is not None else (), environment=environment)
+def light_kinds_room(environment_image, res=12):
+    """:func:`window_room` lit by every light kind at once: a sun and an environment
+    (``environment_image``, lat-long RGB) through the window, a point light and a spot inside."""
+    from aic_cl.scene import DirectionalLight, EnvironmentLight, PointLight, SpotLight
+    scene = window_room(res=res, sun=DirectionalLight((0.3, 0.2, -1), (3, 3, 3)),
+                        environment=EnvironmentLight(image=environment_image))
+    return scene.replace(point_lights=(PointLight((0, 0, 0), (0.5, 0.5, 0.5)),),
+                         spot_lights=(SpotLight((0.5, 0.5, 0.5), (0, 0, -1), (2, 2, 2), 0.6, 0.3),))
+
+
+@contextlib.contextmanager
+def ic_sampling(scene, **settings):
+    """A job started on ``scene`` (``RenderSettings(**settings)``), ic's mixture for it, and
+    the receivers and mixture on the device: yields ``(job, mix, dr, dm)``; the job's tracer
+    is closed afterwards."""
+    from aic_cl.methods import get_method
+    from aic_cl.render import start_job
+    from aic_cl.sample import DeviceMixture, DeviceReceivers
+    from aic_cl.settings import RenderSettings
+    job = start_job(scene, RenderSettings(**settings))
+    try:
+        mix = get_method("ic").prepare(job)
+        q = job.queue
+        yield job, mix, DeviceReceivers(q, job.receivers, glossy=job.device_vpls.glossy), DeviceMixture(q, mix)
+    finally:
+        job.tracer.close()
+
+
 def glossy_scene(res=16, max_depth=3, exponent=20.0):
     """:func:`occluded_scene` with glossy surfaces: a Phong floor (kd 0.4 + ks 0.4), a
     metal-like wall (lobe only, ks 0.8, exponent 2x) and the diffuse blocker, so glossy

@@ -16,7 +16,7 @@ from aic_cl.render import start_job
 from aic_cl.scene import DirectionalLight, EnvironmentLight, PointLight, SpotLight
 from aic_cl.settings import RenderSettings
 
-from _scenes import WINDOW, plane_scene, region_points, window_room
+from _scenes import WINDOW, ic_sampling, light_kinds_room, plane_scene, region_points, window_room
 from _stats import assert_mean_matches_reference
 
 
@@ -301,29 +301,19 @@ def test_bound_holds_for_spot_and_directional_vpls():
 def test_sampling_kernel_matches_twin_with_every_light_kind():
     """The sampling kernel (AIC_SPOT_VPLS, AIC_DIRECTIONAL_VPLS) against its twin on a scene lit
     by a spot, a point light, a sun and a sky."""
-    from aic_cl.methods import get_method
-    from aic_cl.sample import DeviceMixture, DeviceReceivers, sample_vpls, sample_vpls_np
-    scene = window_room(res=12, sun=DirectionalLight((0.3, 0.2, -1), (3, 3, 3)),
-                        environment=EnvironmentLight(image=_random_map(h=6, w=12)))
-    scene = scene.replace(point_lights=(PointLight((0, 0, 0), (0.5, 0.5, 0.5)),),
-                          spot_lights=(SpotLight((0.5, 0.5, 0.5), (0, 0, -1), (2, 2, 2), 0.6, 0.3),))
-    job = start_job(scene, RenderSettings(vpls=301, cache_points=16, spp=1))
-    try:
+    from aic_cl.sample import sample_vpls, sample_vpls_np
+    scene = light_kinds_room(_random_map(h=6, w=12))
+    with ic_sampling(scene, vpls=301, cache_points=16, spp=1) as (job, mix, dr, dm):
         assert {"-DAIC_SPOT_VPLS", "-DAIC_DIRECTIONAL_VPLS", "-DAIC_OMNI_VPLS"} <= set(job.device_vpls.flags)
-        mix = get_method("ic").prepare(job)
-        q = job.queue
-        dr, dm = DeviceReceivers(q, job.receivers), DeviceMixture(q, mix)
         n = len(job.receivers)
         i0, cnt, spp = 1, min(1003, n - 1), 7
-        j, est = sample_vpls(q, dr, job.device_vpls, dm, i0, cnt, spp, base=3, seed=2)
+        j, est = sample_vpls(job.queue, dr, job.device_vpls, dm, i0, cnt, spp, base=3, seed=2)
         j_np, est_np = sample_vpls_np(job.receivers, job.vpls, mix, mix.table.get()[1], job.clamp, i0, cnt, spp, 3, 2)
         same = j == j_np
         assert same.mean() > 0.98
         np.testing.assert_allclose(est[same], est_np[same], rtol=1e-4, atol=1e-7 * np.abs(est_np).max())
         kinds = job.vpls.kind[j[j >= 0]]
         assert set(np.unique(kinds)) >= {0, 2, 3}
-    finally:
-        job.tracer.close()
 
 # }}}
 

@@ -9,7 +9,7 @@ import aic_cl
 from aic_cl.embree import Tracer
 from aic_cl.rays import RayBuilder, pair_rays_np, sample_rays_np
 
-from _scenes import occluded_scene
+from _scenes import glossy_scene, ic_sampling, light_kinds_room, occluded_scene
 
 
 def _ends(n, m, seed, eps):
@@ -103,35 +103,19 @@ def test_directional_rays_match_twins_bitwise(ctx_factory, n, m):
     assert RayBuilder(queue, b, eps, np.zeros(m, bool), normal, far).flags == ()
 
 
-def _light_kinds_scene():
-    from aic_cl.scene import DirectionalLight, EnvironmentLight, PointLight, SpotLight
-
-    from _scenes import window_room
-    env = np.random.default_rng(4).random((6, 12, 3)).astype(np.float32) + 0.1
-    scene = window_room(res=12, sun=DirectionalLight((0.3, 0.2, -1), (3, 3, 3)), environment=EnvironmentLight(image=env))
-    return scene.replace(point_lights=(PointLight((0, 0, 0), (0.5, 0.5, 0.5)),),
-                         spot_lights=(SpotLight((0.5, 0.5, 0.5), (0, 0, -1), (2, 2, 2), 0.6, 0.3),))
-
-
 @pytest.mark.parametrize("kind", ["point", "light kinds", "glossy"])
 def test_sample_pass_equals_sampling_then_ray_batch(kind):
     """The render's fused launch (sample_pass: samples and their rays together) gives bit for
     bit what sample_vpls then RayBuilder.samples give, at awkward tile sizes, also for VPLs
     at infinity (AIC_DIRECTIONAL_VPLS) and glossy builds; the estimates it leaves on the
     device accumulate as the host copies do."""
-    from aic_cl.methods import get_method
-    from aic_cl.render import start_job
-    from aic_cl.sample import DeviceMixture, DeviceReceivers, accumulate, sample_pass, sample_vpls
-    from aic_cl.settings import RenderSettings
+    from aic_cl.sample import accumulate, sample_pass, sample_vpls
 
-    from _scenes import glossy_scene
-    scene = {"point": lambda: occluded_scene(res=12), "light kinds": _light_kinds_scene,
+    env = np.random.default_rng(4).random((6, 12, 3)).astype(np.float32) + 0.1
+    scene = {"point": lambda: occluded_scene(res=12), "light kinds": lambda: light_kinds_room(env),
              "glossy": lambda: glossy_scene(res=12)}[kind]()
-    job = start_job(scene, RenderSettings(vpls=301, cache_points=16, spp=1))
-    try:
-        mix = get_method("ic").prepare(job)
+    with ic_sampling(scene, vpls=301, cache_points=16, spp=1) as (job, mix, dr, dm):
         q = job.queue
-        dr, dm = DeviceReceivers(q, job.receivers, glossy=job.device_vpls.glossy), DeviceMixture(q, mix)
         job.rays.set_origins(job.receivers.ray_origin)
         n = len(job.receivers)
         if kind == "light kinds":
@@ -147,22 +131,11 @@ def test_sample_pass_equals_sampling_then_ray_batch(kind):
                 assert np.array_equal(accumulate(q, vis, p.est), accumulate(q, vis, est))
             assert p.rays is None  # released with the block
             assert (j >= 0).any()
-    finally:
-        job.tracer.close()
 
 
 def test_sample_pass_needs_the_receivers_origins():
-    from aic_cl.methods import get_method
-    from aic_cl.render import start_job
-    from aic_cl.sample import DeviceMixture, DeviceReceivers, sample_pass
-    from aic_cl.settings import RenderSettings
+    from aic_cl.sample import sample_pass
 
-    job = start_job(occluded_scene(res=8), RenderSettings(vpls=50, cache_points=4, spp=1))
-    try:
-        mix = get_method("ic").prepare(job)
-        q = job.queue
+    with ic_sampling(occluded_scene(res=8), vpls=50, cache_points=4, spp=1) as (job, mix, dr, dm):
         with pytest.raises(ValueError, match="set_origins"):
-            sample_pass(q, DeviceReceivers(q, job.receivers), job.device_vpls, DeviceMixture(q, mix), job.rays, 0, 4,
-                        2, 0, 1)
-    finally:
-        job.tracer.close()
+            sample_pass(job.queue, dr, job.device_vpls, dm, job.rays, 0, 4, 2, 0, 1)
