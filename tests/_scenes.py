@@ -183,3 +183,16 @@ def region_points(rng, radius, k, cone):
     phi = rng.uniform(0, 2 * np.pi, k)
     nrm = np.stack([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)], axis=1)
     return offs, nrm
+
+
+def bound_and_region_values(rng, vpls, clamp, radius=0.25, k=400):
+    """A diffuse record at the origin (normal +z) with a region of ``radius``: its bounded
+    luminances towards ``vpls`` (m,), and the unoccluded luminances (k, m) at ``k`` receivers
+    of that region (:func:`region_points`), both from the float64 twins."""
+    from aic_cl import contrib
+    from aic_cl.points import Receivers
+    centre = Receivers([[0, 0, 0]], [[0, 0, 1]], np.zeros((1, 3)), [[0.2, 0.3, 0.1]], [0])
+    bound = contrib.contrib_bound_lum_np(centre, np.array([radius]), vpls, clamp)[0]
+    offs, nrm = region_points(rng, radius, k, contrib.BOUND_CONE)
+    pts = Receivers(offs, nrm, offs, np.tile(centre.brdf, (k, 1)), np.arange(k))
+    return bound, contrib.contrib_lum_np(pts, vpls, clamp)

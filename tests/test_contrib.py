@@ -8,7 +8,7 @@ from pyopencl.tools import pytest_generate_tests_for_pyopencl as pytest_generate
 from aic_cl import contrib
 from aic_cl.points import Clamp, Receivers, VPLs
 
-from _scenes import region_points
+from _scenes import bound_and_region_values
 
 CLAMPS = [Clamp("rmin", 0.05), Clamp("gmax", 10.0), Clamp("none")]
 
@@ -119,15 +119,9 @@ def test_bound_holds_over_the_region():
     """Every receiver in the sphere, with its normal within the cone, gets at most the bound."""
     rng = np.random.default_rng(3)
     clamp = Clamp("rmin", 0.02)
-    centre = Receivers([[0, 0, 0]], [[0, 0, 1]], np.zeros((1, 3)), [[0.2, 0.3, 0.1]], [0])
-    radius = np.array([0.25])
     _, vpls = _random_sets(1, 2000, 0.2, seed=9)
     vpls = vpls.take(slice(None))
     vpls = type(vpls)(vpls.position * 4 - 2, vpls.normal, vpls.ray_target, vpls.weight, vpls.omni, vpls.depth)
-    bound = contrib.contrib_bound_lum_np(centre, radius, vpls, clamp)[0]
-    k = 400
-    offs, nrm = region_points(rng, radius[0], k, contrib.BOUND_CONE)
-    pts = Receivers(offs, nrm, offs, np.tile(centre.brdf, (k, 1)), np.arange(k))
-    actual = contrib.contrib_lum_np(pts, vpls, clamp)
+    bound, actual = bound_and_region_values(rng, vpls, clamp)
     assert np.all(actual <= bound[None] * (1 + 1e-9))
     assert (bound > 0).sum() < 2000  # the bound is not trivially everything

@@ -73,6 +73,15 @@ def test_glossy_kernels_match_twins(ctx_factory, n, m, clamp):
     np.testing.assert_array_less(np.abs(lum - contrib.contrib_lum_np(pts, vpls, clamp)), tol)
     assert (lum > 0).mean() > 0.1
 
+    _visible_sum_and_bound_match_twins(queue, pts, vpls, dv, clamp, tol, agree=0.999)
+
+
+def _visible_sum_and_bound_match_twins(queue, pts, vpls, dv, clamp, tol, agree):
+    """contrib_visible_sum within the summed per-pair tolerance ``tol`` (n, m), and
+    contrib_bound_lum against its twin on random radii: 1e-4 relative plus the lobe term,
+    in at least the share ``agree`` of the pairs (acos/asin/cos and pow in float32: rare
+    flips at cos ~ 0)."""
+    n, m = tol.shape
     vis = np.random.default_rng(m).random((n, m)) < 0.6
     s = contrib.contrib_visible_sum(queue, pts, dv, vis)
     s_np = contrib.contrib_visible_sum_np(pts, vpls, clamp, vis)
@@ -81,9 +90,8 @@ def test_glossy_kernels_match_twins(ctx_factory, n, m, clamp):
     radius = np.random.default_rng(n).uniform(0, 0.2, n)
     b = contrib.contrib_bound_lum(queue, pts, radius, dv)
     b_np = contrib.contrib_bound_lum_np(pts, radius, vpls, clamp)
-    # acos/asin/cos and pow in float32: 1e-4 relative plus the lobe term; rare flips at cos ~ 0
     close = np.abs(b - b_np) <= (1e-4 + 1e-6 * vpls.glossy.exponent[None]) * np.maximum(b, b_np) + 1e-30
-    assert close.mean() > 0.999 and np.all(np.isfinite(b)) and b.min() >= 0
+    assert close.mean() > agree and np.all(np.isfinite(b)) and b.min() >= 0
 
 
 def _kinds_sets(n, m, seed):
@@ -131,16 +139,7 @@ def test_glossy_receivers_under_every_light_kind_match_twins(ctx_factory, n, m, 
                                                         Lobes.zeros(n)), vpls, clamp)
         assert (lum_np[glossy_rec][:, dr] > diffuse_only[glossy_rec][:, dr]).any()
 
-    vis = np.random.default_rng(m).random((n, m)) < 0.6
-    s = contrib.contrib_visible_sum(queue, pts, dv, vis)
-    s_np = contrib.contrib_visible_sum_np(pts, vpls, clamp, vis)
-    np.testing.assert_array_less(np.abs(s - s_np).max(axis=1), (tol * vis).sum(axis=1) / 0.0722 + 1e-37)
-
-    radius = np.random.default_rng(n).uniform(0, 0.2, n)
-    b = contrib.contrib_bound_lum(queue, pts, radius, dv)
-    b_np = contrib.contrib_bound_lum_np(pts, radius, vpls, clamp)
-    close = np.abs(b - b_np) <= (1e-4 + 1e-6 * vpls.glossy.exponent[None]) * np.maximum(b, b_np) + 1e-30
-    assert close.mean() > 0.995 and np.all(np.isfinite(b)) and b.min() >= 0
+    _visible_sum_and_bound_match_twins(queue, pts, vpls, dv, clamp, tol, agree=0.995)
     # the bound holds at the receiver itself (radius 0 region around it)
     b0 = contrib.contrib_bound_lum_np(pts, np.zeros(n), vpls, clamp)
     assert np.all(b0 >= lum_np * (1 - 1e-9) - 1e-30)

@@ -16,7 +16,7 @@ from aic_cl.render import start_job
 from aic_cl.scene import DirectionalLight, EnvironmentLight, PointLight, SpotLight
 from aic_cl.settings import RenderSettings
 
-from _scenes import WINDOW, ic_sampling, light_kinds_room, plane_scene, region_points, window_room
+from _scenes import WINDOW, bound_and_region_values, ic_sampling, light_kinds_room, plane_scene, window_room
 from _stats import assert_mean_matches_reference
 
 
@@ -283,16 +283,10 @@ def test_bound_holds_for_spot_and_directional_vpls():
     """Every receiver in a record's sphere, with its normal in the cone, gets at most the bound."""
     rng = np.random.default_rng(4)
     clamp = Clamp("rmin", 0.02)
-    centre = Receivers([[0, 0, 0]], [[0, 0, 1]], np.zeros((1, 3)), [[0.2, 0.3, 0.1]], [0])
-    radius = np.array([0.25])
     v = _mixed_vpls(2000, seed=5)
     vpls = VPLs(v.position * 4 - 2, v.normal, v.ray_target, v.weight, v.omni, v.depth, spot=v.spot,
                 directional=v.directional, radius=2.0)
-    bound = contrib.contrib_bound_lum_np(centre, radius, vpls, clamp)[0]
-    k = 400
-    offs, nrm = region_points(rng, radius[0], k, contrib.BOUND_CONE)
-    pts = Receivers(offs, nrm, offs, np.tile(centre.brdf, (k, 1)), np.arange(k))
-    actual = contrib.contrib_lum_np(pts, vpls, clamp)
+    bound, actual = bound_and_region_values(rng, vpls, clamp)
     assert np.all(actual <= bound[None] * (1 + 1e-9))
     for sel in (vpls.is_spot, vpls.directional):
         assert (actual[:, sel] > 0).any() and (bound[sel] < bound[sel].max()).any()
