@@ -88,7 +88,7 @@ def sample_order(mix: Mixture) -> np.ndarray | None:
     """An order of the receivers for the render passes: grouped by their nearest record (the
     first of ``mix.rec``), in their own order within a group; None when that is the order
     they are in.  A group's samples read the same rows of the table, so a launch's rows stay
-    in cache (``scripts/bench_sampling.py``, sorted against unsorted)."""
+    in cache (``scripts/bench_order.py`` times both orders)."""
     if mix.rec.ndim != 2 or not len(mix.rec):
         return None
     first = mix.rec[:, 0]
