@@ -30,7 +30,7 @@ import pyopencl.array as cla
 
 from . import opencl
 
-__all__ = ["RayBatch", "RayBuilder", "map_array", "pair_rays_np", "sample_rays_np"]
+__all__ = ["RayBatch", "RayBuilder", "mapped_batch", "map_array", "pair_rays_np", "sample_rays_np"]
 
 _WG = 64
 
@@ -112,12 +112,6 @@ class RayBuilder:
         return (cla.empty(q, (max(3 * n, 3),), np.float32), cla.empty(q, (max(3 * n, 3),), np.float32),
                 cla.empty(q, (max(n, 1),), np.float32))
 
-    def _get(self, org, dirs, tfar, n, wanted):
-        """The batch over the device buffers, mapped rather than copied (on a CPU device the
-        mapping is the buffer's own memory); each mapping ends with its array."""
-        org_h, dirs_h, tfar_h = (map_array(self.queue, b) for b in (org, dirs, tfar))
-        return RayBatch(org_h[: 3 * n].reshape(n, 3), dirs_h[: 3 * n].reshape(n, 3), tfar_h[:n], wanted)
-
     def pairs(self, origins: np.ndarray, lum: np.ndarray) -> RayBatch:
         """Rays for every pair of ``origins`` (n, 3) x the targets, row-major; wanted where ``lum`` (n, m) > 0."""
         n, m = lum.shape
@@ -132,7 +126,7 @@ class RayBuilder:
             k.set_args(np.int32(n), np.int32(m), self.eps, o_d.data, self._targets.data, l_d.data,
                        org.data, dirs.data, tfar.data, *self._end)
             opencl.launch(self.queue, k, (m, n), (_WG, 1))
-        return self._get(org, dirs, tfar, n * m, wanted)
+        return mapped_batch(self.queue, (org, dirs, tfar), n * m, wanted)[0]
 
     def set_origins(self, origins: np.ndarray):
         """Upload every receiver's ray origin once, for :meth:`samples`."""
@@ -151,7 +145,17 @@ class RayBuilder:
             k.set_args(np.int32(i0), np.int32(count), np.int32(spp), self.eps, self._origins.data,
                        self._targets.data, j_d.data, org.data, dirs.data, tfar.data, *self._end)
             opencl.launch(self.queue, k, (n,), (_WG,))
-        return self._get(org, dirs, tfar, n, wanted)
+        return mapped_batch(self.queue, (org, dirs, tfar), n, wanted)[0]
+
+
+def mapped_batch(queue, buffers, n: int, wanted: np.ndarray) -> tuple[RayBatch, list]:
+    """The batch of ``n`` rays over the device ``buffers`` (origins, directions, tfar; from
+    :meth:`RayBuilder.out_buffers`), mapped rather than copied (on a CPU device the mapping
+    is the buffer's own memory), and the mapped arrays: each mapping ends with its array, or
+    at once with ``array.base.release()``."""
+    maps = [map_array(queue, b) for b in buffers]
+    org, dirs, tfar = maps
+    return RayBatch(org[: 3 * n].reshape(n, 3), dirs[: 3 * n].reshape(n, 3), tfar[:n], wanted), maps
 
 
 def map_array(queue, a: cla.Array) -> np.ndarray:

@@ -22,7 +22,7 @@ from . import opencl
 from .cdf import CdfTable, MixtureTable, cdf_steps_np
 from .contrib import DeviceVPLs, contrib_rgb_np, receiver_columns, vpl_term_np
 from .points import Receivers, VPLs
-from .rays import RayBatch, map_array
+from .rays import RayBatch, mapped_batch
 from .rng import rng_words_np, uniform_from_bits
 
 __all__ = ["Mixture", "sample_order", "HostTable", "mixture_to_host", "DeviceReceivers", "DeviceMixture", "sample_vpls", "sample_pass",
@@ -253,9 +253,7 @@ def sample_pass(queue, dr: DeviceReceivers, dv: DeviceVPLs, dm: DeviceMixture, r
     if ray_out is None:
         empty = np.zeros((0, 3), np.float32)
         return SampledPass(j, out_e, RayBatch(empty, empty, np.zeros(0, np.float32), np.zeros(0, bool)), [])
-    maps = [map_array(queue, b) for b in ray_out]
-    org, dirs, tfar = maps
-    batch = RayBatch(org[: 3 * n].reshape(n, 3), dirs[: 3 * n].reshape(n, 3), tfar[:n], j.reshape(-1) >= 0)
+    batch, maps = mapped_batch(queue, ray_out, n, j.reshape(-1) >= 0)
     return SampledPass(j, out_e, batch, maps)
 
 
