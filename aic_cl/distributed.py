@@ -212,7 +212,6 @@ def _work(shared: _Shared):
     from . import opencl
     from .contrib import DeviceVPLs
     from .embree import Tracer
-    from .sample import DeviceMixture, DeviceReceivers
     from .tiles import TileWork
 
     if shared.token in _WORKS:
@@ -232,9 +231,7 @@ def _work(shared: _Shared):
                  device_vpls=DeviceVPLs(queue, shared.vpls, shared.clamp, shared.features), seed=shared.seed,
                  tile_entries=shared.tile_entries)
     if shared.mixture is not None:
-        w.device_receivers = DeviceReceivers(queue, shared.receivers, glossy=w.device_vpls.glossy)
-        w.device_mixture = DeviceMixture(queue, shared.mixture)
-        w.rays.set_origins(shared.receivers.ray_origin)
+        w.upload_mixture(shared.mixture)
     _WORKS[shared.token] = w
     while len(_WORKS) > _KEEP:
         _WORKS.popitem(last=False)

@@ -29,7 +29,7 @@ from .features import Features, scene_features
 from .methods import get_method
 from .points import Clamp, VPLs
 from .rays import RayBuilder
-from .sample import DeviceMixture, DeviceReceivers, sample_order
+from .sample import sample_order
 from .scene import Scene
 from .settings import RenderSettings
 from .surface import SurfaceCache, shading_points
@@ -99,9 +99,7 @@ class RenderJob:
                      stage=self.stage, rays=self.rays)
         if mix is not None:
             with self.stage("upload"):
-                w.device_receivers = DeviceReceivers(self.queue, receivers, glossy=self.device_vpls.glossy)
-                w.device_mixture = DeviceMixture(self.queue, mix)
-                self.rays.set_origins(receivers.ray_origin)
+                w.upload_mixture(mix)
         return w
 
     def render_passes(self, mix) -> np.ndarray:

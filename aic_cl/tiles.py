@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .contrib import contrib_lum, contrib_visible_sum
-from .sample import accumulate, sample_pass
+from .sample import DeviceMixture, DeviceReceivers, accumulate, sample_pass
 
 __all__ = ["TileWork", "visible_pairs", "reference_tile", "sampled_tile", "pass_plan"]
 
@@ -61,6 +61,13 @@ class TileWork:
 
     def __repr__(self):
         return f"TileWork(receivers={len(self.receivers)}, vpls={len(self.vpls)}, seed={self.seed})"
+
+    def upload_mixture(self, mix):
+        """Put on the device what the sampled passes read: the receivers, the
+        :class:`aic_cl.sample.Mixture` ``mix`` and the receivers' ray origins."""
+        self.device_receivers = DeviceReceivers(self.queue, self.receivers, glossy=self.device_vpls.glossy)
+        self.device_mixture = DeviceMixture(self.queue, mix)
+        self.rays.set_origins(self.receivers.ray_origin)
 
 
 def visible_pairs(tracer, rays, origins: np.ndarray, lum: np.ndarray, kind: str = "shadow") -> np.ndarray:
