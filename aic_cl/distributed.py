@@ -239,21 +239,14 @@ def _work(shared: _Shared):
 
 
 def _timed(fn, shared: _Shared, *args):
+    from .tiles import stage_timer
+
     stages = {}
-
-    @contextlib.contextmanager
-    def stage(name):
-        t0 = time.perf_counter()
-        try:
-            yield
-        finally:
-            stages[name] = stages.get(name, 0.0) + time.perf_counter() - t0
-
     with _LOCK:
         t0 = time.perf_counter()
         w = _work(shared)
         stages["setup"] = time.perf_counter() - t0
-        w.stage = stage
+        w.stage = stage_timer(stages)
         sums, rays = fn(w, *args)
     return sums, rays, stages
 

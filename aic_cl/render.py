@@ -14,7 +14,6 @@ they are listed in the stats.
 
 from __future__ import annotations
 
-import contextlib
 import signal
 import threading
 import time
@@ -33,7 +32,7 @@ from .sample import sample_order
 from .scene import Scene
 from .settings import RenderSettings
 from .surface import SurfaceCache, shading_points
-from .tiles import TileWork, pass_plan, sampled_tile, visible_pairs
+from .tiles import TileWork, pass_plan, sampled_tile, stage_timer, visible_pairs
 from .vpl import light_table, trace_vpls
 
 __all__ = ["render", "start_job", "RenderResult", "RenderJob"]
@@ -76,14 +75,9 @@ class RenderJob:
     remote_rays: dict = field(default_factory=dict)  # rays traced by the client's workers
     dask_state: object = None  # the scattered tile inputs of this render (aic_cl.distributed)
 
-    @contextlib.contextmanager
     def stage(self, name: str):
         """Time a block and add its wall seconds to ``stages[name]``."""
-        t0 = time.perf_counter()
-        try:
-            yield
-        finally:
-            self.stages[name] = self.stages.get(name, 0.0) + time.perf_counter() - t0
+        return stage_timer(self.stages)(name)
 
     def visibility(self, tile, lum: np.ndarray, kind: str = "shadow") -> np.ndarray:
         """(len(tile), n_vpls) uint8: 1 where receiver and VPL see each other, traced only for

@@ -18,6 +18,7 @@ builder and the device-resident receivers, VPLs and (for sampled methods) mixtur
 from __future__ import annotations
 
 import contextlib
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,7 +26,7 @@ import numpy as np
 from .contrib import contrib_lum, contrib_visible_sum
 from .sample import DeviceMixture, DeviceReceivers, accumulate, sample_pass
 
-__all__ = ["TileWork", "visible_pairs", "reference_tile", "sampled_tile", "pass_plan"]
+__all__ = ["TileWork", "stage_timer", "visible_pairs", "reference_tile", "sampled_tile", "pass_plan"]
 
 #: most samples per receiver drawn by one launch of the sampling kernel
 PASS_SPP = 8
@@ -68,6 +69,18 @@ class TileWork:
         self.device_receivers = DeviceReceivers(self.queue, self.receivers, glossy=self.device_vpls.glossy)
         self.device_mixture = DeviceMixture(self.queue, mix)
         self.rays.set_origins(self.receivers.ray_origin)
+
+
+def stage_timer(stages: dict):
+    """A ``stage(name)`` context manager that adds each block's wall seconds to ``stages[name]``."""
+    @contextlib.contextmanager
+    def stage(name: str):
+        t0 = time.perf_counter()
+        try:
+            yield
+        finally:
+            stages[name] = stages.get(name, 0.0) + time.perf_counter() - t0
+    return stage
 
 
 def visible_pairs(tracer, rays, origins: np.ndarray, lum: np.ndarray, kind: str = "shadow") -> np.ndarray:
