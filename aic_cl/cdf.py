@@ -317,12 +317,16 @@ class MixtureTable:
         self.mass[r0 * T:(r0 + R) * T] = tile.mass
         self.flags[r0 * T:(r0 + R) * T] = tile.flags
 
+    def interleaved_cdf(self) -> np.ndarray:
+        """The whole table on the host in its own layout: (records * n * T,) float32, the banks
+        one after another."""
+        return np.concatenate([b.get() for b in self.banks])[: self.records * self.n * self.techniques]
+
     def get(self):
         """Host ``(pdf, cdf, mass, flags)`` in the row-major layout of :func:`build_cdfs_np`,
         the pdf as the CDF steps the sampler uses (:func:`cdf_steps_np`)."""
         R, T, n = self.records, self.techniques, self.n
-        flat = np.concatenate([b.get() for b in self.banks])[: R * n * T]
-        cdf = np.ascontiguousarray(flat.reshape(R, n, T).transpose(0, 2, 1).reshape(R * T, n))
+        cdf = np.ascontiguousarray(self.interleaved_cdf().reshape(R, n, T).transpose(0, 2, 1).reshape(R * T, n))
         return cdf_steps_np(cdf), cdf, self.mass.copy(), self.flags.copy()
 
 

@@ -136,8 +136,7 @@ def mixture_to_host(mix: Mixture) -> Mixture:
     if isinstance(t, CdfTable):
         t = MixtureTable.from_rows(t.cdf.queue, t, mix.techniques)
     if not isinstance(t, HostTable):
-        cdf = np.concatenate([b.get() for b in t.banks])[: t.records * t.n * t.techniques]
-        t = HostTable(cdf, t.guide.get()[: t.rows], np.asarray(t.flags, np.uint8).copy(), np.asarray(t.mass).copy(),
+        t = HostTable(t.interleaved_cdf(), t.guide.get()[: t.rows], np.asarray(t.flags, np.uint8).copy(), np.asarray(t.mass).copy(),
                       t.records, t.techniques, t.n)
     return Mixture(table=t, techniques=mix.techniques, rec=np.ascontiguousarray(mix.rec, np.int32),
                    weight=np.ascontiguousarray(mix.weight, np.float32), fractions=np.asarray(mix.fractions, np.float32),
