@@ -49,14 +49,20 @@ __all__ = ["trace_vpls", "light_table", "light_powers", "sample_glossy", "glossy
            "reflect"]
 
 
+def _frame(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Tangent and bitangent (n, 3) completing unit ``axis`` (n, 3) to an orthonormal basis
+    (Duff et al. 2017)."""
+    s = np.where(axis[:, 2] >= 0, 1.0, -1.0)
+    a = -1.0 / (s + axis[:, 2])
+    b = axis[:, 0] * axis[:, 1] * a
+    t = np.stack([1 + s * axis[:, 0] ** 2 * a, s * b, -s * axis[:, 0]], axis=1)
+    bt = np.stack([b, s + axis[:, 1] ** 2 * a, -axis[:, 1]], axis=1)
+    return t, bt
+
+
 def _to_world(local: np.ndarray, normal: np.ndarray) -> np.ndarray:
     """Directions ``local`` (n, 3) in the frame whose z axis is unit ``normal`` (n, 3), to world."""
-    # Orthonormal basis (Duff et al. 2017)
-    s = np.where(normal[:, 2] >= 0, 1.0, -1.0)
-    a = -1.0 / (s + normal[:, 2])
-    b = normal[:, 0] * normal[:, 1] * a
-    t = np.stack([1 + s * normal[:, 0] ** 2 * a, s * b, -s * normal[:, 0]], axis=1)
-    bt = np.stack([b, s + normal[:, 1] ** 2 * a, -normal[:, 1]], axis=1)
+    t, bt = _frame(normal)
     return local[:, :1] * t + local[:, 1:2] * bt + local[:, 2:3] * normal
 
 
@@ -91,11 +97,16 @@ def _phong_directions(rng, axis: np.ndarray, exponent: np.ndarray) -> np.ndarray
     return _to_world(np.stack([sa * np.cos(phi), sa * np.sin(phi), ca], axis=1), axis)
 
 
+def _diffuse_share(kd, ks) -> np.ndarray:
+    """pd = Y(kd) / (Y(kd) + Y(ks)), the probability of the diffuse lobe (1 with neither)."""
+    yd, ys = kd @ LUMINANCE, ks @ LUMINANCE
+    return np.where(yd + ys > 0, yd / np.where(yd + ys > 0, yd + ys, 1.0), 1.0)
+
+
 def glossy_pdf(d, ns, wi, kd, ks, exponent):
     """Solid-angle pdf of :func:`sample_glossy`'s directions ``d`` (n, 3): the lobe-mixture
     pd cos / pi + (1 - pd) (e + 1) / (2 pi) cos^e alpha, pd = Y(kd) / (Y(kd) + Y(ks))."""
-    yd, ys = kd @ LUMINANCE, ks @ LUMINANCE
-    pd = np.where(yd + ys > 0, yd / np.where(yd + ys > 0, yd + ys, 1.0), 1.0)
+    pd = _diffuse_share(kd, ks)
     ca = np.einsum("ij,ij->i", d, reflect(wi, ns))
     e = np.asarray(exponent, np.float64)
     return (pd * np.maximum(np.einsum("ij,ij->i", d, ns), 0.0) / np.pi
@@ -116,9 +127,7 @@ def sample_glossy(rng, ns, wi, kd, ks, exponent):
     mixture pdf (:func:`glossy_pdf`), so the weight does not depend on which lobe drew the
     direction; directions below the shading surface get weight 0.
     """
-    yd, ys = kd @ LUMINANCE, ks @ LUMINANCE
-    pd = np.where(yd + ys > 0, yd / np.where(yd + ys > 0, yd + ys, 1.0), 1.0)
-    use_d = rng.random(len(ns)) < pd
+    use_d = rng.random(len(ns)) < _diffuse_share(kd, ks)
     d = np.where(use_d[:, None], _cosine_hemisphere(rng, ns), _phong_directions(rng, reflect(wi, ns), exponent))
     cos = np.einsum("ij,ij->i", d, ns)
     pdf = glossy_pdf(d, ns, wi, kd, ks, exponent)
@@ -141,11 +150,7 @@ def _disc_points(rng, center, axis, radius):
     """Uniform points (n, 3) on discs of ``radius`` about ``center`` (n, 3) perpendicular to unit ``axis`` (n, 3)."""
     n = axis.shape[0]
     r, phi = radius * np.sqrt(rng.random(n)), 2 * np.pi * rng.random(n)
-    s = np.where(axis[:, 2] >= 0, 1.0, -1.0)
-    a = -1.0 / (s + axis[:, 2])
-    b = axis[:, 0] * axis[:, 1] * a
-    t = np.stack([1 + s * axis[:, 0] ** 2 * a, s * b, -s * axis[:, 0]], axis=1)
-    bt = np.stack([b, s + axis[:, 1] ** 2 * a, -axis[:, 1]], axis=1)
+    t, bt = _frame(axis)
     return center + (r * np.cos(phi))[:, None] * t + (r * np.sin(phi))[:, None] * bt
 
 
@@ -154,11 +159,7 @@ def _cone_directions(rng, axis, cos_max):
     n = axis.shape[0]
     z = 1 - rng.random(n) * (1 - cos_max)
     r, phi = np.sqrt(np.maximum(0.0, 1 - z * z)), 2 * np.pi * rng.random(n)
-    s = np.where(axis[:, 2] >= 0, 1.0, -1.0)
-    a = -1.0 / (s + axis[:, 2])
-    b = axis[:, 0] * axis[:, 1] * a
-    t = np.stack([1 + s * axis[:, 0] ** 2 * a, s * b, -s * axis[:, 0]], axis=1)
-    bt = np.stack([b, s + axis[:, 1] ** 2 * a, -axis[:, 1]], axis=1)
+    t, bt = _frame(axis)
     return (r * np.cos(phi))[:, None] * t + (r * np.sin(phi))[:, None] * bt + z[:, None] * axis
 
 
