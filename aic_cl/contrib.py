@@ -26,13 +26,11 @@ import pyopencl as cl
 import pyopencl.array as cla
 
 from . import opencl
-from .points import Clamp, Lobes, Receivers, VPLs
+from .points import LUMINANCE, Clamp, Lobes, Receivers, VPLs
 
 __all__ = ["DeviceVPLs", "kernel_features", "lobes_for", "receiver_columns", "contrib_rgb_np", "contrib_lum",
            "contrib_visible_sum", "contrib_bound_lum", "contrib_lum_np", "contrib_visible_sum_np",
            "contrib_bound_lum_np", "geometry_term_np", "vpl_term_np", "vpl_dir_np", "spot_falloff_np", "LUMINANCE"]
-
-LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 
 
 def _columns(queue, a):

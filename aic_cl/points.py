@@ -13,9 +13,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Receivers", "VPLs", "Lobes", "Clamp", "KIND_SURFACE", "KIND_OMNI", "KIND_SPOT", "KIND_DIRECTIONAL"]
+__all__ = ["Receivers", "VPLs", "Lobes", "Clamp", "LUMINANCE", "KIND_SURFACE", "KIND_OMNI", "KIND_SPOT",
+           "KIND_DIRECTIONAL"]
 
-_LUMINANCE = np.array([0.2126, 0.7152, 0.0722])  # as aic_cl.contrib.LUMINANCE
+#: luminance of linear RGB (Rec. 709 weights, as ``luminance`` in cl/geometry.h)
+LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 
 
 def _f32(a, shape_tail):
@@ -175,10 +177,10 @@ class VPLs:
         (x4 for point lights, which spread it over 4 pi rather than pi; the profile's solid
         angle / pi for spots; radius^2 for VPLs at infinity), plus Y(S) / pi for a glossy
         lobe (a lobe sends at most S, a diffuse VPL pi W)."""
-        y = self.weight.astype(np.float64) @ _LUMINANCE
+        y = self.weight.astype(np.float64) @ LUMINANCE
         p = y * self.power_scale
         if self.glossy is not None:
-            p = p + (self.glossy.spec.astype(np.float64) @ _LUMINANCE) / np.pi
+            p = p + (self.glossy.spec.astype(np.float64) @ LUMINANCE) / np.pi
         return p
 
 

@@ -25,8 +25,8 @@ from .points import Receivers, VPLs
 from .rays import RayBatch, mapped_batch
 from .rng import rng_words_np, uniform_from_bits
 
-__all__ = ["Mixture", "sample_order", "HostTable", "mixture_to_host", "DeviceReceivers", "DeviceMixture", "sample_vpls", "sample_pass",
-           "SampledPass", "accumulate", "sample_vpls_np", "accumulate_np", "mixture_np", "cdf_search_np"]
+__all__ = ["Mixture", "sample_order", "HostTable", "mixture_to_host", "DeviceReceivers", "DeviceMixture", "sample_vpls",
+           "sample_pass", "SampledPass", "accumulate", "sample_vpls_np", "accumulate_np", "mixture_np", "cdf_search_np"]
 
 
 #: work-group size of the sampling kernel (one work-item per receiver)
