@@ -47,58 +47,17 @@ inline float cdf_clean_weight(float w)
     return as_uint(w) <= 0x7f7fffffu ? w : 0.0f;
 }
 
-// Smallest i in [lo, lo + len) with cdf[i] > u, or lo + len when there is none (binary
-// search over a non-decreasing range).
-inline int cdf_upper_bound(__global const float *cdf, int lo, int len, float u)
-{
-    while (len > 0) {
-        const int h = len >> 1;
-        if (cdf[lo + h] <= u) {
-            lo += h + 1;
-            len -= h + 1;
-        } else {
-            len = h;
-        }
-    }
-    return lo;
-}
-
 inline float cdf_clamp_u(float u)
 {
     return (u >= 0.0f) ? fmin(u, CDF_U_MAX) : 0.0f;  // also NaN -> 0
 }
 
-// Smallest i in [0, n) with cdf[i] > u, u clamped into [0, 1 - 2^-24]; n - 1 when there is
-// none (a zero row: the caller checks the row's flags first).  n >= 1.
-inline int cdf_search(__global const float *cdf, int n, float u)
-{
-    return min(cdf_upper_bound(cdf, 0, n, cdf_clamp_u(u)), n - 1);
-}
+// The searches over a row whose entries lie `stride` floats apart (stride 1: a row-major
+// table; stride T: the interleaved tables of aic_cl/cdf.py: MixtureTable, a record's T rows
+// side by side, entry j of row (r, t) at cdf[(r * n + j) * T + t]).
 
-// The same search, narrowed by the row's guide table (Chen and Asau's cutpoints): with
-// G a power of two, guide[k] = cdf_search(k / G) for k < G.  For u in [k/G, (k+1)/G) the
-// answer lies in [guide[k], guide[k+1]] (in [guide[G-1], n-1] for the last bucket), so the
-// result is exactly cdf_search's, in about log2(n / G) steps instead of log2(n).
-inline int cdf_search_guided(__global const float *cdf, __global const int *guide, int g, int n, float u)
-{
-    u = cdf_clamp_u(u);
-    const int k = min((int)(u * (float)g), g - 1);  // exact: g is a power of two
-    const int lo = guide[k];
-    const int hi = (k + 1 < g) ? guide[k + 1] : n - 1;
-    return min(cdf_upper_bound(cdf, lo, hi - lo, u), n - 1);
-}
-
-// One draw from a row that is not flagged CDF_ZERO_MASS: the entry, and its stored pdf in *pdf_out.
-inline int cdf_sample_row(__global const float *cdf, __global const float *pdf, int n, float u, float *pdf_out)
-{
-    const int k = cdf_search(cdf, n, u);
-    *pdf_out = pdf[k];
-    return k;
-}
-
-// Interleaved tables (aic_cl/cdf.py: MixtureTable): a record's T rows side by side,
-// entry j of row (r, t) at cdf[(r * n + j) * T + t].  The same searches over a row whose
-// entries lie `stride` floats apart, and the pdf of an entry as its CDF step.
+// Smallest i in [lo, lo + len) with cdf[i * stride] > u, or lo + len when there is none
+// (binary search over a non-decreasing range).
 inline int cdf_upper_bound_strided(__global const float *cdf, const int stride, int lo, int len, float u)
 {
     while (len > 0) {
@@ -113,14 +72,43 @@ inline int cdf_upper_bound_strided(__global const float *cdf, const int stride, 
     return lo;
 }
 
+inline int cdf_upper_bound(__global const float *cdf, int lo, int len, float u)
+{
+    return cdf_upper_bound_strided(cdf, 1, lo, len, u);
+}
+
+// Smallest i in [0, n) with cdf[i] > u, u clamped into [0, 1 - 2^-24]; n - 1 when there is
+// none (a zero row: the caller checks the row's flags first).  n >= 1.
+inline int cdf_search(__global const float *cdf, int n, float u)
+{
+    return min(cdf_upper_bound(cdf, 0, n, cdf_clamp_u(u)), n - 1);
+}
+
+// The same search, narrowed by the row's guide table (Chen and Asau's cutpoints): with
+// G a power of two, guide[k] = cdf_search(k / G) for k < G.  For u in [k/G, (k+1)/G) the
+// answer lies in [guide[k], guide[k+1]] (in [guide[G-1], n-1] for the last bucket), so the
+// result is exactly cdf_search's, in about log2(n / G) steps instead of log2(n).
 inline int cdf_search_guided_strided(__global const float *cdf, const int stride, __global const int *guide, int g,
                                      int n, float u)
 {
     u = cdf_clamp_u(u);
-    const int k = min((int)(u * (float)g), g - 1);
+    const int k = min((int)(u * (float)g), g - 1);  // exact: g is a power of two
     const int lo = guide[k];
     const int hi = (k + 1 < g) ? guide[k + 1] : n - 1;
     return min(cdf_upper_bound_strided(cdf, stride, lo, hi - lo, u), n - 1);
+}
+
+inline int cdf_search_guided(__global const float *cdf, __global const int *guide, int g, int n, float u)
+{
+    return cdf_search_guided_strided(cdf, 1, guide, g, n, u);
+}
+
+// One draw from a row that is not flagged CDF_ZERO_MASS: the entry, and its stored pdf in *pdf_out.
+inline int cdf_sample_row(__global const float *cdf, __global const float *pdf, int n, float u, float *pdf_out)
+{
+    const int k = cdf_search(cdf, n, u);
+    *pdf_out = pdf[k];
+    return k;
 }
 
 // The probability that a search with u uniform on [0, 1) returns entry j: its CDF step,
