@@ -53,6 +53,15 @@ def plane_with_point_light(albedo=0.6, height=1.0, intensity=(2.0, 3.0, 4.0), re
                       camera=cam, max_depth=2)
 
 
+def plane_points(scene):
+    """World points of the plane z = 0 seen through each pixel centre of ``scene``'s camera."""
+    cam = scene.camera
+    py, px = np.mgrid[0:cam.height, 0:cam.width]
+    d = cam.ray_directions(px.ravel() + 0.5, py.ravel() + 0.5)
+    o = cam.origin
+    return o + (-o[2] / d[:, 2])[:, None] * d
+
+
 def cube_inside(skip=()):
     """Triangles of the faces of the cube [-1, 1]^3 with their front sides inwards, but the
     faces ``(axis, side)`` in ``skip``."""

@@ -16,17 +16,9 @@ from aic_cl.render import start_job
 from aic_cl.scene import DirectionalLight, EnvironmentLight, PointLight, SpotLight
 from aic_cl.settings import RenderSettings
 
-from _scenes import WINDOW, bound_and_region_values, ic_sampling, light_kinds_room, plane_scene, window_room
+from _scenes import (WINDOW, bound_and_region_values, ic_sampling, light_kinds_room, plane_points, plane_scene,
+                     window_room)
 from _stats import assert_mean_matches_reference
-
-
-def _plane_points(scene):
-    """World points of the plane z = 0 seen through each pixel centre."""
-    cam = scene.camera
-    py, px = np.mgrid[0:cam.height, 0:cam.width]
-    d = cam.ray_directions(px.ravel() + 0.5, py.ravel() + 0.5)
-    o = cam.origin
-    return o + (-o[2] / d[:, 2])[:, None] * d
 
 
 # {{{ closed forms
@@ -37,7 +29,7 @@ def test_spot_light_over_a_plane():
     spot = SpotLight((0, 0, 1.0), (0, 0, -1), (2, 3, 4), cutoff=math.radians(40), beam=math.radians(25))
     scene = plane_scene(albedo=0.6, res=33, spot_lights=(spot,))
     res = aic_cl.render(scene, vpls=3, clamp_mode="none")
-    p = _plane_points(scene)
+    p = plane_points(scene)
     r = np.linalg.norm(p - spot.position, axis=1)
     cos = 1.0 / r
     theta = np.arccos(cos)
@@ -92,7 +84,7 @@ def test_directional_light_on_a_plane_and_its_shadow():
     img = res.image.reshape(-1, 3)
     cos = 1 / np.linalg.norm(d)
     lit_value = 0.6 / np.pi * np.array([1, 2, 3.0]) * cos
-    p = _plane_points(scene)
+    p = plane_points(scene)
     # shadow of the square |x|, |y| < 0.25 at z = 1: shifted by 1 * (dx, dy) / |dz|
     sx, sy = p[:, 0] - 0.8, p[:, 1] + 0.2
     seen_occ = (np.abs(p[:, 0]) < 0.25 * 3 / 2 + 0.02) & (np.abs(p[:, 1]) < 0.25 * 3 / 2 + 0.02)

@@ -6,18 +6,8 @@ import pytest
 import aic_cl
 from aic_cl.scene import Material
 
-from _scenes import closed_box, lookat, make_scene, plane_with_point_light, quad
+from _scenes import closed_box, lookat, make_scene, plane_points, plane_with_point_light, quad
 from aic_cl.scene import Camera
-
-
-def _plane_points(scene):
-    """World points of the plane z = 0 seen through each pixel centre, and an inside mask."""
-    cam = scene.camera
-    py, px = np.mgrid[0:cam.height, 0:cam.width]
-    d = cam.ray_directions(px.ravel() + 0.5, py.ravel() + 0.5)
-    o = cam.origin
-    p = o + (-o[2] / d[:, 2])[:, None] * d
-    return p
 
 
 @pytest.mark.parametrize("clamp_mode", ["none", "rmin"])
@@ -25,7 +15,7 @@ def test_point_light_over_diffuse_plane(clamp_mode):
     """L = (rho / pi) I cos(theta) / r^2 at every pixel: exact, whatever the VPL count."""
     scene = plane_with_point_light(albedo=0.6, height=1.0, intensity=(2, 3, 4), res=33)
     res = aic_cl.render(scene, vpls=5, clamp_mode=clamp_mode, clamp=0.5 if clamp_mode == "rmin" else None)
-    p = _plane_points(scene)
+    p = plane_points(scene)
     to_light = np.array([0, 0, 1.0]) - p
     r2 = (to_light**2).sum(axis=1)
     cos = to_light[:, 2] / np.sqrt(r2)
@@ -43,7 +33,7 @@ def test_point_light_shadow_of_an_occluder():
     mat = Material("plane", reflectance=np.full(3, 0.6), twosided=True)
     s2 = make_scene(tris, [mat], [0, 0, 0, 0], point_lights=scene.point_lights, camera=scene.camera, max_depth=2)
     img = aic_cl.render(s2, vpls=1, clamp_mode="none").image.reshape(-1, 3)
-    p = _plane_points(s2)
+    p = plane_points(s2)
     # the occluder at z = 0.5 with half-size 0.25 shadows |x|, |y| < 0.5 on the plane (light at z = 1);
     # pixels seeing the occluder itself (|x|, |y| < 0.25 * 3 / 2.5 on the plane) are lit: leave them out
     under = (np.abs(p[:, 0]) < 0.32) & (np.abs(p[:, 1]) < 0.32)
