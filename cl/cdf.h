@@ -30,6 +30,8 @@
 #ifndef AIC_CDF_H
 #define AIC_CDF_H
 
+#include "fmath.h"
+
 #define CDF_ZERO_MASS 1
 #define CDF_INVALID 2
 #define CDF_U_MAX 0x1.fffffep-1f
@@ -49,7 +51,7 @@ inline float cdf_clean_weight(float w)
 
 inline float cdf_clamp_u(float u)
 {
-    return (u >= 0.0f) ? fmin(u, CDF_U_MAX) : 0.0f;  // also NaN -> 0
+    return (u >= 0.0f) ? aic_fmin(u, CDF_U_MAX) : 0.0f;  // also NaN -> 0
 }
 
 // The searches over a row whose entries lie `stride` floats apart (stride 1: a row-major
@@ -81,7 +83,7 @@ inline int cdf_upper_bound(__global const float *cdf, int lo, int len, float u)
 // none (a zero row: the caller checks the row's flags first).  n >= 1.
 inline int cdf_search(__global const float *cdf, int n, float u)
 {
-    return min(cdf_upper_bound(cdf, 0, n, cdf_clamp_u(u)), n - 1);
+    return aic_min(cdf_upper_bound(cdf, 0, n, cdf_clamp_u(u)), n - 1);
 }
 
 // The same search, narrowed by the row's guide table (Chen and Asau's cutpoints): with
@@ -92,10 +94,10 @@ inline int cdf_search_guided_strided(__global const float *cdf, const int stride
                                      int n, float u)
 {
     u = cdf_clamp_u(u);
-    const int k = min((int)(u * (float)g), g - 1);  // exact: g is a power of two
+    const int k = aic_min((int)(u * (float)g), g - 1);  // exact: g is a power of two
     const int lo = guide[k];
     const int hi = (k + 1 < g) ? guide[k + 1] : n - 1;
-    return min(cdf_upper_bound_strided(cdf, stride, lo, hi - lo, u), n - 1);
+    return aic_min(cdf_upper_bound_strided(cdf, stride, lo, hi - lo, u), n - 1);
 }
 
 inline int cdf_search_guided(__global const float *cdf, __global const int *guide, int g, int n, float u)

@@ -37,10 +37,10 @@ __kernel void contrib_lum(POINT_ARGS, VPL_ARGS, __global float *restrict out)
     const int i = get_global_id(1);
     if (j >= nv || i >= np)
         return;
-    // Evaluate the geometry term, then the luminance of the RGB product W_j * f_i
-    float g = vpl_term((float3)(px[i], py[i], pz[i]), (float3)(nx[i], ny[i], nz[i]),
-                           (float3)(qx[j], qy[j], qz[j]), (float3)(mx[j], my[j], mz[j]),
-                           VPL_OMNI(j), VPL_CONE(j));
+    // Evaluate the geometry term (by components: the work-group loop vectorises, see
+    // cl/fmath.h), then the luminance of the RGB product W_j * f_i
+    float g = vpl_term_s(qx[j] - px[i], qy[j] - py[i], qz[j] - pz[i], nx[i], ny[i], nz[i], mx[j], my[j], mz[j],
+                         VPL_OMNI(j), VPL_CONE(j));
 #ifdef AIC_GLOSSY
     // g > 0 implies r2 > FLT_MIN for point-like VPLs, so dhat is finite
     float lum = 0.0f;
@@ -119,6 +119,14 @@ __kernel void contrib_visible_sum(POINT_ARGS, VPL_ARGS,
 // by widening the angle between its axis and the direction to p_i by the half-angle.
 #ifndef AIC_BOUND_CONE
 #define AIC_BOUND_CONE 0.7853982f
+// PoCL's cos and sin of AIC_BOUND_CONE, bit for bit (tests/test_contrib.py checks them
+// against the builtins): literals, so that no call keeps the kernel from vectorising
+#define AIC_BOUND_COS 0x1.6a09e6p-1f
+#define AIC_BOUND_SIN 0x1.6a09e8p-1f
+#endif
+#ifndef AIC_BOUND_COS
+#define AIC_BOUND_COS cos(AIC_BOUND_CONE)
+#define AIC_BOUND_SIN sin(AIC_BOUND_CONE)
 #endif
 
 // cos(max(acos(c) - w, 0)) for c in [-1, 1] and a widening w in [0, pi] given by its
@@ -126,8 +134,8 @@ __kernel void contrib_visible_sum(POINT_ARGS, VPL_ARGS,
 // and otherwise cos(acos(c) - w) = c cos w + sqrt(1 - c^2) sin w.
 inline float widened_cos(float c, float cos_w, float sin_w)
 {
-    c = clamp(c, -1.0f, 1.0f);
-    return c >= cos_w ? 1.0f : c * cos_w + sqrt(fmax(1.0f - c * c, 0.0f)) * sin_w;
+    c = aic_clamp(c, -1.0f, 1.0f);
+    return c >= cos_w ? 1.0f : c * cos_w + aic_sqrt(aic_fmax(1.0f - c * c, 0.0f)) * sin_w;
 }
 
 __kernel void contrib_bound_lum(POINT_ARGS, VPL_ARGS, __global const float *restrict rad,
@@ -137,51 +145,57 @@ __kernel void contrib_bound_lum(POINT_ARGS, VPL_ARGS, __global const float *rest
     const int i = get_global_id(1);
     if (j >= nv || i >= np)
         return;
-    float3 d = (float3)(qx[j] - px[i], qy[j] - py[i], qz[j] - pz[i]);
-    float dist = length(d);
-    float r = rad[i];
+    // by components, no calls, no branches (but under the glossy and spot flags): the
+    // work-group loop vectorises (cl/fmath.h)
+    const float dx = qx[j] - px[i], dy = qy[j] - py[i], dz = qz[j] - pz[i];
+    const float dist = aic_length3s(dx, dy, dz);
+    const float r = rad[i];
     float g;
-#ifdef AIC_DIRECTIONAL_VPLS
+#if defined(AIC_DIRECTIONAL_VPLS) && defined(AIC_GLOSSY)
     if (vomni[j] == AIC_VPL_DIRECTIONAL) {
-        // one direction everywhere: only the receiver's normal cone widens the cosine; no bound
-        float gd = widened_cos(dot((float3)(nx[i], ny[i], nz[i]), (float3)(mx[j], my[j], mz[j])), cos(AIC_BOUND_CONE),
-                               sin(AIC_BOUND_CONE));
-#ifdef AIC_GLOSSY
-        // emission VPLs are never glossy; the receiver's lobe is bounded by its maximum
+        // one direction everywhere: only the receiver's normal cone widens the cosine; no
+        // bound.  Emission VPLs are never glossy; the receiver's lobe is bounded by its maximum
+        float gd = widened_cos(aic_dot3s(nx[i], ny[i], nz[i], mx[j], my[j], mz[j]), AIC_BOUND_COS, AIC_BOUND_SIN);
         float3 fd = (float3)(fr[i], fg[i], fb[i]) + (float3)(psr[i], psg[i], psb[i]) * ((pe[i] + 2.0f) * (0.5f * M_1_PI_F));
-        out[(size_t)i * nv + j] = fmax(gd, 0.0f) * luminance(wr[j] * fd.x, wg[j] * fd.y, wb[j] * fd.z);
-#else
-        out[(size_t)i * nv + j] = fmax(gd, 0.0f) * luminance(wr[j] * fr[i], wg[j] * fg[i], wb[j] * fb[i]);
-#endif
+        out[(size_t)i * nv + j] = aic_fmax(gd, 0.0f) * luminance(wr[j] * fd.x, wg[j] * fd.y, wb[j] * fd.z);
         return;
     }
 #endif
-    if (dist <= r) {
-        // The VPL lies inside the region: only the distance floor bounds G (the host passes
-        // r_floor2 >= 1e-30, aic_cl.contrib.bound_floor2)
-        g = 1.0f / r_floor2;
-    } else {
-        // dist > r >= 0, so dist > 0 and the divisions are safe
+    // Both cases are computed and one is selected (no branch).  dist <= r: the VPL lies
+    // inside the region, and only the distance floor bounds G (the host passes
+    // r_floor2 >= 1e-30, aic_cl.contrib.bound_floor2).  dist > r >= 0: the bound below,
+    // whose divisions by dist are then safe (inside the region they may give inf or NaN,
+    // which the selection drops).
+    {
         // the sphere's half-angle alpha = asin(r / dist), widened by the normal cone for cx
-        const float sin_a = r / dist, cos_a = sqrt(fmax(1.0f - sin_a * sin_a, 0.0f));
-        const float cos_c = cos(AIC_BOUND_CONE), sin_c = sin(AIC_BOUND_CONE);  // constants
-        float cx = widened_cos(dot((float3)(nx[i], ny[i], nz[i]), d) / dist, cos_a * cos_c - sin_a * sin_c,
+        const float sin_a = r / dist, cos_a = aic_sqrt(aic_fmax(1.0f - sin_a * sin_a, 0.0f));
+        const float cos_c = AIC_BOUND_COS, sin_c = AIC_BOUND_SIN;
+        float cx = widened_cos(aic_dot3s(nx[i], ny[i], nz[i], dx, dy, dz) / dist, cos_a * cos_c - sin_a * sin_c,
                                sin_a * cos_c + cos_a * sin_c);
+        const float c_vpl = -aic_dot3s(mx[j], my[j], mz[j], dx, dy, dz) / dist;
 #ifdef AIC_OMNI_VPLS
-        float cy = vomni[j] ? 1.0f : widened_cos(-dot((float3)(mx[j], my[j], mz[j]), d) / dist, cos_a, sin_a);
+        float cy = vomni[j] ? 1.0f : widened_cos(c_vpl, cos_a, sin_a);
 #ifdef AIC_SPOT_VPLS
         // the falloff at the smallest angle from the axis the region can have
         if (vomni[j] == AIC_VPL_SPOT)
-            cy = spot_falloff(widened_cos(-dot((float3)(mx[j], my[j], mz[j]), d) / dist, cos_a, sin_a), vcone[j]);
+            cy = spot_falloff(widened_cos(c_vpl, cos_a, sin_a), vcone[j]);
 #endif
 #else
-        float cy = widened_cos(-dot((float3)(mx[j], my[j], mz[j]), d) / dist, cos_a, sin_a);
+        float cy = widened_cos(c_vpl, cos_a, sin_a);
 #endif
         float dm = dist - r;
-        g = (cx > 0.0f && cy > 0.0f) ? cx * cy / fmax(dm * dm, r_floor2) : 0.0f;
+        g = ((cx > 0.0f) & (cy > 0.0f)) ? cx * cy / aic_fmax(dm * dm, r_floor2) : 0.0f;
+        g = dist <= r ? 1.0f / r_floor2 : g;
     }
 #ifdef AIC_CLAMP_GMAX
-    g = fmin(g, (float)(AIC_CLAMP_GMAX));
+    g = aic_fmin(g, (float)(AIC_CLAMP_GMAX));
+#endif
+#if defined(AIC_DIRECTIONAL_VPLS) && !defined(AIC_GLOSSY)
+    // one direction everywhere: only the receiver's normal cone widens the cosine; no bound
+    g = vomni[j] == AIC_VPL_DIRECTIONAL
+            ? aic_fmax(widened_cos(aic_dot3s(nx[i], ny[i], nz[i], mx[j], my[j], mz[j]), AIC_BOUND_COS, AIC_BOUND_SIN),
+                       0.0f)
+            : g;
 #endif
 #ifdef AIC_GLOSSY
     const float inv2pi = 0.5f * M_1_PI_F;
@@ -190,10 +204,10 @@ __kernel void contrib_bound_lum(POINT_ARGS, VPL_ARGS, __global const float *rest
     const int glossy_j = vsr[j] > 0.0f || vsg[j] > 0.0f || vsb[j] > 0.0f;
     if (glossy_j && dist > r) {
         float3 m = (float3)(mx[j], my[j], mz[j]), wi = (float3)(vwx[j], vwy[j], vwz[j]);
-        float3 axis = 2.0f * dot(wi, m) * m - wi;
-        const float sin_a = r / dist, cos_a = sqrt(fmax(1.0f - sin_a * sin_a, 0.0f));
-        float c = widened_cos(-dot(axis, d) / dist, cos_a, sin_a);
-        lobe_v *= pow(fmax(c, 0.0f), ve[j]);
+        float3 axis = 2.0f * aic_dot3(wi, m) * m - wi;
+        const float sin_a = r / dist, cos_a = aic_sqrt(aic_fmax(1.0f - sin_a * sin_a, 0.0f));
+        float c = widened_cos(-aic_dot3(axis, (float3)(dx, dy, dz)) / dist, cos_a, sin_a);
+        lobe_v *= pow(aic_fmax(c, 0.0f), ve[j]);
     }
     float3 wv = (float3)(wr[j], wg[j], wb[j]) + (float3)(vsr[j], vsg[j], vsb[j]) * lobe_v;
     float3 fv = (float3)(fr[i], fg[i], fb[i]) + (float3)(psr[i], psg[i], psb[i]) * lobe_r;

@@ -20,36 +20,44 @@
 #ifndef AIC_GEOMETRY_H
 #define AIC_GEOMETRY_H
 
+#include "fmath.h"
+
 // Luminance of linear RGB (DESIGN.md).
 inline float luminance(float r, float g, float b)
 {
     return 0.2126f * r + 0.7152f * g + 0.0722f * b;
 }
 
-// Bounded geometry term between a receiver and a VPL; 0 when either faces away.
+// Bounded geometry term between a receiver and a VPL; 0 when either faces away.  The s
+// form takes d = q - p, n and m by components (the dense kernels' form: see fmath.h).
+inline float geometry_term_s(float dx, float dy, float dz, float nx, float ny, float nz, float mx, float my,
+                             float mz, int omni)
+{
+    float r2 = aic_dot3s(dx, dy, dz, dx, dy, dz);
+    float cx = aic_dot3s(nx, ny, nz, dx, dy, dz);
+#ifdef AIC_OMNI_VPLS
+    float cy = omni ? aic_sqrt(r2) : -aic_dot3s(mx, my, mz, dx, dy, dz);
+#else
+    float cy = -aic_dot3s(mx, my, mz, dx, dy, dz);
+#endif
+#if defined(AIC_CLAMP_RMIN)
+    float g = (cx / r2) * (cy / aic_fmax(r2, (float)(AIC_CLAMP_RMIN)));
+#elif defined(AIC_CLAMP_GMAX)
+    float g = aic_fmin((cx / r2) * (cy / r2), (float)(AIC_CLAMP_GMAX));
+#else
+    float g = (cx / r2) * (cy / r2);
+#endif
+    // The term is computed for every pair and kept only where both sides face each other
+    // (a selection, not a branch: the work-group loop vectorises).  The facing test also
+    // rejects coincident points (d = 0 gives cx = 0), so a kept term has r2 > 0; r2 > FLT_MIN
+    // keeps r2 * r2 from underflowing.  Dropped terms may be inf or NaN.
+    return ((cx > 0.0f) & (r2 > FLT_MIN) & (cy > 0.0f)) ? g : 0.0f;
+}
+
 inline float geometry_term(float3 p, float3 n, float3 q, float3 m, int omni)
 {
-    float3 d = q - p;
-    float r2 = dot(d, d);
-    float cx = dot(n, d);
-    // Facing tests first: they also reject coincident points (d = 0 gives cx = 0), so
-    // every division below has r2 > 0.  r2 > FLT_MIN keeps r2 * r2 from underflowing.
-    if (!(cx > 0.0f) || !(r2 > FLT_MIN))
-        return 0.0f;
-#ifdef AIC_OMNI_VPLS
-    float cy = omni ? sqrt(r2) : -dot(m, d);
-#else
-    float cy = -dot(m, d);
-#endif
-    if (!(cy > 0.0f))
-        return 0.0f;
-#if defined(AIC_CLAMP_RMIN)
-    return (cx / r2) * (cy / fmax(r2, (float)(AIC_CLAMP_RMIN)));
-#elif defined(AIC_CLAMP_GMAX)
-    return fmin((cx / r2) * (cy / r2), (float)(AIC_CLAMP_GMAX));
-#else
-    return (cx / r2) * (cy / r2);
-#endif
+    const float3 d = q - p;
+    return geometry_term_s(d.x, d.y, d.z, n.x, n.y, n.z, m.x, m.y, m.z, omni);
 }
 
 // {{{ VPL kinds beyond surface / omni (compiled only when the scene has them)
@@ -86,21 +94,32 @@ inline float spot_falloff(float cos_t, float4 cone)
 }
 #endif
 
-// G of any VPL: the kind's branch, else the surface / omni term.
-inline float vpl_term(float3 p, float3 n, float3 q, float3 m, int kind, float4 cone)
+// G of any VPL: the surface / omni term, or the kind's own (a selection for directional
+// VPLs; spot VPLs take a branch, whose acos keeps the loop scalar anyway).  The s form
+// takes d = q - p, n and m by components; p - q = -d exactly, so the spot factor's
+// -d . m / |d| is dot(p - q, m) / length(p - q) bit for bit.
+inline float vpl_term_s(float dx, float dy, float dz, float nx, float ny, float nz, float mx, float my, float mz,
+                        int kind, float4 cone)
 {
-#ifdef AIC_DIRECTIONAL_VPLS
-    if (kind == AIC_VPL_DIRECTIONAL)
-        return fmax(dot(n, m), 0.0f);
-#endif
+    float g = geometry_term_s(dx, dy, dz, nx, ny, nz, mx, my, mz, kind == AIC_VPL_OMNI);
 #ifdef AIC_SPOT_VPLS
     if (kind == AIC_VPL_SPOT) {
-        float g = geometry_term(p, n, q, m, 1);
+        g = geometry_term_s(dx, dy, dz, nx, ny, nz, mx, my, mz, 1);
         // g > 0 implies r2 > FLT_MIN, so the division is safe
-        return g > 0.0f ? g * spot_falloff(dot(p - q, m) / length(p - q), cone) : 0.0f;
+        g = g > 0.0f ? g * spot_falloff(aic_dot3s(-dx, -dy, -dz, mx, my, mz) / aic_length3s(-dx, -dy, -dz), cone)
+                     : 0.0f;
     }
 #endif
-    return geometry_term(p, n, q, m, kind == AIC_VPL_OMNI);
+#ifdef AIC_DIRECTIONAL_VPLS
+    g = kind == AIC_VPL_DIRECTIONAL ? aic_fmax(aic_dot3s(nx, ny, nz, mx, my, mz), 0.0f) : g;
+#endif
+    return g;
+}
+
+inline float vpl_term(float3 p, float3 n, float3 q, float3 m, int kind, float4 cone)
+{
+    const float3 d = q - p;
+    return vpl_term_s(d.x, d.y, d.z, n.x, n.y, n.z, m.x, m.y, m.z, kind, cone);
 }
 
 // Unit direction dhat from receiver p towards VPL j: towards q, or the VPL's normal m

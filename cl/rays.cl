@@ -18,8 +18,10 @@ __kernel void pair_rays(const int n, const int m, const float eps,
     if (j >= m || i >= n)
         return;
     const size_t o = (size_t)i * m + j;
-    const float3 a = load3(origin, i);
-    write_ray(o, a, RAY_END(j, a), eps, lum[o] > 0.0f, org, dir, tfar);
+    // by components: the work-group loop vectorises (cl/fmath.h)
+    const float ax = origin[3 * (size_t)i + 0], ay = origin[3 * (size_t)i + 1], az = origin[3 * (size_t)i + 2];
+    write_ray_s(o, ax, ay, az, RAY_END_C(j, 0, ax), RAY_END_C(j, 1, ay), RAY_END_C(j, 2, az), eps, lum[o] > 0.0f,
+                org, dir, tfar);
 }
 
 // Index space (count * spp): sample o of receiver i0 + o / spp drew VPL vpl[o] (-1: none).
@@ -33,6 +35,8 @@ __kernel void sample_rays(const int i0, const int count, const int spp, const fl
     if (o >= count * spp)
         return;
     const int j = vpl[o];
-    const float3 a = load3(origin, (size_t)(i0 + o / spp));
-    write_ray((size_t)o, a, RAY_END((size_t)(j >= 0 ? j : 0), a), eps, j >= 0, org, dir, tfar);
+    const size_t i = (size_t)(i0 + o / spp), jj = (size_t)(j >= 0 ? j : 0);
+    const float ax = origin[3 * i + 0], ay = origin[3 * i + 1], az = origin[3 * i + 2];
+    write_ray_s((size_t)o, ax, ay, az, RAY_END_C(jj, 0, ax), RAY_END_C(jj, 1, ay), RAY_END_C(jj, 2, az), eps, j >= 0,
+                org, dir, tfar);
 }

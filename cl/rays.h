@@ -17,23 +17,34 @@
 #ifndef AIC_RAYS_H
 #define AIC_RAYS_H
 
+#include "fmath.h"
+
+inline void write_ray_s(const size_t o, const float ax, const float ay, const float az, const float bx,
+                        const float by, const float bz, const float eps, const int wanted,
+                        __global float *restrict org, __global float *restrict dir, __global float *restrict tfar)
+{
+#pragma OPENCL FP_CONTRACT OFF
+    const float dx = bx - ax, dy = by - ay, dz = bz - az;
+    float dd = dx * dx + dy * dy;
+    dd = dd + dz * dz;
+    const float dist = aic_sqrt(dd);
+    const int ok = wanted && dist > eps;
+    const float inv = ok ? dist : 1.0f;
+    org[3 * o + 0] = ax;
+    org[3 * o + 1] = ay;
+    org[3 * o + 2] = az;
+    dir[3 * o + 0] = dx / inv;
+    dir[3 * o + 1] = dy / inv;
+    dir[3 * o + 2] = dz / inv;
+    tfar[o] = ok ? dist - eps : -1.0f;
+}
+
+// The same from float3 ends (write_ray_s takes the components: the form of the dense
+// kernels, whose work-group loop does not vectorise over float3 values, cl/fmath.h)
 inline void write_ray(const size_t o, const float3 a, const float3 b, const float eps, const int wanted,
                       __global float *restrict org, __global float *restrict dir, __global float *restrict tfar)
 {
-#pragma OPENCL FP_CONTRACT OFF
-    float3 d = b - a;
-    float dd = d.x * d.x + d.y * d.y;
-    dd = dd + d.z * d.z;
-    const float dist = sqrt(dd);
-    const int ok = wanted && dist > eps;
-    const float inv = ok ? dist : 1.0f;
-    org[3 * o + 0] = a.x;
-    org[3 * o + 1] = a.y;
-    org[3 * o + 2] = a.z;
-    dir[3 * o + 0] = d.x / inv;
-    dir[3 * o + 1] = d.y / inv;
-    dir[3 * o + 2] = d.z / inv;
-    tfar[o] = ok ? dist - eps : -1.0f;
+    write_ray_s(o, a.x, a.y, a.z, b.x, b.y, b.z, eps, wanted, org, dir, tfar);
 }
 
 inline float3 load3(__global const float *restrict p, const size_t i)
@@ -50,9 +61,18 @@ inline float3 ray_end(__global const float *restrict target, const size_t j, con
     return vdir[j] ? a + far * load3(vnormal, j) : load3(target, j);
 }
 #define RAY_END(j, a) ray_end(target, (j), (a), vdir, vnormal, far)
+// component c of the same end, from component a_c of a (for write_ray_s)
+inline float ray_end_c(__global const float *restrict target, const size_t j, const int c, const float a_c,
+                       __global const uchar *restrict vdir, __global const float *restrict vnormal, const float far)
+{
+#pragma OPENCL FP_CONTRACT OFF
+    return vdir[j] ? a_c + far * vnormal[3 * j + c] : target[3 * j + c];
+}
+#define RAY_END_C(j, c, a_c) ray_end_c(target, (j), (c), (a_c), vdir, vnormal, far)
 #else
 #define RAY_END_ARGS
 #define RAY_END(j, a) load3(target, (j))
+#define RAY_END_C(j, c, a_c) (target[3 * (size_t)(j) + (c)])
 #endif
 
 #endif

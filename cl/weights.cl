@@ -13,6 +13,8 @@
 //   every weight 0 (no record within d_max and theta_max): equal weights over the found
 //     records, importance caching's interpolation, so the receiver still gets an estimate.
 // Weights are normalised to sum to 1 over the receiver's records.
+#include "fmath.h"
+
 #ifndef AIC_M
 #define AIC_M 3
 #endif
@@ -97,7 +99,7 @@ __kernel void interpolation_l1(const int R, const int nv, __global const float *
         for (int k = 0; k < AIC_M; ++k)
             if (wk[k] > 0.0f)
                 interp += wk[k] * pdf[(size_t)idx[k] * nv + j];
-        acc += fabs(own[j] - interp);
+        acc += aic_fabs(own[j] - interp);
     }
     out[r] = (float)acc;
 }

@@ -125,3 +125,28 @@ def test_bound_holds_over_the_region():
     bound, actual = bound_and_region_values(rng, vpls, clamp)
     assert np.all(actual <= bound[None] * (1 + 1e-9))
     assert (bound > 0).sum() < 2000  # the bound is not trivially everything
+
+
+def test_bound_cone_literals_are_the_devices_cos_and_sin(ctx_factory):
+    """cl/contrib.cl writes cos and sin of AIC_BOUND_CONE as literals (so no call keeps the
+    bound kernel scalar); they must be the bits the device's own cos and sin give."""
+    import pyopencl.array as cla
+
+    from aic_cl import opencl
+
+    ctx = ctx_factory()
+    queue = cl.CommandQueue(ctx)
+    src = """
+    #include "geometry.h"
+    #include "contrib.cl"
+    __kernel void cone_constants(__global float *out, const float w)
+    { out[0] = cos(w); out[1] = sin(w); out[2] = AIC_BOUND_COS; out[3] = AIC_BOUND_SIN; }
+    """
+    # contrib.cl defines the literals next to AIC_BOUND_CONE; w is its value, passed at run
+    # time so that the device computes cos and sin rather than the compiler
+    prg = cl.Program(ctx, src).build(options=["-I", opencl.cl_dir()])
+    out = cla.empty(queue, (4,), np.float32)
+    prg.cone_constants(queue, (1,), None, out.data, np.float32(0.7853982))
+    c, s, c_lit, s_lit = out.get()
+    assert np.float32(contrib.BOUND_CONE) == np.float32(0.7853982)
+    assert c.view(np.uint32) == c_lit.view(np.uint32) and s.view(np.uint32) == s_lit.view(np.uint32)

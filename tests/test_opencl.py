@@ -55,3 +55,58 @@ def test_every_subpackage_is_installed():
     listed = set(cfg["options"]["packages"].split())
     found = {".".join(p.parent.relative_to(root).parts) for p in (root / "aic_cl").rglob("__init__.py")}
     assert found <= listed, f"packages missing from setup.cfg: {sorted(found - listed)}"
+
+
+_FMATH_TEST = r"""
+#include "fmath.h"
+__kernel void fmath_pairs(const int n, __global const float *restrict x, __global const float *restrict y,
+                          __global const float *restrict z, __global float *restrict out)
+{
+    const int i = get_global_id(0);
+    if (i >= n)
+        return;
+    const float a = x[i], b = y[i], c = z[i];
+    const float3 v = (float3)(a, b, c), w = (float3)(c, a, b);
+    __global float *o = out + 16 * i;
+    o[0] = dot(v, w);             o[1] = aic_dot3(v, w);
+    o[2] = length(v);             o[3] = aic_length3(v);
+    o[4] = sqrt(a);               o[5] = aic_sqrt(a);
+    o[6] = fmax(a, b);            o[7] = aic_fmax(a, b);
+    o[8] = fmin(a, b);            o[9] = aic_fmin(a, b);
+    o[10] = clamp(a, -1.0f, 1.0f); o[11] = aic_clamp(a, -1.0f, 1.0f);
+    o[12] = fabs(a);              o[13] = aic_fabs(a);
+    o[14] = (float)min((int)a, (int)b); o[15] = (float)aic_min((int)a, (int)b);
+}
+"""
+
+
+def test_fmath_equals_builtins(ctx_factory):
+    """cl/fmath.h's inline forms return the builtins' bits, on every pair of special values
+    (signed zeros, subnormals, infinities, NaN, extremes) and on random values over 80
+    decades, where length's rescaling for under- and overflowing squares shows."""
+    import numpy as np
+    import pyopencl.array as cla
+
+    ctx = ctx_factory()
+    queue = cl.CommandQueue(ctx)
+    special = np.array([0.0, -0.0, 1e-45, -1e-45, 1e-38, 1.0, -1.0, 0.5, -2.5, 3.4e38, -3.4e38,
+                        np.inf, -np.inf, np.nan], np.float32)
+    rng = np.random.default_rng(5)
+    k = 200_000
+    with np.errstate(over="ignore"):  # values beyond float32 become infinities: inputs like any other
+        rand = (rng.standard_normal((3, k)) * 10.0 ** rng.uniform(-40, 40, (3, k))).astype(np.float32)
+    x = np.concatenate([np.repeat(special, len(special)), rand[0]])
+    y = np.concatenate([np.tile(special, len(special)), rand[1]])
+    z = np.concatenate([np.roll(np.tile(special, len(special)), 3), rand[2]])
+    n = len(x)
+    prg = cl.Program(ctx, _FMATH_TEST).build(options=["-I", opencl.cl_dir()])
+    xd, yd, zd = (cla.to_device(queue, a) for a in (x, y, z))
+    out = cla.empty(queue, (16 * n,), np.float32)
+    prg.fmath_pairs(queue, (n,), None, np.int32(n), xd.data, yd.data, zd.data, out.data)
+    got = out.get().reshape(n, 16)
+    names = ["dot", "length", "sqrt", "fmax", "fmin", "clamp", "fabs", "min"]
+    for c, name in enumerate(names):
+        builtin, inline = got[:, 2 * c], got[:, 2 * c + 1]
+        both_nan = np.isnan(builtin) & np.isnan(inline)
+        differ = (builtin.view(np.uint32) != inline.view(np.uint32)) & ~both_nan
+        assert not differ.any(), (name, x[differ][:4], y[differ][:4], builtin[differ][:4], inline[differ][:4])
