@@ -57,6 +57,7 @@ __kernel void contrib_lum(POINT_ARGS, VPL_ARGS, __global float *restrict out)
 #endif
 }
 
+#ifdef AIC_GLOSSY
 __kernel void contrib_visible_sum(POINT_ARGS, VPL_ARGS,
                                   __global const uchar *restrict vis,
                                   __global float *restrict out)
@@ -108,6 +109,39 @@ __kernel void contrib_visible_sum(POINT_ARGS, VPL_ARGS,
     out[3 * i + 2] = (float)(sb * fb[i]);
 #endif
 }
+#else
+__kernel void contrib_visible_sum(POINT_ARGS, VPL_ARGS,
+                                  __global const uchar *restrict vis,
+                                  __global float *restrict out)
+{
+    // Every work-item of a group runs the loop over j (the ones past np on receiver np - 1,
+    // writing nothing), so the barrier in it is met by all.
+    const int i0 = get_global_id(0);
+    const int live = i0 < np;
+    const int i = live ? i0 : np - 1;
+    const float px_ = px[i], py_ = py[i], pz_ = pz[i], nx_ = nx[i], ny_ = ny[i], nz_ = nz[i];
+    __global const uchar *row = vis + (size_t)i * nv;
+    // Accumulate in double: a row sums up to 1e5 terms spanning many magnitudes
+    double sr = 0.0, sg = 0.0, sb = 0.0;
+    for (int j = 0; j < nv; ++j) {
+        // A barrier per VPL: PoCL then runs the group's work-items in a loop inside this
+        // one, which vectorises across receivers (each receiver's sums keep their order).
+        barrier(CLK_LOCAL_MEM_FENCE);
+        const float g = vpl_term_s(qx[j] - px_, qy[j] - py_, qz[j] - pz_, nx_, ny_, nz_, mx[j], my[j], mz[j],
+                                   VPL_OMNI(j), VPL_CONE(j));
+        // an occluded pair adds +0 (g >= 0, W >= 0): the sums are those of skipping it
+        const float v = row[j] ? g : 0.0f;
+        sr += (double)(v * wr[j]);
+        sg += (double)(v * wg[j]);
+        sb += (double)(v * wb[j]);
+    }
+    if (live) {
+        out[3 * i + 0] = (float)(sr * fr[i]);
+        out[3 * i + 1] = (float)(sg * fg[i]);
+        out[3 * i + 2] = (float)(sb * fb[i]);
+    }
+}
+#endif
 
 // Upper bound of the unoccluded geometry term over a record's region: a sphere of
 // radius rad[i] about p_i holding receivers whose normals lie within AIC_BOUND_CONE
