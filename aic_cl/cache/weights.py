@@ -94,7 +94,9 @@ def interpolation_l1(queue, pdf, nb: np.ndarray, nw: np.ndarray) -> np.ndarray:
         nw_d = cla.to_device(queue, np.ascontiguousarray(nw, np.float32).reshape(-1))
         k = opencl.kernel(queue.context, "weights", "interpolation_l1", (f"-DAIC_M={m}",))
         k.set_args(np.int32(R), np.int32(nv), pdf_d.data, nb_d.data, nw_d.data, out.data)
-        opencl.launch(queue, k, (R,))
+        # work-groups of 8 records: a render asks for a few dozen to a few thousand records,
+        # and groups of 64 would leave a few dozen to one core
+        opencl.launch(queue, k, (R,), (8,))
     return out.get()[:R]
 
 
