@@ -301,13 +301,13 @@ class MixtureTable:
         if R == 0:
             return
         if n:
-            k = opencl.kernel(queue.context, "distributions", "interleave_into", (f"-DAIC_T={T}",))
+            k = opencl.kernel(queue.context, "distributions", "interleave_into")
             done = 0
             while done < R:  # the tile's records, split where they cross into the next bank
                 r = r0 + done
                 bank, within = divmod(r, self.bank_records)
                 cnt = min(R - done, self.bank_records - within)
-                k.set_args(np.int32(cnt), np.int32(n), np.int32(done), tile.cdf.data,
+                k.set_args(np.int32(cnt), np.int32(T), np.int32(n), np.int32(done), tile.cdf.data,
                            self.banks[bank].data, np.uint64(within))
                 opencl.launch(queue, k, (n, cnt))
                 done += cnt

@@ -7,15 +7,7 @@
 // ties, rows of zero mass excluded) keeps its weight; every other technique's weight at j
 // becomes 0.  So each record's techniques partition the VPLs, and no technique spends
 // samples where the alpha-max heuristic would give them weight 0 at the record.
-//
-// T = AIC_T, the number of techniques, is a build flag (the launchers pass it): the loops
-// over it unroll, and the work-group loop over j vectorises (a loop of a run-time length
-// inside keeps it scalar).
-#ifndef AIC_T
-#define AIC_T 4
-#endif
-#define T AIC_T
-__kernel void alpha_max_premultiply(const int R, const int nv,
+__kernel void alpha_max_premultiply(const int R, const int T, const int nv,
                                     __global const float *restrict w,
                                     __global const float *restrict inv_mass,
                                     __constant float *alpha,
@@ -45,7 +37,7 @@ __kernel void alpha_max_premultiply(const int R, const int nv,
 // (aic_cl/cdf.py: MixtureTable), from record r_out of the bank on:
 //   out[(r_out + r) * nv + j) * T + t] = cdf[((rs + r) * T + t) * nv + j]
 // Index space (2-D): dim 0 j in [0, nv), dim 1 r in [0, R).
-__kernel void interleave_into(const int R, const int nv, const int rs, __global const float *restrict cdf,
+__kernel void interleave_into(const int R, const int T, const int nv, const int rs, __global const float *restrict cdf,
                               __global float *restrict out, const ulong r_out)
 {
     const int j = get_global_id(0);

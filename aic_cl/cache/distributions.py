@@ -85,8 +85,8 @@ def alpha_max_premultiply(queue: cl.CommandQueue, w: np.ndarray, alpha) -> cla.A
         inv = cla.to_device(queue, _inv_mass(w).astype(np.float32).reshape(-1))
         a = cl.Buffer(queue.context, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR,
                       hostbuf=np.ascontiguousarray(alpha, np.float32))
-        k = opencl.kernel(queue.context, "distributions", "alpha_max_premultiply", (f"-DAIC_T={T}",))
-        k.set_args(np.int32(R), np.int32(m), w_d.data, inv.data, a, out.data)
+        k = opencl.kernel(queue.context, "distributions", "alpha_max_premultiply")
+        k.set_args(np.int32(R), np.int32(T), np.int32(m), w_d.data, inv.data, a, out.data)
         opencl.launch(queue, k, (m, R))
         queue.finish()
     return out
