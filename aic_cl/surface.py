@@ -37,6 +37,7 @@ class SurfaceCache:
             else np.zeros((1, 3))
         self.twosided = np.array([m.twosided for m in scene.materials] or [False])
         self.textured = [i for i, m in enumerate(scene.materials) if m.texture is not None]
+        self.is_textured = np.array([m.texture is not None for m in scene.materials] or [False])
         #: the scene has a material with a Phong lobe: hits then carry their lobes
         self.glossy = any(m.glossy for m in scene.materials)
         if self.glossy:
@@ -74,9 +75,12 @@ def surface_at(cache: SurfaceCache, prim: np.ndarray, u: np.ndarray, v: np.ndarr
     u = u.astype(np.float64)[:, None]
     v = v.astype(np.float64)[:, None]
     w = 1.0 - u - v
-    pos = cache.p0[prim] + u * cache.e1[prim] + v * cache.e2[prim]
-    tri = scene.triangles[prim]
-    ns = (w * scene.normals[tri[:, 0]] + u * scene.normals[tri[:, 1]] + v * scene.normals[tri[:, 2]]).astype(np.float64)
+    # rows by take(): faster than fancy indexing, the same rows
+    pos = cache.p0.take(prim, axis=0) + u * cache.e1.take(prim, axis=0) + v * cache.e2.take(prim, axis=0)
+    tri = scene.triangles.take(prim, axis=0)
+    nrm = scene.normals
+    ns = (w * nrm.take(tri[:, 0], axis=0) + u * nrm.take(tri[:, 1], axis=0)
+          + v * nrm.take(tri[:, 2], axis=0)).astype(np.float64)
     ng = cache.ng[prim]
     # Interpolated normals can be zero or point below the surface: fall back to ng
     ns_len = np.linalg.norm(ns, axis=1)
@@ -88,12 +92,17 @@ def surface_at(cache: SurfaceCache, prim: np.ndarray, u: np.ndarray, v: np.ndarr
     sign = np.where(front, 1.0, -1.0)[:, None]
     mat = scene.tri_material[prim]
     albedo = cache.albedo[mat].copy()
-    for mi in cache.textured:
-        sel = mat == mi
-        if sel.any():
-            uvs = scene.uvs[tri[sel]].astype(np.float64)
-            uv = w[sel] * uvs[:, 0] + u[sel] * uvs[:, 1] + v[sel] * uvs[:, 2]
-            albedo[sel] = scene.materials[mi].texture.lookup(uv)
+    if cache.textured:
+        # the hits on textured materials, grouped by material (one gather, then a slice each)
+        tex = np.flatnonzero(cache.is_textured[mat])
+        order = tex[np.argsort(mat[tex], kind="stable")]
+        uvs = scene.uvs[tri[order]].astype(np.float64)
+        uv = w[order] * uvs[:, 0] + u[order] * uvs[:, 1] + v[order] * uvs[:, 2]
+        mats = mat[order]
+        for mi, a, b in zip(cache.textured, np.searchsorted(mats, cache.textured),
+                            np.searchsorted(mats, cache.textured, side="right")):
+            if b > a:
+                albedo[order[a:b]] = scene.materials[mi].texture.lookup(uv[a:b])
     black = ~(front | cache.twosided[mat])
     albedo[black] = 0.0
     emission = np.where(front[:, None], scene.tri_emission[prim], 0.0)

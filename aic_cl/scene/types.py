@@ -59,10 +59,13 @@ class Texture:
         v = 1.0 - np.asarray(uv[:, 1], dtype=np.float64)
         x = u * w - 0.5
         y = v * h - 0.5
+        # texels by flat index: one take per corner is several times faster than 2-D
+        # fancy indexing, and reads the same texels
+        texels = img.reshape(h * w, img.shape[2])
         if self.filter == "nearest":
             xi = np.floor(x + 0.5).astype(np.int64) % w
             yi = np.floor(y + 0.5).astype(np.int64) % h
-            return img[yi, xi].astype(np.float32)
+            return texels.take(yi * w + xi, axis=0).astype(np.float32)
         x0 = np.floor(x)
         y0 = np.floor(y)
         fx = (x - x0)[:, None]
@@ -70,9 +73,9 @@ class Texture:
         x0 = x0.astype(np.int64)
         y0 = y0.astype(np.int64)
         xa, xb = x0 % w, (x0 + 1) % w
-        ya, yb = y0 % h, (y0 + 1) % h
-        top = img[ya, xa] * (1 - fx) + img[ya, xb] * fx
-        bot = img[yb, xa] * (1 - fx) + img[yb, xb] * fx
+        ya, yb = (y0 % h) * w, ((y0 + 1) % h) * w
+        top = texels.take(ya + xa, axis=0) * (1 - fx) + texels.take(ya + xb, axis=0) * fx
+        bot = texels.take(yb + xa, axis=0) * (1 - fx) + texels.take(yb + xb, axis=0) * fx
         return (top * (1 - fy) + bot * fy).astype(np.float32)
 
 
