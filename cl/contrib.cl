@@ -115,7 +115,8 @@ __kernel void contrib_visible_sum(POINT_ARGS, VPL_ARGS,
                                   __global float *restrict out)
 {
     // Every work-item of a group runs the loop over j (the ones past np on receiver np - 1,
-    // writing nothing), so the barrier in it is met by all.
+    // writing nothing), so the barrier in it is met by all.  np >= 1: the launcher returns
+    // before launching for no receivers.
     const int i0 = get_global_id(0);
     const int live = i0 < np;
     const int i = live ? i0 : np - 1;
@@ -129,11 +130,12 @@ __kernel void contrib_visible_sum(POINT_ARGS, VPL_ARGS,
         barrier(CLK_LOCAL_MEM_FENCE);
         const float g = vpl_term_s(qx[j] - px_, qy[j] - py_, qz[j] - pz_, nx_, ny_, nz_, mx[j], my[j], mz[j],
                                    VPL_OMNI(j), VPL_CONE(j));
-        // an occluded pair adds +0 (g >= 0, W >= 0): the sums are those of skipping it
-        const float v = row[j] ? g : 0.0f;
-        sr += (double)(v * wr[j]);
-        sg += (double)(v * wg[j]);
-        sb += (double)(v * wb[j]);
+        // an occluded pair adds +0 whatever its terms (even an infinite weight): the sums,
+        // which start at +0, are those of skipping it
+        const int seen = row[j] != 0;
+        sr += (double)(seen ? g * wr[j] : 0.0f);
+        sg += (double)(seen ? g * wg[j] : 0.0f);
+        sb += (double)(seen ? g * wb[j] : 0.0f);
     }
     if (live) {
         out[3 * i + 0] = (float)(sr * fr[i]);

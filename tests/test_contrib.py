@@ -80,6 +80,26 @@ def test_facing_and_coincident_points_contribute_nothing(ctx_factory):
         assert lum[1] == lum[2] == lum[3] == 0
 
 
+def test_occluded_pairs_add_nothing_to_the_visible_sum(ctx_factory):
+    """An occluded pair contributes nothing, whatever its terms: an occluded VPL with an
+    infinite weight leaves the receiver's sum that of its visible VPLs (skipping the pair
+    and adding 0 * inf are not the same)."""
+    queue = cl.CommandQueue(ctx_factory())
+    pts = Receivers([[0, 0, 0], [1, 0, 0]], [[0, 0, 1], [0, 0, 1]], [[0, 0, 0], [1, 0, 0]],
+                    [[1 / np.pi] * 3] * 2, [0, 1])
+    q = [[0, 0, 1], [0.5, 0, 1]]
+    weight = np.array([[1.0, 2.0, 3.0], [np.inf, 1.0, np.inf]], np.float32)
+    vpls = VPLs(q, [[0, 0, -1]] * 2, q, weight, np.zeros(2, bool), np.zeros(2))
+    vis = np.array([[1, 0], [1, 0]], np.uint8)
+    for clamp in CLAMPS:
+        dv = contrib.DeviceVPLs(queue, vpls, clamp)
+        s = contrib.contrib_visible_sum(queue, pts, dv, vis)
+        only = contrib.contrib_visible_sum(queue, pts, contrib.DeviceVPLs(queue, vpls.take([0]), clamp),
+                                           vis[:, :1].copy())
+        assert np.all(np.isfinite(s))
+        assert np.array_equal(s.view(np.uint32), only.view(np.uint32))
+
+
 def test_clamp_bounds_the_geometry_term(ctx_factory):
     queue = cl.CommandQueue(ctx_factory())
     d = np.array([1e-4, 1e-2, 0.05, 0.2, 1.0])
@@ -140,13 +160,14 @@ def test_bound_cone_literals_are_the_devices_cos_and_sin(ctx_factory):
     #include "geometry.h"
     #include "contrib.cl"
     __kernel void cone_constants(__global float *out, const float w)
-    { out[0] = cos(w); out[1] = sin(w); out[2] = AIC_BOUND_COS; out[3] = AIC_BOUND_SIN; }
+    { out[0] = cos(w); out[1] = sin(w); out[2] = AIC_BOUND_COS; out[3] = AIC_BOUND_SIN; out[4] = AIC_BOUND_CONE; }
     """
-    # contrib.cl defines the literals next to AIC_BOUND_CONE; w is its value, passed at run
-    # time so that the device computes cos and sin rather than the compiler
+    # contrib.cl defines the literals next to AIC_BOUND_CONE; w, the host's cone, is passed at
+    # run time so that the device computes cos and sin rather than the compiler
     prg = cl.Program(ctx, src).build(options=["-I", opencl.cl_dir()])
-    out = cla.empty(queue, (4,), np.float32)
-    prg.cone_constants(queue, (1,), None, out.data, np.float32(0.7853982))
-    c, s, c_lit, s_lit = out.get()
-    assert np.float32(contrib.BOUND_CONE) == np.float32(0.7853982)
+    out = cla.empty(queue, (5,), np.float32)
+    w = np.float32(contrib.BOUND_CONE)
+    prg.cone_constants(queue, (1,), None, out.data, w)
+    c, s, c_lit, s_lit, cone = out.get()
+    assert cone == w  # the kernel's cone is the host's, so the literals below are its cos and sin
     assert c.view(np.uint32) == c_lit.view(np.uint32) and s.view(np.uint32) == s_lit.view(np.uint32)
