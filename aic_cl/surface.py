@@ -36,8 +36,8 @@ class SurfaceCache:
         self.albedo = np.stack([m.reflectance for m in scene.materials]).astype(np.float64) if scene.materials \
             else np.zeros((1, 3))
         self.twosided = np.array([m.twosided for m in scene.materials] or [False])
-        self.textured = [i for i, m in enumerate(scene.materials) if m.texture is not None]
         self.is_textured = np.array([m.texture is not None for m in scene.materials] or [False])
+        self.textured = np.flatnonzero(self.is_textured)  # their indices, ascending
         #: the scene has a material with a Phong lobe: hits then carry their lobes
         self.glossy = any(m.glossy for m in scene.materials)
         if self.glossy:
@@ -92,7 +92,7 @@ def surface_at(cache: SurfaceCache, prim: np.ndarray, u: np.ndarray, v: np.ndarr
     sign = np.where(front, 1.0, -1.0)[:, None]
     mat = scene.tri_material[prim]
     albedo = cache.albedo[mat].copy()
-    if cache.textured:
+    if cache.textured.size:
         # the hits on textured materials, grouped by material (one gather, then a slice each)
         tex = np.flatnonzero(cache.is_textured[mat])
         order = tex[np.argsort(mat[tex], kind="stable")]

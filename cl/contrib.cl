@@ -187,15 +187,19 @@ __kernel void contrib_bound_lum(POINT_ARGS, VPL_ARGS, __global const float *rest
     const float dist = aic_length3s(dx, dy, dz);
     const float r = rad[i];
     float g;
-#if defined(AIC_DIRECTIONAL_VPLS) && defined(AIC_GLOSSY)
+#ifdef AIC_DIRECTIONAL_VPLS
+    // a VPL at infinity: one direction everywhere, so only the receiver's normal cone widens
+    // the cosine; no bound
+    const float g_dir = aic_fmax(widened_cos(aic_dot3s(nx[i], ny[i], nz[i], mx[j], my[j], mz[j]), AIC_BOUND_COS,
+                                             AIC_BOUND_SIN), 0.0f);
+#ifdef AIC_GLOSSY
     if (vomni[j] == AIC_VPL_DIRECTIONAL) {
-        // one direction everywhere: only the receiver's normal cone widens the cosine; no
-        // bound.  Emission VPLs are never glossy; the receiver's lobe is bounded by its maximum
-        float gd = widened_cos(aic_dot3s(nx[i], ny[i], nz[i], mx[j], my[j], mz[j]), AIC_BOUND_COS, AIC_BOUND_SIN);
+        // emission VPLs are never glossy; the receiver's lobe is bounded by its maximum
         float3 fd = (float3)(fr[i], fg[i], fb[i]) + (float3)(psr[i], psg[i], psb[i]) * ((pe[i] + 2.0f) * (0.5f * M_1_PI_F));
-        out[(size_t)i * nv + j] = aic_fmax(gd, 0.0f) * luminance(wr[j] * fd.x, wg[j] * fd.y, wb[j] * fd.z);
+        out[(size_t)i * nv + j] = g_dir * luminance(wr[j] * fd.x, wg[j] * fd.y, wb[j] * fd.z);
         return;
     }
+#endif
 #endif
     // Both cases are computed and one is selected (no branch).  dist <= r: the VPL lies
     // inside the region, and only the distance floor bounds G (the host passes
@@ -227,11 +231,7 @@ __kernel void contrib_bound_lum(POINT_ARGS, VPL_ARGS, __global const float *rest
     g = aic_fmin(g, (float)(AIC_CLAMP_GMAX));
 #endif
 #if defined(AIC_DIRECTIONAL_VPLS) && !defined(AIC_GLOSSY)
-    // one direction everywhere: only the receiver's normal cone widens the cosine; no bound
-    g = vomni[j] == AIC_VPL_DIRECTIONAL
-            ? aic_fmax(widened_cos(aic_dot3s(nx[i], ny[i], nz[i], mx[j], my[j], mz[j]), AIC_BOUND_COS, AIC_BOUND_SIN),
-                       0.0f)
-            : g;
+    g = vomni[j] == AIC_VPL_DIRECTIONAL ? g_dir : g;
 #endif
 #ifdef AIC_GLOSSY
     const float inv2pi = 0.5f * M_1_PI_F;

@@ -8,8 +8,8 @@
 // tests/test_opencl.py::test_fmath_equals_builtins on special and random values):
 //   aic_dot3(a, b)     (a.x b.x + a.y b.y) + a.z b.z, no fused multiply-add (aic_dot3s:
 //                      the same from the components)
-//   aic_length3(v)     sqrt(aic_dot3(v, v)), rescaled by 2^86 / 2^-65 where the squared
-//                      length underflows (< FLT_MIN) or overflows (inf), as PoCL's length
+//   aic_length3s(x, y, z)  sqrt of the squared length, rescaled by 2^86 / 2^-65 where it
+//                      underflows (< FLT_MIN) or overflows (inf), as PoCL's length
 //   aic_sqrt(x)        the correctly rounded square root (LLVM's sqrt intrinsic)
 //   aic_fmax(a, b)     a when a > b or b is NaN, else b (ties give b: fmax(0, -0) = -0)
 //   aic_fmin(a, b)     a when a < b or b is NaN, else b
@@ -21,8 +21,8 @@
 #ifndef AIC_FMATH_H
 #define AIC_FMATH_H
 
-// The dot product and length of vectors given by their components (the s forms) or as
-// float3: dense kernels use the s forms, since LLVM 14 does not vectorise the work-group
+// The dot product of vectors given by their components (aic_dot3s) or as float3, and the
+// length from the components: dense kernels use the component forms, since LLVM 14 does not vectorise the work-group
 // loop over float3 values ("instruction return type cannot be vectorized").
 inline float aic_dot3s(float ax, float ay, float az, float bx, float by, float bz)
 {
@@ -48,11 +48,6 @@ inline float aic_length3s(float x, float y, float z)
     const float s = lo ? 0x1.0p+86f : hi ? 0x1.0p-65f : 1.0f;
     const float wx = x * s, wy = y * s, wz = z * s;
     return aic_sqrt(aic_dot3s(wx, wy, wz, wx, wy, wz)) * (lo ? 0x1.0p-86f : hi ? 0x1.0p+65f : 1.0f);
-}
-
-inline float aic_length3(float3 v)
-{
-    return aic_length3s(v.x, v.y, v.z);
 }
 
 inline float aic_fmax(float a, float b)

@@ -28,8 +28,8 @@ inline float luminance(float r, float g, float b)
     return 0.2126f * r + 0.7152f * g + 0.0722f * b;
 }
 
-// Bounded geometry term between a receiver and a VPL; 0 when either faces away.  The s
-// form takes d = q - p, n and m by components (the dense kernels' form: see fmath.h).
+// Bounded geometry term between a receiver and a VPL; 0 when either faces away.  It takes
+// d = q - p, n and m by components (the dense kernels' form: see fmath.h).
 inline float geometry_term_s(float dx, float dy, float dz, float nx, float ny, float nz, float mx, float my,
                              float mz, int omni)
 {
@@ -52,12 +52,6 @@ inline float geometry_term_s(float dx, float dy, float dz, float nx, float ny, f
     // rejects coincident points (d = 0 gives cx = 0), so a kept term has r2 > 0; r2 > FLT_MIN
     // keeps r2 * r2 from underflowing.  Dropped terms may be inf or NaN.
     return ((cx > 0.0f) & (r2 > FLT_MIN) & (cy > 0.0f)) ? g : 0.0f;
-}
-
-inline float geometry_term(float3 p, float3 n, float3 q, float3 m, int omni)
-{
-    const float3 d = q - p;
-    return geometry_term_s(d.x, d.y, d.z, n.x, n.y, n.z, m.x, m.y, m.z, omni);
 }
 
 // {{{ VPL kinds beyond surface / omni (compiled only when the scene has them)

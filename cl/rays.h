@@ -54,14 +54,7 @@ inline float3 load3(__global const float *restrict p, const size_t i)
 
 #ifdef AIC_DIRECTIONAL_VPLS
 #define RAY_END_ARGS , __global const uchar *restrict vdir, __global const float *restrict vnormal, const float far
-inline float3 ray_end(__global const float *restrict target, const size_t j, const float3 a,
-                      __global const uchar *restrict vdir, __global const float *restrict vnormal, const float far)
-{
-#pragma OPENCL FP_CONTRACT OFF
-    return vdir[j] ? a + far * load3(vnormal, j) : load3(target, j);
-}
-#define RAY_END(j, a) ray_end(target, (j), (a), vdir, vnormal, far)
-// component c of the same end, from component a_c of a (for write_ray_s)
+// component c of ray j's end, from component a_c of its origin a (write_ray_s's form)
 inline float ray_end_c(__global const float *restrict target, const size_t j, const int c, const float a_c,
                        __global const uchar *restrict vdir, __global const float *restrict vnormal, const float far)
 {
@@ -69,6 +62,8 @@ inline float ray_end_c(__global const float *restrict target, const size_t j, co
     return vdir[j] ? a_c + far * vnormal[3 * j + c] : target[3 * j + c];
 }
 #define RAY_END_C(j, c, a_c) ray_end_c(target, (j), (c), (a_c), vdir, vnormal, far)
+// the whole end as a float3 (write_ray's form)
+#define RAY_END(j, a) ((float3)(RAY_END_C((j), 0, (a).x), RAY_END_C((j), 1, (a).y), RAY_END_C((j), 2, (a).z)))
 #else
 #define RAY_END_ARGS
 #define RAY_END(j, a) load3(target, (j))

@@ -69,7 +69,7 @@ __kernel void fmath_pairs(const int n, __global const float *restrict x, __globa
     const float3 v = (float3)(a, b, c), w = (float3)(c, a, b);
     __global float *o = out + 16 * i;
     o[0] = dot(v, w);             o[1] = aic_dot3(v, w);
-    o[2] = length(v);             o[3] = aic_length3(v);
+    o[2] = length(v);             o[3] = aic_length3s(a, b, c);
     o[4] = sqrt(a);               o[5] = aic_sqrt(a);
     o[6] = fmax(a, b);            o[7] = aic_fmax(a, b);
     o[8] = fmin(a, b);            o[9] = aic_fmin(a, b);
