@@ -4,8 +4,8 @@
 // Two builds with the same arithmetic (blocks of B entries, see cdf.h):
 //   cdf_build_rows   one work-group per row (1-D, local size L <= CDF_WG_MAX, 8 L B >= n):
 //                    work-item t owns the 8 consecutive blocks 8t .. 8t+7 and sums them in
-//                    lockstep (a double8: eight independent sequential sums, so the adds
-//                    are not one latency chain); one work-item scans the 8 L block sums
+//                    lockstep (eight independent sequential sums, so the adds are not
+//                    one latency chain); one work-item scans the 8 L block sums
 //                    sequentially in local memory; then every work-item rescans its blocks
 //                    (the row is still in cache) and writes pdf and cdf.
 //   cdf_block_sums / cdf_block_offsets / cdf_block_write
@@ -57,44 +57,20 @@ inline void cdf_store_row_stats(int r, double m, int bad, __global double *restr
     flags[r] = (uchar)((m > 0.0 ? 0 : CDF_ZERO_MASS) | (bad ? CDF_INVALID : 0));
 }
 
-// Lane k of the tile at p: entry j of block k, blocks of B entries.
-inline float8 cdf_gather8(__global const float *restrict p, int B, int j)
-{
-    return (float8)(p[j], p[B + j], p[2 * B + j], p[3 * B + j], p[4 * B + j], p[5 * B + j], p[6 * B + j],
-                    p[7 * B + j]);
-}
-
-inline void cdf_scatter8(__global float *restrict p, int B, int j, float8 v)
-{
-    p[j] = v.s0;
-    p[B + j] = v.s1;
-    p[2 * B + j] = v.s2;
-    p[3 * B + j] = v.s3;
-    p[4 * B + j] = v.s4;
-    p[5 * B + j] = v.s5;
-    p[6 * B + j] = v.s6;
-    p[7 * B + j] = v.s7;
-}
-
-// cdf_clean_weight and cdf_weight_invalid of cdf.h, lane-wise.
-inline double8 cdf_clean8(float8 x)
-{
-    const uint8 b = as_uint8(x);
-    return convert_double8(as_float8(select((uint8)0u, b, b <= (uint8)0x7f7fffffu)));
-}
-
-inline int8 cdf_invalid8(float8 x)
-{
-    const uint8 b = as_uint8(x);
-    return (b >= (uint8)0x7f800000u) & (b != (uint8)0x80000000u);
-}
+// Work-item t's tile in cdf_build_rows: CDF_LANES blocks of B entries from lo, entry j of
+// block k at row[lo + k B + j].  The blocks are summed in lockstep, lane k in s[k]: scalars
+// in a private array, fully unrolled so that they live in registers.  Not a double8: a
+// 64-byte vector passed to or returned from a function (convert_double8, vload8, an inline
+// helper) changes the calling convention on CPUs without AVX-512, and the compiler says so
+// in the build log.  No vector wider than 16 bytes appears in cl/ (tests/test_kernel_builds.py).
+#define CDF_LANES 8
 
 __kernel void cdf_build_rows(const int n, const int block, __global const float *restrict w,
                              __global float *restrict pdf, __global float *restrict cdf,
                              __global double *restrict mass, __global float *restrict mass32,
                              __global uchar *restrict flags)
 {
-    __local double part[8 * CDF_WG_MAX];
+    __local double part[CDF_LANES * CDF_WG_MAX];
     __local int part_bad[CDF_WG_MAX];
     __local double row_inv;
     const int r = get_group_id(0);
@@ -102,24 +78,32 @@ __kernel void cdf_build_rows(const int n, const int block, __global const float 
     const int nt = get_local_size(0);
     const size_t base = (size_t)r * n;
     __global const float *row = w + base;
-    const int lo = 8 * t * block;  // first entry of the work-item's tile of 8 blocks
-    const int full = lo + 8 * block <= n;
+    const int lo = CDF_LANES * t * block;  // first entry of the work-item's tile of CDF_LANES blocks
+    const int full = lo + CDF_LANES * block <= n;
 
     int bad = 0;
     if (full) {
-        double8 s = 0.0;
-        int8 b = 0;
+        double s[CDF_LANES];
+        int b = 0;
+#pragma unroll
+        for (int k = 0; k < CDF_LANES; ++k)
+            s[k] = 0.0;
         for (int j = 0; j < block; ++j) {
-            const float8 x = cdf_gather8(row + lo, block, j);
-            b |= cdf_invalid8(x);
-            s += cdf_clean8(x);
+#pragma unroll
+            for (int k = 0; k < CDF_LANES; ++k) {
+                const float x = row[lo + k * block + j];
+                b |= cdf_weight_invalid(x);
+                s[k] += (double)cdf_clean_weight(x);
+            }
         }
-        vstore8(s, t, part);
-        bad = any(b);
+#pragma unroll
+        for (int k = 0; k < CDF_LANES; ++k)
+            part[CDF_LANES * t + k] = s[k];
+        bad = b;
     } else {  // the row's last, partial tile (or past the end)
-        for (int k = 0; k < 8; ++k) {
+        for (int k = 0; k < CDF_LANES; ++k) {
             const int l = min(lo + k * block, n);
-            part[8 * t + k] = cdf_block_sum(row, l, min(l + block, n), &bad);
+            part[CDF_LANES * t + k] = cdf_block_sum(row, l, min(l + block, n), &bad);
         }
     }
     part_bad[t] = bad;
@@ -127,7 +111,7 @@ __kernel void cdf_build_rows(const int n, const int block, __global const float 
     if (t == 0) {
         double off = 0.0;
         int any_bad = 0;
-        for (int k = 0; k < 8 * nt; ++k) {
+        for (int k = 0; k < CDF_LANES * nt; ++k) {
             const double v = part[k];
             part[k] = off;
             off += v;
@@ -141,18 +125,26 @@ __kernel void cdf_build_rows(const int n, const int block, __global const float 
     const double inv = row_inv;
     __global float *pr = pdf + base, *cr = cdf + base;
     if (full) {
-        const double8 off = vload8(t, part);
-        double8 s = 0.0;
+        double off[CDF_LANES], s[CDF_LANES];
+#pragma unroll
+        for (int k = 0; k < CDF_LANES; ++k) {
+            off[k] = part[CDF_LANES * t + k];
+            s[k] = 0.0;
+        }
         for (int j = 0; j < block; ++j) {
-            const double8 c = cdf_clean8(cdf_gather8(row + lo, block, j));
-            s += c;
-            cdf_scatter8(pr + lo, block, j, convert_float8(c * inv));
-            cdf_scatter8(cr + lo, block, j, convert_float8((off + s) * inv));
+#pragma unroll
+            for (int k = 0; k < CDF_LANES; ++k) {
+                const int e = lo + k * block + j;
+                const double c = (double)cdf_clean_weight(row[e]);
+                s[k] += c;
+                pr[e] = (float)(c * inv);
+                cr[e] = (float)((off[k] + s[k]) * inv);
+            }
         }
     } else {
-        for (int k = 0; k < 8; ++k) {
+        for (int k = 0; k < CDF_LANES; ++k) {
             const int l = min(lo + k * block, n);
-            cdf_block_store(row, l, min(l + block, n), part[8 * t + k], inv, pr, cr);
+            cdf_block_store(row, l, min(l + block, n), part[CDF_LANES * t + k], inv, pr, cr);
         }
     }
 }

@@ -21,12 +21,9 @@ __kernel void rng_fill8(const uint seed, const uint stream, const int n,
     const int g = get_global_id(0);
     if (g >= n)
         return;
-    uint8 w[4];
-    rng_words8(seed, pixel[g], (uint8)(sample[g]) + (uint8)(0, 1, 2, 3, 4, 5, 6, 7), stream, w);
-    for (int k = 0; k < 4; ++k) {
-        uint v[8];
-        vstore8(w[k], 0, v);
-        for (int l = 0; l < 8; ++l)
-            out[4 * (8 * (size_t)g + l) + k] = v[l];
-    }
+    uint w[4][8];
+    rng_words8(seed, pixel[g], sample[g], stream, w);
+    for (int l = 0; l < 8; ++l)
+        for (int k = 0; k < 4; ++k)
+            out[4 * (8 * (size_t)g + l) + k] = w[k][l];
 }

@@ -33,43 +33,44 @@ inline float4 rng_uniform4(uint seed, uint pixel, uint sample, uint stream)
                     uniform_from_bits(w.w));
 }
 
-// Philox4x32-10 for 8 counters (pixel, sample + lane, stream, 0) at once, lane l of word k
-// in w[k].sl: the words rng_words gives for each lane, bit for bit (Random123's rounds:
-// mulhilo by the two multipliers, the first round with the key as given, the key bumped
-// before each of the other nine).  A receiver's samples of one pass differ only in the
-// sample counter, so they make one vector and the multiplies run side by side.
-// The high 32 bits of a * m, from 16-bit halves in 32-bit lanes (exact; no builtin call)
-inline uint8 mulhi8(const uint8 a, const uint m)
+// Philox4x32-10 for the 8 counters (pixel, sample0 + l, stream, 0), l = 0 .. 7, at once:
+// word k of lane l in w[k][l], the words rng_words gives for each lane, bit for bit
+// (Random123's rounds: mulhilo by the two multipliers, the first round with the key as
+// given, the key bumped before each of the other nine).  A receiver's samples of one pass
+// differ only in the sample counter, so their rounds run side by side.  The lanes are
+// scalars in arrays with fixed trip counts and the high words come from 64-bit products:
+// no call and no vector type (a uint8 would change the calling convention on CPUs without
+// AVX), and LLVM vectorises the lanes to the CPU's own width.
+inline void rng_words8(uint seed, uint pixel, uint sample0, uint stream, uint w[4][8])
 {
-    const uint8 al = a & 0xFFFFu, ah = a >> 16;
-    const uint ml = m & 0xFFFFu, mh = m >> 16;
-    const uint8 ll = al * ml, hl = ah * ml, lh = al * mh, hh = ah * mh;
-    const uint8 mid = (ll >> 16) + (hl & 0xFFFFu) + lh;  // at most 2 (2^16 - 1) + (2^16 - 1)^2 = 2^32 - 1
-    return hh + (hl >> 16) + (mid >> 16);
-}
-
-inline void rng_words8(uint seed, uint pixel, uint8 sample, uint stream, uint8 w[4])
-{
-    uint8 c0 = (uint8)(pixel), c1 = sample, c2 = (uint8)(stream), c3 = (uint8)(0u);
+    uint c0[8], c1[8], c2[8], c3[8];
+    for (int l = 0; l < 8; ++l) {
+        c0[l] = pixel;
+        c1[l] = sample0 + (uint)l;
+        c2[l] = stream;
+        c3[l] = 0u;
+    }
     uint k0 = seed, k1 = AIC_RNG_SALT;
     for (int r = 0; r < 10; ++r) {
         if (r > 0) {
             k0 += 0x9E3779B9u;
             k1 += 0xBB67AE85u;
         }
-        const uint8 hi0 = mulhi8(c0, 0xD2511F53u);
-        const uint8 lo0 = (uint8)(0xD2511F53u) * c0;
-        const uint8 hi1 = mulhi8(c2, 0xCD9E8D57u);
-        const uint8 lo1 = (uint8)(0xCD9E8D57u) * c2;
-        c0 = hi1 ^ c1 ^ (uint8)(k0);
-        c1 = lo1;
-        c2 = hi0 ^ c3 ^ (uint8)(k1);
-        c3 = lo0;
+        for (int l = 0; l < 8; ++l) {
+            const ulong p0 = (ulong)c0[l] * 0xD2511F53u, p1 = (ulong)c2[l] * 0xCD9E8D57u;
+            const uint n0 = (uint)(p1 >> 32) ^ c1[l] ^ k0, n2 = (uint)(p0 >> 32) ^ c3[l] ^ k1;
+            c1[l] = (uint)p1;
+            c3[l] = (uint)p0;
+            c0[l] = n0;
+            c2[l] = n2;
+        }
     }
-    w[0] = c0;
-    w[1] = c1;
-    w[2] = c2;
-    w[3] = c3;
+    for (int l = 0; l < 8; ++l) {
+        w[0][l] = c0[l];
+        w[1][l] = c1[l];
+        w[2][l] = c2[l];
+        w[3][l] = c3[l];
+    }
 }
 
 #endif

@@ -112,15 +112,10 @@ __kernel void sample_vpls(
         continue;  // no record at all: the caller gives such receivers a table of their own
 
     // Pick a technique, a record, then a VPL by CDF search (csum > 0 from here on).  The
-    // random words of samples s .. s + 7 come from one 8-lane Philox (cl/rng.h: the same
-    // words as rng_uniform4's one at a time)
+    // random words of samples s .. s + 7 come from one rng_words8 (cl/rng.h: the same words
+    // as rng_uniform4's one at a time)
     if ((s & 7) == 0) {
-        uint8 w8[4];
-        rng_words8(seed, pixel[i], (uint8)(base + (uint)s) + (uint8)(0u, 1u, 2u, 3u, 4u, 5u, 6u, 7u), 0u, w8);
-        for (int q = 0; q < 4; ++q) {
-            words[q][0] = w8[q].s0, words[q][1] = w8[q].s1, words[q][2] = w8[q].s2, words[q][3] = w8[q].s3;
-            words[q][4] = w8[q].s4, words[q][5] = w8[q].s5, words[q][6] = w8[q].s6, words[q][7] = w8[q].s7;
-        }
+        rng_words8(seed, pixel[i], base + (uint)s, 0u, words);
     }
     const float4 u = (float4)(uniform_from_bits(words[0][s & 7]), uniform_from_bits(words[1][s & 7]),
                               uniform_from_bits(words[2][s & 7]), uniform_from_bits(words[3][s & 7]));
