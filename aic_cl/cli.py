@@ -3,7 +3,9 @@
 Argument parsing and checks only; the work is done by the public API
 (:mod:`aic_cl.compare` for ``aic-compare``).  A mistake in the input prints one line
 ``aic-render: error: ...`` (``aic-compare: error: ...``) and exits with status 2, before
-any rendering and without leaving an output file (or output folder) behind.
+any rendering and without leaving an output file (or output folder) behind.  A kernel
+that fails to build is the project's fault: ``aic-render: internal error: ...`` with the
+kernel file and the compiler's log, status 70.
 """
 
 from __future__ import annotations
@@ -14,9 +16,12 @@ import os
 import sys
 
 from . import __version__
-from .errors import AicError
+from .errors import AicError, KernelBuildError
 
-__all__ = ["render_main", "build_parser", "compare_main", "build_compare_parser"]
+__all__ = ["render_main", "build_parser", "compare_main", "build_compare_parser", "EX_SOFTWARE"]
+
+#: exit status of an internal error (a kernel that does not build): sysexits.h's EX_SOFTWARE
+EX_SOFTWARE = 70
 
 
 def _param(text: str):
@@ -166,6 +171,9 @@ def render_main(argv: list[str] | None = None) -> int:
     except AicError as exc:
         print(f"aic-render: error: {exc}", file=sys.stderr)
         return 2
+    except KernelBuildError as exc:
+        print(f"aic-render: internal error: {exc}", file=sys.stderr)
+        return EX_SOFTWARE
     except KeyboardInterrupt:
         print("aic-render: interrupted; no output written", file=sys.stderr)
         return 130
@@ -257,6 +265,9 @@ def compare_main(argv: list[str] | None = None) -> int:
     except AicError as exc:
         print(f"aic-compare: error: {exc}", file=sys.stderr)
         return 2
+    except KernelBuildError as exc:
+        print(f"aic-compare: internal error: {exc}", file=sys.stderr)
+        return EX_SOFTWARE
     except KeyboardInterrupt:
         print("aic-compare: interrupted; no report written (the reference cache is kept)", file=sys.stderr)
         return 130

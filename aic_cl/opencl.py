@@ -4,25 +4,39 @@ This is the only module that knows where the kernel sources live.  Programs are 
 once per (context, source stem, flags) and memoised; launchers fetch kernels through
 :func:`kernel`, which also memoises the kernel object.
 
+The compiler's output is the project's business, not the user's: a build's log (and what
+the compiler writes to the process's stderr meanwhile) goes to the ``aic_cl.opencl``
+logger at debug level and stays readable through :func:`build_log`; pyopencl's
+``CompilerWarning`` is not raised.  Every kernel builds with an empty log on every x86
+CPU (``tests/test_kernel_builds.py``).  A build that fails raises
+:class:`aic_cl.errors.KernelBuildError` naming the file, the flags and the log.
+
 By default the context is PoCL's CPU device (the ``Portable Computing Language``
 platform).  ``PYOPENCL_CTX`` chooses another one, as in pyopencl.
 """
 
 from __future__ import annotations
 
+import contextlib
 import functools
+import logging
 import os
+import sys
+import tempfile
 import threading
+import warnings
 from importlib import resources
 
 import pyopencl as cl
 
-from .errors import AicError
+from .errors import AicError, KernelBuildError
 
-__all__ = ["cl_dir", "get_context", "get_queue", "build_program", "kernel", "flags_from_features", "launch"]
+__all__ = ["cl_dir", "get_context", "get_queue", "build_program", "build_log", "kernel", "flags_from_features",
+           "launch"]
 
 _POCL = "Portable Computing Language"
 _lock = threading.Lock()
+_log = logging.getLogger(__name__)
 
 
 def cl_dir() -> str:
@@ -78,10 +92,38 @@ def flags_from_features(features: dict) -> tuple[str, ...]:
 
 
 _programs: dict = {}
+_logs: dict = {}
+
+
+@contextlib.contextmanager
+def _stderr_captured():
+    """Redirect the process's file descriptor 2 (where the compiler prints "N warnings
+    generated.") to a temporary file for the block; yields a function that reads it."""
+    with tempfile.TemporaryFile(mode="w+b") as tmp:
+        sys.stderr.flush()
+        saved = os.dup(2)
+        try:
+            os.dup2(tmp.fileno(), 2)
+            yield lambda: (tmp.seek(0), tmp.read().decode("utf-8", "replace"))[1]
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+
+
+def _program_log(prg: cl.Program) -> str:
+    logs = []
+    for dev in prg.get_info(cl.program_info.DEVICES):
+        text = prg.get_build_info(dev, cl.program_build_info.LOG) or ""
+        if text.strip():
+            logs.append(text.strip())
+    return "\n".join(logs)
 
 
 def build_program(ctx: cl.Context, stem: str, flags: tuple[str, ...] = ()) -> cl.Program:
-    """Build ``cl/<stem>.cl`` with ``-I cl/`` and ``flags``; memoised per (context, stem, flags)."""
+    """Build ``cl/<stem>.cl`` with ``-I cl/`` and ``flags``; memoised per (context, stem, flags).
+
+    Raises :class:`KernelBuildError` (file, flags, compiler log) when the compiler fails.
+    """
     key = (ctx.int_ptr, stem, tuple(flags))
     with _lock:
         prg = _programs.get(key)
@@ -90,9 +132,28 @@ def build_program(ctx: cl.Context, stem: str, flags: tuple[str, ...] = ()) -> cl
             with open(path, encoding="utf-8") as fh:
                 src = fh.read()
             options = ["-I", cl_dir(), *flags]
-            prg = cl.Program(ctx, src).build(options=options)
-            _programs[key] = prg
+            with _stderr_captured() as chatter, warnings.catch_warnings():
+                warnings.simplefilter("ignore", cl.CompilerWarning)
+                failure = None
+                try:
+                    prg = cl.Program(ctx, src).build(options=options)
+                except cl.Error as exc:  # raised below, without pyopencl's error as context (unpicklable)
+                    failure = KernelBuildError(path, tuple(flags), f"{exc}\n{chatter()}".strip())
+                printed = chatter()
+            if failure is not None:
+                raise failure
+            log = "\n".join(t for t in (_program_log(prg), printed.strip()) if t)
+            if log:
+                _log.debug("build log of %s (%s):\n%s", path, " ".join(flags) or "no flags", log)
+            _programs[key], _logs[key] = prg, log
         return prg
+
+
+def build_log(ctx: cl.Context, stem: str, flags: tuple[str, ...] = ()) -> str:
+    """What the compiler said when building ``cl/<stem>.cl`` with ``flags`` (built if need
+    be): the program's build log and what was printed meanwhile; empty for a clean build."""
+    build_program(ctx, stem, flags)
+    return _logs[(ctx.int_ptr, stem, tuple(flags))]
 
 
 _kernels: dict = {}

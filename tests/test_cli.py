@@ -2,6 +2,7 @@
 
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -178,3 +179,40 @@ def test_ctrl_c_finishes_the_pass_and_writes_the_image(tmp_path):
         stats = json.load(fh)
     assert stats["interrupted"] is True and stats["spp"] >= 1 and stats["time_s"] < 100
     assert aic_cl.read_image(str(out)).max() > 0
+
+
+def test_a_clean_render_prints_the_summary_and_nothing_else(tmp_path):
+    """No compiler chatter reaches the terminal: a render that builds every kernel it uses
+    afresh (its own PoCL cache) prints the summary line on stdout and at most the progress
+    bar on stderr, even with pyopencl asked to show compiler output."""
+    exe = shutil.which("aic-render", path=os.path.dirname(sys.executable)) or shutil.which("aic-render")
+    env = {**os.environ, "POCL_CACHE_DIR": str(tmp_path / "pocl"), "PYOPENCL_COMPILER_OUTPUT": "1"}
+    for method in ("aic", "uniform"):
+        r = subprocess.run([exe, "--method", method, "--width", "24", "--height", "24", "--vpls", "48",
+                            "--cache-points", "12", "--spp", "16", "-o", str(tmp_path / f"{method}.exr")],
+                           capture_output=True, text=True, env=env)
+        assert r.returncode == 0, r.stderr
+        lines = r.stdout.splitlines()
+        assert len(lines) == 1 and lines[0].startswith(str(tmp_path / f"{method}.exr")), r.stdout
+        pieces = [p.strip() for p in re.split(r"[\r\n]", r.stderr) if p.strip()]
+        assert all(re.match(r"^[\w-]+:\s+\d+%\|", p) for p in pieces), r.stderr
+
+
+def test_a_kernel_that_does_not_build_is_an_internal_error(tmp_path, capsys, monkeypatch):
+    """A kernel build failure is the project's fault: the kernel file and the compiler's
+    log, exit status 70 (not a user error's 2), no output written."""
+    from aic_cl import opencl
+    from aic_cl.cli import EX_SOFTWARE
+    from aic_cl.errors import KernelBuildError
+
+    def broken(ctx, stem, flags=()):
+        raise KernelBuildError(f"/somewhere/cl/{stem}.cl", flags, "error: expected expression")
+
+    monkeypatch.setattr(opencl, "build_program", broken)
+    monkeypatch.setattr(opencl, "_kernels", {})  # kernels fetched by earlier tests are built already
+    scene = _write(tmp_path, PLANE.format(light=POINT))
+    code, out, err = _run(capsys, scene, "-o", str(tmp_path / "r.exr"), "--vpls", "4", "-q")
+    assert code == EX_SOFTWARE == 70
+    assert err.startswith("aic-render: internal error: kernel /somewhere/cl/")
+    assert ".cl failed to build" in err and "error: expected expression" in err and "Traceback" not in err
+    assert not any(tmp_path.glob("r.*"))
