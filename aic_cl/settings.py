@@ -26,6 +26,8 @@ DEFAULT_RMIN_FRACTION = 0.03
 #: largest image side and VPL count accepted (beyond them memory and time are absurd here)
 MAX_SIDE = 1 << 14
 MAX_VPLS = 1 << 22
+#: the most records a receiver may interpolate (``neighbours``, the kernels' AIC_M)
+MAX_NEIGHBOURS = 16
 
 
 def _positive_int(name, value, upper=None):
@@ -109,7 +111,7 @@ class RenderSettings:
             if v is not None:
                 object.__setattr__(self, name, _positive_int(name, v, upper))
         object.__setattr__(self, "tile_entries", _positive_int("tile_entries", self.tile_entries))
-        object.__setattr__(self, "neighbours", _positive_int("neighbours", self.neighbours, 16))
+        object.__setattr__(self, "neighbours", _positive_int("neighbours", self.neighbours, MAX_NEIGHBOURS))
         if not (isinstance(self.initial_fraction, (int, float)) and 0 < self.initial_fraction <= 1):
             raise SettingsError(f"setting initial_fraction={self.initial_fraction!r} must lie in (0, 1]")
         if not (isinstance(self.delta, (int, float)) and math.isfinite(self.delta) and 0 <= self.delta <= 2):

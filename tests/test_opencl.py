@@ -20,18 +20,6 @@ def test_kernel_sources_ship_with_the_package():
     assert os.path.isfile(aic_cl.bundled_scene("cornell-box"))
 
 
-@pytest.mark.parametrize("clamp, omni, glossy", [(c, o, False) for c, o in itertools.product(
-    [Clamp("rmin", 0.1), Clamp("gmax", 5.0), Clamp("none")], [False, True])]
-    + [(Clamp("rmin", 0.1), False, True), (Clamp("none"), True, True)])
-def test_every_kernel_builds(ctx_factory, clamp, omni, glossy):
-    ctx = ctx_factory()
-    flags = opencl.flags_from_features({**clamp.features, "omni_vpls": omni, "glossy": glossy})
-    for path in glob.glob(os.path.join(opencl.cl_dir(), "*.cl")):
-        stem = os.path.splitext(os.path.basename(path))[0]
-        prg = opencl.build_program(ctx, stem, flags)
-        assert prg.get_info(cl.program_info.NUM_KERNELS) >= 1
-
-
 def test_flags_from_features():
     assert opencl.flags_from_features({"omni_vpls": True, "glossy": False, "clamp_rmin": "0.01f"}) == (
         "-DAIC_CLAMP_RMIN=0.01f", "-DAIC_OMNI_VPLS")

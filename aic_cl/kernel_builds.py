@@ -1,0 +1,120 @@
+"""Every kernel build the renderer can ask for, and a check that each builds with an empty log.
+
+    python -m aic_cl.kernel_builds            # builds them all on the default device
+    python -m aic_cl.kernel_builds --list     # prints the builds
+
+A build is a source stem of ``cl/`` and its ``-D`` flags.  The flags a render passes come
+from three places, and this module spans each of them:
+
+* the VPL kernels (``contrib``, ``sample``, ``rays``): the scene's kernel features
+  (:data:`aic_cl.features.KERNEL_FEATURES`, ``spot_vpls`` implying ``omni_vpls``) and the
+  clamp (``rmin``, ``gmax`` or none): every combination, 36 in all;
+* the sampler (``sample``): the mixture's records per receiver ``AIC_M`` (1 ..
+  :data:`aic_cl.settings.MAX_NEIGHBOURS`), its techniques ``AIC_T`` (1 for ``uniform``,
+  4 for the cache methods) and the MIS heuristic: each mixture kind with every feature
+  combination, and every ``AIC_M`` with and without the balance heuristic under the
+  empty and the full feature set (the record count sizes arrays, it selects no code);
+* ``weights``: every ``AIC_M``; ``cdf``, ``distributions``, ``rng``: no flags.
+
+A non-empty log is a defect even when the build succeeds: on another CPU the same
+warning may be an error, and it is chatter a user should never see.  The classic case is
+a vector wider than 16 bytes crossing a function boundary, which changes the calling
+convention between CPUs with and without AVX / AVX-512.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import sys
+
+from . import opencl
+from .cache.distributions import TECHNIQUES
+from .features import KERNEL_FEATURES
+from .points import Clamp
+from .settings import MAX_NEIGHBOURS
+
+__all__ = ["vpl_feature_sets", "all_builds", "check_builds", "main"]
+
+#: every stem of cl/ with a kernel
+STEMS = ("cdf", "contrib", "distributions", "rays", "rng", "sample", "weights")
+
+
+def vpl_feature_sets() -> list[dict]:
+    """Every kernel-feature dict a scene can produce (clamp included): 3 clamps x 2 x 3 x 2."""
+    assert KERNEL_FEATURES == ("glossy", "omni_vpls", "spot_vpls", "directional_vpls"), \
+        "a new kernel feature must join vpl_feature_sets"
+    clamps = (Clamp("rmin", 0.1), Clamp("gmax", 5.0), Clamp("none"))
+    lights = ((False, False), (True, False), (True, True))  # (omni, spot): spot implies omni
+    out = []
+    for clamp, glossy, (omni, spot), directional in itertools.product(clamps, (False, True), lights, (False, True)):
+        out.append({**clamp.features, "glossy": glossy, "omni_vpls": omni, "spot_vpls": spot,
+                    "directional_vpls": directional})
+    return out
+
+
+def _mixture_flags(m: int, t: int, balance: bool) -> tuple[str, ...]:
+    # sample.Mixture.flags
+    return (f"-DAIC_M={m}", f"-DAIC_T={t}") + (("-DAIC_MIS_BALANCE",) if balance else ())
+
+
+def all_builds() -> list[tuple[str, tuple[str, ...]]]:
+    """(stem, flags) of every build the renderer can ask for, each once."""
+    t = len(TECHNIQUES)
+    feature_sets = vpl_feature_sets()
+    builds = [("cdf", ()), ("distributions", ()), ("rng", ())]
+    builds += [("weights", (f"-DAIC_M={m}",)) for m in range(1, MAX_NEIGHBOURS + 1)]
+    builds += [("rays", ()), ("rays", ("-DAIC_DIRECTIONAL_VPLS",))]
+    kinds = [(1, 1, False), (3, t, False), (3, t, True)]  # uniform; the cache methods, alpha-max and balance
+    for feats in feature_sets:
+        flags = opencl.flags_from_features(feats)
+        builds.append(("contrib", flags))
+        builds += [("sample", flags + _mixture_flags(*k)) for k in kinds]
+    for feats in (feature_sets[0], feature_sets[-1]):  # rmin with nothing, and everything with no clamp
+        flags = opencl.flags_from_features(feats)
+        builds += [("sample", flags + _mixture_flags(m, t, b)) for m in range(1, MAX_NEIGHBOURS + 1)
+                   for b in (False, True)]
+    seen, out = set(), []
+    for b in builds:
+        if b not in seen:
+            seen.add(b)
+            out.append(b)
+    return out
+
+
+def check_builds(ctx=None, builds=None, progress=None) -> list[tuple[str, tuple[str, ...], str]]:
+    """Build each of ``builds`` (default :func:`all_builds`) on ``ctx``; returns the
+    (stem, flags, log) of those whose log is not empty.  A failed build raises
+    :class:`aic_cl.errors.KernelBuildError`."""
+    ctx = ctx or opencl.get_context()
+    bad = []
+    for i, (stem, flags) in enumerate(all_builds() if builds is None else builds):
+        log = opencl.build_log(ctx, stem, flags)
+        if log:
+            bad.append((stem, flags, log))
+        if progress:
+            progress(i)
+    return bad
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m aic_cl.kernel_builds",
+                                description="Build every kernel configuration; fail on any compiler output.")
+    p.add_argument("--list", action="store_true", help="print the builds and exit")
+    args = p.parse_args(argv)
+    builds = all_builds()
+    if args.list:
+        for stem, flags in builds:
+            print(stem, " ".join(flags))
+        return 0
+    dev = opencl.get_context().devices[0]
+    bad = check_builds(builds=builds)
+    for stem, flags, log in bad:
+        print(f"cl/{stem}.cl ({' '.join(flags) or 'no flags'}):\n{log}\n")
+    print(f"{len(builds)} builds on {dev.name} ({dev.platform.version}): "
+          f"{len(builds) - len(bad)} clean, {len(bad)} with compiler output")
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
