@@ -21,7 +21,11 @@ def queue():
 
 
 # weights: zeros, tiny, huge and ordinary values, in rows of awkward lengths
-weights = st.one_of(st.just(0.0), st.floats(1e-30, 1e-20), st.floats(1e-6, 1e3), st.floats(1e6, 1e8))
+def _f32(lo, hi):  # float32 values (the kernels read float32 weights) between the nearest float32 bounds
+    return st.floats(float(np.float32(lo)), float(np.float32(hi)), width=32)
+
+
+weights = st.one_of(st.just(0.0), _f32(1e-30, 1e-20), _f32(1e-6, 1e3), _f32(1e6, 1e8))
 PROFILE = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
