@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import os
 import threading
+import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -83,6 +84,8 @@ class Tracer:
         self._pool = ThreadPoolExecutor(self.threads) if self.threads > 1 else None
         self._lock = threading.Lock()
         self.rays = {"closest": 0, "shadow": 0}
+        #: an :class:`aic_cl.instruments.Instruments` told of every batch (None: nobody)
+        self.instruments = None
 
     def __repr__(self):
         return f"Tracer(eps={self.eps:.3g}, threads={self.threads})"
@@ -116,10 +119,14 @@ class Tracer:
             prim[s] = np.where(r["geomID"] >= 0, r["primID"], -1)
             u[s], v[s], t[s] = r["u"], r["v"], r["tfar"]
 
+        t0 = time.perf_counter()
         if n:
             self.map_chunks(run, n)
         with self._lock:
             self.rays["closest"] += n
+        if self.instruments is not None:
+            self.instruments.count_rays(n)
+            self.instruments.traced("closest", o, d, far, n, time.perf_counter() - t0)
         return Hits(prim, u, v, t)
 
     def occluded(self, origins: np.ndarray, directions: np.ndarray, tfar: np.ndarray, kind: str = "shadow",
@@ -139,10 +146,15 @@ class Tracer:
             # embreex answers -1 where the ray is free, 0 where something blocks it
             out[s] = self._scene.run(o[s], d[s], dists=far[s], query="OCCLUDED") != -1
 
+        t0 = time.perf_counter()
         if n:
             self.map_chunks(run, n)
+        counted = n if count is None else int(count)
         with self._lock:
-            self.rays[kind] = self.rays.get(kind, 0) + (n if count is None else int(count))
+            self.rays[kind] = self.rays.get(kind, 0) + counted
+        if self.instruments is not None:
+            self.instruments.count_rays(counted)
+            self.instruments.traced("occluded", o, d, far, counted, time.perf_counter() - t0)
         return out
 
     def visible(self, a: np.ndarray, b: np.ndarray, kind: str = "shadow") -> np.ndarray:
@@ -166,8 +178,12 @@ class Tracer:
             hit = self._scene.run(a[s], d, dists=np.where(ok, dist - eps, np.float32(0)), query="OCCLUDED")
             vis[s] = (hit == -1) | ~ok
 
+        t0 = time.perf_counter()
         if n:
             self.map_chunks(run, n)
         with self._lock:
             self.rays[kind] = self.rays.get(kind, 0) + n
+        if self.instruments is not None:
+            self.instruments.count_rays(n)
+            self.instruments.traced("visible", a, b, None, n, time.perf_counter() - t0)
         return vis

@@ -11,7 +11,9 @@ Each stage has a ``group``:
   points, the VPLs);
 * ``cache``: building a cached method's records (placement, their distributions, the
   receivers' lookups and interpolation weights);
-* ``render``: the per-pixel work (the reference's sums, or the sampled passes) and the film.
+* ``render``: the per-pixel work (the reference's sums, or the sampled passes) and the film;
+  with a Dask executor also the scatter and the wait for tile tasks (and, in the workers'
+  own timings, their setup).
 
 ``rays`` says which Embree query a stage's rays are (``closest`` or ``occluded``; None
 when it traces none): the ray-bound profile divides each stage's rays by the raw rate of
@@ -51,6 +53,9 @@ _ORDER = (
     Stage("shadow_rays", "render", "occluded", "shadow rays of the reference's pairs or the passes' samples"),
     Stage("accumulate", "render", None, "visible contributions summed per receiver (kernels)"),
     Stage("film", "render", None, "radiance scattered to pixels, emission added"),
+    Stage("scatter", "render", None, "distributed: the tile inputs sent to every worker once"),
+    Stage("tiles", "render", "occluded", "distributed: the driver's wait for the workers' tile tasks"),
+    Stage("setup", "render", None, "distributed, on a worker: its tracer and device inputs of a render"),
 )
 
 #: every stage by name, in the order a render runs them
