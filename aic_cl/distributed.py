@@ -1,5 +1,9 @@
 """Rendering on a Dask cluster (``dask.distributed``): the only module that imports Dask.
 
+It plugs into the driver from above: :class:`DaskExecutor` is the executor seam's
+(:mod:`aic_cl.executor`) Dask side, handed to :func:`aic_cl.driver.render` by
+``aic_cl.render(..., client=client)`` and by the CLI; no module below imports this one.
+
 One image (``aic_cl.render(..., client=client)``, ``aic-render --scheduler ADDRESS`` or
 ``--workers N``):
 
@@ -43,8 +47,8 @@ import numpy as np
 
 from .errors import SettingsError
 
-__all__ = ["INSTALL_HINT", "require", "connect", "check_client", "sampled_rounds", "reference_tiles", "release",
-           "render_many", "scatter_nbytes", "cache_scatter_nbytes"]
+__all__ = ["INSTALL_HINT", "require", "connect", "check_client", "DaskExecutor", "render_many", "scatter_nbytes",
+           "cache_scatter_nbytes"]
 
 INSTALL_HINT = "pip install 'aic_cl[distributed]'"
 #: image tasks per worker thread and round: enough to balance the load and to survive a lost worker
@@ -164,30 +168,28 @@ def _geometry_digest(scene) -> str:
     return h.hexdigest()
 
 
-def _scatter(job, mixture=None, receivers=None):
-    """Scatter ``job``'s tile inputs to every worker once (``receivers``: the job's, or the
-    same in the order the passes take them); the future and its stats."""
+def _scatter(ex, frame, mixture=None, receivers=None):
+    """Scatter ``frame``'s tile inputs to every worker once (``receivers``: the frame's, or
+    the same in the order the passes take them); the future."""
     from .sample import mixture_to_host
 
-    client = job.client
-    shared = _Shared(token=uuid.uuid4().hex, geometry=_geometry_digest(job.scene),
-                     positions=np.ascontiguousarray(job.scene.positions, np.float32),
-                     triangles=np.ascontiguousarray(job.scene.triangles, np.int32),
-                     receivers=job.receivers if receivers is None else receivers,
-                     vpls=job.vpls, clamp=job.clamp,
-                     features=dict(job.device_vpls.features), mixture=None if mixture is None else mixture_to_host(mixture),
-                     seed=job.settings.seed, tile_entries=job.settings.tile_entries)
-    with job.stage("scatter"):
+    client = ex.client
+    shared = _Shared(token=uuid.uuid4().hex, geometry=_geometry_digest(frame.scene),
+                     positions=np.ascontiguousarray(frame.scene.positions, np.float32),
+                     triangles=np.ascontiguousarray(frame.scene.triangles, np.int32),
+                     receivers=frame.receivers if receivers is None else receivers,
+                     vpls=frame.vpls, clamp=frame.clamp,
+                     features=dict(frame.device_vpls.features), mixture=None if mixture is None else mixture_to_host(mixture),
+                     seed=frame.settings.seed, tile_entries=frame.settings.tile_entries)
+    with frame.stage("scatter"):
         t0 = time.perf_counter()
         fut = client.scatter(shared, broadcast=True, hash=False)
         seconds = time.perf_counter() - t0
     nthreads = client.nthreads()
-    job.extra["distributed"] = {"scheduler": client.scheduler.address, "workers": len(nthreads),
-                                "threads": sum(nthreads.values()),
-                                "scatter_bytes": scatter_nbytes(shared), "scatter_s": seconds, "tasks": 0,
-                                "worker_stages": {}}
-    job.dask_state = (shared.token, fut)
-    return shared, fut
+    ex.info = {"scheduler": client.scheduler.address, "workers": len(nthreads), "threads": sum(nthreads.values()),
+               "scatter_bytes": scatter_nbytes(shared), "scatter_s": seconds, "tasks": 0, "worker_stages": {}}
+    ex.state = (shared.token, fut)
+    return fut
 
 
 # }}}
@@ -239,16 +241,15 @@ def _work(shared: _Shared):
 
 
 def _timed(fn, shared: _Shared, *args):
-    from .tiles import stage_timer
+    from .instruments import Instruments
 
-    stages = {}
+    inst = Instruments()
     with _LOCK:
-        t0 = time.perf_counter()
-        w = _work(shared)
-        stages["setup"] = time.perf_counter() - t0
-        w.stage = stage_timer(stages)
+        with inst.stage("setup"):
+            w = _work(shared)
+        w.instruments = inst
         sums, rays = fn(w, *args)
-    return sums, rays, stages
+    return sums, rays, inst.seconds
 
 
 def _sampled_task(shared: _Shared, i0: int, count: int, passes):
@@ -274,29 +275,29 @@ def _on_tile_done(done: int, total: int):
     """Called by the driver after each finished tile task (a seam for the fault tests)."""
 
 
-def _tiles(job, n: int) -> list[tuple[int, int]]:
-    threads = max(1, job.extra["distributed"]["threads"])
+def _tiles(ex, n: int) -> list[tuple[int, int]]:
+    threads = max(1, ex.info["threads"])
     rows = max(1, -(-n // (TASKS_PER_THREAD * threads)))
     return [(i0, min(rows, n - i0)) for i0 in range(0, n, rows)]
 
 
-def _run(job, task, fut, n: int, width: int, dtype, args=(), name="tiles") -> np.ndarray:
+def _run(ex, frame, task, fut, n: int, width: int, dtype, args=(), name="tiles") -> np.ndarray:
     """Submit ``task(shared, i0, count, *args)`` per tile and assemble the (n, width) sums."""
     d = _dask()
-    client, info = job.client, job.extra["distributed"]
-    tiles = _tiles(job, n)
+    client, info = ex.client, ex.info
+    tiles = _tiles(ex, n)
     rnd = info.setdefault("rounds", 0)
     info["rounds"] = rnd + 1
-    token = job.dask_state[0]
+    token = ex.state[0]
     out = np.zeros((n, width), dtype)
-    with job.stage("tiles"):
+    with frame.stage("tiles"):
         futures = {client.submit(task, fut, i0, cnt, *args, key=f"aic-{name}-{token}-{rnd}-{i0}"): (i0, cnt)
                    for i0, cnt in tiles}
         for k, f in enumerate(d.as_completed(list(futures))):
             sums, rays, stages = f.result()
             i0, cnt = futures.pop(f)
             out[i0:i0 + cnt] = sums
-            job.remote_rays["shadow"] = job.remote_rays.get("shadow", 0) + rays
+            ex.remote_rays["shadow"] = ex.remote_rays.get("shadow", 0) + rays
             ws = info["worker_stages"]
             for s, v in stages.items():
                 ws[s] = ws.get(s, 0.0) + v
@@ -306,32 +307,57 @@ def _run(job, task, fut, n: int, width: int, dtype, args=(), name="tiles") -> np
     return out
 
 
-def sampled_rounds(job, mix, receivers=None):
-    """Scatter the render's inputs (``receivers`` and ``mix`` in the passes' order); a
-    function ``passes -> (n, 3) float64`` sums that runs one round of tile tasks (see
-    :meth:`aic_cl.render.RenderJob.render_passes`)."""
-    _, fut = _scatter(job, mix, receivers)
-    n = len(job.receivers)
-    return lambda passes: _run(job, _sampled_task, fut, n, 3, np.float64, (list(passes),), "sampled")
+class DaskExecutor:
+    """A render's tiles as tasks of ``client`` (a ``dask.distributed.Client`` with workers,
+    checked here): the executor seam's Dask side (:mod:`aic_cl.executor`).
 
+    With a fixed ``spp`` the passes render in one round of tile tasks (``whole_plan``);
+    its ``stats()`` is the sidecar's ``distributed`` entry.  One executor serves one
+    render at a time."""
 
-def reference_tiles(job) -> np.ndarray:
-    """The all-VPL reference with its tiles as tasks: (n, 3) float32."""
-    _, fut = _scatter(job)
-    return _run(job, _reference_task, fut, len(job.receivers), 3, np.float32, (), "reference")
+    whole_plan = True
 
+    def __init__(self, client, timeout: float = 5.0):
+        check_client(client, timeout)
+        self.client = client
+        self.state = None        # (token, future) of the scattered inputs of the render in hand
+        self.info = None         # the sidecar's "distributed" entry of that render
+        self.remote_rays: dict = {}
 
-def release(job):
-    """Forget a render's scattered inputs, here and on the workers."""
-    if job.dask_state is None:
-        return
-    (token, fut), job.dask_state = job.dask_state, None
-    fut.release()
-    job.client.run(_forget, token, on_error="ignore")
+    def __repr__(self):
+        return f"DaskExecutor({self.client.scheduler.address})"
+
+    def reference(self, frame) -> np.ndarray:
+        """The all-VPL reference with its tiles as tasks: (n, 3) float32."""
+        self.remote_rays = {}
+        fut = _scatter(self, frame)
+        return _run(self, frame, _reference_task, fut, len(frame.receivers), 3, np.float32, (), "reference")
+
+    def sampled_rounds(self, frame, mix, receivers):
+        """Scatter the render's inputs (``receivers`` and ``mix`` in the passes' order); a
+        function ``passes -> (n, 3) float64`` sums that runs one round of tile tasks."""
+        self.remote_rays = {}
+        fut = _scatter(self, frame, mix, receivers)
+        n = len(frame.receivers)
+        return lambda passes: _run(self, frame, _sampled_task, fut, n, 3, np.float64, (list(passes),), "sampled")
+
+    def release(self, frame=None):
+        """Forget the render's scattered inputs, here and on the workers."""
+        if self.state is None:
+            return
+        (token, fut), self.state = self.state, None
+        fut.release()
+        self.client.run(_forget, token, on_error="ignore")
+
+    def rays(self) -> dict:
+        return dict(self.remote_rays)
+
+    def stats(self) -> dict:
+        return {} if self.info is None else {"distributed": self.info}
 
 
 def _render_task(scene, method, settings):
-    from .render import render
+    from .driver import render
     return render(scene, method=method, settings=settings)
 
 

@@ -1,9 +1,8 @@
 """The per-tile work of a render: a range of receivers in, their radiance sums out.
 
-Both drivers call these functions, the local one (:mod:`aic_cl.render`,
-:mod:`aic_cl.methods.reference`) and the distributed one (:mod:`aic_cl.distributed`,
-one task per receiver range), so a tile's result cannot depend on which machine, process
-or tile split computed it:
+Both executors call these functions, the local one (:mod:`aic_cl.executor`) and the
+distributed one (:mod:`aic_cl.distributed`, one task per receiver range), so a tile's
+result cannot depend on which machine, process or tile split computed it:
 
 * every random number is keyed by (seed, pixel, sample index, dimension)
   (``cl/rng.h``), never by the tile, worker or launch;
@@ -17,16 +16,15 @@ builder and the device-resident receivers, VPLs and (for sampled methods) mixtur
 
 from __future__ import annotations
 
-import contextlib
-import time
 from dataclasses import dataclass
 
 import numpy as np
 
 from .contrib import contrib_lum, contrib_visible_sum
+from .instruments import Instruments
 from .sample import DeviceMixture, DeviceReceivers, accumulate, sample_pass
 
-__all__ = ["TileWork", "stage_timer", "visible_pairs", "reference_tile", "sampled_tile", "pass_plan"]
+__all__ = ["TileWork", "visible_pairs", "reference_tile", "sampled_tile", "pass_plan"]
 
 #: most samples per receiver drawn by one launch of the sampling kernel
 PASS_SPP = 8
@@ -39,7 +37,8 @@ class TileWork:
     (uploaded once per render; the latter two for sampled methods only), ``seed`` and
     ``tile_entries`` (receiver x sample or receiver x VPL pairs per launch), ``rays`` the
     :class:`aic_cl.rays.RayBuilder` towards the VPLs (with every receiver's origin set for
-    sampled methods).  ``stage(name)`` times a block (a no-op by default)."""
+    sampled methods).  ``instruments`` (:class:`aic_cl.instruments.Instruments`, a fresh one
+    by default) times the stages (``stage(name)``) and hears of the samples drawn."""
 
     queue: object
     tracer: object
@@ -50,12 +49,12 @@ class TileWork:
     tile_entries: int
     device_receivers: object = None
     device_mixture: object = None
-    stage: object = None
+    instruments: Instruments = None
     rays: object = None
 
     def __post_init__(self):
-        if self.stage is None:
-            self.stage = lambda name: contextlib.nullcontext()
+        if self.instruments is None:
+            self.instruments = Instruments()
         if self.rays is None:
             from .rays import RayBuilder
             self.rays = RayBuilder.for_vpls(self.queue, self.vpls, self.tracer.eps, getattr(self.device_vpls, "features", None))
@@ -63,24 +62,16 @@ class TileWork:
     def __repr__(self):
         return f"TileWork(receivers={len(self.receivers)}, vpls={len(self.vpls)}, seed={self.seed})"
 
+    def stage(self, name: str):
+        """Time a block as stage ``name`` (:mod:`aic_cl.stages`)."""
+        return self.instruments.stage(name)
+
     def upload_mixture(self, mix):
         """Put on the device what the sampled passes read: the receivers, the
         :class:`aic_cl.sample.Mixture` ``mix`` and the receivers' ray origins."""
         self.device_receivers = DeviceReceivers(self.queue, self.receivers, glossy=self.device_vpls.glossy)
         self.device_mixture = DeviceMixture(self.queue, mix)
         self.rays.set_origins(self.receivers.ray_origin)
-
-
-def stage_timer(stages: dict):
-    """A ``stage(name)`` context manager that adds each block's wall seconds to ``stages[name]``."""
-    @contextlib.contextmanager
-    def stage(name: str):
-        t0 = time.perf_counter()
-        try:
-            yield
-        finally:
-            stages[name] = stages.get(name, 0.0) + time.perf_counter() - t0
-    return stage
 
 
 def visible_pairs(tracer, rays, origins: np.ndarray, lum: np.ndarray, kind: str = "shadow") -> np.ndarray:
@@ -133,6 +124,7 @@ def sampled_tile(w: TileWork, i0: int, count: int, passes) -> tuple[np.ndarray, 
             with w.stage("sampling"):  # the samples and their shadow rays, in one launch
                 p = sample_pass(w.queue, w.device_receivers, w.device_vpls, w.device_mixture, w.rays, s, cnt, k,
                                 base, w.seed)
+            w.instruments.sampled(cnt * k)
             with p, w.stage("shadow_rays"):
                 b = p.rays
                 wanted = int(np.count_nonzero(b.wanted))

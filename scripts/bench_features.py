@@ -26,7 +26,7 @@ import aic_cl
 from aic_cl.contrib import DeviceVPLs, contrib_bound_lum, contrib_lum, contrib_visible_sum
 from aic_cl.features import FORCE_ENV, KERNEL_FEATURES
 from aic_cl.methods import get_method
-from aic_cl.render import start_job
+from aic_cl.frame import prepare_frame
 from aic_cl.sample import DeviceMixture, DeviceReceivers, sample_vpls
 from aic_cl.settings import RenderSettings
 
@@ -42,7 +42,7 @@ def best_of_alternating(fns: dict, repeat: int) -> dict:
 
 def kernel_times(scene, args):
     s = RenderSettings(vpls=args.vpls, cache_points=args.cache_points, spp=1, width=args.size, height=args.size)
-    job = start_job(scene, s)
+    job = prepare_frame(scene, s)
     try:
         q, rec, vpls = job.queue, job.receivers, job.vpls
         feats = job.features.kernel
@@ -51,7 +51,7 @@ def kernel_times(scene, args):
         tile = rec.take(slice(0, min(len(rec), max(1, (1 << 20) // len(vpls)))))
         vis = np.random.default_rng(0).random((len(tile), len(vpls))) < 0.5
         radius = np.full(len(tile), 0.05 * scene.extent)
-        mix = get_method("ic").prepare(job)
+        mix = get_method("ic").cache(job).mixture
         dm = DeviceMixture(q, mix)
         drs = {name: DeviceReceivers(q, rec, glossy=dv.glossy) for name, dv in builds.items()}
         kernels = {

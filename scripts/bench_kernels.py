@@ -35,7 +35,7 @@ from aic_cl.cache.distributions import record_weight_tiles
 from aic_cl.cache.weights import clarberg_weights, clarberg_weights_np, interpolation_l1, interpolation_l1_np
 from aic_cl.cdf import MixtureTable, build_cdfs, build_cdfs_np, guide_np
 from aic_cl.methods import get_method
-from aic_cl.render import start_job
+from aic_cl.frame import prepare_frame
 from aic_cl.sample import (DeviceMixture, DeviceReceivers, accumulate, accumulate_np, sample_pass, sample_vpls,
                            sample_vpls_np)
 from aic_cl.settings import RenderSettings
@@ -75,12 +75,12 @@ def main(argv=None):
         over["vpls"] = args.vpls
     if args.cache_points:
         over["cache_points"] = args.cache_points
-    job = start_job(scene, RenderSettings(**over))
+    job = prepare_frame(scene, RenderSettings(**over))
     q, rec, vpls, dv, clamp = job.queue, job.receivers, job.vpls, job.device_vpls, job.clamp
     n, m = len(rec), len(vpls)
     meth = get_method("ic")
     records = meth.place(job)
-    mix = meth.prepare(job)
+    mix = meth.cache(job).mixture
     R = len(records)
     tile_rows = max(1, job.settings.tile_entries // m)
     tile = rec.take(slice(0, min(tile_rows, n)))

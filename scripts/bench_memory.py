@@ -27,21 +27,21 @@ import time
 def child(vpls: int, cache_points: int, method: str):
     import aic_cl
     from aic_cl.methods import get_method
-    from aic_cl.render import start_job
+    from aic_cl.frame import prepare_frame
     from aic_cl.settings import RenderSettings
 
     scene = aic_cl.load_scene(aic_cl.bundled_scene())
     s = RenderSettings(width=128, height=96, vpls=vpls, cache_points=cache_points, spp=1, quiet=True)
     base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     t0 = time.perf_counter()
-    job = start_job(scene, s)
-    mix = get_method(method).prepare(job)
+    job = prepare_frame(scene, s)
+    mix = get_method(method).cache(job).mixture
     secs = time.perf_counter() - t0
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     t = mix.table
     out = {"vpls": len(job.vpls), "records": t.records, "table_bytes": t.nbytes, "banks": len(t.banks),
            "peak_bytes": peak * 1024, "start_bytes": base * 1024, "seconds": secs, "rays": dict(job.tracer.rays),
-           "stages": job.stages}
+           "stages": job.instruments.seconds}
     job.tracer.close()
     print(json.dumps(out))
 

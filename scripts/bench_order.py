@@ -31,7 +31,7 @@ def main(argv=None):
     ap.add_argument("--method", default="aic")
     args = ap.parse_args(argv)
     path = scene_path(args.scene)
-    render_mod = importlib.import_module("aic_cl.render")  # the module (aic_cl.render is also the function)
+    render_mod = importlib.import_module("aic_cl.passes")
     scene = aic_cl.load_scene(path)
     aic_cl.render(scene, args.method, width=64, height=48, spp=1)  # build the kernels
     orders = {"grouped": sample_order, "pixel": lambda mix: None}

@@ -24,13 +24,13 @@ import numpy as np
 import aic_cl
 from aic_cl.contrib import contrib_lum
 from aic_cl.embree import Tracer
-from aic_cl.render import start_job
+from aic_cl.frame import prepare_frame
 from aic_cl.settings import RenderSettings
 
 
 def shadow_rays(scene, n_rays, vpls_count):
     """Origins, unit directions and lengths of the reference's first ``n_rays`` shadow rays."""
-    job = start_job(scene, RenderSettings(vpls=vpls_count))
+    job = prepare_frame(scene, RenderSettings(vpls=vpls_count))
     rec, vpls, dv, tracer = job.receivers, job.vpls, job.device_vpls, job.tracer
     rng = np.random.default_rng(0)
     a_list, b_list, have = [], [], 0

@@ -32,7 +32,7 @@ from aic_cl.cache.weights import clarberg_weights, clarberg_weights_np
 from aic_cl.cdf import build_cdfs
 from aic_cl.contrib import LUMINANCE, contrib_lum, contrib_lum_np, contrib_visible_sum, contrib_visible_sum_np
 from aic_cl.methods import get_method
-from aic_cl.render import start_job
+from aic_cl.frame import prepare_frame
 from aic_cl.sample import DeviceMixture, DeviceReceivers, sample_vpls, sample_vpls_np
 from aic_cl.settings import RenderSettings
 
@@ -52,7 +52,7 @@ def main(argv=None):
     w, h = (int(x) for x in args.res.lower().split("x"))
     scene = aic_cl.load_scene(args.scene or aic_cl.bundled_scene())
     settings = RenderSettings(width=w, height=h, vpls=args.vpls, cache_points=args.cache_points, spp=4)
-    job = start_job(scene, settings)
+    job = prepare_frame(scene, settings)
     q, rec, vpls, clamp = job.queue, job.receivers, job.vpls, job.clamp
     print(f"scene {scene.path}: {w}x{h}, {len(vpls)} VPLs, clamp {clamp.mode} {clamp.value:.4g}\n")
     print(f"{'stage':<28} {'max rel. diff':>14} {'median':>12}")
@@ -81,7 +81,8 @@ def main(argv=None):
 
     # CDFs of the real ic table
     meth = get_method("ic")
-    mix = meth.prepare(job)
+    cache = meth.cache(job)
+    mix = cache.mixture
     pdf, cdf, mass, flags = mix.table.get()
     w64 = pdf.astype(np.float64) * mass[:, None]  # the table's weights, up to the pdf's rounding
     ok = flags == 0
@@ -94,8 +95,8 @@ def main(argv=None):
     print(f"{'pdf':<28} {mx:>14.3e} {md:>12.3e}")
 
     # interpolation weights on the real records
-    recs = job.records.receivers
-    d_max = 2.0 * float(np.median(job.records.radius))
+    recs = cache.records.receivers
+    d_max = 2.0 * float(np.median(cache.records.radius))
     wk = clarberg_weights(q, rec, recs, mix.rec, d_max)
     wk64 = clarberg_weights_np(rec, recs, np.where(mix.rec < len(recs), mix.rec, -1), d_max)
     print(f"{'Clarberg weights (abs)':<28} {np.abs(wk - wk64).max():>14.3e} {np.median(np.abs(wk - wk64)):>12.3e}")

@@ -156,12 +156,12 @@ def ic_sampling(scene, **settings):
     the receivers and mixture on the device: yields ``(job, mix, dr, dm)``; the job's tracer
     is closed afterwards."""
     from aic_cl.methods import get_method
-    from aic_cl.render import start_job
+    from aic_cl.frame import prepare_frame
     from aic_cl.sample import DeviceMixture, DeviceReceivers
     from aic_cl.settings import RenderSettings
-    job = start_job(scene, RenderSettings(**settings))
+    job = prepare_frame(scene, RenderSettings(**settings))
     try:
-        mix = get_method("ic").prepare(job)
+        mix = get_method("ic").cache(job).mixture
         q = job.queue
         yield job, mix, DeviceReceivers(q, job.receivers, glossy=job.device_vpls.glossy), DeviceMixture(q, mix)
     finally:

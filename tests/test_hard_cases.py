@@ -125,12 +125,12 @@ def test_images_are_finite_and_non_negative(case, method):
 def test_fully_occluded_cache_points_exist_and_are_flagged():
     """The umbra case really has records that see no VPL: their F rows are zero-mass (flagged)."""
     from aic_cl.methods import get_method
-    from aic_cl.render import start_job
+    from aic_cl.frame import prepare_frame
     from aic_cl.settings import RenderSettings
 
-    job = start_job(occluded_cache_points(), RenderSettings(vpls=300, cache_points=40, spp=1))
+    job = prepare_frame(occluded_cache_points(), RenderSettings(vpls=300, cache_points=40, spp=1))
     try:
-        mix = get_method("ic").prepare(job)
+        mix = get_method("ic").cache(job).mixture
     finally:
         job.tracer.close()
     f_rows = np.asarray(mix.table.flags)[0:-4:4]  # technique F of every record (the fallback last)

@@ -12,7 +12,7 @@ import aic_cl
 from aic_cl import contrib
 from aic_cl.envmap import EnvSampler
 from aic_cl.points import Clamp, Receivers, VPLs
-from aic_cl.render import start_job
+from aic_cl.frame import prepare_frame
 from aic_cl.scene import DirectionalLight, EnvironmentLight, PointLight, SpotLight
 from aic_cl.settings import RenderSettings
 
@@ -51,7 +51,7 @@ def test_spot_light_paths_carry_its_power():
     weights times pi / rho is the spot's power falling on the plane (all of it: cone < 90 deg)."""
     spot = SpotLight((0, 0, 0.5), (0, 0, -1), (1, 1, 1), cutoff=math.radians(30), beam=math.radians(10))
     scene = plane_scene(albedo=0.5, half=50.0, spot_lights=(spot,)).replace(max_depth=3)
-    job = start_job(scene, RenderSettings(vpls=20000, vpl_seed=1))
+    job = prepare_frame(scene, RenderSettings(vpls=20000, vpl_seed=1))
     try:
         v = job.vpls
         flux = v.weight[v.depth == 1, 1].astype(np.float64).sum() * np.pi / 0.5
@@ -106,7 +106,7 @@ def _square_form_factor(h, c):
 def _estimate_at(scene, vpls, vpl_seed, point):
     """The VPL estimate of the radiance (green) at the upward plane point ``point`` and its
     standard error over the light paths."""
-    job = start_job(scene, RenderSettings(vpls=vpls, vpl_seed=vpl_seed))
+    job = prepare_frame(scene, RenderSettings(vpls=vpls, vpl_seed=vpl_seed))
     try:
         p = np.asarray([point], np.float64)
         rec = Receivers(p, [[0, 0, 1]], p + [0, 0, job.tracer.eps], [[0.6 / np.pi] * 3], [0])
@@ -330,7 +330,7 @@ def test_window_room_sun_patch():
     (rho / pi) E cos exactly, the floor outside it nothing (max_depth 2)."""
     d = np.array([0.3, 0.2, -1.0])
     scene = window_room(res=32, max_depth=2, sun=DirectionalLight(d, (2, 2, 2)))
-    job = start_job(scene, RenderSettings(vpls=8))
+    job = prepare_frame(scene, RenderSettings(vpls=8))
     try:
         rec = job.receivers
     finally:

@@ -6,7 +6,7 @@ import pytest
 import aic_cl
 from aic_cl.errors import SettingsError
 from aic_cl.methods import get_method, method_names
-from aic_cl.render import start_job
+from aic_cl.frame import prepare_frame
 from aic_cl.sample import DeviceMixture, DeviceReceivers, mixture_np, sample_vpls, sample_vpls_np
 from aic_cl.settings import RenderSettings
 
@@ -25,8 +25,8 @@ def prepared():
     """ic Mixtures (alpha-max and balance) for the occluded scene, built through the real stages."""
     scene = occluded_scene(res=12)
     base = RenderSettings(vpls=300, cache_points=20, spp=1)
-    jobs = {bal: start_job(scene, base.replace(mis="balance" if bal else "alpha-max")) for bal in (False, True)}
-    mixes = {bal: get_method("ic").prepare(job) for bal, job in jobs.items()}
+    jobs = {bal: prepare_frame(scene, base.replace(mis="balance" if bal else "alpha-max")) for bal in (False, True)}
+    mixes = {bal: get_method("ic").cache(job).mixture for bal, job in jobs.items()}
     yield jobs[False], mixes
     for job in jobs.values():
         job.tracer.close()

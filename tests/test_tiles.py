@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import aic_cl
-from aic_cl.render import start_job
+from aic_cl.frame import prepare_frame
 from aic_cl.methods import get_method
 from aic_cl.settings import RenderSettings
 from aic_cl.tiles import PASS_SPP, pass_plan, sampled_tile
@@ -38,7 +38,7 @@ def test_receiver_order_of_the_passes_does_not_change_the_image(cornell, method,
     import importlib
 
     from aic_cl.sample import sample_order
-    render_mod = importlib.import_module("aic_cl.render")  # the module (aic_cl.render is also the function)
+    render_mod = importlib.import_module("aic_cl.passes")
 
     seen = []
 
@@ -76,9 +76,9 @@ def test_pass_plan_covers_every_sample_once():
 def test_sampled_tile_ranges_and_pass_grouping(cornell):
     """Any receiver range of a tile call is the slice of the whole, and one call over several
     passes is bitwise the pass-by-pass float64 sum the local driver keeps."""
-    job = start_job(cornell, RenderSettings(vpls=120, cache_points=30, seed=2, spp=19))
+    job = prepare_frame(cornell, RenderSettings(vpls=120, cache_points=30, seed=2, spp=19))
     try:
-        mix = get_method("ic").prepare(job)
+        mix = get_method("ic").cache(job).mixture
         work = job.tile_work(mix)
         n = len(job.receivers)
         passes = pass_plan(0, 19)

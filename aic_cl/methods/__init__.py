@@ -2,8 +2,9 @@
 
 A method decides how a receiver's radiance is estimated from the VPLs: where cache
 points go, how a receiver's distribution is interpolated from them, and how VPLs are
-drawn and weighted.  Each method is a class with a ``name`` and
-``run(job) -> (n_receivers, 3) float32 radiance`` (see :class:`aic_cl.render.RenderJob`).
+drawn and weighted.  Each method is a class with a ``name``; a sampled one builds its
+cache from the render's :class:`aic_cl.frame.Frame` (``cache(frame) -> Cache``, see
+:mod:`aic_cl.methods.base`), the reference has none.
 """
 
 from __future__ import annotations

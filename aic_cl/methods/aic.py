@@ -31,7 +31,7 @@ from ..cache import cluster_keys, cluster_points, nearest_records, one_per_clust
 from ..cache.lookup import equal_weights
 from ..cache.records import record_radius
 from ..cache.weights import clarberg_weights, interpolation_l1
-from .ic import ImportanceCaching
+from .ic import ImportanceCaching, Placement
 
 __all__ = ["AdaptiveImportanceCaching", "AicInsertOnly", "AicWeightsOnly", "default_dmax"]
 
@@ -54,60 +54,60 @@ class AdaptiveImportanceCaching(ImportanceCaching):
     insert = True
     clarberg = True
 
-    def d_max(self, job, positions) -> float:
-        s = job.settings
-        return s.d_max if s.d_max else default_dmax(positions, s.neighbours, job.scene.extent)
+    def d_max(self, frame, positions) -> float:
+        s = frame.settings
+        return s.d_max if s.d_max else default_dmax(positions, s.neighbours, frame.scene.extent)
 
-    def interpolation_weights(self, job, records, rec, key_dist):
+    def interpolation_weights(self, frame, records, rec, key_dist, stats):
         if not self.clarberg:
             return equal_weights(rec)
-        d_max = self.d_max(job, records.receivers.position)
-        job.extra["aic_d_max"] = d_max
-        with job.stage("weights"):
-            return clarberg_weights(job.queue, job.receivers, records.receivers, rec, d_max)
+        d_max = self.d_max(frame, records.receivers.position)
+        stats["aic_d_max"] = d_max
+        with frame.stage("weights"):
+            return clarberg_weights(frame.queue, frame.receivers, records.receivers, rec, d_max)
 
-    def _neighbour_weights(self, job, pts):
+    def _neighbour_weights(self, frame, pts):
         """Each record's M nearest *other* records and their interpolation weights."""
-        m = job.settings.neighbours
-        nb, dist = nearest_records(pts, pts, m + 1, job.scene.extent)
+        m = frame.settings.neighbours
+        nb, dist = nearest_records(pts, pts, m + 1, frame.scene.extent)
         own = np.arange(len(pts))[:, None]
         # drop the record itself (normally the first column); keep M others
         others = np.where(nb == own, -1, nb)
         order = np.argsort(others < 0, axis=1, kind="stable")
         nb = np.take_along_axis(others, order, axis=1)[:, :m]
         if self.clarberg:
-            w = clarberg_weights(job.queue, pts, pts, nb, self.d_max(job, pts.position))
+            w = clarberg_weights(frame.queue, pts, pts, nb, self.d_max(frame, pts.position))
         else:
             w = equal_weights(nb)
             w = w / np.maximum(w.sum(axis=1, keepdims=True), 1e-30)
         return nb, w
 
-    def place(self, job):
+    def place(self, frame) -> Placement:
         if not self.insert:
-            return super().place(job)
-        s = job.settings
-        rec = job.receivers
+            return super().place(frame)
+        s = frame.settings
+        rec = frame.receivers
         n = len(rec)
         budget = min(int(s.cache_points), n)
         rng = np.random.Generator(np.random.Philox(key=[int(s.seed), 0x41494349]))  # 'AICI'
-        with job.stage("cache_clusters"):
+        with frame.stage("cache_clusters"):
             initial = max(1, int(round(s.initial_fraction * budget)))
             labels = cluster_points(cluster_keys(rec.position, rec.normal), initial)
             idx = one_per_cluster(labels, rng)
             idx = idx[idx >= 0]
         taken = np.zeros(n, bool)
         taken[idx] = True
-        f, u = record_full(job, rec.take(idx))
+        f, u = record_full(frame, rec.take(idx))
         pdf = _normalise_rows(f)
         inserted = np.zeros(len(idx), bool)
         delta, halvings, rounds = float(s.delta), 0, 0
         min_insert = s.min_insert or max(1, budget // 100)
         while len(idx) < budget:
             rounds += 1
-            with job.stage("cache_insertion"):
+            with frame.stage("cache_insertion"):
                 pts = rec.take(idx)
-                nb, nw = self._neighbour_weights(job, pts)
-                diff = interpolation_l1(job.queue, pdf, nb, nw)
+                nb, nw = self._neighbour_weights(frame, pts)
+                diff = interpolation_l1(frame.queue, pdf, nb, nw)
                 cand = np.flatnonzero(diff > delta)
                 cand = cand[np.argsort(-diff[cand], kind="stable")]
                 # one new record per cluster per round, for the most different record in it
@@ -118,7 +118,7 @@ class AdaptiveImportanceCaching(ImportanceCaching):
                 new = new[new >= 0][: budget - len(idx)]
             if len(new):
                 taken[new] = True
-                f_new, u_new = record_full(job, rec.take(new))
+                f_new, u_new = record_full(frame, rec.take(new))
                 idx = np.concatenate([idx, new])
                 f, u = np.concatenate([f, f_new]), np.concatenate([u, u_new])
                 pdf = np.concatenate([pdf, _normalise_rows(f_new)])
@@ -127,11 +127,10 @@ class AdaptiveImportanceCaching(ImportanceCaching):
                 if halvings >= 4 or len(idx) >= budget:
                     break
                 delta, halvings = delta / 2, halvings + 1
-        job.extra.update(aic_initial=int((~inserted).sum()), aic_inserted=int(inserted.sum()),
-                         aic_rounds=rounds, aic_delta=delta)
-        self._fu = (f, u)
-        with job.stage("cache_points"):
-            return self.make_records(job, idx, inserted)
+        stats = dict(aic_initial=int((~inserted).sum()), aic_inserted=int(inserted.sum()), aic_rounds=rounds,
+                     aic_delta=delta)
+        with frame.stage("cache_points"):
+            return Placement(self.make_records(frame, idx, inserted), fu=(f, u), stats=stats)
 
 
 class AicInsertOnly(AdaptiveImportanceCaching):

@@ -1,25 +1,46 @@
-"""What sampled methods share: a method prepares a :class:`aic_cl.sample.Mixture` (its
-table of distributions and which records each receiver mixes); the driver then runs the
-progressive render passes with it (:meth:`aic_cl.render.RenderJob.render_passes`)."""
+"""What methods share.
+
+A method is a class with a ``name`` and ``sampled``:
+
+* the reference (``sampled = False``) sums every VPL at every receiver: the driver hands
+  that work to its executor;
+* a sampled method builds its cache, ``cache(frame) -> Cache``: the
+  :class:`aic_cl.sample.Mixture` each receiver draws VPLs from (a table of distributions
+  and which records each receiver mixes), the records, and the statistics of the cache's
+  construction for the JSON sidecar; the driver then runs the render passes with the
+  mixture (:func:`aic_cl.passes.render_passes`).
+"""
 
 from __future__ import annotations
 
-import numpy as np
+from dataclasses import dataclass, field
 
-__all__ = ["SampledMethod"]
+__all__ = ["Cache", "SampledMethod"]
+
+
+@dataclass(frozen=True)
+class Cache:
+    """A sampled method's cache: ``mixture`` (:class:`aic_cl.sample.Mixture`), ``records``
+    (:class:`aic_cl.cache.CacheRecords`, None without cache points) and ``stats`` (sidecar
+    entries, e.g. ``cache_points_used``)."""
+
+    mixture: object
+    records: object = None
+    stats: dict = field(default_factory=dict)
+
+    def __repr__(self):
+        return f"Cache({self.mixture!r}, records={None if self.records is None else len(self.records)})"
 
 
 class SampledMethod:
     """Base of every method that draws VPLs per pixel instead of summing all of them."""
 
     name = "sampled"
+    sampled = True
     uses_cache = False
 
     def __repr__(self):
         return f"{type(self).__name__}()"
 
-    def prepare(self, job):  # pragma: no cover - interface
+    def cache(self, frame) -> Cache:  # pragma: no cover - interface
         raise NotImplementedError
-
-    def run(self, job) -> np.ndarray:
-        return job.render_passes(self.prepare(job))

@@ -15,15 +15,28 @@ estimate.
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 import numpy as np
 
 from ..cache import (TECHNIQUES, CacheRecords, alpha_max_premultiply, equal_weights, nearest_records, place_random,
                      record_radius, record_weight_tiles)
 from ..cdf import MixtureTable, build_cdfs
 from ..sample import Mixture
-from .base import SampledMethod
+from .base import Cache, SampledMethod
 
-__all__ = ["ImportanceCaching"]
+__all__ = ["ImportanceCaching", "Placement"]
+
+
+@dataclass(frozen=True)
+class Placement:
+    """Where a method put its records: ``records``; ``fu`` the records' ``(F, U)`` when the
+    placement computed them already (adaptive insertion does), so the table reuses them;
+    ``stats`` the sidecar entries of the placement."""
+
+    records: CacheRecords
+    fu: tuple | None = None
+    stats: dict = field(default_factory=dict)
 
 
 class ImportanceCaching(SampledMethod):
@@ -32,60 +45,62 @@ class ImportanceCaching(SampledMethod):
 
     # {{{ the three parts a method variant may replace
 
-    def place(self, job) -> CacheRecords:
+    def place(self, frame) -> Placement:
         """Random records (importance caching)."""
-        with job.stage("cache_points"):
-            idx = place_random(len(job.receivers), job.settings.cache_points, job.settings.seed)
-            return self.make_records(job, idx)
+        with frame.stage("cache_points"):
+            idx = place_random(len(frame.receivers), frame.settings.cache_points, frame.settings.seed)
+            return Placement(self.make_records(frame, idx))
 
-    def interpolation_weights(self, job, records: CacheRecords, rec: np.ndarray, key_dist: np.ndarray) -> np.ndarray:
-        """(n, M) weights of each receiver's records: equal, as in importance caching."""
+    def interpolation_weights(self, frame, records: CacheRecords, rec: np.ndarray, key_dist: np.ndarray,
+                              stats: dict) -> np.ndarray:
+        """(n, M) weights of each receiver's records: equal, as in importance caching.
+        ``stats``: the cache's sidecar entries, for a variant to add to."""
         return equal_weights(rec)
 
     # }}}
 
-    def make_records(self, job, idx, inserted=None) -> CacheRecords:
-        rec = job.receivers.take(idx)
-        radius = record_radius(rec.position, job.settings.neighbours, fallback=0.1 * job.scene.extent)
+    def make_records(self, frame, idx, inserted=None) -> CacheRecords:
+        rec = frame.receivers.take(idx)
+        radius = record_radius(rec.position, frame.settings.neighbours, fallback=0.1 * frame.scene.extent)
         ins = np.zeros(len(idx), bool) if inserted is None else np.asarray(inserted, bool)
         return CacheRecords(index=np.asarray(idx, np.int64), receivers=rec, radius=radius, inserted=ins)
 
-    def tables(self, job, records: CacheRecords, fu=None) -> MixtureTable:
+    def tables(self, frame, records: CacheRecords, fu=None) -> MixtureTable:
         """The interleaved CDF table of every record's techniques, alpha-max partitioned, and
         of the fallback record; built a tile of records at a time, so memory holds the table
         and one tile."""
-        s = job.settings
-        v = job.vpls
+        s = frame.settings
+        v = frame.vpls
         R, T, m = len(records), len(TECHNIQUES), len(v)
-        table = MixtureTable(job.queue, R + 1, T, m)
+        table = MixtureTable(frame.queue, R + 1, T, m)
         # compare sample densities alpha_t c_t p_t, as the kernel does at the receiver
         alpha = np.asarray(s.alpha) * np.asarray(s.technique_fractions)
 
         def add(r0, w):
-            with job.stage("cache_distributions"):
-                part = alpha_max_premultiply(job.queue, w, alpha)
-                table.set_records(job.queue, r0, build_cdfs(job.queue, part.reshape(len(w) * T, m)))
+            with frame.stage("cache_distributions"):
+                part = alpha_max_premultiply(frame.queue, w, alpha)
+                table.set_records(frame.queue, r0, build_cdfs(frame.queue, part.reshape(len(w) * T, m)))
 
-        for r0, w in record_weight_tiles(job, records, fu):
+        for r0, w in record_weight_tiles(frame, records, fu):
             add(r0, w)
         fallback = np.zeros((1, T, m), np.float32)
         fallback[0, T - 1] = v.power()
         add(R, fallback)
         return table
 
-    def prepare(self, job) -> Mixture:
-        s = job.settings
-        records = self.place(job)  # times its own stages
-        table = self.tables(job, records, fu=getattr(self, "_fu", None))
-        self._fu = None  # the table holds what is needed of them
-        with job.stage("lookup"):
-            rec, dist = nearest_records(job.receivers, records.receivers, s.neighbours, job.scene.extent)
-            w = self.interpolation_weights(job, records, rec, dist)
+    def cache(self, frame) -> Cache:
+        s = frame.settings
+        placed = self.place(frame)  # times its own stages
+        records = placed.records
+        table = self.tables(frame, records, fu=placed.fu)
+        stats = dict(placed.stats)
+        with frame.stage("lookup"):
+            rec, dist = nearest_records(frame.receivers, records.receivers, s.neighbours, frame.scene.extent)
+            w = self.interpolation_weights(frame, records, rec, dist, stats)
             none = ~(w > 0).any(axis=1)
             rec[none, 0], w[none, 0] = len(records), 1.0  # the fallback record
-        job.records = records
-        job.extra["cache_points_used"] = len(records)
-        job.extra["fallback_receivers"] = int(none.sum())
-        return Mixture(table=table, techniques=len(TECHNIQUES), rec=rec, weight=w,
-                       fractions=np.asarray(s.technique_fractions, np.float32),
-                       alpha=np.asarray(s.alpha, np.float32), balance=(s.mis == "balance"))
+        stats.update(cache_points_used=len(records), fallback_receivers=int(none.sum()))
+        mix = Mixture(table=table, techniques=len(TECHNIQUES), rec=rec, weight=w,
+                      fractions=np.asarray(s.technique_fractions, np.float32),
+                      alpha=np.asarray(s.alpha, np.float32), balance=(s.mis == "balance"))
+        return Cache(mix, records, stats)

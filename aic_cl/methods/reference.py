@@ -9,36 +9,21 @@ method.  Work is tiled over receivers so that a tile holds at most ``tile_entrie
    face away from each other and contribute nothing), traced by Embree;
 3. the RGB sum of contribution x visibility on the device (``contrib_visible_sum``).
 
-(:func:`aic_cl.tiles.reference_tile`; with a Dask client the tiles are its tasks.)
+(:func:`aic_cl.tiles.reference_tile`, run by the render's executor: here, or as Dask tasks.)
 """
 
 from __future__ import annotations
-
-import numpy as np
-
-from ..tiles import reference_tile
 
 __all__ = ["Reference"]
 
 
 class Reference:
+    """The all-VPL reference: no cache; the driver's executor sums the tiles
+    (:meth:`aic_cl.executor.LocalExecutor.reference`)."""
+
     name = "reference"
+    sampled = False
     uses_cache = False
 
     def __repr__(self):
         return "Reference()"
-
-    def run(self, job) -> np.ndarray:
-        n, m = len(job.receivers), len(job.vpls)
-        if n == 0 or m == 0:
-            return np.zeros((n, 3), np.float32)
-        if job.client is not None:
-            from ..distributed import reference_tiles
-            return reference_tiles(job)
-        work = job.tile_work()
-        rows = max(1, job.settings.tile_entries // m)
-        out = np.zeros((n, 3), np.float32)
-        for s in job.progress(range(0, n, rows), desc="reference", unit="tile"):
-            cnt = min(rows, n - s)
-            out[s:s + cnt] = reference_tile(work, s, cnt)[0]
-        return out

@@ -12,7 +12,7 @@ import numpy as np
 
 from ..cdf import build_cdfs
 from ..sample import Mixture
-from .base import SampledMethod
+from .base import Cache, SampledMethod
 
 __all__ = ["UniformMethod"]
 
@@ -26,11 +26,12 @@ class UniformMethod(SampledMethod):
     def __repr__(self):
         return f"UniformMethod(by_power={self.by_power})"
 
-    def prepare(self, job) -> Mixture:
-        with job.stage("cache_distributions"):
-            v = job.vpls
+    def cache(self, frame) -> Cache:
+        with frame.stage("cache_distributions"):
+            v = frame.vpls
             w = v.power().astype(np.float32) if self.by_power else np.ones(len(v), np.float32)
-            table = build_cdfs(job.queue, w.reshape(1, -1))
-        n = len(job.receivers)
-        return Mixture(table=table, techniques=1, rec=np.zeros((n, 1), np.int32), weight=np.ones((n, 1), np.float32),
-                       fractions=np.ones(1, np.float32), alpha=np.ones(1, np.float32))
+            table = build_cdfs(frame.queue, w.reshape(1, -1))
+        n = len(frame.receivers)
+        return Cache(Mixture(table=table, techniques=1, rec=np.zeros((n, 1), np.int32),
+                             weight=np.ones((n, 1), np.float32), fractions=np.ones(1, np.float32),
+                             alpha=np.ones(1, np.float32)))

@@ -1,0 +1,129 @@
+"""The driver: from a loaded scene to an image, in the order of the paper's Fig. 2.
+
+    frame = open_frame(scene, settings)           # settings resolved, features, BVH
+    shading_point_stage(frame)                    # camera rays: the receivers
+    vpl_stage(frame)                              # light paths: the VPLs (--vpl-seed)
+    cache = method.cache(frame)                   # sampled methods: records, distributions, lookup
+    radiance = render_passes(frame, cache.mixture, executor)   # or executor.reference(frame)
+    image = film_stage(frame, radiance)           # emission + radiance scattered to pixels
+
+The features a scene calls for (:func:`aic_cl.features.scene_features`: materials, light
+kinds, bounces, clamp) decide which kernels are built (``-D`` flags) and which stages run;
+they are listed in the stats.  Where the per-pixel work runs is the ``executor``'s business
+(:mod:`aic_cl.executor`); what each stage costs is the ``instruments``'
+(:mod:`aic_cl.instruments`, stage names from :mod:`aic_cl.stages`).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import __version__
+from .executor import LocalExecutor
+from .frame import Frame, open_frame, shading_point_stage, vpl_stage
+from .instruments import Instruments
+from .methods import get_method
+from .passes import render_passes
+from .points import VPLs
+from .scene import Scene
+from .settings import RenderSettings
+
+__all__ = ["render", "RenderResult", "film_stage"]
+
+
+@dataclass(frozen=True, repr=False)
+class RenderResult:
+    """``image`` (H, W, 3) float32 linear RGB; ``stats`` the JSON sidecar's dict."""
+
+    image: np.ndarray
+    stats: dict
+    vpls: VPLs | None = None
+    records: object = None
+
+    def __repr__(self):
+        h, w = self.image.shape[:2]
+        return f"RenderResult({self.stats.get('method')!r}, {w}x{h}, time_s={self.stats.get('time_s', 0):.3f})"
+
+
+def film_stage(frame: Frame, radiance: np.ndarray) -> np.ndarray:
+    """(H, W, 3) float32: the emission the camera sees (none at ``max_depth`` 0) plus
+    ``radiance`` at each receiver's pixel."""
+    s = frame.settings
+    with frame.stage("film"):
+        pixels = frame.emitted if frame.scene.max_depth != 0 else np.zeros_like(frame.emitted)
+        pixels[frame.receivers.pixel] += radiance
+        return pixels.reshape(s.height, s.width, 3).astype(np.float32)
+
+
+def render(scene: Scene, method: str = "reference", settings: RenderSettings | None = None, executor=None,
+           instruments: Instruments | None = None, **overrides) -> RenderResult:
+    """Render ``scene`` with ``method`` on ``executor`` (default: :class:`LocalExecutor`).
+
+    ``instruments``: the :class:`aic_cl.instruments.Instruments` that times the stages
+    (a fresh one by default; a profiler passes its own).  Keyword ``overrides`` replace
+    fields of ``settings``.  The public :func:`aic_cl.render` also takes a Dask client.
+    """
+    settings = (settings or RenderSettings()).replace(**overrides)
+    meth = get_method(method)
+    executor = executor if executor is not None else LocalExecutor()
+    frame = open_frame(scene, settings, instruments)
+    cache, run = None, None
+    try:
+        shading_point_stage(frame)
+        vpl_stage(frame)
+        if frame.vpls is None:
+            radiance = np.zeros((len(frame.receivers), 3), np.float32)
+        elif meth.sampled:
+            cache = meth.cache(frame)
+            run = render_passes(frame, cache.mixture, executor)
+            radiance = run.radiance
+        else:
+            radiance = executor.reference(frame) if len(frame.receivers) and len(frame.vpls) else \
+                np.zeros((len(frame.receivers), 3), np.float32)
+        image = film_stage(frame, radiance)
+        rays = dict(frame.tracer.rays)
+        for k, v in executor.rays().items():
+            rays[k] = rays.get(k, 0) + v
+    finally:
+        frame.close()
+        executor.release(frame)
+    return RenderResult(image=image, stats=_stats(frame, meth, cache, run, executor, rays), vpls=frame.vpls,
+                        records=None if cache is None else cache.records)
+
+
+def _stats(frame: Frame, meth, cache, run, executor, rays: dict) -> dict:
+    """The JSON sidecar's dict (DESIGN.md, "The JSON sidecar")."""
+    scene, s, clamp, vpls = frame.scene, frame.settings, frame.clamp, frame.vpls
+    stats = {
+        "method": meth.name,
+        "scene": scene.path or scene.name,
+        "width": s.width,
+        "height": s.height,
+        "vpls": len(vpls) if vpls is not None else 0,
+        "vpl_paths": vpls.paths if vpls is not None else 0,
+        "cache_points": s.cache_points if meth.uses_cache else 0,
+        "spp": (run.spp if run is not None else s.spp) if meth.sampled else len(vpls or ()),
+        "seed": s.seed,
+        "vpl_seed": s.vpl_seed,
+        "max_depth": scene.max_depth,
+        "clamp": {"mode": clamp.mode, "value": clamp.value},
+        "features": frame.features.stats(vpls),
+        "triangles": scene.triangle_count,
+        "time_s": time.perf_counter() - frame.t_start,
+        "stages": {k: round(v, 6) for k, v in frame.instruments.seconds.items()},
+        "rays": rays,
+        "device": frame.queue.device.name.strip(),
+        "version": __version__,
+    }
+    if cache is not None:
+        stats.update(cache.stats)
+    stats.update(executor.stats())
+    if run is not None:
+        stats.update(passes=run.passes, interrupted=run.interrupted)
+    if meth.sampled:
+        stats["mis"] = s.mis
+        stats["time_budget"] = s.time_budget
+    return stats

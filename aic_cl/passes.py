@@ -1,0 +1,89 @@
+"""The progressive render passes of a sampled method.
+
+    run = render_passes(frame, mixture, executor)   # run.radiance: (n, 3) float32
+    run.spp, run.passes, run.interrupted
+
+Stops after ``spp`` samples per pixel, or when the next pass would end past the
+``time_budget`` (counted from the start of the render, cache generation included; at
+least one pass), or after the pass in hand when the user presses Ctrl-C.  A *round*
+renders every receiver for some passes (:func:`aic_cl.tiles.sampled_tile`): one pass,
+or with an executor whose ``whole_plan`` is true every pass of a fixed ``spp`` at once.
+"""
+
+from __future__ import annotations
+
+import signal
+import threading
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .sample import sample_order
+from .tiles import pass_plan
+
+__all__ = ["PassesRun", "render_passes"]
+
+
+@dataclass(frozen=True)
+class PassesRun:
+    """``radiance`` (n, 3) float32 at the frame's receivers, in their order; ``spp`` the
+    samples per pixel taken, ``passes`` how many, ``interrupted`` whether Ctrl-C ended them."""
+
+    radiance: np.ndarray
+    spp: int
+    passes: int
+    interrupted: bool
+
+    def __repr__(self):
+        return f"PassesRun(spp={self.spp}, passes={self.passes}, interrupted={self.interrupted})"
+
+
+def render_passes(frame, mix, executor) -> PassesRun:
+    """Render the passes of :class:`aic_cl.sample.Mixture` ``mix`` on ``executor``."""
+    s, n = frame.settings, len(frame.receivers)
+    # The passes take the receivers grouped by their nearest record: neighbouring
+    # receivers draw from the same rows of the cache table, which then stay in cache.
+    # Every value is per receiver (random numbers keyed by its pixel), so the order
+    # changes nothing but the time; the result goes back to the frame's order below.
+    order = sample_order(mix)
+    receivers = frame.receivers if order is None else frame.receivers.take(order)
+    mix = mix if order is None else mix.take(order)
+    run_round = executor.sampled_rounds(frame, mix, receivers)
+    total = np.zeros((n, 3), np.float64)
+    done, passes, pass_spp, last = 0, 0, 1, 0.0
+    stop = threading.Event()
+    old = None
+    if threading.current_thread() is threading.main_thread():
+        old = signal.signal(signal.SIGINT, lambda *_: stop.set())
+    try:
+        while n:
+            if s.spp:
+                plan = pass_plan(done, s.spp)
+                plan = plan if executor.whole_plan and done == 0 else plan[:1]
+            else:
+                plan = [(done, pass_spp)]
+            k = sum(p[1] for p in plan)
+            t0 = time.perf_counter()
+            # rounds of several passes only start from zero: total + (a + b) could differ from (total + a) + b
+            total += run_round(plan)
+            done += k
+            passes += len(plan)
+            last = time.perf_counter() - t0
+            if stop.is_set() or (s.spp and done >= s.spp):
+                break
+            if s.time_budget:
+                elapsed = time.perf_counter() - frame.t_start
+                if last < 0.25 and pass_spp < 64:
+                    pass_spp *= 2
+                if elapsed + last * (pass_spp / k) > s.time_budget:
+                    break
+    finally:
+        if old is not None:
+            signal.signal(signal.SIGINT, old)
+    out = (total / max(done, 1)).astype(np.float32)
+    if order is not None:
+        back = np.empty_like(out)
+        back[order] = out
+        out = back
+    return PassesRun(radiance=out, spp=done, passes=passes, interrupted=stop.is_set())

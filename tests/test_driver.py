@@ -1,0 +1,142 @@
+"""The driver's shape: stage names from one registry, the instrumentation hook, the executor
+seam, and an import graph without circles in which only the API layer knows Dask."""
+
+import ast
+import os
+
+import numpy as np
+import pytest
+
+import aic_cl
+from aic_cl.executor import LocalExecutor
+from aic_cl.instruments import Instruments
+from aic_cl.stages import CACHE, SHARED, STAGES, stage_names
+
+
+@pytest.fixture(scope="module")
+def cornell():
+    return aic_cl.load_scene(aic_cl.bundled_scene(), resx=20, resy=20)
+
+
+def test_the_timer_takes_registered_stages_only():
+    inst = Instruments()
+    with inst.stage("bvh"):
+        with inst.stage("vpls"):
+            assert inst.current == "vpls"
+        assert inst.current == "bvh"
+    assert inst.current is None and set(inst.seconds) == {"bvh", "vpls"}
+    with pytest.raises(KeyError, match="not in aic_cl.stages"):
+        with inst.stage("vpl"):
+            pass
+    assert stage_names("shared") == SHARED == ("bvh", "shading_points", "vpls")
+    assert set(CACHE) < set(STAGES) and "cache_insertion" in CACHE
+
+
+class Counting(Instruments):
+    def __init__(self):
+        super().__init__()
+        self.batches, self.drawn = {}, 0
+
+    def traced(self, query, origins, directions, tfar, count, seconds):
+        assert self.current in STAGES and seconds >= 0 and len(origins) >= count
+        self.batches[query] = self.batches.get(query, 0) + count
+
+    def sampled(self, samples):
+        self.drawn += samples
+
+
+@pytest.mark.parametrize("method", ["reference", "aic"])
+def test_the_hook_hears_every_ray_and_sample(cornell, method):
+    inst = Counting()
+    r = aic_cl.render(cornell, method, vpls=64, cache_points=12, spp=11, instruments=inst)
+    assert sum(inst.batches.values()) == sum(r.stats["rays"].values()) == sum(inst.rays.values())
+    assert inst.rays["shading_points"] == r.stats["rays"]["closest"] - inst.rays.get("vpls", 0)
+    assert set(r.stats["stages"]) <= set(STAGES) and r.stats["stages"] == {
+        k: round(v, 6) for k, v in inst.seconds.items()}
+    assert inst.drawn == (20 * 20 * 11 if method == "aic" else 0)
+
+
+def test_an_executor_is_handed_to_the_driver(cornell):
+    """The driver runs the per-pixel work on the executor it is given: a spy that counts its
+    calls gives the image of the default one."""
+    calls = []
+
+    class Spy(LocalExecutor):
+        def reference(self, frame):
+            calls.append("reference")
+            return super().reference(frame)
+
+        def sampled_rounds(self, frame, mix, receivers):
+            calls.append("sampled")
+            return super().sampled_rounds(frame, mix, receivers)
+
+    for method in ("reference", "ic"):
+        a = aic_cl.render(cornell, method, vpls=48, cache_points=10, spp=5)
+        b = aic_cl.render(cornell, method, vpls=48, cache_points=10, spp=5, executor=Spy())
+        assert np.array_equal(a.image, b.image) and a.image.max() > 0
+    assert calls == ["reference", "sampled"]
+    with pytest.raises(aic_cl.SettingsError, match="not both"):
+        aic_cl.render(cornell, "ic", client=object(), executor=LocalExecutor())
+
+
+def _imports(root=None):
+    """{module: set of aic_cl modules it imports anywhere (function bodies included)}."""
+    root = root or os.path.dirname(aic_cl.__file__)
+    mods = {}
+    for dirpath, _, files in os.walk(root):
+        for f in files:
+            if f.endswith(".py"):
+                rel = os.path.relpath(os.path.join(dirpath, f), root)[:-3].replace(os.sep, ".")
+                name = "aic_cl" + ("" if rel == "__init__" else "." + rel.removesuffix(".__init__"))
+                mods[name] = os.path.join(dirpath, f)
+    graph = {}
+    for name, path in mods.items():
+        with open(path, encoding="utf-8") as fh:
+            tree = ast.parse(fh.read())
+        pkg = name if path.endswith("__init__.py") else name.rpartition(".")[0]
+        out = set()
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom):
+                base = pkg
+                for _ in range(max(node.level - 1, 0)):
+                    base = base.rpartition(".")[0]
+                target = (base + "." + node.module if node.module else base) if node.level else node.module or ""
+                for alias in node.names:
+                    sub = f"{target}.{alias.name}"
+                    out.add(sub if sub in mods else target)
+            elif isinstance(node, ast.Import):
+                out.update(a.name for a in node.names)
+        graph[name] = {m for m in out if m in mods and m != name}
+    return graph
+
+
+def import_circles(graph):
+    """The circles of ``graph`` below the top package (each as a path back to its start)."""
+    # the top package re-exports the API (and holds __version__): the circles that matter run below it
+    inner = {m: {t for t in ts if t != "aic_cl"} for m, ts in graph.items() if m != "aic_cl"}
+    seen, stack, cycle = {}, [], []
+
+    def visit(m):
+        seen[m] = "open"
+        stack.append(m)
+        for t in sorted(inner[m]):
+            if seen.get(t) == "open":
+                cycle.append(stack[stack.index(t):] + [t])
+            elif t not in seen:
+                visit(t)
+        stack.pop()
+        seen[m] = "done"
+
+    for m in sorted(inner):
+        if m not in seen:
+            visit(m)
+    return cycle
+
+
+def test_no_import_circles_and_dask_only_from_above():
+    graph = _imports()
+    assert not import_circles(graph), f"import circles: {import_circles(graph)}"
+    # the check sees a circle through imports inside functions (the driver's old one, in miniature)
+    assert import_circles({"aic_cl.a": {"aic_cl.b"}, "aic_cl.b": {"aic_cl.a"}})
+    importers = sorted(m for m, ts in graph.items() if "aic_cl.distributed" in ts)
+    assert set(importers) <= {"aic_cl", "aic_cl.cli", "aic_cl.compare"} | {m for m in graph if m.startswith("aic_cl.report")}, importers
