@@ -42,35 +42,28 @@ import time
 import numpy as np
 
 import aic_cl
-import importlib
-
-from aic_cl import embree, tiles
-
-render_mod = importlib.import_module("aic_cl.render")
+from aic_cl.embree import offset_eps
+from aic_cl.instruments import Instruments
 from aic_cl.settings import RenderSettings
+from aic_cl.stages import PASSES, STAGES
 from _bench import scene_path
 
 #: the paper's total times (s) of its method at 1024 x 768 on a 4-core, 8-thread Xeon E3 1270
 PAPER_TIME = {"sibenik": 36.6, "sponza": 24.7, "conference": 18.7}
 
 
-class RayLog:
-    """Counts rays and seconds inside the tracer per render stage, and keeps a ray sample."""
+class RayLog(Instruments):
+    """The render's instrumentation hook: rays and seconds inside the tracer per stage, a
+    sample of the rays themselves, and the VPL samples drawn."""
 
-    def __init__(self, limit: int):
-        self.limit = limit
-        self.stage = "other"
+    def __init__(self, limit: int, eps: float):
+        super().__init__()
+        self.limit, self.eps = limit, eps  # eps: the tracer's offset (Tracer.visible stops that short)
         self.per_stage: dict[str, list] = {}   # stage -> [rays, seconds in tracer calls]
         self.samples: dict[str, list] = {"occluded": [], "closest": []}
         self.kept = 0
         self.drawn = 0  # VPL samples drawn by the sampling kernel
         self.lock = threading.Lock()
-
-    def add(self, n, seconds):
-        with self.lock:
-            r = self.per_stage.setdefault(self.stage, [0, 0.0])
-            r[0] += n
-            r[1] += seconds
 
     def keep(self, kind, *arrays):
         """Keep an evenly strided share of a batch's rays, so the sample spreads over every
@@ -80,75 +73,34 @@ class RayLog:
         take = min(n, share, self.limit - self.kept)
         if take > 0:
             step = max(1, n // take)
-            self.samples[kind].append((self.stage, tuple(np.array(a[::step][:take]) for a in arrays)))
+            self.samples[kind].append((self.current or "other", tuple(np.array(a[::step][:take]) for a in arrays)))
             self.kept += take
 
+    def traced(self, query, origins, directions, tfar, count, seconds):
+        with self.lock:
+            r = self.per_stage.setdefault(self.current or "other", [0, 0.0])
+            r[0] += count
+            r[1] += seconds
+        if self.kept >= self.limit:
+            return
+        if query == "closest":
+            self.keep("closest", np.asarray(origins, np.float32), np.asarray(directions, np.float32))
+        elif query == "visible":  # segments between offset ends: the rays Tracer.visible traces
+            a32, b32 = np.asarray(origins, np.float32), np.asarray(directions, np.float32)
+            d = b32 - a32
+            dist = np.sqrt(np.einsum("ij,ij->i", d, d))
+            ok = dist > self.eps
+            self.keep("occluded", a32[ok], d[ok] / dist[ok, None], dist[ok] - np.float32(self.eps))
+        else:
+            o, d = np.asarray(origins, np.float32), np.asarray(directions, np.float32)
+            far = np.broadcast_to(np.asarray(tfar, np.float32), (len(o),))
+            ok = np.flatnonzero(far >= 0)  # the rays that stand for a pair (RayBuilder batches)
+            step = max(1, len(ok) // max(1, self.limit // 64))
+            ok = ok[::step]
+            self.keep("occluded", o[ok], d[ok], far[ok])
 
-def install(log: RayLog):
-    """Wrap the tracer's queries and the job's stage timer (this script only)."""
-    T = embree.Tracer
-    orig_visible, orig_occluded, orig_intersect = T.visible, T.occluded, T.intersect
-
-    def visible(self, a, b, kind="shadow"):
-        t0 = time.perf_counter()
-        out = orig_visible(self, a, b, kind)
-        log.add(len(out), time.perf_counter() - t0)
-        if log.kept >= log.limit:
-            return out
-        a32, b32 = np.asarray(a, np.float32), np.asarray(b, np.float32)
-        d = b32 - a32
-        dist = np.sqrt(np.einsum("ij,ij->i", d, d))
-        ok = dist > self.eps
-        log.keep("occluded", a32[ok], d[ok] / dist[ok, None], dist[ok] - np.float32(self.eps))
-        return out
-
-    def occluded(self, o, d, tfar, kind="shadow", count=None):
-        t0 = time.perf_counter()
-        out = orig_occluded(self, o, d, tfar, kind, count)
-        log.add(len(out) if count is None else int(count), time.perf_counter() - t0)
-        if log.kept >= log.limit:
-            return out
-        o, d = np.asarray(o, np.float32), np.asarray(d, np.float32)
-        far = np.broadcast_to(np.asarray(tfar, np.float32), (len(o),))
-        ok = np.flatnonzero(far >= 0)  # the rays that stand for a pair (RayBuilder batches)
-        step = max(1, len(ok) // max(1, log.limit // 64))
-        ok = ok[::step]
-        log.keep("occluded", o[ok], d[ok], far[ok])
-        return out
-
-    def intersect(self, o, d, tfar=None):
-        t0 = time.perf_counter()
-        out = orig_intersect(self, o, d, tfar)
-        log.add(len(out.prim), time.perf_counter() - t0)
-        log.keep("closest", np.asarray(o, np.float32), np.asarray(d, np.float32))
-        return out
-
-    T.visible, T.occluded, T.intersect = visible, occluded, intersect
-
-    orig_sample = tiles.sample_pass
-
-    def sample_pass(queue, dr, dv, dm, rays, i0, count, spp, base, seed):
-        log.drawn += count * spp
-        return orig_sample(queue, dr, dv, dm, rays, i0, count, spp, base, seed)
-
-    tiles.sample_pass = sample_pass
-
-    orig_stage = render_mod.RenderJob.stage
-
-    def stage(self, name):
-        cm = orig_stage(self, name)
-
-        class Wrap:
-            def __enter__(s):
-                s.prev, log.stage = log.stage, name
-                return cm.__enter__()
-
-            def __exit__(s, *exc):
-                log.stage = s.prev
-                return cm.__exit__(*exc)
-        return Wrap()
-
-    render_mod.RenderJob.stage = stage
+    def sampled(self, samples):
+        self.drawn += samples
 
 
 def raw_rates(scene, samples, threads: int) -> dict:
@@ -194,17 +146,13 @@ def raw_rates(scene, samples, threads: int) -> dict:
     return out
 
 
-#: the stages of the render passes (the rest comes before them, once per render)
-PASS_STAGES = ("sampling", "shadow_rays", "accumulate", "film")
-
-
 def stage_limits(per_stage: dict, rates: dict) -> dict:
     """Each stage's ray-bound seconds: its rays over raw embreex's rate on its own kept rays
     (``raw_rates``), or over the rate of all rays of that kind when none of its were kept."""
     out = {}
     for name, (rays, _) in per_stage.items():
         if rays:
-            kind = "closest" if name in ("shading_points", "vpls") else "occluded"
+            kind = "closest" if STAGES.get(name) is not None and STAGES[name].rays == "closest" else "occluded"
             out[name] = rays / rates.get((kind, name), rates[(kind, None)])
     return out
 
@@ -241,12 +189,11 @@ def main(argv=None):
     settings = RenderSettings(**over)
     threads = args.threads or os.cpu_count() or 1
 
-    log = RayLog(args.raw_rays)
-    install(log)
     aic_cl.render(scene, method=args.method, settings=settings.replace(width=32, height=24, spp=1))  # warm kernels
-    log.__init__(args.raw_rays)
+    eps = offset_eps(scene.positions.min(axis=0), scene.positions.max(axis=0))  # as the render's Tracer
+    log = RayLog(args.raw_rays, eps)
     t0 = time.perf_counter()
-    result = aic_cl.render(scene, method=args.method, settings=settings)
+    result = aic_cl.render(scene, method=args.method, settings=settings, instruments=log)
     wall = time.perf_counter() - t0
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # MiB (Linux: KiB)
     st = result.stats
@@ -285,8 +232,8 @@ def main(argv=None):
     print(f"  target total / ray-bound limit <= 1.25: {st['time_s'] / bound:.2f}" if bound else "  no rays traced")
     samp = st["stages"].get("sampling", 0.0)
     if bound and log.drawn and samp > 0:
-        fixed = sum(v for k, v in st["stages"].items() if k not in PASS_STAGES)
-        fixed_rays = sum(v for k, v in stage_limit.items() if k not in PASS_STAGES)
+        fixed = sum(v for k, v in st["stages"].items() if k not in PASSES)
+        fixed_rays = sum(v for k, v in stage_limit.items() if k not in PASSES)
         print(f"  sampling kernel: {log.drawn:,} samples at {log.drawn / samp / 1e6:.2f} M samples/s, "
               f"{rates.get(('occluded', 'shadow_rays'), occ) / (log.drawn / samp):.2f} x the time raw Embree takes "
               f"per shadow ray of the passes; "
@@ -301,8 +248,8 @@ def main(argv=None):
     if args.repeat > 1 and bound:
         ratios = [st["time_s"] / bound]
         for _ in range(args.repeat - 1):
-            log.__init__(args.raw_rays)
-            again = aic_cl.render(scene, method=args.method, settings=settings).stats
+            log = RayLog(args.raw_rays, eps)
+            again = aic_cl.render(scene, method=args.method, settings=settings, instruments=log).stats
             limit = sum(stage_limits(log.per_stage, raw_rates(scene, log.samples, threads)).values())
             ratios.append(again["time_s"] / limit)
         print(f"  total / ray-bound limit over {len(ratios)} renders, each with its own raw measurement: "
