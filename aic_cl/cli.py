@@ -65,6 +65,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--vpl-seed", type=int, default=0, help="seed of the VPL set alone (default 0)")
     p.add_argument("--set", dest="params", action="append", type=_param, default=[], metavar="NAME=VALUE",
                    help="override a scene $parameter (repeatable)")
+    p.add_argument("--max-depth", type=int, default=None, metavar="N",
+                   help="the integrator's max_depth, as Mitsuba means it (-1 unbounded, 2 direct light only, "
+                        "3 one bounce, ...); default: the scene's")
     p.add_argument("--clamp-mode", choices=("rmin", "gmax", "none"), default="rmin",
                    help="bound of the geometry term (default rmin)")
     p.add_argument("--clamp", type=float, default=None,
@@ -159,7 +162,11 @@ def render_main(argv: list[str] | None = None) -> int:
             viz_dir = os.path.dirname(os.path.abspath(args.cache_viz))
             if not os.path.isdir(viz_dir):
                 raise AicError(f"--cache-viz {args.cache_viz!r}: folder {viz_dir!r} does not exist")
+        if args.max_depth is not None and args.max_depth < -1:
+            raise AicError(f"--max-depth {args.max_depth}: must be -1 (unbounded) or at least 0")
         scene = load_scene(scene_path, **dict(args.params))
+        if args.max_depth is not None:
+            scene = scene.replace(max_depth=args.max_depth)
         settings.resolve(scene)  # every setting checked against the scene before work
         with _client(args) as client:
             result = render(scene, method=args.method, settings=settings, client=client)

@@ -216,3 +216,22 @@ def test_a_kernel_that_does_not_build_is_an_internal_error(tmp_path, capsys, mon
     assert err.startswith("aic-render: internal error: kernel /somewhere/cl/")
     assert ".cl failed to build" in err and "error: expected expression" in err and "Traceback" not in err
     assert not any(tmp_path.glob("r.*"))
+
+
+def test_max_depth_overrides_the_scenes_integrator(tmp_path, capsys):
+    """--max-depth N replaces the scene's max_depth (Mitsuba's meaning) whatever the file
+    says, and renders what the Python API renders with that depth."""
+    text = PLANE.format(light=POINT).replace("</sensor>", '</sensor>\n  <integrator type="path"><integer '
+                                                          'name="max_depth" value="65"/></integrator>')
+    scene = _write(tmp_path, text)
+    for depth, light_paths in ((2, True), (1, False)):
+        out = tmp_path / f"d{depth}.exr"
+        code, _, err = _run(capsys, scene, "-o", str(out), "--vpls", "8", "--max-depth", str(depth), "-q")
+        assert code == 0, err
+        with open(tmp_path / f"d{depth}.json") as fh:
+            stats = json.load(fh)
+        assert stats["max_depth"] == depth and stats["features"]["vpl_stage"] is light_paths
+        want = aic_cl.render(aic_cl.load_scene(scene).replace(max_depth=depth), "reference", vpls=8).image
+        np.testing.assert_array_equal(aic_cl.read_image(str(out)), want)
+    code, _, err = _run(capsys, scene, "-o", str(tmp_path / "bad.exr"), "--max-depth", "-2", "-q")
+    assert code == 2 and "--max-depth -2" in err and not any(tmp_path.glob("bad.*"))
