@@ -51,7 +51,7 @@ def render_passes(frame, mix, executor) -> PassesRun:
     mix = mix if order is None else mix.take(order)
     run_round = executor.sampled_rounds(frame, mix, receivers)
     total = np.zeros((n, 3), np.float64)
-    done, passes, pass_spp, last = 0, 0, 1, 0.0
+    done, passes, pass_samples, last = 0, 0, 1, 0.0
     stop = threading.Event()
     old = None
     if threading.current_thread() is threading.main_thread():
@@ -62,7 +62,7 @@ def render_passes(frame, mix, executor) -> PassesRun:
                 plan = pass_plan(done, s.spp)
                 plan = plan if executor.whole_plan and done == 0 else plan[:1]
             else:
-                plan = [(done, pass_spp)]
+                plan = [(done, pass_samples)]
             k = sum(p[1] for p in plan)
             t0 = time.perf_counter()
             # rounds of several passes only start from zero: total + (a + b) could differ from (total + a) + b
@@ -74,9 +74,9 @@ def render_passes(frame, mix, executor) -> PassesRun:
                 break
             if s.time_budget:
                 elapsed = time.perf_counter() - frame.t_start
-                if last < 0.25 and pass_spp < 64:
-                    pass_spp *= 2
-                if elapsed + last * (pass_spp / k) > s.time_budget:
+                if last < 0.25 and pass_samples < 64:
+                    pass_samples *= 2
+                if elapsed + last * (pass_samples / k) > s.time_budget:
                     break
     finally:
         if old is not None:

@@ -27,7 +27,7 @@ from .sample import DeviceMixture, DeviceReceivers, accumulate, sample_pass
 __all__ = ["TileWork", "visible_pairs", "reference_tile", "sampled_tile", "pass_plan"]
 
 #: most samples per receiver drawn by one launch of the sampling kernel
-PASS_SPP = 8
+PASS_SAMPLES = 8
 
 
 @dataclass
@@ -106,8 +106,8 @@ def reference_tile(w: TileWork, i0: int, count: int) -> tuple[np.ndarray, int]:
 
 def pass_plan(base: int, spp: int) -> list[tuple[int, int]]:
     """The passes ``(first sample, samples)`` that take samples ``base .. spp - 1``, at most
-    :data:`PASS_SPP` each: the split every driver uses for a fixed sample count."""
-    return [(b, min(PASS_SPP, spp - b)) for b in range(base, spp, PASS_SPP)]
+    :data:`PASS_SAMPLES` each: the split every driver uses for a fixed sample count."""
+    return [(b, min(PASS_SAMPLES, spp - b)) for b in range(base, spp, PASS_SAMPLES)]
 
 
 def sampled_tile(w: TileWork, i0: int, count: int, passes) -> tuple[np.ndarray, int]:

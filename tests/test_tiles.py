@@ -11,7 +11,7 @@ import aic_cl
 from aic_cl.frame import prepare_frame
 from aic_cl.methods import get_method
 from aic_cl.settings import RenderSettings
-from aic_cl.tiles import PASS_SPP, pass_plan, sampled_tile
+from aic_cl.tiles import PASS_SAMPLES, pass_plan, sampled_tile
 from _scenes import plane_with_point_light
 
 
@@ -68,7 +68,7 @@ def test_point_light_scene_too():
 def test_pass_plan_covers_every_sample_once():
     for base, spp in ((0, 1), (0, 8), (0, 17), (3, 29)):
         plan = pass_plan(base, spp)
-        assert all(0 < k <= PASS_SPP for _, k in plan)
+        assert all(0 < k <= PASS_SAMPLES for _, k in plan)
         samples = [b + i for b, k in plan for i in range(k)]
         assert samples == list(range(base, spp))
 
