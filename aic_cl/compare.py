@@ -50,15 +50,16 @@ import numpy as np
 from . import __version__
 from .errors import AicError, SceneError, SettingsError
 from .metrics import MC_SLOPE, RELMSE_EPS, error_map, load_ground_truth, loglog_interp, rel_mse, rmse, spread, time_to_error
+from .stages import CACHE, SHARED
 
 __all__ = ["CompareConfig", "Plan", "prepare", "run_comparison", "compare", "parse_number_list", "parse_crops",
            "reference_key", "CACHE_STAGES", "SHARED_STAGES", "INSERTING_METHODS", "REFERENCE_RENDERS"]
 
-#: stages that build the cache (records, their distributions, the receivers' lookups and weights)
-CACHE_STAGES = ("cache_points", "cache_clusters", "cache_contributions", "cache_shadow_rays", "cache_insertion",
-                "cache_distributions", "lookup", "weights")
-#: stages every method shares before its own work (the rest is rendering)
-SHARED_STAGES = ("bvh", "shading_points", "vpls")
+#: stages that build the cache (records, their distributions, the receivers' lookups and weights):
+#: the registry's ``cache`` group (:mod:`aic_cl.stages`)
+CACHE_STAGES = CACHE
+#: stages every method shares before its own work (the rest is rendering): the ``shared`` group
+SHARED_STAGES = SHARED
 #: methods with adaptive insertion, the ones the ``delta`` knob changes
 INSERTING_METHODS = ("aic", "aic-insert-only")
 #: a mean time above this many budgets is reported as over budget (not at equal time)

@@ -24,10 +24,8 @@ import sys
 import numpy as np
 
 import aic_cl
+from aic_cl.stages import CACHE
 from _bench import scene_path
-
-CACHE_STAGES = ("cache_points", "cache_clusters", "cache_contributions", "cache_shadow_rays", "cache_insertion",
-                "cache_distributions", "lookup", "weights")
 
 
 def rmse(a, b) -> float:
@@ -35,7 +33,7 @@ def rmse(a, b) -> float:
 
 
 def cache_seconds(stats) -> float:
-    return sum(v for k, v in stats["stages"].items() if k in CACHE_STAGES)
+    return sum(v for k, v in stats["stages"].items() if k in CACHE)
 
 
 def main(argv=None):
