@@ -1,7 +1,7 @@
 """Command-line tools: ``aic-render`` (also ``python -m aic_cl``) and ``aic-compare``.
 
 Argument parsing and checks only; the work is done by the public API
-(:mod:`aic_cl.compare` for ``aic-compare``).  A mistake in the input prints one line
+(:mod:`aic_cl.report` for ``aic-compare``).  A mistake in the input prints one line
 ``aic-render: error: ...`` (``aic-compare: error: ...``) and exits with status 2, before
 any rendering and without leaving an output file (or output folder) behind.  A kernel
 that fails to build is the project's fault: ``aic-render: internal error: ...`` with the
@@ -239,13 +239,14 @@ def build_compare_parser() -> argparse.ArgumentParser:
 
 
 def compare_main(argv: list[str] | None = None) -> int:
-    """``aic-compare``: see :mod:`aic_cl.compare`."""
+    """``aic-compare``: see :mod:`aic_cl.report`."""
     import shlex
 
     parser = build_compare_parser()
     args = parser.parse_args(argv)
     try:
-        from .compare import CompareConfig, _scene_name, prepare, run_comparison
+        from .report import CompareConfig, prepare, run_comparison
+        from .report.plan import _scene_name
 
         scene = args.scene
         out = args.out or f"compare-{_scene_name(scene) if scene else 'cornell-box'}"

@@ -5,7 +5,7 @@
         [--methods ic,aic,aic-insert-only] [--seeds N] [--budgets T,T,...] [--sweep]
 
 For each scene (a name under ``scenes/NAME/scene.xml``, or a path to a scene file) this runs
-:mod:`aic_cl.compare` (the ``aic-compare`` report, in ``DIR/NAME/``) and then writes
+:mod:`aic_cl.report` (the ``aic-compare`` report, in ``DIR/NAME/``) and then writes
 ``DIR/paper_table.md``: the paper's Table 1 next to this run's counts, and per scene the
 times (total and cache generation), RMSE of ours (``aic``) and importance caching (``ic``)
 against the all-VPL reference and their ratio, next to the paper's numbers; the
@@ -81,7 +81,8 @@ def _pair(a, b, digits=3):
 
 
 def main(argv=None) -> int:
-    from aic_cl.compare import CompareConfig, _scene_name, prepare, run_comparison
+    from aic_cl.report import CompareConfig, prepare, run_comparison
+    from aic_cl.report.plan import _scene_name
     from aic_cl.errors import AicError
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],

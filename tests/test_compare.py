@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 
 import aic_cl
-from aic_cl import compare
+from aic_cl import report as compare
 from aic_cl.cli import compare_main
 from aic_cl.errors import SettingsError
+from aic_cl.report.figures import _choose_crops
 
 SCENE = aic_cl.bundled_scene("cornell-box")
 COMMON = ["--width", "24", "--height", "24", "--vpls", "100", "--cache-points", "32", "-q"]
@@ -250,7 +251,7 @@ def test_crops_go_where_the_methods_differ():
     maps = {"a": np.zeros((40, 50)), "b": np.zeros((40, 50))}
     maps["b"][30:38, 5:13] = 1.0   # the largest difference
     maps["a"][2:6, 40:44] = 0.5    # a smaller one elsewhere
-    boxes = compare._choose_crops(maps, 2, 50, 40)
+    boxes = _choose_crops(maps, 2, 50, 40)
     (x, y, w, h), (x2, y2, w2, h2) = boxes
     assert w == h == 8  # a fifth of the shorter side
     overlap = max(0, min(x + w, 13) - max(x, 5)) * max(0, min(y + h, 38) - max(y, 30))

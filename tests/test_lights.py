@@ -364,7 +364,7 @@ def test_sampled_methods_are_unbiased_in_the_window_room(method):
 def test_reference_cache_key_sees_the_new_lights():
     """aic-compare's cached references are keyed by the scene content: a changed sun, spot or
     sky gives another key."""
-    from aic_cl.compare import _digest_scene
+    from aic_cl.report.plan import _digest_scene
     sun = DirectionalLight((0, 0, -1), (1, 1, 1))
     base = plane_scene(res=4, directional_lights=(sun,))
     keys = {_digest_scene(base),
