@@ -272,17 +272,17 @@ def test_reproduce_script_reports_a_missing_scene(tmp_path, capsys):
     assert mod.PAPER["sibenik"]["ratio"] == pytest.approx(0.0486773 / 0.0662813, abs=1e-3)
 
 
-def test_film_picture_helpers(tmp_path):
-    from aic_cl import film
+def test_report_picture_helpers(tmp_path):
+    from aic_cl.report import figures
     img = np.arange(5 * 6 * 3, dtype=np.float64).reshape(5, 6, 3)
-    assert np.array_equal(film.crop(img, (1, 2, 3, 2)), img[2:4, 1:4])
+    assert np.array_equal(figures.crop(img, (1, 2, 3, 2)), img[2:4, 1:4])
     with pytest.raises(ValueError, match="inside"):
-        film.crop(img, (4, 0, 3, 2))
-    assert film.upscale_nearest(img[:1, :1], 3).shape == (3, 3, 3)
-    pic = film.outline_boxes(np.zeros((10, 10, 3)), [(2, 2, 4, 4)], colours=[(1.0, 0.0, 0.0)])
+        figures.crop(img, (4, 0, 3, 2))
+    assert figures.upscale_nearest(img[:1, :1], 3).shape == (3, 3, 3)
+    pic = figures.outline_boxes(np.zeros((10, 10, 3)), [(2, 2, 4, 4)], colours=[(1.0, 0.0, 0.0)])
     assert pic[1, 1:7, 0].min() == 1.0 and pic[3:6, 3:6].max() == 0.0  # outline outside the region only
-    fc = film.false_colour(np.array([[0.0, 0.5, 2.0]]), vmax=1.0)
-    assert fc.shape == (1, 3, 3) and np.array_equal(fc[0, 2], film.false_colour(np.array([[1.0]]), 1.0)[0, 0])
+    fc = figures.false_colour(np.array([[0.0, 0.5, 2.0]]), vmax=1.0)
+    assert fc.shape == (1, 3, 3) and np.array_equal(fc[0, 2], figures.false_colour(np.array([[1.0]]), 1.0)[0, 0])
     path = str(tmp_path / "err.png")
-    film.write_error_image(path, np.random.default_rng(0).random((8, 12)), vmax=0.5, title="t")
+    figures.write_error_image(path, np.random.default_rng(0).random((8, 12)), vmax=0.5, title="t")
     assert aic_cl.read_image(path).shape[2] in (3, 4)

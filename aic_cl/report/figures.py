@@ -9,9 +9,124 @@ import os
 
 import numpy as np
 
-from ..film import atomic_path
+from ..film import atomic_path, srgb_encode, write_image, write_srgb_png
 from ..metrics import error_map
 from .plan import Plan
+
+__all__ = ["crop", "upscale_nearest", "outline_boxes", "false_colour", "write_error_image", "write_crop_sheet",
+           "ERROR_COLOURMAP", "BOX_COLOURS"]
+
+#: colour map of the false-colour error images (perceptually uniform: dark = small error)
+ERROR_COLOURMAP = "inferno"
+#: outline colours of close-up regions, in order (sRGB): red, blue, then more
+BOX_COLOURS = ((0.9, 0.1, 0.1), (0.15, 0.35, 1.0), (0.1, 0.8, 0.2), (1.0, 0.8, 0.1), (0.8, 0.2, 0.9))
+
+
+def crop(image: np.ndarray, box) -> np.ndarray:
+    """The region ``box = (x, y, w, h)`` (pixels, x to the right, y down from the top-left
+    corner) of an (H, W, ...) image; a ``ValueError`` when it leaves the image or is empty."""
+    x, y, w, h = (int(v) for v in box)
+    ih, iw = np.asarray(image).shape[:2]
+    if w < 1 or h < 1 or x < 0 or y < 0 or x + w > iw or y + h > ih:
+        raise ValueError(f"crop {x},{y},{w},{h} does not lie inside the {iw}x{ih} image")
+    return np.asarray(image)[y:y + h, x:x + w]
+
+
+def upscale_nearest(image: np.ndarray, factor: int) -> np.ndarray:
+    """Each pixel repeated ``factor`` x ``factor`` times (close-ups stay sharp)."""
+    f = max(1, int(factor))
+    return np.repeat(np.repeat(np.asarray(image), f, axis=0), f, axis=1)
+
+
+def outline_boxes(srgb: np.ndarray, boxes, colours=BOX_COLOURS, thickness: int = 1) -> np.ndarray:
+    """A copy of the sRGB picture (H, W, 3) with each ``(x, y, w, h)`` box outlined, the
+    i-th in ``colours[i % len(colours)]`` (as the paper's figs. 4-6 mark their close-ups)."""
+    pic = np.array(srgb, np.float64, copy=True)
+    ih, iw = pic.shape[:2]
+    t = max(1, int(thickness))
+    for i, (x, y, w, h) in enumerate(boxes):
+        c = colours[i % len(colours)]
+        x0, y0 = max(0, int(x) - t), max(0, int(y) - t)
+        x1, y1 = min(iw, int(x) + int(w) + t), min(ih, int(y) + int(h) + t)
+        pic[y0:min(y0 + t, y1), x0:x1] = c
+        pic[max(y1 - t, y0):y1, x0:x1] = c
+        pic[y0:y1, x0:min(x0 + t, x1)] = c
+        pic[y0:y1, max(x1 - t, x0):x1] = c
+    return pic
+
+
+def false_colour(values: np.ndarray, vmax: float, cmap: str = ERROR_COLOURMAP) -> np.ndarray:
+    """(H, W) values -> (H, W, 3) sRGB colours in [0, 1] on the scale [0, vmax] (clipped)."""
+    from matplotlib import colormaps
+
+    v = np.nan_to_num(np.asarray(values, np.float64), nan=0.0, posinf=vmax, neginf=0.0)
+    scale = vmax if vmax > 0 else 1.0
+    return np.asarray(colormaps[cmap](np.clip(v / scale, 0.0, 1.0)))[..., :3]
+
+
+def _save_figure(fig, path: str) -> None:
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format=os.path.splitext(path)[1].lstrip(".").lower() or "png")
+
+
+def _figure(width_in: float, height_in: float, dpi: float):
+    from matplotlib.figure import Figure  # the object API: no pyplot, no global backend (Agg)
+
+    return Figure(figsize=(width_in, height_in), dpi=dpi)
+
+
+def write_error_image(path: str, values: np.ndarray, vmax: float, title: str | None = None,
+                      label: str = "per-pixel RMSE", cmap: str = ERROR_COLOURMAP) -> None:
+    """A false-colour picture of the (H, W) ``values`` with a colour bar (the paper's
+    figs. 7-9), on the fixed scale [0, vmax] so that pictures of several methods compare;
+    values above ``vmax`` show in the top colour.  PNG, written under a temporary name."""
+    v = np.asarray(values, np.float64)
+    h, w = v.shape
+    img_w = 4.0
+    img_h = img_w * h / w
+    dpi = max(100.0, w / img_w)  # at least one figure pixel per image pixel
+    fig = _figure(img_w + 1.3, img_h + (0.45 if title else 0.15), dpi)
+    ax = fig.add_axes((0.02, 0.02, img_w / (img_w + 1.3) - 0.02, img_h / (img_h + (0.45 if title else 0.15))))
+    im = ax.imshow(v, cmap=cmap, vmin=0.0, vmax=vmax if vmax > 0 else 1.0, interpolation="nearest")
+    ax.set_axis_off()
+    if title:
+        ax.set_title(title, fontsize=10)
+    cax = fig.add_axes((img_w / (img_w + 1.3) + 0.02, 0.06, 0.04, 0.86 * img_h / (img_h + (0.45 if title else 0.15))))
+    bar = fig.colorbar(im, cax=cax, extend="max")
+    bar.set_label(label, fontsize=8)
+    bar.ax.tick_params(labelsize=7)
+    _save_figure(fig, path)
+
+
+def write_crop_sheet(path: str, columns: list[str], rows: list[tuple[str, list[np.ndarray]]],
+                     row_colours=BOX_COLOURS) -> None:
+    """Close-ups side by side: one row per region (``(label, [sRGB tile per column])``),
+    one column per image (``columns``: their titles, e.g. the reference then each method).
+    Each row's label is drawn in the colour that outlines its region on the overview."""
+    n_rows, n_cols = len(rows), len(columns)
+    if n_rows == 0 or n_cols == 0:
+        raise ValueError("write_crop_sheet needs at least one row and one column")
+    cell = 2.0
+    fig = _figure(cell * n_cols + 0.4, cell * n_rows + 0.35, 150)
+    for r, (label, tiles) in enumerate(rows):
+        if len(tiles) != n_cols:
+            raise ValueError(f"crop row {label!r} has {len(tiles)} tiles for {n_cols} columns")
+        for c, tile in enumerate(tiles):
+            ax = fig.add_axes(((0.4 + c * cell + 0.05) / (cell * n_cols + 0.4),
+                               (cell * (n_rows - 1 - r) + 0.05) / (cell * n_rows + 0.35),
+                               (cell - 0.1) / (cell * n_cols + 0.4), (cell - 0.1) / (cell * n_rows + 0.35)))
+            ax.imshow(np.clip(tile, 0, 1), interpolation="nearest")
+            ax.set_xticks([])
+            ax.set_yticks([])
+            colour = row_colours[r % len(row_colours)]
+            for side in ax.spines.values():
+                side.set_edgecolor(colour)
+                side.set_linewidth(1.5)
+            if r == 0:
+                ax.set_title(columns[c], fontsize=9)
+        fig.text(0.2 / (cell * n_cols + 0.4), (cell * (n_rows - 0.5 - r)) / (cell * n_rows + 0.35), label,
+                 rotation=90, ha="center", va="center", fontsize=8, color=row_colours[r % len(row_colours)])
+    _save_figure(fig, path)
 
 
 def _choose_crops(maps: dict, n: int, width: int, height: int) -> list[tuple]:
@@ -48,9 +163,6 @@ def _choose_crops(maps: dict, n: int, width: int, height: int) -> list[tuple]:
 
 
 def _pictures(plan: Plan, ref: np.ndarray, kept: dict, mean_rmse: dict) -> dict:
-    from ..film import (BOX_COLOURS, crop, outline_boxes, srgb_encode, write_crop_sheet, write_error_image, write_image,
-                       write_srgb_png)
-
     c, res = plan.config, plan.resolved
     maps = {m: error_map(np.stack(kept[m]), ref) for m in plan.methods}
     allv = np.concatenate([v.ravel() for v in maps.values()])
@@ -94,9 +206,7 @@ def _pictures(plan: Plan, ref: np.ndarray, kept: dict, mean_rmse: dict) -> dict:
 
 
 def _plot_accuracy_time(plan: Plan, results: dict, path: str):
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(6.4, 4.6), dpi=120)
+    fig = _figure(6.4, 4.6, 120)
     ax = fig.add_subplot()
     colours = {}
     for i, m in enumerate(plan.methods):
@@ -134,14 +244,12 @@ def _plot_accuracy_time(plan: Plan, results: dict, path: str):
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    _save(fig, path)
+    _save_figure(fig, path)
 
 
 def _plot_knob(plan: Plan, knob: dict, name: str, path: str):
-    from matplotlib.figure import Figure
-
     two = name == "spp"
-    fig = Figure(figsize=(6.4 * (1.6 if two else 1), 4.4), dpi=120)
+    fig = _figure(6.4 * (1.6 if two else 1), 4.4, 120)
     axes = fig.subplots(1, 2) if two else [fig.add_subplot()]
     for m in knob["methods"]:
         rows = knob["rows"][m]
@@ -171,9 +279,4 @@ def _plot_knob(plan: Plan, knob: dict, name: str, path: str):
         axes[1].set_title("the same runs against their time (labels: spp)", fontsize=10)
         axes[1].grid(True, which="both", alpha=0.3)
     fig.tight_layout()
-    _save(fig, path)
-
-
-def _save(fig, path):
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png")
+    _save_figure(fig, path)
