@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 
 import aic_cl
-from aic_cl import compare
+from aic_cl import report as compare
 from aic_cl.cli import compare_main
 from aic_cl.errors import SettingsError
+from aic_cl.report.figures import _choose_crops
 
 SCENE = aic_cl.bundled_scene("cornell-box")
 COMMON = ["--width", "24", "--height", "24", "--vpls", "100", "--cache-points", "32", "-q"]
@@ -250,7 +251,7 @@ def test_crops_go_where_the_methods_differ():
     maps = {"a": np.zeros((40, 50)), "b": np.zeros((40, 50))}
     maps["b"][30:38, 5:13] = 1.0   # the largest difference
     maps["a"][2:6, 40:44] = 0.5    # a smaller one elsewhere
-    boxes = compare._choose_crops(maps, 2, 50, 40)
+    boxes = _choose_crops(maps, 2, 50, 40)
     (x, y, w, h), (x2, y2, w2, h2) = boxes
     assert w == h == 8  # a fifth of the shorter side
     overlap = max(0, min(x + w, 13) - max(x, 5)) * max(0, min(y + h, 38) - max(y, 30))
@@ -271,17 +272,17 @@ def test_reproduce_script_reports_a_missing_scene(tmp_path, capsys):
     assert mod.PAPER["sibenik"]["ratio"] == pytest.approx(0.0486773 / 0.0662813, abs=1e-3)
 
 
-def test_film_picture_helpers(tmp_path):
-    from aic_cl import film
+def test_report_picture_helpers(tmp_path):
+    from aic_cl.report import figures
     img = np.arange(5 * 6 * 3, dtype=np.float64).reshape(5, 6, 3)
-    assert np.array_equal(film.crop(img, (1, 2, 3, 2)), img[2:4, 1:4])
+    assert np.array_equal(figures.crop(img, (1, 2, 3, 2)), img[2:4, 1:4])
     with pytest.raises(ValueError, match="inside"):
-        film.crop(img, (4, 0, 3, 2))
-    assert film.upscale_nearest(img[:1, :1], 3).shape == (3, 3, 3)
-    pic = film.outline_boxes(np.zeros((10, 10, 3)), [(2, 2, 4, 4)], colours=[(1.0, 0.0, 0.0)])
+        figures.crop(img, (4, 0, 3, 2))
+    assert figures.upscale_nearest(img[:1, :1], 3).shape == (3, 3, 3)
+    pic = figures.outline_boxes(np.zeros((10, 10, 3)), [(2, 2, 4, 4)], colours=[(1.0, 0.0, 0.0)])
     assert pic[1, 1:7, 0].min() == 1.0 and pic[3:6, 3:6].max() == 0.0  # outline outside the region only
-    fc = film.false_colour(np.array([[0.0, 0.5, 2.0]]), vmax=1.0)
-    assert fc.shape == (1, 3, 3) and np.array_equal(fc[0, 2], film.false_colour(np.array([[1.0]]), 1.0)[0, 0])
+    fc = figures.false_colour(np.array([[0.0, 0.5, 2.0]]), vmax=1.0)
+    assert fc.shape == (1, 3, 3) and np.array_equal(fc[0, 2], figures.false_colour(np.array([[1.0]]), 1.0)[0, 0])
     path = str(tmp_path / "err.png")
-    film.write_error_image(path, np.random.default_rng(0).random((8, 12)), vmax=0.5, title="t")
+    figures.write_error_image(path, np.random.default_rng(0).random((8, 12)), vmax=0.5, title="t")
     assert aic_cl.read_image(path).shape[2] in (3, 4)
