@@ -195,6 +195,7 @@ def render_main(argv: list[str] | None = None) -> int:
 
 def build_compare_parser() -> argparse.ArgumentParser:
     from .methods import method_names
+    from .protocol import MIN_SEEDS
 
     sampled = ", ".join(m for m in method_names() if m != "reference")
     p = _Parser(prog="aic-compare",
@@ -209,7 +210,8 @@ def build_compare_parser() -> argparse.ArgumentParser:
     p.add_argument("--methods", default="uniform,ic,aic", help=f"comma-separated, from: {sampled} (default uniform,ic,aic)")
     p.add_argument("--budgets", default="2,4,8,16,32", metavar="T,T,...",
                    help="time budgets in seconds per image, cache generation included (default 2,4,8,16,32)")
-    p.add_argument("--seeds", type=int, default=3, help="renders per method and budget, seeds 0..N-1 (default 3)")
+    p.add_argument("--seeds", type=int, default=MIN_SEEDS,
+                   help=f"renders per method and budget, seeds 0..N-1 (default {MIN_SEEDS}, the fewest that decide)")
     p.add_argument("--width", type=int, help="film width in pixels (default: the scene's)")
     p.add_argument("--height", type=int, help="film height in pixels (default: the scene's)")
     p.add_argument("--vpls", type=int, help="number of VPLs (default: the scene's $vpls, else 1024)")

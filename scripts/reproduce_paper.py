@@ -92,7 +92,7 @@ def main(argv=None) -> int:
                     help="comma-separated scene names (scenes/NAME/scene.xml) or scene files")
     ap.add_argument("--out", default="paper-reproduction", help="output folder (default paper-reproduction)")
     ap.add_argument("--methods", default="ic,aic,aic-insert-only", help="must include ic and aic")
-    ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--seeds", type=int, default=8, help="seeds per method and budget (default 8: fewer decide nothing)")
     ap.add_argument("--budgets", default=None, help="override the budgets (seconds, comma-separated)")
     ap.add_argument("--width", type=int, default=None)
     ap.add_argument("--height", type=int, default=None)

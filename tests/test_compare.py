@@ -286,3 +286,26 @@ def test_report_picture_helpers(tmp_path):
     path = str(tmp_path / "err.png")
     figures.write_error_image(path, np.random.default_rng(0).random((8, 12)), vmax=0.5, title="t")
     assert aic_cl.read_image(path).shape[2] in (3, 4)
+
+
+def test_ratio_intervals_tail_and_difference_maps(report):
+    """The protocol's parts in the report: each method's MSE ratio to the baseline with its
+    bootstrap interval (the baseline's own is exactly 1), the error's tail share, and a
+    difference map per method against the baseline."""
+    res, out, md = report["results"], report["out"], report["md"]
+    base = res["settings"]["baseline"]
+    for m in METHODS:
+        for row in res["summary"][m]:
+            c = row["mse_ratio"]
+            assert c["lo"] <= c["ratio"] <= c["hi"] and c["level"] == 0.95
+            mean_mse = np.mean(row["mse_values"])
+            base_row = next(r for r in res["summary"][base] if r["budget"] == row["budget"])
+            assert c["ratio"] == pytest.approx(mean_mse / np.mean(base_row["mse_values"]))
+            assert 0 < row["tail_share"]["mean"] <= 1
+            if m == base:
+                assert c["ratio"] == pytest.approx(1.0) and not c["decided"]
+    diffs = res["pictures"]["differences"]
+    assert set(diffs) == set(METHODS) - {base}
+    for m, v in diffs.items():
+        assert os.path.getsize(os.path.join(out, v["image"])) > 0 and 0 <= v["wins"] + v["losses"] <= 1
+    assert "with its 95 % interval" in md and "Only 2 seeds" in md and "worst 0.1 %" in md

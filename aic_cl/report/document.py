@@ -14,6 +14,7 @@ import numpy as np
 
 from ..film import atomic_path
 from ..metrics import RELMSE_EPS
+from ..protocol import MIN_SEEDS
 from ..stages import CACHE, STAGES
 from .figures import _plot_accuracy_time, _plot_knob
 from .plan import OVER_BUDGET, Plan, _same
@@ -158,6 +159,24 @@ def _write_report(plan: Plan, results: dict):
     d.h(3, f"Equal-time ratio RMSE(method) / RMSE({base})")
     d.p("At the same budget. Below 1: the method is more accurate than the baseline in the same time.")
     d.table(["method"] + bh, [[m] + [_g(r["ratio"], 4) for r in summ[m]] for m in methods])
+    d.h(3, f"Equal-time ratio MSE(method) / MSE({base}), with its 95 % interval")
+    n_seeds = len(st["seeds"])
+    d.p(f"Mean MSE over the seeds against {base}'s, and the percentile-bootstrap interval over seeds "
+        f"(each method's seeds resampled independently). **decided** where the interval excludes 1; a ratio "
+        f"whose interval includes 1 decides nothing."
+        + (f" Only {n_seeds} seeds: a comparison of methods needs at least {MIN_SEEDS}." if n_seeds < MIN_SEEDS
+           else ""))
+
+    def ci(r):
+        c = r["mse_ratio"]
+        if not math.isfinite(c["lo"]):
+            return _g(c["ratio"], 4)
+        return f"{_g(c['ratio'], 4)} [{_g(c['lo'], 3)}, {_g(c['hi'], 3)}]" + (" **decided**" if c["decided"] else "")
+    d.table(["method"] + bh, [[m] + [ci(r) for r in summ[m]] for m in methods])
+    d.h(3, "Tail: share of the squared error in the worst 0.1 % of pixels")
+    d.p("Mean over seeds. Near 1, a few spikes (single samples of rare VPLs) make the error, and the mean of "
+        "few seeds is decided by how many spikes each run drew.")
+    d.table(["method"] + bh, [[m] + [_pm(r["tail_share"]) for r in summ[m]] for m in methods])
     d.h(3, "Ratio at the same measured time, and speed-up at equal error")
     d.p(f"A method's measured time is not exactly its budget (one pass at least, cache generation may "
         f"overrun a small budget). Ratio: RMSE(method) over {base}'s RMSE interpolated in log-log at the "
@@ -218,6 +237,14 @@ def _write_report(plan: Plan, results: dict):
     d.images([(pic["methods"][m]["error"], f"{m}: per-pixel RMSE") for m in methods], width=w + 110)
     d.table(["method", "mean per-pixel RMSE", "max per-pixel RMSE"],
             [[m, _g(pic["methods"][m]["mean_pixel_rmse"]), _g(pic["methods"][m]["max_pixel_rmse"])] for m in methods])
+    diffs = pic.get("differences") or {}
+    if diffs:
+        d.p(f"Where each method wins: per-pixel MSE (over channels, averaged over the seeds) of the method minus "
+            f"{base}'s; blue where the method's error is lower, red where {base}'s is, symmetric scale to the 99th "
+            f"percentile of the magnitude.")
+        d.images([(v["image"], f"{m} - {base}") for m, v in diffs.items()], width=w + 110)
+        d.table(["method", f"pixels where it beats {base}", f"pixels where {base} wins"],
+                [[m, f"{100 * v['wins']:.1f} %", f"{100 * v['losses']:.1f} %"] for m, v in diffs.items()])
     if pic.get("crops"):
         d.h(3, "Close-ups")
         d.p(f"Regions {pic['crops_chosen']}, outlined on the reference (overview); each row: the reference, "

@@ -11,6 +11,7 @@ import numpy as np
 
 from ..film import atomic_path, srgb_encode, write_image, write_srgb_png
 from ..metrics import error_map
+from ..protocol import mse_difference
 from .plan import Plan
 
 __all__ = ["crop", "upscale_nearest", "outline_boxes", "false_colour", "write_error_image", "write_crop_sheet",
@@ -76,10 +77,10 @@ def _figure(width_in: float, height_in: float, dpi: float):
 
 
 def write_error_image(path: str, values: np.ndarray, vmax: float, title: str | None = None,
-                      label: str = "per-pixel RMSE", cmap: str = ERROR_COLOURMAP) -> None:
+                      label: str = "per-pixel RMSE", cmap: str = ERROR_COLOURMAP, vmin: float = 0.0) -> None:
     """A false-colour picture of the (H, W) ``values`` with a colour bar (the paper's
-    figs. 7-9), on the fixed scale [0, vmax] so that pictures of several methods compare;
-    values above ``vmax`` show in the top colour.  PNG, written under a temporary name."""
+    figs. 7-9), on the fixed scale [vmin, vmax] so that pictures of several methods compare;
+    values beyond it show in the end colours.  PNG, written under a temporary name."""
     v = np.asarray(values, np.float64)
     h, w = v.shape
     img_w = 4.0
@@ -87,12 +88,12 @@ def write_error_image(path: str, values: np.ndarray, vmax: float, title: str | N
     dpi = max(100.0, w / img_w)  # at least one figure pixel per image pixel
     fig = _figure(img_w + 1.3, img_h + (0.45 if title else 0.15), dpi)
     ax = fig.add_axes((0.02, 0.02, img_w / (img_w + 1.3) - 0.02, img_h / (img_h + (0.45 if title else 0.15))))
-    im = ax.imshow(v, cmap=cmap, vmin=0.0, vmax=vmax if vmax > 0 else 1.0, interpolation="nearest")
+    im = ax.imshow(v, cmap=cmap, vmin=vmin, vmax=vmax if vmax > vmin else vmin + 1.0, interpolation="nearest")
     ax.set_axis_off()
     if title:
         ax.set_title(title, fontsize=10)
     cax = fig.add_axes((img_w / (img_w + 1.3) + 0.02, 0.06, 0.04, 0.86 * img_h / (img_h + (0.45 if title else 0.15))))
-    bar = fig.colorbar(im, cax=cax, extend="max")
+    bar = fig.colorbar(im, cax=cax, extend="max" if vmin == 0 else "both")
     bar.set_label(label, fontsize=8)
     bar.ax.tick_params(labelsize=7)
     _save_figure(fig, path)
@@ -183,6 +184,20 @@ def _pictures(plan: Plan, ref: np.ndarray, kept: dict, mean_rmse: dict) -> dict:
                           title=f"{m}, {plan.crop_budget:g} s: RMSE {mean_rmse[m]:.4g}")
         info["methods"][m] = {"image": img_name, "error": err_name, "mean_pixel_rmse": float(e.mean()),
                               "max_pixel_rmse": float(e.max())}
+    info["differences"] = {}
+    base = plan.baseline
+    for m in plan.methods:
+        if m == base or not kept.get(base):
+            continue
+        d = mse_difference(kept[m], kept[base], ref)
+        lim = float(np.percentile(np.abs(d), 99)) if d.size else 0.0
+        lim = lim if lim > 0 else (float(np.abs(d).max()) if d.size and np.abs(d).max() > 0 else 1.0)
+        name = f"difference_{m}.png"
+        write_error_image(os.path.join(plan.out, name), d, lim, vmin=-lim, cmap="RdBu_r",
+                          label=f"MSE {m} - MSE {base}",
+                          title=f"{m} - {base}, {plan.crop_budget:g} s, {len(kept[m])} seeds: blue where {m} wins")
+        info["differences"][m] = {"image": name, "scale": lim, "wins": float(np.mean(d < 0)),
+                                  "losses": float(np.mean(d > 0))}
     boxes = list(c.crops) if c.crops else _choose_crops(maps, c.n_crops, res.width, res.height)
     info["crops_chosen"] = "given (--crops)" if c.crops else "where the methods' mean errors differ most"
     info["crops"] = []

@@ -35,7 +35,7 @@ class CompareConfig:
     out: str = "compare"                     # output folder (created; reused when it exists)
     methods: tuple = ("uniform", "ic", "aic")
     budgets: tuple = (2.0, 4.0, 8.0, 16.0, 32.0)   # seconds of wall time per render
-    seeds: int = 3
+    seeds: int = 8  # aic_cl.protocol.MIN_SEEDS: fewer decide nothing
     width: int | None = None
     height: int | None = None
     vpls: int | None = None

@@ -17,6 +17,7 @@ import numpy as np
 from .. import __version__
 from ..errors import AicError
 from ..metrics import MC_SLOPE, RELMSE_EPS, loglog_interp, rel_mse, rmse, spread, time_to_error
+from ..protocol import mse_ratio, tail_share
 from ..stages import CACHE
 from .document import _write_report
 from .figures import _pictures
@@ -118,6 +119,7 @@ class _Runner:
         rec = {"method": method, "seed": seed, "time_budget": s.time_budget, "spp_setting": s.spp,
                "cache_points_setting": s.cache_points or self.plan.resolved.cache_points, "delta": s.delta,
                "rmse": rmse(r.image, self.ref), "relmse": rel_mse(r.image, self.ref),
+               "tail_share": tail_share(r.image, self.ref),
                "time_s": st["time_s"], "cache_s": cache_s, "render_s": render_s, "spp": st["spp"],
                "passes": st.get("passes"), "cache_points_used": st.get("cache_points_used"),
                "stages": dict(st["stages"]), "rays": int(sum(st["rays"].values()))}
@@ -134,6 +136,7 @@ class _Runner:
 
 def _summarise(runs: list[dict], with_gt: bool) -> dict:
     out = {"rmse": spread(r["rmse"] for r in runs), "relmse": spread(r["relmse"] for r in runs),
+           "mse_values": [r["rmse"] ** 2 for r in runs], "tail_share": spread(r["tail_share"] for r in runs),
            "time_s": spread(r["time_s"] for r in runs), "cache_s": spread(r["cache_s"] for r in runs),
            "render_s": spread(r["render_s"] for r in runs), "spp": spread(r["spp"] for r in runs),
            "seeds": [r["seed"] for r in runs]}
@@ -305,7 +308,9 @@ def _run_comparison(plan: Plan, t_all: float, client) -> dict:
 def _ratios(summary: dict, baseline: str, budgets):
     """Equal-time ratios and equal-error speed-ups of every method against the baseline.
 
-    ``ratio``: mean RMSE over the baseline's at the same budget.  ``ratio_at_time``: over the
+    ``ratio``: mean RMSE over the baseline's at the same budget.  ``mse_ratio``: mean MSE over
+    the baseline's, with its 95 % bootstrap interval over seeds (:func:`aic_cl.protocol.mse_ratio`)
+    and whether it excludes 1.  ``ratio_at_time``: over the
     baseline's curve (log-log) at the method's mean measured time.  ``speedup``: the time the
     baseline's curve needs for the method's mean RMSE over the method's mean time.  Beyond
     the baseline's measurements both are extrapolated at the Monte Carlo rate (error ~
@@ -319,6 +324,9 @@ def _ratios(summary: dict, baseline: str, budgets):
             e, t = row["rmse"]["mean"], row["time_s"]["mean"]
             base = summary[baseline][b]["rmse"]["mean"]
             row["ratio"] = e / base if base > 0 else float("nan")
+            ci = mse_ratio(row["mse_values"], summary[baseline][b]["mse_values"])
+            row["mse_ratio"] = {"ratio": ci.ratio, "lo": ci.lo, "hi": ci.hi, "level": ci.level,
+                                "decided": ci.decided}
             at = loglog_interp(bt, be, t, slope=MC_SLOPE)
             row["ratio_at_time"] = e / at if at > 0 else float("nan")
             row["ratio_at_time_extrapolated"] = not (lo * (1 - 1e-9) <= t <= hi * (1 + 1e-9))
