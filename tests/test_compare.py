@@ -309,3 +309,17 @@ def test_ratio_intervals_tail_and_difference_maps(report):
     for m, v in diffs.items():
         assert os.path.getsize(os.path.join(out, v["image"])) > 0 and 0 <= v["wins"] + v["losses"] <= 1
     assert "with its 95 % interval" in md and "Only 2 seeds" in md and "worst 0.1 %" in md
+
+
+def test_equal_samples_ratios(report):
+    """The fixed-spp sweep compares quality per sample: each method's MSE ratio to the
+    baseline at the same spp, with its interval, in results.json and the report."""
+    res = report["results"]
+    kn = res["sweep"]["knobs"]["spp"]
+    base = res["settings"]["baseline"]
+    for m in kn["methods"]:
+        for row, b in zip(kn["rows"][m], kn["rows"][base]):
+            c = row["mse_ratio"]
+            assert c["ratio"] == pytest.approx(np.mean(row["mse_values"]) / np.mean(b["mse_values"]))
+            assert c["lo"] <= c["ratio"] <= c["hi"]
+    assert "Equal samples (quality per sample" in report["md"]

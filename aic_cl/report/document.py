@@ -26,6 +26,13 @@ def _g(x, digits=6) -> str:
     return f"{x:.{digits}g}"
 
 
+def _ci(c: dict) -> str:
+    """A ratio with its interval, and **decided** where the interval excludes 1."""
+    if not math.isfinite(c["lo"]):
+        return _g(c["ratio"], 4)
+    return f"{_g(c['ratio'], 4)} [{_g(c['lo'], 3)}, {_g(c['hi'], 3)}]" + (" **decided**" if c["decided"] else "")
+
+
 def _pm(s: dict, digits=6) -> str:
     return f"{_g(s['mean'], digits)} ± {_g(s['std'], 2)}"
 
@@ -167,12 +174,7 @@ def _write_report(plan: Plan, results: dict):
         + (f" Only {n_seeds} seeds: a comparison of methods needs at least {MIN_SEEDS}." if n_seeds < MIN_SEEDS
            else ""))
 
-    def ci(r):
-        c = r["mse_ratio"]
-        if not math.isfinite(c["lo"]):
-            return _g(c["ratio"], 4)
-        return f"{_g(c['ratio'], 4)} [{_g(c['lo'], 3)}, {_g(c['hi'], 3)}]" + (" **decided**" if c["decided"] else "")
-    d.table(["method"] + bh, [[m] + [ci(r) for r in summ[m]] for m in methods])
+    d.table(["method"] + bh, [[m] + [_ci(r["mse_ratio"]) for r in summ[m]] for m in methods])
     d.h(3, "Tail: share of the squared error in the worst 0.1 % of pixels")
     d.p("Mean over seeds. Near 1, a few spikes (single samples of rare VPLs) make the error, and the mean of "
         "few seeds is decided by how many spikes each run drew.")
@@ -271,6 +273,11 @@ def _write_report(plan: Plan, results: dict):
             d.table(["method"] + [f"{v:g}: time s / spp" for v in kn["values"]],
                     [[m] + [f"{_t(r['time_s']['mean'])} / {_g(r['spp']['mean'], 5)}" for r in kn["rows"][m]]
                      for m in kn["methods"]])
+            if name == "spp":
+                d.p(f"Equal samples (quality per sample, cost left out): MSE ratio to {base} with its 95 % "
+                    f"interval over seeds.")
+                d.table(["method"] + [f"{v:g} spp" for v in kn["values"]],
+                        [[m] + [_ci(r["mse_ratio"]) for r in kn["rows"][m]] for m in kn["methods"]])
             d.images([(f"knob_{name}.png", f"RMSE against {kn['label']}")])
 
     # write: plots and results.json first, reports last

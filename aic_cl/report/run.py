@@ -267,6 +267,12 @@ def _run_comparison(plan: Plan, t_all: float, client) -> dict:
             spp_values = (8, 16, 32)
         knob("spp", "VPL samples per pixel (fixed cache)", list(plan.methods), spp_values,
              lambda v: {"spp": int(v), "time_budget": None})
+        spp_knob = sweep["knobs"]["spp"]
+        for m in spp_knob["methods"]:  # equal samples: quality per sample, the cost left out
+            for row, base_row in zip(spp_knob["rows"][m], spp_knob["rows"][plan.baseline]):
+                ci = mse_ratio(row["mse_values"], base_row["mse_values"])
+                row["mse_ratio"] = {"ratio": ci.ratio, "lo": ci.lo, "hi": ci.hi, "level": ci.level,
+                                    "decided": ci.decided}
         knob("delta", "insertion threshold delta", insert_methods, sweep_delta,
              lambda v: {"time_budget": tb, "delta": float(v)}, lambda v: _same(v, res.delta))
 
