@@ -1,7 +1,7 @@
 #!/usr/bin/env python
 """A local Dask cluster against the plain local render, and the scatter volume at paper size.
 
-    python scripts/bench_distributed.py [--scene cornell-box] [--res 256x256] [--method aic]
+    python scripts/bench/bench_distributed.py [--scene cornell-box] [--res 256x256] [--method aic]
         [--spp 16] [--vpls N] [--cache-points N] [--workers 2] [--repeats 1]
 
 1. Kernels are built first, here and on every worker (tiny renders, not timed).

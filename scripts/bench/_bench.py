@@ -4,8 +4,8 @@ on ``sys.path`` when it runs)."""
 import os
 import time
 
-#: the checkout's root (scripts/ is one level below it)
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+#: the checkout's root (this file is in scripts/bench/)
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
 def scene_path(name: str | None = None) -> str:

@@ -1,7 +1,7 @@
 #!/usr/bin/env python
 """Every OpenCL stage against its numpy twin on the same data, and against memory bandwidth.
 
-    python scripts/bench_kernels.py [SCENE] [--res 256x192] [--vpls N] [--cache-points N]
+    python scripts/bench/bench_kernels.py [SCENE] [--res 256x192] [--vpls N] [--cache-points N]
         [--repeat 3]
 
 The data are a real job's: the scene's shading points and VPLs, and the ``ic`` cache

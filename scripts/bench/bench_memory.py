@@ -1,7 +1,7 @@
 #!/usr/bin/env python
 """Peak memory of cache generation against the cache table's size, up to 10^5 VPLs x 10^4 cache points.
 
-    python scripts/bench_memory.py [--sizes 10000x1000,100000x1000,100000x10000] [--method ic]
+    python scripts/bench/bench_memory.py [--sizes 10000x1000,100000x1000,100000x10000] [--method ic]
 
 Each size ``VPLSxCACHE_POINTS`` runs in a fresh process (so peaks do not carry over):
 the bundled Cornell box at 128 x 96 (12,288 shading points, enough for 10^4 records),

@@ -1,7 +1,7 @@
 #!/usr/bin/env python
 """How a render's cost grows: pixels, VPLs, cache points and triangles, each doubled.
 
-    python scripts/bench_scaling.py [SCENE] [--method aic] [--res 256x192] [--vpls 2048]
+    python scripts/bench/bench_scaling.py [SCENE] [--method aic] [--res 256x192] [--vpls 2048]
         [--cache-points 400] [--spp 16] [--repeat 2]
 
 From a base configuration, each factor is doubled alone (triangles by splitting every

@@ -1,7 +1,7 @@
 #!/usr/bin/env python
 """The sampling kernel alone, on a real cache table, and with that table in cache.
 
-    python scripts/bench_sampling.py [SCENE] [--method aic] [--res 1024x768] [--repeat 3]
+    python scripts/bench/bench_sampling.py [SCENE] [--method aic] [--res 1024x768] [--repeat 3]
 
 Builds ``SCENE``'s cache for ``--method`` as a render would (the scene's VPL and
 cache-point counts), then times the render's sampling launches (``sample_pass``: the

@@ -1,7 +1,7 @@
 #!/usr/bin/env python
 """Where a render's time goes: per stage wall seconds, rays, and the distance to the ray limit.
 
-    python scripts/profile_render.py [SCENE] [--method aic] [--res WxH] [--spp N]
+    python scripts/bench/profile_render.py [SCENE] [--method aic] [--res WxH] [--spp N]
         [--vpls N] [--cache-points N] [--raw-rays N] [--paper] [--repeat N]
 
 Renders ``SCENE`` (default: the bundled Cornell box) once with ``--method`` and prints,
