@@ -2,7 +2,7 @@
 """Every OpenCL stage against its numpy twin on the same data, and against memory bandwidth.
 
     python scripts/bench/bench_kernels.py [SCENE] [--res 256x192] [--vpls N] [--cache-points N]
-        [--repeat 3]
+        [--repeat 3] [--copy-mib 256]
 
 The data are a real job's: the scene's shading points and VPLs, and the ``ic`` cache
 (its records, one tile of their weights, its CDF table, the receivers' mixtures).  Each
@@ -14,9 +14,9 @@ count; the table says so.
 Printed per stage: size, OpenCL ms, numpy ms, speed-up (numpy / OpenCL, target >= 1),
 the bytes the stage must move at least (inputs read + outputs written, once) over the
 OpenCL time, and that as a fraction of this machine's copy bandwidth measured in the same
-run (``np.copyto`` of 256 MiB: bytes read + written per second).  Kernels that gather at
-random (``sample_vpls``) or compute more than they move sit far from the bandwidth line by
-nature; the column says how far.
+run (``np.copyto`` of ``--copy-mib`` MiB: bytes read + written per second).  Kernels that
+gather at random (``sample_vpls``) or compute more than they move sit far from the
+bandwidth line by nature; the column says how far.
 """
 
 from __future__ import annotations
@@ -24,7 +24,6 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import time
 
 import numpy as np
 
@@ -39,20 +38,12 @@ from aic_cl.frame import prepare_frame
 from aic_cl.sample import (DeviceMixture, DeviceReceivers, accumulate, accumulate_np, sample_pass, sample_vpls,
                            sample_vpls_np)
 from aic_cl.settings import RenderSettings
-from _bench import scene_path
+from _bench import best, parse_res, scene_path, smoke
 
 
-def best(fn, repeat):
-    t = float("inf")
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        t = min(t, time.perf_counter() - t0)
-    return t
-
-
-def copy_bandwidth(repeat=5) -> float:
-    a = np.ones(64 << 20, np.float32)
+def copy_bandwidth(mib: int, repeat=5) -> float:
+    """Bytes read + written per second by ``np.copyto`` of ``mib`` MiB."""
+    a = np.ones(mib << 18, np.float32)
     b = np.empty_like(a)
     np.copyto(b, a)
     return 2 * a.nbytes / best(lambda: np.copyto(b, a), repeat)
@@ -65,11 +56,12 @@ def main(argv=None):
     ap.add_argument("--vpls", type=int, default=None)
     ap.add_argument("--cache-points", type=int, default=None)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--copy-mib", type=int, default=256, help="array size of the copy-bandwidth yardstick")
     args = ap.parse_args(argv)
 
     path = scene_path(args.scene)
     scene = aic_cl.load_scene(path)
-    w, h = (int(x) for x in args.res.lower().split("x"))
+    w, h = parse_res(args.res)
     over = {"width": w, "height": h, "quiet": True, "spp": 8}
     if args.vpls:
         over["vpls"] = args.vpls
@@ -78,14 +70,13 @@ def main(argv=None):
     job = prepare_frame(scene, RenderSettings(**over))
     q, rec, vpls, dv, clamp = job.queue, job.receivers, job.vpls, job.device_vpls, job.clamp
     n, m = len(rec), len(vpls)
-    meth = get_method("ic")
-    records = meth.place(job)
-    mix = meth.cache(job).mixture
+    cache = get_method("ic").cache(job)
+    records, mix = cache.records, cache.mixture
     R = len(records)
     tile_rows = max(1, job.settings.tile_entries // m)
     tile = rec.take(slice(0, min(tile_rows, n)))
     nt = len(tile)
-    bw = copy_bandwidth()
+    bw = copy_bandwidth(args.copy_mib)
     rows = []
 
     def add(name, size, f_cl, f_np, nbytes, np_scale=1.0, note=""):
@@ -159,7 +150,7 @@ def main(argv=None):
     rnw = np.full(rnb.shape, 1.0 / rnb.shape[1], np.float32)
     add("interpolation_l1", f"{rt}x{m}", lambda: interpolation_l1(q, f_rows, rnb, rnw),
         lambda: interpolation_l1_np(f_rows, rnb, rnw), f_rows.nbytes)
-    job.tracer.close()
+    job.close()
 
     print(f"scene {path}: {w}x{h}, {m:,} VPLs, {R:,} records; copy bandwidth {bw / 1e9:.1f} GB/s "
           f"(read + write); {os.cpu_count()} cores")
@@ -172,6 +163,11 @@ def main(argv=None):
             slow.append(name)
     print(f"  target: every stage at least as fast as its twin: {'met' if not slow else 'not met: ' + ', '.join(slow)}")
     return 0
+
+
+def test_smoke(capsys):
+    smoke(main, ["--res", "32x24", "--vpls", "64", "--cache-points", "16", "--repeat", "1", "--copy-mib", "16"],
+          capsys, "copy bandwidth", "contrib_lum", "sample_pass", "interpolation_l1", "target: every stage")
 
 
 if __name__ == "__main__":
