@@ -20,38 +20,32 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import time
 
 import numpy as np
 
 import aic_cl
-from aic_cl import tiles
-from aic_cl.sample import sample_pass
-from _bench import scene_path
+from aic_cl.frame import prepare_frame
+from aic_cl.methods import get_method
+from aic_cl.sample import sample_order, sample_pass
+from aic_cl.settings import RenderSettings
+from aic_cl.tiles import PASS_SPP
+from _bench import best, parse_res, scene_path, smoke
 
 
-class _Captured(Exception):
-    pass
-
-
-def capture(scene, method, width, height):
-    """The first pass's sampling arguments of a render (the render stops there)."""
-    got = {}
-
-    def hook(queue, dr, dv, dm, rays, i0, count, spp, base, seed):
-        got.update(queue=queue, dr=dr, dv=dv, dm=dm, rays=rays, count=count)
-        raise _Captured
-
-    orig, tiles.sample_pass = tiles.sample_pass, hook
-    try:
-        aic_cl.render(scene, method=method, spp=tiles.PASS_SPP, width=width, height=height, quiet=True)
-    except _Captured:
-        pass
-    finally:
-        tiles.sample_pass = orig
-    if not got:
+def render_inputs(scene, method, width, height):
+    """What a render's passes hand the sampling kernel: the frame, and the device
+    receivers and mixture in the passes' order (grouped by nearest record, as
+    :func:`aic_cl.passes.render_passes` takes them)."""
+    frame = prepare_frame(scene, RenderSettings(width=width, height=height, spp=PASS_SPP, quiet=True))
+    meth = get_method(method)
+    if not meth.sampled:
+        frame.close()
         raise SystemExit(f"method {method!r} draws no samples")
-    return got
+    mix = meth.cache(frame).mixture
+    order = sample_order(mix)
+    receivers = frame.receivers if order is None else frame.receivers.take(order)
+    work = frame.tile_work(mix if order is None else mix.take(order), receivers)
+    return frame, work
 
 
 def main(argv=None):
@@ -62,42 +56,42 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args(argv)
     path = scene_path(args.scene)
-    w, h = (int(x) for x in args.res.lower().split("x"))
+    w, h = parse_res(args.res)
     scene = aic_cl.load_scene(path)
-    c = capture(scene, args.method, w, h)
-    q, dr, dv, dm, rays, step = c["queue"], c["dr"], c["dv"], c["dm"], c["rays"], c["count"]
-    M = dm.rec.shape[0] // dr.n if dr.n else 1
-    n, spp = dr.n, tiles.PASS_SPP
+    frame, work = render_inputs(scene, args.method, w, h)
+    q, dr, dv, dm, rays = work.queue, work.device_receivers, work.device_vpls, work.device_mixture, work.rays
+    n, spp = dr.n, PASS_SPP
+    step = max(1, work.tile_entries // spp)  # receivers per launch, as the passes split them
+    M = dm.rec.shape[0] // n if n else 1
 
     def run():
         for i0 in range(0, n, step):
             sample_pass(q, dr, dv, dm, rays, i0, min(step, n - i0), spp, 0, 1).release()
 
-    def best():
-        run()
-        t = float("inf")
-        for _ in range(args.repeat):
-            t0 = time.perf_counter()
-            run()
-            t = min(t, time.perf_counter() - t0)
-        return t
+    run()  # build and warm
 
     table = dm.table
     print(f"{os.path.basename(os.path.dirname(path))} {w}x{h}, method {args.method}: {n:,} receivers x {spp} samples, "
           f"{table.records:,} records x {table.n:,} VPLs x {table.techniques} techniques "
           f"({table.nbytes / 2**20:,.0f} MiB with the guide), {M} records per receiver")
-    t_table = best()
+    t_table = best(run, args.repeat)
     rec, wt = dm.rec.get().reshape(n, M), dm.w.get().reshape(n, M)
     one = int(np.argmax((rec >= 0).all(axis=1)))
     dm.rec.set(np.ascontiguousarray(np.broadcast_to(rec[one], rec.shape)).reshape(-1))
     dm.w.set(np.ascontiguousarray(np.broadcast_to(wt[one], wt.shape)).reshape(-1))
-    t_hot = best()
+    t_hot = best(run, args.repeat)
     dm.rec.set(rec.reshape(-1))
     dm.w.set(wt.reshape(-1))
     for name, t in (("table", t_table), ("hot", t_hot)):
         print(f"  {name:6s} {t:8.4f} s  {n * spp / t / 1e6:6.2f} M samples/s")
     print(f"  table reads: {1 - t_hot / t_table:.0%} of the kernel's time (hot / table {t_hot / t_table:.2f})")
+    frame.close()
     return 0
+
+
+def test_smoke(capsys):
+    smoke(main, ["cornell-box", "--res", "32x24", "--repeat", "1"], capsys, "records per receiver", "table ",
+          "hot ", "M samples/s", "table reads:")
 
 
 if __name__ == "__main__":
