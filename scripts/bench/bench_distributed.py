@@ -8,7 +8,9 @@
 2. The local render and the distributed one (``render(..., client=client)`` on a local
    cluster of ``--workers`` processes, one thread each) with the same seed, ``--repeats``
    times each, interleaved; the best time of each, their ratio, and whether the images are
-   bitwise identical.
+   bitwise identical; the render stages (:data:`aic_cl.stages.RENDER`, timed by an
+   :class:`aic_cl.instruments.Instruments` per render) of each: locally the passes, with
+   the cluster the scatter and the wait for the tile tasks.
 3. What the distributed render scattered to each worker (bytes, seconds, share of the time).
 4. The same data layout at the paper's size (10^5 VPLs, 10^4 cache points, 1024 x 768
    receivers, 4 techniques): bytes per worker, from :func:`aic_cl.distributed.cache_scatter_nbytes`.
@@ -18,19 +20,22 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 
 import numpy as np
 
 import aic_cl
 from aic_cl import distributed as ad
-from _bench import scene_path
+from aic_cl.instruments import Instruments
+from aic_cl.stages import RENDER
+from _bench import parse_res, scene_path, smoke
 
 
 def gib(n: float) -> str:
     return f"{n / 2**30:.2f} GiB" if n >= 2**28 else f"{n / 2**20:.2f} MiB"
 
 
-def main():
+def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--scene", default="cornell-box")
     p.add_argument("--res", default="256x256")
@@ -40,8 +45,8 @@ def main():
     p.add_argument("--cache-points", type=int, default=None)
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--repeats", type=int, default=1)
-    a = p.parse_args()
-    w, h = (int(v) for v in a.res.lower().split("x"))
+    a = p.parse_args(argv)
+    w, h = parse_res(a.res)
     scene = aic_cl.load_scene(scene_path(a.scene), resx=w, resy=h)
     kw = dict(vpls=a.vpls, cache_points=a.cache_points, spp=a.spp, seed=0)
     tiny = dict(kw, width=16, height=16, cache_points=16, spp=1)
@@ -51,23 +56,26 @@ def main():
         aic_cl.render(scene, a.method, client=client, **tiny)
         local, dist = [], []
         for _ in range(a.repeats):
-            local.append(aic_cl.render(scene, a.method, **kw))
-            dist.append(aic_cl.render(scene, a.method, client=client, **kw))
-    lo = min(local, key=lambda r: r.stats["time_s"])
-    di = min(dist, key=lambda r: r.stats["time_s"])
+            for runs, kwc in ((local, {}), (dist, {"client": client})):
+                inst = Instruments()
+                runs.append((aic_cl.render(scene, a.method, instruments=inst, **kwc, **kw), inst))
+    lo, lo_inst = min(local, key=lambda r: r[0].stats["time_s"])
+    di, di_inst = min(dist, key=lambda r: r[0].stats["time_s"])
     d = di.stats["distributed"]
     t_lo, t_di = lo.stats["time_s"], di.stats["time_s"]
-    same = all(np.array_equal(r.image, lo.image) for r in local + dist)
+    same = all(np.array_equal(r.image, lo.image) for r, _ in local + dist)
     print(f"scene {a.scene} {w}x{h}, {a.method}, {lo.stats['vpls']} VPLs, {lo.stats['cache_points']} cache points, "
           f"{lo.stats['spp']} spp; {a.workers} worker processes x 1 thread; {os.cpu_count()} cores here")
     print(f"local render        {t_lo:8.3f} s  (best of {a.repeats})")
     print(f"distributed render  {t_di:8.3f} s  (best of {a.repeats}; {d['tasks']} tile tasks)")
     print(f"ratio distributed / local  {t_di / t_lo:.3f}")
     print(f"images bitwise identical: {same}")
-    tiles = di.stats["stages"].get("tiles", 0.0)
-    passes = sum(lo.stats["stages"].get(k, 0.0) for k in ("upload", "sampling", "shadow_rays", "accumulate",
-                                                          "contributions"))
-    print(f"render passes: local {passes:.3f} s, distributed tiles {tiles:.3f} s (wall)")
+
+    def stages(inst):
+        return ", ".join(f"{k} {inst.seconds[k]:.3f}" for k in RENDER if k in inst.seconds)
+
+    print(f"render stages: local {sum(lo_inst.seconds.get(k, 0.0) for k in RENDER):.3f} s ({stages(lo_inst)})")
+    print(f"               distributed {sum(di_inst.seconds.get(k, 0.0) for k in RENDER):.3f} s ({stages(di_inst)})")
     print(f"scatter: {d['scatter_bytes']:,} bytes per worker in {d['scatter_s']:.3f} s "
           f"({100 * d['scatter_s'] / t_di:.1f} % of the distributed render)")
 
@@ -83,7 +91,13 @@ def main():
         rate = d["scatter_bytes"] * d["workers"] / d["scatter_s"]
         print(f"  at this run's broadcast rate ({gib(rate)}/s over {d['workers']} workers): "
               f"{(cache + pts + vpls) * d['workers'] / rate:.0f} s to scatter to {d['workers']} workers")
+    return 0
+
+
+def test_smoke(capsys):
+    smoke(main, ["--res", "16x16", "--spp", "2", "--vpls", "32", "--cache-points", "8", "--workers", "1"], capsys,
+          "ratio distributed / local", "images bitwise identical: True", "render stages", "scatter:", "paper size")
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -8,7 +8,10 @@
    (a) raw embreex, one ``run`` call on one thread, (b) raw embreex split over two threads
    by hand, (c) ``aic_cl.embree.Tracer.visible`` (offsets, threads).  Prints rays/s and
    the ratios, measured in this one run.
-2. Renders the all-VPL reference at each size and prints the seconds of every stage.
+2. Renders the all-VPL reference at each size (kernels built first by a tiny render) and
+   prints the seconds of every stage, its shadow rays and their rate in the stage, against
+   raw embreex on 2 threads above (an :class:`aic_cl.instruments.Instruments` times the
+   stages and counts their rays).
 """
 
 from __future__ import annotations
@@ -17,7 +20,6 @@ import argparse
 import os
 import sys
 import threading
-import time
 
 import numpy as np
 
@@ -25,7 +27,9 @@ import aic_cl
 from aic_cl.contrib import contrib_lum
 from aic_cl.embree import Tracer
 from aic_cl.frame import prepare_frame
+from aic_cl.instruments import Instruments
 from aic_cl.settings import RenderSettings
+from _bench import best, parse_res, scene_path, smoke
 
 
 def shadow_rays(scene, n_rays, vpls_count):
@@ -48,28 +52,20 @@ def shadow_rays(scene, n_rays, vpls_count):
     b = np.concatenate(b_list)[:n_rays]
     d = b - a
     dist = np.linalg.norm(d, axis=1)
-    tracer.close()
+    job.close()
     return a, b, np.ascontiguousarray(d / dist[:, None], np.float32), (dist - tracer.eps).astype(np.float32)
-
-
-def best_of(fn, repeat=3):
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("scene", nargs="?", default=None, help="scene file (default: the bundled Cornell box)")
+    ap.add_argument("scene", nargs="?", default=None, help="scene file or a name under scenes/ (default: Cornell box)")
     ap.add_argument("--rays", type=int, default=2_000_000)
     ap.add_argument("--vpls", type=int, default=None, help="VPLs (default: the scene's)")
     ap.add_argument("--sizes", default="256x256,1024x768")
+    ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args(argv)
 
-    path = args.scene or aic_cl.bundled_scene()
+    path = scene_path(args.scene)
     scene = aic_cl.load_scene(path)
     vpls = args.vpls or RenderSettings().resolve(scene).vpls
     print(f"scene {path}: {scene.triangle_count} triangles, {vpls} VPLs, {os.cpu_count()} cores")
@@ -99,7 +95,7 @@ def main(argv=None):
         tracer.visible(a, b)
 
     raw1()  # warm up (BVH build is lazy in embreex)
-    t1, t2, t3 = best_of(raw1), best_of(raw2), best_of(ours)
+    t1, t2, t3 = best(raw1, args.repeat), best(raw2, args.repeat), best(ours, args.repeat)
     blocked = 1 - tracer.visible(a, b).mean()
     print(f"\nshadow rays: {n:,} (reference pairs, {100 * blocked:.1f}% blocked)")
     print(f"  raw embreex, 1 thread   {n / t1 / 1e6:7.2f} M rays/s")
@@ -109,15 +105,22 @@ def main(argv=None):
     tracer.close()
 
     print("\nreference render (seconds per stage)")
+    aic_cl.render(scene, method="reference", width=16, height=16, vpls=vpls, quiet=True)  # build kernels
     for size in args.sizes.split(","):
-        w, h = (int(x) for x in size.lower().split("x"))
-        res = aic_cl.render(scene, method="reference", width=w, height=h, vpls=vpls, quiet=True)
-        st = res.stats
-        stages = "  ".join(f"{k} {v:.2f}" for k, v in st["stages"].items())
-        rays = st["rays"]["shadow"]
-        print(f"  {w}x{h}: total {st['time_s']:.2f} s, {rays:,} shadow rays "
-              f"({rays / st['stages'].get('shadow_rays', 1e-9) / 1e6:.2f} M rays/s in that stage)\n    {stages}")
+        w, h = parse_res(size)
+        inst = Instruments()
+        res = aic_cl.render(scene, method="reference", width=w, height=h, vpls=vpls, quiet=True, instruments=inst)
+        rays, secs = inst.rays.get("shadow_rays", 0), inst.seconds.get("shadow_rays", 0.0)
+        rate = rays / secs if secs > 0 else float("nan")
+        stages = "  ".join(f"{k} {v:.2f}" for k, v in inst.seconds.items())
+        print(f"  {w}x{h}: total {res.stats['time_s']:.2f} s, {rays:,} shadow rays "
+              f"({rate / 1e6:.2f} M rays/s in that stage, {rate * t2 / n:.2f} of raw on 2 threads)\n    {stages}")
     return 0
+
+
+def test_smoke(capsys):
+    smoke(main, ["--rays", "20000", "--vpls", "64", "--sizes", "24x16", "--repeat", "1"], capsys,
+          "raw embreex, 1 thread", "Tracer.visible", "ratio to raw", "24x16: total", "of raw on 2 threads")
 
 
 if __name__ == "__main__":

@@ -18,7 +18,9 @@ stages that grew the most.  Predictions (this method at fixed spp):
 * cache points x2: cache generation 2x, render passes unchanged;
 * triangles x2: Embree's traversal grows with log(triangles): ~1x.
 
-Best of ``--repeat`` runs each (kernels are built by a warm-up render first).
+Best of ``--repeat`` runs each (kernels are built by a warm-up render first); the stage
+seconds come from an :class:`aic_cl.instruments.Instruments` per render, summed by the
+groups of :mod:`aic_cl.stages` (shared: BVH, shading points, VPLs; cache; render passes).
 """
 
 from __future__ import annotations
@@ -29,11 +31,10 @@ import sys
 import numpy as np
 
 import aic_cl
+from aic_cl.instruments import Instruments
 from aic_cl.settings import RenderSettings
-from _bench import scene_path
-
-CACHE = ("cache_points", "cache_clusters", "cache_contributions", "cache_shadow_rays", "cache_insertion",
-         "cache_distributions", "weights", "lookup")
+from aic_cl.stages import CACHE, RENDER, SHARED
+from _bench import parse_res, scene_path, smoke
 
 
 def split_triangles(scene):
@@ -70,7 +71,7 @@ def main(argv=None):
 
     path = scene_path(args.scene)
     scene = aic_cl.load_scene(path)
-    w, h = (int(x) for x in args.res.lower().split("x"))
+    w, h = parse_res(args.res)
     base = RenderSettings(width=w, height=h, vpls=args.vpls, cache_points=args.cache_points, spp=args.spp, quiet=True)
     cases = [
         ("base", scene, base, 1.0),
@@ -82,30 +83,41 @@ def main(argv=None):
     aic_cl.render(scene, method=args.method, settings=base.replace(width=32, height=24, spp=1))  # build kernels
 
     def run(sc, s):
+        """(total seconds, stage seconds) of the fastest of ``--repeat`` renders."""
         best = None
         for _ in range(args.repeat):
-            r = aic_cl.render(sc, method=args.method, settings=s)
-            if best is None or r.stats["time_s"] < best.stats["time_s"]:
-                best = r
-        return best.stats
+            inst = Instruments()
+            total = aic_cl.render(sc, method=args.method, settings=s, instruments=inst).stats["time_s"]
+            if best is None or total < best[0]:
+                best = total, dict(inst.seconds)
+        return best
+
+    def group(stages, names):
+        return sum(stages.get(k, 0.0) for k in names)
 
     print(f"scene {path}: {scene.triangle_count:,} triangles; base {w}x{h}, {args.vpls} VPLs, "
           f"{args.cache_points} cache points, {args.spp} spp, method {args.method}; best of {args.repeat}")
-    print(f"  {'case':<17}{'total s':>9}{'ratio':>7}{'predicted':>11}{'cache s':>9}{'render s':>10}  grew most")
-    base_st = None
+    print(f"  {'case':<17}{'total s':>9}{'ratio':>7}{'predicted':>11}{'shared s':>10}{'cache s':>9}{'render s':>10}"
+          f"  grew most")
+    base_total = base_stages = base_cache = None
     for name, sc, s, pred in cases:
-        st = run(sc, s)
-        cache = sum(v for k, v in st["stages"].items() if k in CACHE)
-        if base_st is None:
-            base_st, base_cache = st, cache
+        total, stages = run(sc, s)
+        cache = group(stages, CACHE)
+        if base_total is None:
+            base_total, base_stages, base_cache = total, stages, cache
         if pred is None:
             # VPLs: cache generation doubles, the passes stay; cache points: the same, passes fixed
-            pred = (2 * base_cache + (base_st["time_s"] - base_cache)) / base_st["time_s"]
-        grew = sorted(((v - base_st["stages"].get(k, 0.0), k) for k, v in st["stages"].items()), reverse=True)[:2]
+            pred = (2 * base_cache + (base_total - base_cache)) / base_total
+        grew = sorted(((v - base_stages.get(k, 0.0), k) for k, v in stages.items()), reverse=True)[:2]
         grew_txt = ", ".join(f"{k} +{d:.2f} s" for d, k in grew if d > 0.005) if name != "base" else ""
-        print(f"  {name:<17}{st['time_s']:9.2f}{st['time_s'] / base_st['time_s']:7.2f}{pred:11.2f}{cache:9.2f}"
-              f"{st['time_s'] - cache:10.2f}  {grew_txt}")
+        print(f"  {name:<17}{total:9.2f}{total / base_total:7.2f}{pred:11.2f}{group(stages, SHARED):10.2f}"
+              f"{cache:9.2f}{group(stages, RENDER):10.2f}  {grew_txt}")
     return 0
+
+
+def test_smoke(capsys):
+    smoke(main, ["cornell-box", "--res", "24x16", "--vpls", "32", "--cache-points", "8", "--spp", "1",
+                 "--repeat", "1"], capsys, "base", "pixels x2", "VPLs x2", "cache points x2", "triangles x2")
 
 
 if __name__ == "__main__":

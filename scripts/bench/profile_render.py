@@ -46,7 +46,7 @@ from aic_cl.embree import offset_eps
 from aic_cl.instruments import Instruments
 from aic_cl.settings import RenderSettings
 from aic_cl.stages import PASSES, STAGES
-from _bench import scene_path
+from _bench import parse_res, scene_path, smoke
 
 #: the paper's total times (s) of its method at 1024 x 768 on a 4-core, 8-thread Xeon E3 1270
 PAPER_TIME = {"sibenik": 36.6, "sponza": 24.7, "conference": 18.7}
@@ -178,7 +178,7 @@ def main(argv=None):
     over = {"spp": args.spp, "quiet": True}
     res = args.res or ("1024x768" if args.paper else None)
     if res:
-        w, h = (int(x) for x in res.lower().split("x"))
+        w, h = parse_res(res)
         over.update(width=w, height=h)
     if args.vpls:
         over["vpls"] = args.vpls
@@ -213,7 +213,7 @@ def main(argv=None):
           f"{'outside Embree':>16}")
     total_rays, bound = 0, 0.0
     stage_limit = stage_limits(log.per_stage, rates)
-    for name, secs in st["stages"].items():
+    for name, secs in log.seconds.items():
         rays, in_tracer = log.per_stage.get(name, (0, 0.0))
         line = f"  {name:<22}{secs:9.3f}{secs / st['time_s']:7.1%}"
         if rays:
@@ -230,9 +230,9 @@ def main(argv=None):
     print(f"  total {st['time_s']:.3f} s (driver wall {wall:.3f} s), {total_rays:,} rays; "
           f"ray-bound limit {bound:.3f} s")
     print(f"  target total / ray-bound limit <= 1.25: {st['time_s'] / bound:.2f}" if bound else "  no rays traced")
-    samp = st["stages"].get("sampling", 0.0)
+    samp = log.seconds.get("sampling", 0.0)
     if bound and log.drawn and samp > 0:
-        fixed = sum(v for k, v in st["stages"].items() if k not in PASSES)
+        fixed = sum(v for k, v in log.seconds.items() if k not in PASSES)
         fixed_rays = sum(v for k, v in stage_limit.items() if k not in PASSES)
         print(f"  sampling kernel: {log.drawn:,} samples at {log.drawn / samp / 1e6:.2f} M samples/s, "
               f"{rates.get(('occluded', 'shadow_rays'), occ) / (log.drawn / samp):.2f} x the time raw Embree takes "
@@ -255,6 +255,12 @@ def main(argv=None):
         print(f"  total / ray-bound limit over {len(ratios)} renders, each with its own raw measurement: "
               f"{', '.join(f'{x:.2f}' for x in ratios)}; median {float(np.median(ratios)):.2f}")
     return 0
+
+
+def test_smoke(capsys):
+    smoke(main, ["--res", "32x24", "--spp", "8", "--vpls", "64", "--cache-points", "16", "--raw-rays", "20000",
+                 "--repeat", "2"], capsys, "raw embreex on", "cache_shadow_rays", "ray-bound limit",
+          "target total / ray-bound limit", "sampling kernel:", "stages before the passes", "median")
 
 
 if __name__ == "__main__":
