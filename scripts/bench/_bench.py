@@ -2,7 +2,8 @@
 
 Importable as ``_bench`` because a script's own folder is on ``sys.path``, both when it
 runs (``python scripts/bench/bench_kernels.py``) and when pytest collects it (setup.cfg's
-``testpaths`` and ``python_files``; rootdir-relative imports, no ``__init__.py``).
+``testpaths`` and ``python_files``; pytest's default ``prepend`` import mode puts the
+folder of a test file without ``__init__.py`` on ``sys.path``).
 """
 
 import os

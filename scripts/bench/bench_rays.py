@@ -2,6 +2,7 @@
 """Shadow-ray throughput of aic_cl's tracer against raw embreex, and reference render times.
 
     python scripts/bench/bench_rays.py [SCENE] [--rays N] [--sizes 256x256,1024x768] [--vpls N]
+        [--repeat 3]
 
 1. Builds the reference's real shadow rays (camera shading points x VPLs, the pairs with a
    positive unoccluded contribution) for the scene, then traces the same rays with
