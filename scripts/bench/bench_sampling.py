@@ -28,7 +28,7 @@ from aic_cl.frame import prepare_frame
 from aic_cl.methods import get_method
 from aic_cl.sample import sample_order, sample_pass
 from aic_cl.settings import RenderSettings
-from aic_cl.tiles import PASS_SPP
+from aic_cl.tiles import PASS_SAMPLES
 from _bench import best, parse_res, scene_path, smoke
 
 
@@ -36,7 +36,7 @@ def render_inputs(scene, method, width, height):
     """What a render's passes hand the sampling kernel: the frame, and the device
     receivers and mixture in the passes' order (grouped by nearest record, as
     :func:`aic_cl.passes.render_passes` takes them)."""
-    frame = prepare_frame(scene, RenderSettings(width=width, height=height, spp=PASS_SPP, quiet=True))
+    frame = prepare_frame(scene, RenderSettings(width=width, height=height, spp=PASS_SAMPLES, quiet=True))
     meth = get_method(method)
     if not meth.sampled:
         frame.close()
@@ -60,7 +60,7 @@ def main(argv=None):
     scene = aic_cl.load_scene(path)
     frame, work = render_inputs(scene, args.method, w, h)
     q, dr, dv, dm, rays = work.queue, work.device_receivers, work.device_vpls, work.device_mixture, work.rays
-    n, spp = dr.n, PASS_SPP
+    n, spp = dr.n, PASS_SAMPLES
     step = max(1, work.tile_entries // spp)  # receivers per launch, as the passes split them
     M = dm.rec.shape[0] // n if n else 1
 
