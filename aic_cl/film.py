@@ -1,6 +1,6 @@
 """Images in and out: OpenImageIO for EXR/PNG, sRGB previews, the JSON sidecar.
 
-The only module that imports OpenImageIO.  Every file is first written under a
+Images are read through :mod:`aic_cl.imageio`.  Every file is first written under a
 temporary name in the same folder and then renamed, so an interrupted or failed write
 never leaves a half-written output behind.
 """
@@ -16,6 +16,7 @@ import numpy as np
 import OpenImageIO as oiio
 
 from .errors import AicError
+from .imageio import read_linear
 
 __all__ = ["write_image", "read_image", "srgb_encode", "write_outputs", "output_paths", "atomic_path",
            "cache_points_picture", "write_srgb_png", "crop", "upscale_nearest", "outline_boxes", "false_colour",
@@ -101,19 +102,8 @@ def write_image(path: str, image: np.ndarray) -> None:
 
 
 def read_image(path: str) -> np.ndarray:
-    """Read an image as (H, W, C) float32 (linear for EXR; 8-bit files are decoded from sRGB)."""
-    inp = oiio.ImageInput.open(path)
-    if inp is None:
-        raise AicError(f"{path}: cannot read image ({oiio.geterror()})")
-    try:
-        spec = inp.spec()
-        data = inp.read_image(oiio.FLOAT)
-    finally:
-        inp.close()
-    data = np.asarray(data, np.float32).reshape(spec.height, spec.width, spec.nchannels)
-    if spec.format == oiio.UINT8 or spec.format == oiio.UINT16:
-        data = np.where(data <= 0.04045, data / 12.92, ((data + 0.055) / 1.055) ** 2.4).astype(np.float32)
-    return data
+    """Read an image as (H, W, C) float32 (linear for EXR; integer files are decoded from sRGB)."""
+    return read_linear(path)
 
 
 def output_paths(out: str) -> dict:

@@ -36,6 +36,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..errors import SceneError
+from ..imageio import ImageReadError, read_linear, srgb_decode
 from .transforms import look_at, transform_normals, transform_points
 from .types import Camera, DirectionalLight, EnvironmentLight, Material, PointLight, Scene, SpotLight, Texture
 
@@ -402,10 +403,10 @@ def _trimesh_parts(loaded, source: str) -> list[MeshPart]:
                     info["has_texture"] = True
         elif kind == "vertex":
             vc = np.asarray(vis.vertex_colors, np.float64)[:, :3] / 255.0
-            colors = _srgb_to_linear(vc)
+            colors = srgb_decode(vc)
         elif kind == "face":
             fc = np.asarray(vis.face_colors, np.float64)[:, :3] / 255.0
-            info["face_colors"] = _srgb_to_linear(fc)
+            info["face_colors"] = srgb_decode(fc)
         part = MeshPart(pos, faces, normals, uvs, colors, mat_name, info)
         if not np.allclose(m, np.eye(4)):
             part = transform_part(part, m)
@@ -566,41 +567,24 @@ def read_mtl(path: str) -> dict[str, dict]:
 # textures
 
 
-def _srgb_to_linear(c: np.ndarray) -> np.ndarray:
-    c = np.asarray(c, np.float64)
-    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
-
-
 _TEXTURE_CACHE: dict = {}
 
 
 def load_texture(path: str, filter: str, raw: bool, source: str) -> Texture:
-    """Read an image with OpenImageIO into a linear-RGB :class:`Texture`.
+    """Read an image (:func:`aic_cl.imageio.read_linear`) into a linear-RGB :class:`Texture`.
 
-    8/16-bit integer images are sRGB-encoded (decoded with the sRGB EOTF) unless ``raw``;
-    float images (EXR, HDR) are linear.  Grey images are replicated, alpha is dropped.
+    Integer images are sRGB-encoded (decoded) unless ``raw``; float images (EXR, HDR) are
+    linear.  Grey images are replicated, alpha is dropped.
     """
     key = (os.path.abspath(path), os.path.getmtime(path), filter, raw)
     hit = _TEXTURE_CACHE.get(key)
     if hit is not None:
         return hit
-    import OpenImageIO as oiio
-
-    buf = oiio.ImageBuf(path)
-    if buf.has_error:
-        raise SceneError(f"{source}: cannot read texture '{path}': {buf.geterror()}")
-    spec = buf.spec()
-    px = buf.get_pixels(oiio.FLOAT)
-    if px is None or buf.has_error:
-        raise SceneError(f"{source}: cannot read texture '{path}': {buf.geterror()}")
-    px = np.asarray(px, np.float32).reshape(spec.height, spec.width, spec.nchannels)
-    if spec.nchannels >= 3:
-        img = px[:, :, :3]
-    else:
-        img = np.repeat(px[:, :, :1], 3, axis=2)
-    is_float = spec.format.basetype in (oiio.FLOAT, oiio.HALF, oiio.DOUBLE)
-    if not is_float and not raw:
-        img = _srgb_to_linear(img)
+    try:
+        px = read_linear(path, raw=raw)
+    except ImageReadError as e:
+        raise SceneError(f"{source}: cannot read texture '{path}': {e.reason}") from None
+    img = px[:, :, :3] if px.shape[2] >= 3 else np.repeat(px[:, :, :1], 3, axis=2)
     img = np.ascontiguousarray(img, dtype=np.float32)
     if not np.all(np.isfinite(img)):
         raise SceneError(f"{source}: texture '{path}' contains NaN/Inf pixels")

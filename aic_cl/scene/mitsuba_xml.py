@@ -101,6 +101,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import SceneError
+from ..imageio import srgb_decode
 from . import meshes as M
 from .spectra import parse_spectrum_text, spectrum_list_to_srgb, uniform_to_srgb
 from .transforms import parse_floats, parse_transform_ops, scale as scale_m, translate
@@ -370,7 +371,7 @@ class _Parser:
                 self.fail(el, f"value {s!r} needs 1 or 3 numbers")
             rgb = np.array(v, np.float64)
             if tag == "srgb":
-                rgb = M._srgb_to_linear(np.clip(rgb, 0, None))
+                rgb = srgb_decode(np.clip(rgb, 0, None))
         elif tag in ("float", "integer"):
             rgb = np.full(3, self.get_float({"x": el}, "x", 0.0))
         elif tag == "spectrum":
