@@ -15,7 +15,7 @@ import pytest
 
 from aic_cl.errors import SceneError
 from aic_cl.scene import load_scene
-from aic_cl.scene import meshes as M
+from aic_cl.scene import meshfiles, shapes
 from aic_cl.scene.mitsuba_xml import fov_to_x
 from aic_cl.scene.spectra import spectrum_list_to_srgb, uniform_to_srgb
 from aic_cl.scene.transforms import look_at, rotate, scale, translate
@@ -62,11 +62,11 @@ def obj_text(v, f, extra=""):
 
 
 def test_rectangle_cube_counts_areas_normals():
-    r = M.rectangle()
+    r = shapes.rectangle()
     assert r.face_count == 2 and math.isclose(r.area(), 4.0)
     c, _ = r.face_geometry()
     assert np.all(c[:, 2] > 0)
-    cube = M.cube()
+    cube = shapes.cube()
     assert cube.face_count == 12 and len(cube.positions) == 24
     assert math.isclose(cube.area(), 24.0)
     cg, _ = cube.face_geometry()
@@ -79,7 +79,7 @@ def test_rectangle_cube_counts_areas_normals():
 
 
 def test_sphere_and_disk():
-    s = M.sphere()
+    s = shapes.sphere()
     assert 1500 <= s.face_count <= 3000
     assert abs(s.area() - 4 * math.pi) / (4 * math.pi) < 1e-9
     c, ln = s.face_geometry()
@@ -88,7 +88,7 @@ def test_sphere_and_disk():
     assert np.all(np.sum(c * cen, axis=1) > 0)
     assert np.allclose(np.linalg.norm(s.normals, axis=1), 1)
     assert np.all(np.sum(s.normals * s.positions, axis=1) > 0)
-    d = M.disk()
+    d = shapes.disk()
     assert d.face_count == 128 and math.isclose(d.area(), math.pi, rel_tol=1e-9)
     c, _ = d.face_geometry()
     assert np.all(c[:, 2] > 0) and np.all(d.positions[:, 2] == 0)
@@ -134,7 +134,7 @@ def test_transform_order_matches_mitsuba(tmp_path):
     </transform></shape>"""
     s = load_scene(write_xml(tmp_path, body))
     m = translate([0.5, 0, 0]) @ scale([2, 1, 1]) @ rotate([0, 0, 1], 90) @ translate([1, 2, 3])
-    r = M.rectangle()
+    r = shapes.rectangle()
     expect = (r.positions @ m[:3, :3].T + m[:3, 3])[r.faces]
     assert np.allclose(s.positions[s.triangles[:2]], expect, atol=1e-6)
     # hand-computed: rotate z 90 maps x -> y, y -> -x
@@ -394,7 +394,7 @@ def test_bare_mesh_vertex_colours(tmp_path):
     import trimesh
 
     loaded = trimesh.load(str(tmp_path / "c.ply"), process=False)
-    parts = M._trimesh_parts(loaded, "c.ply")
+    parts = meshfiles._trimesh_parts(loaded, "c.ply")
     assert parts[0].colors is not None and np.allclose(parts[0].colors[0], [1, 0, 0])
 
 
@@ -487,7 +487,7 @@ def test_cbox_mitsuba_spectral():
 
 def test_veach_and_staircase_load():
     v = load_scene(shared("veach-mis/scene.xml"))
-    assert v.max_depth == 10 and v.emissive_mask.sum() == 5 * M.sphere().face_count
+    assert v.max_depth == 10 and v.emissive_mask.sum() == 5 * shapes.sphere().face_count
     st = load_scene(shared("staircase2/scene.xml"))
     assert st.triangle_count > 30000 and any(m.texture is not None for m in st.materials)
     assert sum("not simulated" in w or "approximated" in w for w in st.warnings) >= 3

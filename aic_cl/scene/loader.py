@@ -38,8 +38,11 @@ import os
 import numpy as np
 
 from ..errors import SceneError
-from . import meshes as M
+from .builder import Diagnostics, SceneBuilder, default_camera
+from .meshfiles import read_mesh_file, read_mtl, resolve_file
+from .meshpart import MeshPart
 from .mitsuba_xml import _param_str, load_mitsuba_xml
+from .textures import load_texture
 from .types import Material, Scene
 
 __all__ = ["load_scene", "MESH_EXTENSIONS"]
@@ -85,8 +88,8 @@ def _int_param(params, name, default, label):
 def _load_bare_mesh(path: str, ext: str, params: dict) -> Scene:
     label = os.path.basename(path)
     folder = os.path.dirname(os.path.abspath(path))
-    diag = M.Diagnostics()
-    builder = M.SceneBuilder(label, diag)
+    diag = Diagnostics()
+    builder = SceneBuilder(label, diag)
     width = _int_param(params, "resx", 768, label)
     height = _int_param(params, "resy", 576, label)
     max_depth = _int_param(params, "max_depth", -1, label)
@@ -103,16 +106,16 @@ def _load_bare_mesh(path: str, ext: str, params: dict) -> Scene:
         if not 0 < fov < 180:
             raise SceneError(f"{label}: parameter fov={fov} must lie in (0, 180)")
 
-    parts, mtllibs = M.read_mesh_file(path, label, want_materials=(ext == "obj"))
+    parts, mtllibs = read_mesh_file(path, label, want_materials=(ext == "obj"))
     mtl: dict[str, dict] = {}
     mtl_dir: dict[str, str] = {}
     if ext == "obj":
         for lib in mtllibs:
-            mp = M.resolve_file(folder, lib)
+            mp = resolve_file(folder, lib)
             if mp is None:
                 diag.warn(f"{label}: mtllib '{lib}' not found; its materials are grey 0.5")
                 continue
-            for k, v in M.read_mtl(mp).items():
+            for k, v in read_mtl(mp).items():
                 mtl[k] = v
                 mtl_dir[k] = os.path.dirname(mp)
         _add_obj_parts(builder, diag, label, parts, mtl, mtl_dir, bool(mtllibs))
@@ -122,7 +125,7 @@ def _load_bare_mesh(path: str, ext: str, params: dict) -> Scene:
     scene = builder.build(None, (width, height), max_depth, name=os.path.basename(path).split(".")[0],
                           path=os.path.abspath(path), params={k: _param_str(v) for k, v in params.items()})
     if fov != 45.0:
-        cam = M.default_camera(scene.positions, (width, height), fov_x=fov)
+        cam = default_camera(scene.positions, (width, height), fov_x=fov)
         scene = scene.replace(camera=cam)
     return scene
 
@@ -160,10 +163,10 @@ def _add_obj_parts(builder, diag, label, parts, mtl, mtl_dir, had_mtllib):
             raise SceneError(f"{label}: {what}: emission Ke {ke.tolist()} must be finite and non-negative")
         tex = None
         if "map_kd" in info:
-            tp = M.resolve_file(mtl_dir[name], info["map_kd"])
+            tp = resolve_file(mtl_dir[name], info["map_kd"])
             if tp is None:
                 raise SceneError(f"{label}: {what}: texture file '{info['map_kd']}' (map_Kd) not found")
-            tex = M.load_texture(tp, "bilinear", False, f"{label}: {what}")
+            tex = load_texture(tp, "bilinear", False, f"{label}: {what}")
             if part.uvs is None:
                 diag.warn(f"{label}: {what}: has a texture but the faces have no texture coordinates; "
                           "the texel at uv (0, 0) is used", key=("nouv", name))
@@ -210,7 +213,7 @@ def _add_colour_parts(builder, diag, label, ext, parts):
                 colours = [face_rgb[inv == k].mean(axis=0) for k in range(len(uniq))]
             for k, col in enumerate(colours):
                 sel = np.nonzero(inv == k)[0]
-                sub = M.MeshPart(part.positions, part.faces[sel], part.normals, part.uvs)
+                sub = MeshPart(part.positions, part.faces[sel], part.normals, part.uvs)
                 col = _clamp_refl(diag, label, what, col)
                 key = ("colour", tuple(np.round(col, 6)))
                 mi = builder.material(key, lambda: Material(name=f"colour {np.round(col, 3).tolist()}",

@@ -27,7 +27,7 @@ film crop / camera scale               warns      crop ignored; non-unit camera 
 shape ``obj``, ``ply``                 supported  via trimesh; ``name.gz`` tried when ``name`` is missing;
                                                   the file's materials are ignored (as Mitsuba)
 shape ``serialized``                   supported  own reader (format v3/v4, zlib), ``shape_index``
-shape ``rectangle``/``cube``/          supported  tessellated (see ``meshes``); sphere ``center`` /
+shape ``rectangle``/``cube``/          supported  tessellated (see ``shapes``); sphere ``center`` /
 ``sphere``/``disk``                               ``radius`` / ``to_world``
 shape ``instance``/``shapegroup``/     warns      skipped (instancing and other analytic shapes are not
 other types (cylinder, ...)                       implemented)
@@ -102,8 +102,12 @@ import numpy as np
 
 from ..errors import SceneError
 from ..imageio import srgb_decode
-from . import meshes as M
+from .builder import Diagnostics, SceneBuilder
+from .meshfiles import read_mesh_file, read_serialized, resolve_file
+from .meshpart import MeshPart, flip_part, transform_part
+from .shapes import cube, disk, rectangle, sphere
 from .spectra import parse_spectrum_text, spectrum_list_to_srgb, uniform_to_srgb
+from .textures import load_texture
 from .transforms import parse_floats, parse_transform_ops, scale as scale_m, translate
 from .types import MAX_PHONG_EXPONENT, Camera, DirectionalLight, EnvironmentLight, Material, SpotLight, Texture
 
@@ -201,11 +205,11 @@ class _Parser:
         self.path = path
         self.folder = os.path.dirname(os.path.abspath(path))
         self.label = os.path.basename(path)
-        self.diag = M.Diagnostics()
+        self.diag = Diagnostics()
         self.lines: dict[int, int] = {}
         self.params: dict[str, str] = {}
         self.user_params = {k: _param_str(v) for k, v in params.items()}
-        self.builder = M.SceneBuilder(self.label, self.diag)
+        self.builder = SceneBuilder(self.label, self.diag)
         self.objects: dict[str, ET.Element] = {}  # top-level id -> element
         self._bsdf_cache: dict[int, _Bsdf] = {}
         self._tex_cache: dict[int, object] = {}
@@ -421,7 +425,7 @@ class _Parser:
         fname = self.attr(el, "filename")
         try:
             if fname is not None:
-                fpath = M.resolve_file(self.folder, fname)
+                fpath = resolve_file(self.folder, fname)
                 if fpath is None:
                     self.fail(el, f"spectrum file '{fname}' not found")
                 wl, vals = [], []
@@ -463,7 +467,7 @@ class _Parser:
             fname = self.get_str(p, "filename", None)
             if fname is None:
                 self.fail(el, "bitmap texture without a 'filename'")
-            fpath = M.resolve_file(self.folder, fname)
+            fpath = resolve_file(self.folder, fname)
             if fpath is None:
                 self.fail(el, f"texture file '{fname}' not found")
             ft = self.get_str(p, "filter_type", "bilinear").lower()
@@ -484,7 +488,7 @@ class _Parser:
                 if n in ("uoffset", "voffset") and self.get_float(p, n, 0.0) == 0.0:
                     continue
                 self.warn(f"{self.where(el)}: texture property '{n}' is not simulated; ignored", key=("texprop", n))
-            res = M.load_texture(fpath, ft, raw, f"{self.label}: {self.where(el)}")
+            res = load_texture(fpath, ft, raw, f"{self.label}: {self.where(el)}")
         elif t == "checkerboard":
             c0 = self.colour(el, p, "color0", np.full(3, 0.4), emitter=False, allow_texture=False)
             c1 = self.colour(el, p, "color1", np.full(3, 0.2), emitter=False, allow_texture=False)
@@ -683,11 +687,11 @@ class _Parser:
             fname = self.get_str(p, "filename", None)
             if fname is None:
                 self.fail(el, "missing <string name=\"filename\">")
-            fpath = M.resolve_file(self.folder, fname)
+            fpath = resolve_file(self.folder, fname)
             if fpath is None:
                 self.fail(el, f"mesh file '{fname}' not found (also tried '{fname}.gz')")
             label = f"{label} ({fname})"
-            parts, _ = M.read_mesh_file(fpath, f"{self.label}: {label}", want_materials=False)
+            parts, _ = read_mesh_file(fpath, f"{self.label}: {label}", want_materials=False)
             part = _concat(parts)
             flip_tc = self.get_bool(p, "flip_tex_coords", True) if t == "obj" else False
             if part.uvs is not None and not flip_tc:
@@ -696,30 +700,30 @@ class _Parser:
             fname = self.get_str(p, "filename", None)
             if fname is None:
                 self.fail(el, "missing <string name=\"filename\">")
-            fpath = M.resolve_file(self.folder, fname)
+            fpath = resolve_file(self.folder, fname)
             if fpath is None:
                 self.fail(el, f"mesh file '{fname}' not found")
             label = f"{label} ({fname})"
-            part = M.read_serialized(fpath, self.get_int(p, "shape_index", 0), f"{self.label}: {label}")
+            part = read_serialized(fpath, self.get_int(p, "shape_index", 0), f"{self.label}: {label}")
         elif t == "rectangle":
-            part = M.rectangle()
+            part = rectangle()
         elif t == "cube":
-            part = M.cube()
+            part = cube()
         elif t == "disk":
-            part = M.disk()
+            part = disk()
         elif t == "sphere":
             center = self.get_point(p, "center", np.zeros(3))
             radius = self.get_float(p, "radius", 1.0)
             if not radius > 0:
                 self.fail(p["radius"], f"sphere radius must be positive, got {radius}")
             m = m @ translate(center) @ scale_m([radius])
-            part = M.sphere()
+            part = sphere()
         else:
             self.warn(f"{label}: shape type '{t}' is not supported; skipped", key=("shape", t, sid))
             return
-        part = M.transform_part(part, m)
+        part = transform_part(part, m)
         if flip:
-            part = M.flip_part(part)
+            part = flip_part(part)
         # bsdf
         nested = self._nested_bsdfs(el)
         if len(nested) > 1:
@@ -839,13 +843,13 @@ class _Parser:
         fname = self.get_str(p, "filename", None)
         if fname is None:
             self.fail(el, "envmap without a 'filename'")
-        fpath = M.resolve_file(self.folder, fname)
+        fpath = resolve_file(self.folder, fname)
         if fpath is None:
             self.fail(el, f"envmap file '{fname}' not found")
         scale = self.get_float(p, "scale", 1.0)
         if not (scale >= 0) or not math.isfinite(scale):
             self.fail(p.get("scale", el), f"scale {scale} must be finite and non-negative")
-        tex = M.load_texture(fpath, "bilinear", False, f"{self.label}: {self.where(el)}")
+        tex = load_texture(fpath, "bilinear", False, f"{self.label}: {self.where(el)}")
         if tex.image.shape[0] < 2 or tex.image.shape[1] < 2:
             self.fail(el, f"envmap '{fname}' is {tex.image.shape[1]}x{tex.image.shape[0]}; need at least 2x2")
         if np.any(tex.image < 0):
@@ -1047,13 +1051,13 @@ class _Parser:
         return root[0]
 
 
-def _concat(parts: list[M.MeshPart]) -> M.MeshPart:
+def _concat(parts: list[MeshPart]) -> MeshPart:
     if len(parts) == 1:
         return parts[0]
     offs = np.cumsum([0] + [len(q.positions) for q in parts])
     has_n = all(q.normals is not None for q in parts)
     has_uv = all(q.uvs is not None for q in parts)
-    return M.MeshPart(
+    return MeshPart(
         positions=np.concatenate([q.positions for q in parts]),
         faces=np.concatenate([q.faces + o for q, o in zip(parts, offs[:-1])]),
         normals=np.concatenate([q.normals for q in parts]) if has_n else None,
