@@ -16,7 +16,7 @@ import pytest
 from aic_cl.errors import SceneError
 from aic_cl.scene import load_scene
 from aic_cl.scene import meshfiles, shapes
-from aic_cl.scene.mitsuba_xml import fov_to_x
+from aic_cl.scene.mitsuba import fov_to_x
 from aic_cl.scene.spectra import spectrum_list_to_srgb, uniform_to_srgb
 from aic_cl.scene.transforms import look_at, rotate, scale, translate
 

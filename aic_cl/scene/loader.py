@@ -2,7 +2,7 @@
 
 Dispatch on the file name:
 
-* ``.xml`` -> the Mitsuba XML subset (:mod:`aic_cl.scene.mitsuba_xml`, which documents what
+* ``.xml`` -> the Mitsuba XML subset (:mod:`aic_cl.scene.mitsuba`, which documents what
   is supported, what warns and what raises).
 * ``.obj``, ``.ply``, ``.glb``, ``.gltf``, each optionally ``.gz`` -> a bare mesh via trimesh.
 
@@ -41,7 +41,8 @@ from ..errors import SceneError
 from .builder import Diagnostics, SceneBuilder, default_camera
 from .meshfiles import read_mesh_file, read_mtl, resolve_file
 from .meshpart import MeshPart
-from .mitsuba_xml import _param_str, load_mitsuba_xml
+from .mitsuba import load_mitsuba_xml
+from .mitsuba.parser import _param_str
 from .textures import load_texture
 from .types import Material, Scene
 

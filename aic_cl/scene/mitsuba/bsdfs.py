@@ -1,0 +1,241 @@
+"""BSDF plugins mapped to the renderer's materials: diffuse, or diffuse + a normalised Phong lobe.
+
+``twosided`` and the wrappers (``mask``, ``bumpmap``, ...) use their nested bsdf; the glossy
+types become a Phong lobe (table in :mod:`aic_cl.scene.mitsuba`); the rest are diffuse or
+opaque black, with a warning per type.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..types import MAX_PHONG_EXPONENT, Material, Texture
+from .textures import colour
+
+if TYPE_CHECKING:
+    from .parser import Parser
+
+__all__ = ["bsdf", "nested_bsdfs", "material_index", "alpha_to_exponent", "fresnel_dielectric", "mean_fresnel",
+           "conductor_f0"]
+
+PLASTIC_LIKE = {"ward", "roughdiffuse", "modifiedphong", "irawan"}
+GLOSSY = {"phong", "plastic", "roughplastic", "conductor", "roughconductor"}
+#: normal-incidence reflectance (linear RGB) of Mitsuba's conductor presets, approximated
+#: by Real-Time Rendering (4th ed.) table 9.2 values; presets not listed warn and use Al
+CONDUCTOR_F0 = {"none": (1.0, 1.0, 1.0), "Au": (1.0, 0.71, 0.29), "Ag": (0.95, 0.93, 0.88),
+                "Al": (0.91, 0.92, 0.92), "Cu": (0.95, 0.64, 0.54), "Cr": (0.55, 0.56, 0.55),
+                "Fe": (0.56, 0.57, 0.58), "Ti": (0.54, 0.50, 0.45), "Ni": (0.66, 0.61, 0.53)}
+BLACK_LIKE = {"conductor", "roughconductor", "dielectric", "roughdielectric", "thindielectric", "null",
+              "polarizer", "retarder", "measured", "hair", "pplastic"}
+WRAPPERS = {"mask", "bumpmap", "normalmap", "coating", "roughcoating", "bump", "blendbsdf", "mixturebsdf"}
+
+
+@dataclass
+class _Bsdf:
+    reflectance: np.ndarray  # (3,)
+    texture: Texture | None
+    twosided: bool
+    name: str
+    kind: str = "diffuse"
+    specular: np.ndarray | None = None  # (3,) for kind "phong"
+    exponent: float = 0.0
+
+    def with_(self, **kw) -> "_Bsdf":
+        return dataclasses.replace(self, **kw)
+
+
+def alpha_to_exponent(alpha: float) -> float:
+    """Phong exponent matching a Beckmann roughness ``alpha``: n = 2 / alpha^2 - 2 (Walter et
+    al. 2007), clamped to [0, MAX_PHONG_EXPONENT]."""
+    a = max(float(alpha), 1e-6)
+    return float(min(max(2.0 / (a * a) - 2.0, 0.0), MAX_PHONG_EXPONENT))
+
+
+def fresnel_dielectric(cos_i: np.ndarray, eta: float) -> np.ndarray:
+    """Unpolarised Fresnel reflectance of a dielectric interface (relative ior ``eta``)."""
+    cos_i = np.clip(cos_i, 0.0, 1.0)
+    sin_t2 = (1.0 - cos_i ** 2) / (eta * eta)
+    cos_t = np.sqrt(np.maximum(0.0, 1.0 - sin_t2))
+    rs = (cos_i - eta * cos_t) / (cos_i + eta * cos_t)
+    rp = (eta * cos_i - cos_t) / (eta * cos_i + cos_t)
+    return np.where(sin_t2 >= 1.0, 1.0, 0.5 * (rs * rs + rp * rp))
+
+
+def mean_fresnel(eta: float) -> float:
+    """Hemispherical (cosine-weighted) mean of the dielectric Fresnel reflectance,
+    2 int_0^1 F(mu) mu dmu (midpoint rule, 4096 steps: error below 1e-6)."""
+    mu = (np.arange(4096) + 0.5) / 4096
+    return float(2.0 * np.mean(fresnel_dielectric(mu, eta) * mu))
+
+
+def conductor_f0(eta: np.ndarray, k: np.ndarray) -> np.ndarray:
+    """Normal-incidence Fresnel reflectance of a conductor: ((eta-1)^2 + k^2) / ((eta+1)^2 + k^2)."""
+    return ((eta - 1) ** 2 + k ** 2) / ((eta + 1) ** 2 + k ** 2)
+
+
+def bsdf(ps: Parser, el) -> _Bsdf:
+    k = id(el)
+    if k in ps.bsdf_cache:
+        return ps.bsdf_cache[k]
+    if k in ps.bsdf_in_progress:
+        ps.fail(el, "bsdf references itself")
+    ps.bsdf_in_progress.add(k)
+    try:
+        res = _bsdf(ps, el)
+    finally:
+        ps.bsdf_in_progress.discard(k)
+    ps.bsdf_cache[k] = res
+    return res
+
+
+def nested_bsdfs(ps: Parser, el):
+    out = []
+    for c in el:
+        if c.tag == "bsdf":
+            out.append(c)
+        elif c.tag == "ref":
+            tgt = ps.resolve_ref(c)
+            if tgt.tag == "bsdf":
+                out.append(tgt)
+    return out
+
+
+def _bsdf(ps: Parser, el) -> _Bsdf:
+    t = ps.attr(el, "type")
+    bid = ps.attr(el, "id")
+    name = bid or f"{t}@line{ps.lines.get(id(el), 0)}"
+    p = ps.props(el)
+    if t is None:
+        ps.fail(el, "missing attribute 'type'")
+    if t == "twosided":
+        nested = nested_bsdfs(ps, el)
+        if not nested:
+            ps.fail(el, "twosided without a nested bsdf")
+        if len(nested) > 1:
+            ps.warn(f"{ps.where(el)}: a different back-side bsdf is not simulated; both sides use the first",
+                    key=("twosided2",))
+        inner = bsdf(ps, nested[0])
+        return inner.with_(twosided=True, name=bid or inner.name)
+    if t in WRAPPERS:
+        nested = nested_bsdfs(ps, el)
+        ps.warn(f"bsdf type '{t}' is not simulated; its nested bsdf is used as it is "
+                f"(first: {ps.where(el)})", key=("bsdf", t))
+        if not nested:
+            return _Bsdf(np.full(3, 0.5), None, False, name)
+        inner = bsdf(ps, nested[0])
+        return inner.with_(name=bid or inner.name)
+    glossy = None
+    if t == "diffuse":
+        refl = colour(ps, el, p, "reflectance", np.full(3, 0.5), emitter=False, allow_texture=True)
+    elif t in GLOSSY:
+        refl, glossy = _glossy(ps, el, t, p)
+    elif t in PLASTIC_LIKE or t == "principled" or t == "principledthin":
+        key = "base_color" if t.startswith("principled") else "diffuse_reflectance"
+        if t == "roughdiffuse":
+            key = "reflectance"
+        refl = colour(ps, el, p, key, np.full(3, 0.5), emitter=False, allow_texture=True)
+        ps.warn(f"bsdf type '{t}' is not simulated; treated as diffuse with its {key} (default 0.5), "
+                f"specular part dropped (first: {ps.where(el)})", key=("bsdf", t))
+    elif t in BLACK_LIKE:
+        refl = np.zeros(3)
+        ps.warn(f"bsdf type '{t}' is not simulated; treated as opaque black (light reaching it is absorbed, "
+                f"it casts shadows) (first: {ps.where(el)})", key=("bsdf", t))
+    else:
+        refl = np.full(3, 0.5)
+        ps.warn(f"unknown bsdf type '{t}'; treated as diffuse 0.5 (first: {ps.where(el)})", key=("bsdf", t))
+    tex = None
+    if isinstance(refl, Texture):
+        tex = refl
+        img = tex.image
+        if img.size and (img.min() < 0 or img.max() > 1):
+            ps.warn(f"{ps.where(el)}: texture values outside [0, 1] clamped (energy conservation)")
+            tex = Texture(np.clip(img, 0, 1).astype(np.float32), tex.filename, tex.filter)
+        refl = tex.image.reshape(-1, 3).mean(axis=0).astype(np.float64)
+    else:
+        refl = np.asarray(refl, np.float64)
+        if np.any(refl < 0) or np.any(refl > 1):
+            c = np.clip(refl, 0, 1)
+            ps.warn(f"{ps.where(el)}: reflectance {np.round(refl, 4).tolist()} outside [0, 1] clamped to "
+                    f"{np.round(c, 4).tolist()} (energy conservation)")
+            refl = c
+    if glossy is None:
+        return _Bsdf(refl, tex, False, name)
+    ks, n = glossy
+    kd_max = np.asarray(refl, np.float64)
+    if np.any(kd_max + ks > 1.0 + 1e-6):
+        scaled = np.minimum(ks, np.maximum(1.0 - kd_max, 0.0))
+        ps.warn(f"{ps.where(el)}: diffuse {np.round(kd_max, 4).tolist()} + specular "
+                f"{np.round(ks, 4).tolist()} exceeds 1; specular scaled to {np.round(scaled, 4).tolist()} "
+                "(energy conservation)")
+        ks = scaled
+    return _Bsdf(refl, tex, False, name, kind="phong", specular=ks, exponent=n)
+
+
+def _glossy(ps: Parser, el, t, p):
+    """(diffuse reflectance or Texture, (specular (3,), exponent)) of a bsdf mapped to the
+    diffuse + normalised Phong model (table in the module docstring)."""
+    def spec_colour(default):
+        ks = colour(ps, el, p, "specular_reflectance", np.full(3, default), emitter=False, allow_texture=True)
+        if isinstance(ks, Texture):
+            mean = ks.image.reshape(-1, 3).mean(axis=0).astype(np.float64)
+            ps.warn(f"{ps.where(el)}: textured specular_reflectance is not simulated; using its mean "
+                    f"{np.round(mean, 4).tolist()}", key=("spectex",))
+            ks = mean
+        return np.clip(np.asarray(ks, np.float64), 0.0, 1.0)
+
+    if t == "phong":
+        kd = colour(ps, el, p, "diffuse_reflectance", np.full(3, 0.5), emitter=False, allow_texture=True)
+        ks = spec_colour(0.2)
+        n = ps.get_float(p, "exponent", 30.0)
+        if not (n >= 0):
+            ps.fail(p["exponent"], f"Phong exponent must be non-negative, got {n}")
+        if n > MAX_PHONG_EXPONENT:
+            ps.warn(f"{ps.where(el)}: Phong exponent {n:g} clamped to {MAX_PHONG_EXPONENT:g}",
+                    key=("phongmax",))
+            n = MAX_PHONG_EXPONENT
+        return kd, (ks, float(n))
+    rough = t.startswith("rough")
+    alpha = ps.get_float(p, "alpha", 0.1) if rough else 0.01
+    if not (alpha > 0):
+        ps.fail(p.get("alpha", el), f"roughness alpha must be positive, got {alpha}")
+    n = alpha_to_exponent(alpha)
+    if t.endswith("plastic"):
+        kd = colour(ps, el, p, "diffuse_reflectance", np.full(3, 0.5), emitter=False, allow_texture=True)
+        eta = ps.get_float(p, "int_ior", 1.49) / ps.get_float(p, "ext_ior", 1.000277)
+        if not (eta > 0):
+            ps.fail(el, f"int_ior / ext_ior must be positive, got {eta}")
+        f = mean_fresnel(eta)
+        ps.warn(f"bsdf type '{t}' is approximated: diffuse_reflectance + a normalised Phong lobe of weight "
+                f"specular_reflectance x mean Fresnel {f:.4f} and exponent {n:g} (alpha {alpha:g}) "
+                f"(first: {ps.where(el)})", key=("bsdf", t))
+        return kd, (spec_colour(1.0) * f, n)
+    # conductor / roughconductor: a lobe only
+    if "eta" in p or "k" in p:
+        eta = np.asarray(colour(ps, el, p, "eta", np.zeros(3), emitter=False, allow_texture=False), np.float64)
+        k = np.asarray(colour(ps, el, p, "k", np.ones(3), emitter=False, allow_texture=False), np.float64)
+        f0 = conductor_f0(eta, k)
+        what = "normal-incidence Fresnel of eta/k"
+    else:
+        preset = ps.get_str(p, "material", "none")
+        if preset not in CONDUCTOR_F0:
+            ps.warn(f"{ps.where(el)}: conductor material '{preset}' is not in the preset table; using Al",
+                    key=("conductor", preset))
+            preset = "Al"
+        f0 = np.array(CONDUCTOR_F0[preset])
+        what = f"preset '{preset}'"
+    ps.warn(f"bsdf type '{t}' is approximated: a normalised Phong lobe (no diffuse part) of weight "
+            f"specular_reflectance x {what} and exponent {n:g} (alpha {alpha:g}) (first: {ps.where(el)})",
+            key=("bsdf", t))
+    return np.zeros(3), (spec_colour(1.0) * np.clip(f0, 0.0, 1.0), n)
+
+
+def material_index(ps: Parser, b: _Bsdf, key) -> int:
+    return ps.builder.material(
+        key, lambda: Material(name=b.name, reflectance=b.reflectance, texture=b.texture, twosided=b.twosided,
+                              kind=b.kind, specular=b.specular if b.specular is not None else np.zeros(3),
+                              exponent=b.exponent)
+    )
