@@ -8,6 +8,8 @@ HDR) are linear as stored.
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import OpenImageIO as oiio
 
@@ -37,6 +39,8 @@ def read_linear(path: str, *, raw: bool = False) -> np.ndarray:
     Integer formats are decoded from sRGB (in float64, then rounded to float32) unless
     ``raw``; float formats are returned as stored.  Raises :class:`ImageReadError`.
     """
+    if not os.path.isfile(path):
+        raise ImageReadError(path, "no such file" if not os.path.exists(path) else "not a file")
     buf = oiio.ImageBuf(path)
     if buf.has_error:
         raise ImageReadError(path, buf.geterror())

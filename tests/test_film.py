@@ -57,3 +57,13 @@ def test_outputs_get_the_usual_file_mode(tmp_path):
     os.umask(mask)
     for p in [*paths.values(), str(tmp_path / "a.png")]:
         assert os.stat(p).st_mode & 0o777 == 0o666 & ~mask
+
+
+def test_an_image_that_cannot_be_read_is_one_clear_error(tmp_path):
+    with pytest.raises(AicError, match=r"nope\.png: cannot read image \(no such file\)$"):
+        film.read_image(str(tmp_path / "nope.png"))
+    with pytest.raises(AicError, match=r"cannot read image \(not a file\)$"):
+        film.read_image(str(tmp_path))
+    (tmp_path / "bad.png").write_bytes(b"not a png at all")
+    with pytest.raises(AicError, match="bad.png: cannot read image"):
+        film.read_image(str(tmp_path / "bad.png"))
