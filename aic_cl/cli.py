@@ -133,6 +133,7 @@ def render_main(argv: list[str] | None = None) -> int:
     logging.basicConfig(format="aic-render: %(message)s", level=logging.ERROR if args.quiet else logging.WARNING)
     try:
         from . import bundled_scene, load_scene, render
+        from .settings import check_scene_params
         from .film import write_outputs
         from .methods import get_method
         from .settings import RenderSettings
@@ -165,6 +166,7 @@ def render_main(argv: list[str] | None = None) -> int:
         if args.max_depth is not None and args.max_depth < -1:
             raise AicError(f"--max-depth {args.max_depth}: must be -1 (unbounded) or at least 0")
         scene = load_scene(scene_path, **dict(args.params))
+        check_scene_params(scene, dict(args.params))
         if args.max_depth is not None:
             scene = scene.replace(max_depth=args.max_depth)
         settings.resolve(scene)  # every setting checked against the scene before work

@@ -41,6 +41,24 @@ def _positive_int(name, value, upper=None):
     return value
 
 
+#: scene parameters the render settings read (``$vpls``, ``$cache_points``): meaningful for
+#: every scene, declared or not
+SETTINGS_PARAMS = ("cache_points", "vpls")
+
+
+def check_scene_params(scene: Scene, params: dict) -> None:
+    """A :class:`SettingsError` for a parameter in ``params`` (``--set``) that ``scene``
+    neither defines nor uses, nor the settings read: it would change nothing.  The message
+    lists the ones it does."""
+    known = set(scene.param_names) | set(SETTINGS_PARAMS)
+    unknown = [n for n in params if n not in known]
+    if unknown:
+        where = os.path.basename(scene.path) if scene.path else scene.name
+        raise SettingsError(f"--set {', '.join(unknown)}: {where} has no such parameter; it defines "
+                            f"{', '.join(sorted(known))}"
+                            + (" (the integrator's depth: --max-depth)" if "max_depth" in unknown else ""))
+
+
 def _scene_int(scene: Scene, key: str, default: int) -> int:
     raw = scene.params.get(key)
     if raw is None:

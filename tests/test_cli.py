@@ -235,3 +235,25 @@ def test_max_depth_overrides_the_scenes_integrator(tmp_path, capsys):
         np.testing.assert_array_equal(aic_cl.read_image(str(out)), want)
     code, _, err = _run(capsys, scene, "-o", str(tmp_path / "bad.exr"), "--max-depth", "-2", "-q")
     assert code == 2 and "--max-depth -2" in err and not any(tmp_path.glob("bad.*"))
+
+
+def test_an_unknown_set_name_is_an_error_listing_the_scenes_parameters(tmp_path, capsys):
+    """--set of a name the scene neither defines nor uses would change nothing: exit 2, the
+    scene's parameters listed, no output.  Names the file uses, and $vpls / $cache_points
+    (read by the settings), are taken."""
+    scene = _write(tmp_path, PLANE.format(light=POINT))
+    code, _, err = _run(capsys, scene, "-o", str(tmp_path / "r.exr"), "--set", "max_depth=3", "-q")
+    assert code == 2 and "--set max_depth: scene.xml has no such parameter" in err
+    assert "it defines cache_points, res, vpls" in err and "--max-depth" in err
+    assert not any(tmp_path.glob("r.*"))
+    code, _, err = _run(capsys, scene, "-o", str(tmp_path / "r.exr"), "--set", "res=5", "--set", "vpls=3", "-q")
+    assert code == 0, err
+    code, _, err = compare_main_quiet(capsys, [scene, "--out", str(tmp_path / "cmp"), "--set", "nope=1", "-q"])
+    assert code == 2 and "--set nope" in err and not os.path.exists(tmp_path / "cmp")
+
+
+def compare_main_quiet(capsys, argv):
+    from aic_cl.cli import compare_main
+    code = compare_main(argv)
+    out, err = capsys.readouterr()
+    return code, out, err

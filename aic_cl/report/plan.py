@@ -205,7 +205,7 @@ def prepare(config: CompareConfig, log=None) -> Plan:
     """Check everything and load the scene; raises :class:`AicError` on any mistake, writes nothing."""
     from .. import bundled_scene, load_scene
     from ..methods import get_method, method_names
-    from ..settings import RenderSettings
+    from ..settings import RenderSettings, check_scene_params
 
     c = config
     methods = []
@@ -272,6 +272,7 @@ def prepare(config: CompareConfig, log=None) -> Plan:
         raise SettingsError(f"ground truth {c.ground_truth!r} not found")
 
     scene = load_scene(scene_path, **{str(k): str(v) for k, v in dict(c.params).items()})
+    check_scene_params(scene, dict(c.params))
     resolved = settings.resolve(scene)
     if crops is not None:
         for x, y, w, h in crops:

@@ -114,7 +114,7 @@ class SceneBuilder:
         self.point_lights.append(PointLight(position=position, intensity=intensity))
 
     def build(self, camera: Camera | None, camera_size: tuple[int, int], max_depth: int, name: str,
-              path: str, params: dict) -> Scene:
+              path: str, params: dict, param_names=()) -> Scene:
         if not self.parts:
             raise SceneError(f"{self.file_label}: the scene has no geometry (no shape could be loaded)")
         offs = np.cumsum([0] + [p.part.positions.shape[0] for p in self.parts])
@@ -166,6 +166,7 @@ class SceneBuilder:
             name=name,
             path=path,
             params=dict(params),
+            param_names=tuple(sorted(param_names)),
             warnings=tuple(self.diag.messages),
             spot_lights=tuple(self.spot_lights),
             directional_lights=tuple(self.directional_lights),

@@ -74,6 +74,10 @@ def load_scene(path, **params) -> Scene:
     return _load_bare_mesh(path, ext, params)
 
 
+#: the parameters a bare mesh's loader reads
+MESH_PARAMS = ("fov", "max_depth", "resx", "resy")
+
+
 def _int_param(params, name, default, label):
     if name not in params:
         return default
@@ -124,7 +128,8 @@ def _load_bare_mesh(path: str, ext: str, params: dict) -> Scene:
         _add_colour_parts(builder, diag, label, ext, parts)
 
     scene = builder.build(None, (width, height), max_depth, name=os.path.basename(path).split(".")[0],
-                          path=os.path.abspath(path), params={k: _param_str(v) for k, v in params.items()})
+                          path=os.path.abspath(path), params={k: _param_str(v) for k, v in params.items()},
+                          param_names=MESH_PARAMS)
     if fov != 45.0:
         cam = default_camera(scene.positions, (width, height), fov_x=fov)
         scene = scene.replace(camera=cam)

@@ -362,6 +362,9 @@ class Scene:
     name: str = "scene"
     path: str = ""
     params: dict = field(default_factory=dict)
+    #: the parameters the scene file defines or uses (its ``<default>`` s and ``$name`` s; for a
+    #: bare mesh, the ones the loader reads): the names ``--set`` may give
+    param_names: tuple[str, ...] = ()
     warnings: tuple[str, ...] = ()
     spot_lights: tuple[SpotLight, ...] = ()
     directional_lights: tuple[DirectionalLight, ...] = ()

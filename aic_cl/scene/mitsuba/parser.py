@@ -49,6 +49,7 @@ class Parser:
         self.diag = Diagnostics()
         self.lines: dict[int, int] = {}
         self.params: dict[str, str] = {}
+        self.used_params: set[str] = set()  # the $names the file uses, and its <default>s
         self.user_params = {k: _param_str(v) for k, v in params.items()}
         self.builder = SceneBuilder(self.label, self.diag)
         self.objects: dict[str, ET.Element] = {}  # top-level id -> element
@@ -74,6 +75,7 @@ class Parser:
 
         def rep(m):
             n = m.group(1)
+            self.used_params.add(n)
             if n in self.params:
                 return self.params[n]
             self.fail(el, f"parameter '${n}' is not defined (no <default name=\"{n}\"> and not passed to load_scene)")
@@ -214,6 +216,7 @@ class Parser:
                 if n is None or v is None:
                     self.fail(c, "<default> needs 'name' and 'value'")
                 self.params[n] = v
+                self.used_params.add(n)
         self.params.update(self.user_params)
         # ids
         for c in root.iter():
@@ -263,7 +266,7 @@ class Parser:
         return self.builder.build(
             camera, size, max_depth,
             name=os.path.splitext(self.label)[0] if self.label != "scene.xml" else os.path.basename(self.folder),
-            path=os.path.abspath(self.path), params=self.params,
+            path=os.path.abspath(self.path), params=self.params, param_names=self.used_params,
         )
 
     def _parse_xml(self, data: bytes) -> ET.Element:
