@@ -80,7 +80,8 @@ def test_an_executor_is_handed_to_the_driver(cornell):
 
 
 def _imports(root=None):
-    """{module: set of aic_cl modules it imports anywhere (function bodies included)}."""
+    """{module: set of aic_cl modules it imports anywhere (function bodies included, blocks
+    under ``if TYPE_CHECKING`` left out)}."""
     root = root or os.path.dirname(aic_cl.__file__)
     mods = {}
     for dirpath, _, files in os.walk(root):
@@ -94,8 +95,12 @@ def _imports(root=None):
         with open(path, encoding="utf-8") as fh:
             tree = ast.parse(fh.read())
         pkg = name if path.endswith("__init__.py") else name.rpartition(".")[0]
+        typing_only = {id(n) for block in ast.walk(tree) if isinstance(block, ast.If)
+                       and "TYPE_CHECKING" in ast.unparse(block.test) for b in block.body for n in ast.walk(b)}
         out = set()
         for node in ast.walk(tree):
+            if id(node) in typing_only:  # annotations only: not imported when the program runs
+                continue
             if isinstance(node, ast.ImportFrom):
                 base = pkg
                 for _ in range(max(node.level - 1, 0)):
