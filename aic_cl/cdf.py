@@ -164,32 +164,20 @@ def build_cdfs(queue: cl.CommandQueue, w, method: str | None = None, block: int 
         t = out
         t.block = b
     if rows and n:
-        ctx = queue.context
-        common = (t.mass64_dev.data, t.mass_dev.data, t.flags_dev.data)
+        common = (t.mass64_dev, t.mass_dev, t.flags_dev)
         if method == "rows":
-            nt = -(-n // (8 * b))
-            k = opencl.kernel(ctx, "cdf", "cdf_build_rows")
-            k.set_args(np.int32(n), np.int32(b), wd.data, t.pdf.data, t.cdf.data, *common)
-            cl.enqueue_nd_range_kernel(queue, k, (rows * nt,), (nt,))
+            nt = -(-n // (8 * b))  # one work-group of nt work-items per row
+            opencl.run(queue, "cdf", "cdf_build_rows", rows * nt, n, b, wd, t.pdf, t.cdf, *common, local=(nt,))
         else:
             nb = -(-n // b)
             bsum = cla.empty(queue, (rows * nb,), np.float64)
             bbad = cla.empty(queue, (rows * nb,), np.uint8)
-            gb = -(-nb // _LOCAL) * _LOCAL  # explicit groups: PoCL may make one of a short dimension
-            k1 = opencl.kernel(ctx, "cdf", "cdf_block_sums")
-            k1.set_args(np.int32(n), np.int32(b), np.int32(nb), wd.data, bsum.data, bbad.data)
-            cl.enqueue_nd_range_kernel(queue, k1, (gb, rows), (_LOCAL, 1))
-            k2 = opencl.kernel(ctx, "cdf", "cdf_block_offsets")
-            k2.set_args(np.int32(rows), np.int32(nb), bsum.data, bbad.data, *common)
-            cl.enqueue_nd_range_kernel(queue, k2, (rows,), (1,))
-            k3 = opencl.kernel(ctx, "cdf", "cdf_block_write")
-            k3.set_args(np.int32(n), np.int32(b), np.int32(nb), wd.data, bsum.data, t.mass64_dev.data,
-                        t.pdf.data, t.cdf.data)
-            cl.enqueue_nd_range_kernel(queue, k3, (gb, rows), (_LOCAL, 1))
-        g = t.guide_size
-        kg = opencl.kernel(ctx, "cdf", "cdf_guide")
-        kg.set_args(np.int32(rows), np.int32(n), np.int32(g), t.cdf.data, t.guide.data)
-        opencl.launch(queue, kg, (rows,))
+            # explicit groups: PoCL may make one of a short dimension
+            opencl.run(queue, "cdf", "cdf_block_sums", (nb, rows), n, b, nb, wd, bsum, bbad, local=(_LOCAL, 1))
+            opencl.run(queue, "cdf", "cdf_block_offsets", rows, rows, nb, bsum, bbad, *common, local=(1,))
+            opencl.run(queue, "cdf", "cdf_block_write", (nb, rows), n, b, nb, wd, bsum, t.mass64_dev, t.pdf, t.cdf,
+                       local=(_LOCAL, 1))
+        opencl.run(queue, "cdf", "cdf_guide", rows, rows, n, t.guide_size, t.cdf, t.guide)
         t.mass = t.mass64_dev.get()
         t.flags = t.flags_dev.get()
     elif rows:  # no entries: every row has zero mass
@@ -301,15 +289,13 @@ class MixtureTable:
         if R == 0:
             return
         if n:
-            k = opencl.kernel(queue.context, "distributions", "interleave_into")
             done = 0
             while done < R:  # the tile's records, split where they cross into the next bank
                 r = r0 + done
                 bank, within = divmod(r, self.bank_records)
                 cnt = min(R - done, self.bank_records - within)
-                k.set_args(np.int32(cnt), np.int32(T), np.int32(n), np.int32(done), tile.cdf.data,
-                           self.banks[bank].data, np.uint64(within))
-                opencl.launch(queue, k, (n, cnt))
+                opencl.run(queue, "distributions", "interleave_into", (n, cnt), cnt, T, n, done, tile.cdf,
+                           self.banks[bank], within)
                 done += cnt
             g4 = self.guide_size * 4
             cl.enqueue_copy(queue, self.guide.data, tile.guide.data, byte_count=tile.rows * g4,
@@ -346,8 +332,8 @@ def sample_rows(queue: cl.CommandQueue, table: CdfTable, row, u):
     row out of range) gives index -1 and pdf 0.  Returns device arrays when ``u`` is one.
     """
     on_device = isinstance(u, cla.Array)
-    ud = u if on_device else cla.to_device(queue, np.ascontiguousarray(np.ravel(u), np.float32))
-    if ud.dtype != np.float32:
+    ud = u if on_device else np.ravel(u)
+    if on_device and ud.dtype != np.float32:
         raise TypeError(f"u must be float32, not {ud.dtype}")
     count = ud.size
     if isinstance(row, cla.Array):
@@ -355,19 +341,15 @@ def sample_rows(queue: cl.CommandQueue, table: CdfTable, row, u):
             raise ValueError("device rows must be int32, one per sample")
         rd = row
     else:
-        ra = np.asarray(row, np.int32)
-        ra = np.full(count, ra, np.int32) if ra.ndim == 0 else np.ascontiguousarray(ra.ravel())
-        if ra.size != count:
-            raise ValueError(f"{ra.size} rows for {count} samples")
-        rd = cla.to_device(queue, ra)
+        rd = np.asarray(row)
+        rd = np.broadcast_to(rd, (count,)) if rd.ndim == 0 else rd.ravel()
+        if rd.size != count:
+            raise ValueError(f"{rd.size} rows for {count} samples")
     index = cla.empty(queue, (count,), np.int32)
     pdf = cla.empty(queue, (count,), np.float32)
-    if count and table.rows and table.n:
-        k = opencl.kernel(queue.context, "cdf", "cdf_sample")
-        k.set_args(np.int32(table.rows), np.int32(table.n), table.cdf.data, table.pdf.data, table.guide.data,
-                   np.int32(table.guide_size), table.flags_dev.data,
-                   np.int32(count), rd.data, ud.data, index.data, pdf.data)
-        cl.enqueue_nd_range_kernel(queue, k, (-(-count // _SAMPLE_LOCAL) * _SAMPLE_LOCAL,), (_SAMPLE_LOCAL,))
+    if table.rows and table.n:
+        opencl.run(queue, "cdf", "cdf_sample", count, table.rows, table.n, table.cdf, table.pdf, table.guide,
+                   table.guide_size, table.flags_dev, count, rd, ud, index, pdf, local=(_SAMPLE_LOCAL,))
     elif count:
         index.set(np.full(count, -1, np.int32))
         pdf.set(np.zeros(count, np.float32))

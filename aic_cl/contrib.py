@@ -15,7 +15,10 @@ pair's unit direction d_ij (receiver to VPL; a VPL at infinity's normal m_j):
 Emission VPLs have S_j = 0; a glossy receiver evaluates its lobe towards every kind of VPL.
 
 Launchers take numpy arrays, run on the queue the caller gives, and return numpy arrays.
-VPLs are uploaded once (:class:`DeviceVPLs`) and reused for every tile of receivers.
+The kernels take receivers and VPLs as the argument lists ``POINT_ARGS`` and ``VPL_ARGS``
+of ``cl/args.h``; :func:`point_args` and :func:`vpl_args` give them as host arrays.  VPLs
+are uploaded once (:class:`DeviceVPLs`, whose ``args`` are those on the device) and reused
+for every tile of receivers.
 Each launcher has a float64 numpy twin (``*_np``) written for clarity; tests compare them.
 """
 
@@ -26,16 +29,12 @@ import pyopencl as cl
 import pyopencl.array as cla
 
 from . import opencl
+from .opencl import columns
 from .points import LUMINANCE, Clamp, Lobes, Receivers, VPLs
 
-__all__ = ["DeviceVPLs", "kernel_features", "lobes_for", "receiver_columns", "contrib_rgb_np", "contrib_lum",
+__all__ = ["DeviceVPLs", "kernel_features", "lobes_for", "point_args", "vpl_args", "contrib_rgb_np", "contrib_lum",
            "contrib_visible_sum", "contrib_bound_lum", "contrib_lum_np", "contrib_visible_sum_np",
            "contrib_bound_lum_np", "geometry_term_np", "vpl_term_np", "vpl_dir_np", "spot_falloff_np", "LUMINANCE"]
-
-
-def _columns(queue, a):
-    """(n, 3) float32 -> three contiguous device columns."""
-    return [cla.to_device(queue, np.ascontiguousarray(a[:, k])) for k in range(3)]
 
 
 def kernel_features(clamp: Clamp, vpls: VPLs) -> dict:
@@ -56,11 +55,27 @@ def lobes_for(pts, glossy: bool) -> Lobes | None:
     return None
 
 
-def _lobe_columns(queue, lobes: Lobes | None):
+def _lobe_args(lobes: Lobes | None) -> list:
+    """``GLOSSY_POINT_ARGS`` / ``GLOSSY_VPL_ARGS`` (cl/args.h): lobe w and spec columns, exponent."""
     if lobes is None:
         return []
-    e = cla.to_device(queue, lobes.exponent if len(lobes) else np.zeros(1, np.float32))
-    return _columns(queue, lobes.w) + _columns(queue, lobes.spec) + [e]
+    return [*columns(lobes.w), *columns(lobes.spec), lobes.exponent]
+
+
+def point_args(pts: Receivers, glossy: bool) -> list:
+    """``POINT_ARGS`` (cl/args.h) of receivers as host arrays: their count, position, normal and
+    BRDF columns, and in a ``glossy`` build their lobes."""
+    return [len(pts), *columns(pts.position), *columns(pts.normal), *columns(pts.brdf),
+            *_lobe_args(lobes_for(pts, glossy))]
+
+
+def vpl_args(vpls: VPLs, glossy: bool) -> list:
+    """``VPL_ARGS`` (cl/args.h) of VPLs as host arrays: their count, position, normal and weight
+    columns, kind bytes, spot cones (one zero cone without spot VPLs), and in a ``glossy``
+    build their lobes."""
+    cone = vpls.spot.reshape(-1) if vpls.has_spot else np.zeros(4, np.float32)
+    return [len(vpls), *columns(vpls.position), *columns(vpls.normal), *columns(vpls.weight), vpls.kind, cone,
+            *_lobe_args(lobes_for(vpls, glossy))]
 
 
 class DeviceVPLs:
@@ -72,7 +87,8 @@ class DeviceVPLs:
     ``vomni`` holds the kind (:data:`aic_cl.points.KIND_SURFACE` ...), ``vcone`` the spot cones.
     ``features`` (see :func:`kernel_features`, the default) decide the build; ``glossy``
     kernels only for scenes with glossy materials.  A feature may be on without the VPLs
-    needing it (a general build): the kernels then give the same results.
+    needing it (a general build): the kernels then give the same results.  ``args``: the
+    kernels' ``VPL_ARGS`` on the device.
     """
 
     def __init__(self, queue: cl.CommandQueue, vpls: VPLs, clamp: Clamp, features: dict | None = None):
@@ -88,39 +104,18 @@ class DeviceVPLs:
         self.features = feats
         self.glossy = bool(feats.get("glossy"))
         self.flags = opencl.flags_from_features(feats)
-        cols = _columns(queue, vpls.position) + _columns(queue, vpls.normal) + _columns(queue, vpls.weight)
-        omni = cla.to_device(queue, vpls.kind if self.n else np.zeros(1, np.uint8))
-        cone = cla.to_device(queue, np.ascontiguousarray(vpls.spot, np.float32).reshape(-1) if self.n and vpls.has_spot
-                             else np.zeros(4, np.float32))
-        lobe_cols = _lobe_columns(queue, lobes_for(vpls, self.glossy))
-        self._args = [np.int32(self.n)] + [c.data for c in cols] + [omni.data, cone.data] + [c.data for c in lobe_cols]
-        self._keep = cols + [omni, cone] + lobe_cols
+        self.args = opencl.device_args(queue, vpl_args(vpls, self.glossy))
 
-    def args(self):
-        return self._args
-
-
-def receiver_columns(queue, pts: Receivers, glossy: bool):
-    """Device columns of receivers: position, normal, brdf (and lobe w, spec, exponent when ``glossy``)."""
-    return (_columns(queue, pts.position) + _columns(queue, pts.normal) + _columns(queue, pts.brdf)
-            + _lobe_columns(queue, lobes_for(pts, glossy)))
-
-
-def _point_args(queue, pts: Receivers, dv: DeviceVPLs):
-    cols = receiver_columns(queue, pts, dv.glossy)
-    return cols, [np.int32(len(pts))] + [c.data for c in cols]
+    def __repr__(self):
+        return f"DeviceVPLs(n={self.n}, flags={' '.join(self.flags)})"
 
 
 def contrib_lum(queue: cl.CommandQueue, pts: Receivers, dv: DeviceVPLs) -> np.ndarray:
     """Unoccluded luminance contributions Y(C_ij), (len(pts), dv.n) float32."""
     n, m = len(pts), dv.n
-    out = cla.empty(queue, (max(n * m, 1),), np.float32)
-    if n and m:
-        keep, pargs = _point_args(queue, pts, dv)
-        k = opencl.kernel(queue.context, "contrib", "contrib_lum", dv.flags)
-        k.set_args(*pargs, *dv.args(), out.data)
-        opencl.launch(queue, k, (m, n))
-    return out.get()[: n * m].reshape(n, m)
+    out = cla.empty(queue, (n, m), np.float32)
+    opencl.run(queue, ("contrib", dv.flags), "contrib_lum", (m, n), *point_args(pts, dv.glossy), *dv.args, out)
+    return out.get()
 
 
 def contrib_visible_sum(queue: cl.CommandQueue, pts: Receivers, dv: DeviceVPLs, vis: np.ndarray) -> np.ndarray:
@@ -130,13 +125,10 @@ def contrib_visible_sum(queue: cl.CommandQueue, pts: Receivers, dv: DeviceVPLs, 
         raise ValueError(f"visibility shape {vis.shape} != ({n}, {m})")
     if not (n and m):
         return np.zeros((n, 3), np.float32)
-    keep, pargs = _point_args(queue, pts, dv)
-    vis_d = cla.to_device(queue, np.ascontiguousarray(vis, dtype=np.uint8).reshape(-1))
-    out = cla.empty(queue, (3 * n,), np.float32)
-    k = opencl.kernel(queue.context, "contrib", "contrib_visible_sum", dv.flags)
-    k.set_args(*pargs, *dv.args(), vis_d.data, out.data)
-    opencl.launch(queue, k, (n,))
-    return out.get().reshape(n, 3)
+    out = cla.empty(queue, (n, 3), np.float32)
+    opencl.run(queue, ("contrib", dv.flags), "contrib_visible_sum", n, *point_args(pts, dv.glossy), *dv.args, vis,
+               out)
+    return out.get()
 
 
 BOUND_CONE = np.pi / 4  # normal spread of a record's region (cl/contrib.cl: AIC_BOUND_CONE)
@@ -155,14 +147,10 @@ def contrib_bound_lum(queue: cl.CommandQueue, pts: Receivers, radius: np.ndarray
     The receiver normal may vary by up to ``BOUND_CONE`` in the region; visibility is ignored.
     """
     n, m = len(pts), dv.n
-    out = cla.empty(queue, (max(n * m, 1),), np.float32)
-    if n and m:
-        keep, pargs = _point_args(queue, pts, dv)
-        rad = cla.to_device(queue, np.ascontiguousarray(radius, np.float32))
-        k = opencl.kernel(queue.context, "contrib", "contrib_bound_lum", dv.flags)
-        k.set_args(*pargs, *dv.args(), rad.data, np.float32(bound_floor2(dv.clamp, radius)), out.data)
-        opencl.launch(queue, k, (m, n))
-    return out.get()[: n * m].reshape(n, m)
+    out = cla.empty(queue, (n, m), np.float32)
+    opencl.run(queue, ("contrib", dv.flags), "contrib_bound_lum", (m, n), *point_args(pts, dv.glossy), *dv.args,
+               radius, bound_floor2(dv.clamp, radius), out)
+    return out.get()
 
 
 # {{{ numpy twins (float64)

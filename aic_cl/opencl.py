@@ -4,6 +4,13 @@ This is the only module that knows where the kernel sources live.  Programs are 
 once per (context, source stem, flags) and memoised; launchers fetch kernels through
 :func:`kernel`, which also memoises the kernel object.
 
+A launch is one call, :func:`run`: the program (a source stem and its ``-D`` flags), the
+kernel's name, the size and the arguments.  It converts each argument to what the kernel
+declares (numpy arrays become read-only device buffers of the parameter's element type,
+Python and numpy scalars the parameter's numpy type, device arrays pass through), skips
+launches of no work-items, and keeps the fixed work-group rule of :func:`launch`.  Arrays
+that many launches share are uploaded once (:func:`device_args`).
+
 The compiler's output is the project's business, not the user's: a build's log (and what
 the compiler writes to the process's stderr meanwhile) goes to the ``aic_cl.opencl``
 logger at debug level and stays readable through :func:`build_log`; pyopencl's
@@ -25,14 +32,18 @@ import sys
 import tempfile
 import threading
 import warnings
+from collections import deque
+from dataclasses import dataclass
 from importlib import resources
 
+import numpy as np
 import pyopencl as cl
+import pyopencl.array as cla
 
 from .errors import AicError, KernelBuildError
 
 __all__ = ["cl_dir", "get_context", "get_queue", "build_program", "build_log", "kernel", "flags_from_features",
-           "launch"]
+           "launch", "run", "upload", "device_args", "columns"]
 
 _POCL = "Portable Computing Language"
 _lock = threading.Lock()
@@ -131,7 +142,8 @@ def build_program(ctx: cl.Context, stem: str, flags: tuple[str, ...] = ()) -> cl
             path = os.path.join(cl_dir(), stem + ".cl")
             with open(path, encoding="utf-8") as fh:
                 src = fh.read()
-            options = ["-I", cl_dir(), *flags]
+            # argument info (types, qualifiers) for run(); it adds metadata, not code
+            options = ["-I", cl_dir(), "-cl-kernel-arg-info", *flags]
             with _stderr_captured() as chatter, warnings.catch_warnings():
                 warnings.simplefilter("ignore", cl.CompilerWarning)
                 failure = None
@@ -186,3 +198,162 @@ def launch(queue: cl.CommandQueue, k: cl.Kernel, size: tuple[int, ...], local: t
         local = (64,) + (1,) * (len(size) - 1)
     glob = tuple(-(-int(n) // l) * l for n, l in zip(size, local))
     return cl.enqueue_nd_range_kernel(queue, k, glob, local)
+
+
+# {{{ one call per launch
+
+#: OpenCL scalar type names -> numpy
+_TYPES = {"char": np.int8, "uchar": np.uint8, "short": np.int16, "ushort": np.uint16, "int": np.int32,
+          "uint": np.uint32, "long": np.int64, "ulong": np.uint64, "float": np.float32, "double": np.float64}
+
+
+@dataclass(frozen=True)
+class _Param:
+    """One kernel parameter as :func:`run` converts it: a scalar of ``dtype``, or a pointer to
+    ``dtype`` elements (``width`` of them per vector element, 4 for ``float4``); ``const``
+    pointers (``const`` or ``__constant``) may take host arrays.  ``lo``, ``hi``: an integer
+    scalar's range."""
+
+    name: str
+    dtype: np.dtype
+    pointer: bool
+    const: bool
+    width: int = 1
+    lo: int = 0
+    hi: int = 0
+
+    def convert(self, ctx, kernel: str, a, uploads: list):
+        """``a`` as ``set_args`` takes it (host arrays uploaded into ``uploads``)."""
+        if self.pointer:
+            if isinstance(a, cla.Array):
+                if a.dtype != self.dtype:
+                    raise TypeError(f"kernel {kernel}: {self.name} takes {self.dtype} elements, not a {a.dtype} array")
+                return a.data
+            if a is None or isinstance(a, cl.MemoryObjectHolder):
+                return a
+            if isinstance(a, np.ndarray):
+                if not self.const:
+                    raise TypeError(f"kernel {kernel}: {self.name} is written by the kernel; pass a device array, "
+                                    f"not a host array")
+                buf = self._upload(ctx, a)
+                uploads.append(buf)
+                return buf
+            raise TypeError(f"kernel {kernel}: {self.name} takes an array, not {type(a).__name__}")
+        if self.hi:  # an integer
+            if not isinstance(a, (int, np.integer, np.bool_)):
+                raise TypeError(f"kernel {kernel}: {self.name} is a {self.dtype}, not {type(a).__name__} {a!r}")
+            if not self.lo <= a <= self.hi:
+                raise OverflowError(f"kernel {kernel}: {self.name} = {int(a)} does not fit a {self.dtype}")
+        elif not isinstance(a, (float, int, np.floating, np.integer)):
+            raise TypeError(f"kernel {kernel}: {self.name} is a {self.dtype}, not {type(a).__name__} {a!r}")
+        return self.dtype.type(a)
+
+    def _upload(self, ctx, a: np.ndarray) -> cl.Buffer:
+        a = np.ascontiguousarray(a, self.dtype).reshape(-1)
+        if a.size % self.width:
+            raise ValueError(f"parameter {self.name}: {a.size} {self.dtype} values are not whole vectors of "
+                             f"{self.width}")
+        if a.size == 0:  # OpenCL has no empty buffers; the kernel reads none of it
+            a = np.zeros(self.width, self.dtype)
+        return cl.Buffer(ctx, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR, hostbuf=a)
+
+
+def _param(k: cl.Kernel, i: int) -> _Param:
+    info = cl.kernel_arg_info
+    name = k.get_arg_info(i, info.NAME)
+    tname = k.get_arg_info(i, info.TYPE_NAME).strip()
+    pointer = tname.endswith("*")
+    base = tname.rstrip("*").strip()
+    width = 1
+    stem = base.rstrip("0123456789")
+    if stem != base and stem in _TYPES:
+        base, width = stem, int(base[len(stem):])
+    if base not in _TYPES or (width > 1 and not pointer):
+        raise TypeError(f"kernel {k.function_name}: parameter {name} of type {tname!r} is not supported by run()")
+    const = bool(k.get_arg_info(i, info.TYPE_QUALIFIER) & cl.kernel_arg_type_qualifier.CONST) or \
+        k.get_arg_info(i, info.ADDRESS_QUALIFIER) == cl.kernel_arg_address_qualifier.CONSTANT
+    dtype = np.dtype(_TYPES[base])
+    lo, hi = (int(np.iinfo(dtype).min), int(np.iinfo(dtype).max)) if dtype.kind in "iu" and not pointer else (0, 0)
+    return _Param(name, dtype, pointer, const, width, lo, hi)
+
+
+_params: dict = {}
+_pending = threading.local()  # (event, uploads) of this thread's launches that may still run
+
+
+def _signature(k: cl.Kernel) -> tuple[_Param, ...]:
+    """The parameters of ``k``, read once; the kernel then packs its scalars by their dtypes
+    (``set_scalar_arg_dtypes``: pyopencl's fast ``set_args``)."""
+    key = k.int_ptr
+    sig = _params.get(key)
+    if sig is None:
+        sig = tuple(_param(k, i) for i in range(k.num_args))
+        k.set_scalar_arg_dtypes([None if p.pointer else p.dtype for p in sig])
+        _params[key] = sig
+    return sig
+
+
+def run(queue: cl.CommandQueue, program, name: str, size, *args, local: tuple[int, ...] | None = None):
+    """Launch kernel ``name`` of ``program`` over ``size`` work-items with ``args``.
+
+    Parameters
+    ----------
+    queue : the command queue (its context builds the program, once)
+    program : a source stem of ``cl/`` (``"cdf"``) or ``(stem, flags)`` (``("contrib", dv.flags)``)
+    name : the kernel's name
+    size : int or tuple of ints, the work-items along each axis (rounded up to whole work-groups
+        by :func:`launch`, whose rule gives the default ``local``); nothing is launched when
+        any is 0
+    args : one per kernel parameter, in order.  A device array (``pyopencl.array.Array``,
+        of the parameter's element type) or buffer passes through, None is a null pointer;
+        a numpy array becomes a read-only device copy of the parameter's element type (only
+        for ``const`` / ``__constant`` parameters: outputs are device arrays),
+        alive until the launch is done; a Python or numpy scalar becomes the parameter's
+        numpy type (integers must be integral and in range)
+    local : the work-group size
+
+    Returns the launch's event, or None when nothing was launched.
+    """
+    dims = (int(size),) if isinstance(size, (int, np.integer)) else tuple(int(s) for s in size)
+    if not all(dims):
+        return None
+    stem, flags = (program, ()) if isinstance(program, str) else program
+    ctx = queue.context
+    k = kernel(ctx, stem, name, tuple(flags))
+    sig = _signature(k)
+    if len(args) != len(sig):
+        raise TypeError(f"kernel {name} of cl/{stem}.cl takes {len(sig)} arguments ({', '.join(p.name for p in sig)}), "
+                        f"not {len(args)}")
+    uploads: list = []
+    k.set_args(*[p.convert(ctx, name, a, uploads) for p, a in zip(sig, args)])
+    event = launch(queue, k, dims, local)
+    pending = getattr(_pending, "q", None)
+    if pending is None:
+        pending = _pending.q = deque()
+    while pending and pending[0][0].command_execution_status == cl.command_execution_status.COMPLETE:
+        pending.popleft()
+    if uploads:
+        pending.append((event, uploads))
+    return event
+
+
+def upload(queue: cl.CommandQueue, a, dtype=None) -> cla.Array:
+    """A device copy of the host array ``a`` (flattened, C order; ``dtype`` if given), with at
+    least one element (zeros for an empty ``a``)."""
+    a = np.ascontiguousarray(a, dtype).reshape(-1)
+    return cla.to_device(queue, a if a.size else np.zeros(1, a.dtype))
+
+
+def device_args(queue: cl.CommandQueue, args) -> tuple:
+    """``args`` for :func:`run` with every numpy array uploaded once (:func:`upload`, same
+    dtype): the form of arguments that many launches share.  Scalars are kept."""
+    return tuple(upload(queue, a) if isinstance(a, np.ndarray) else a for a in args)
+
+
+def columns(a, dtype=np.float32) -> list[np.ndarray]:
+    """The columns of an (n, k) array as k contiguous arrays: the structure-of-arrays form in
+    which the kernels take positions, normals and colours."""
+    a = np.asarray(a)
+    return [np.ascontiguousarray(a[:, c], dtype) for c in range(a.shape[1])]
+
+# }}}

@@ -66,15 +66,14 @@ class RayBuilder:
         self.queue = queue
         self.m = len(targets)
         self.eps = np.float32(eps)
-        self._targets = cla.to_device(queue, _rows(targets))
+        self._targets = opencl.upload(queue, _rows(targets))
         self._origins = None
         self.flags = ()
         self._end = []
         if directional is not None and self.m and (np.any(directional) or force_directional):
             self.flags = ("-DAIC_DIRECTIONAL_VPLS",)
-            self._keep = (cla.to_device(queue, np.ascontiguousarray(directional, np.uint8)),
-                          cla.to_device(queue, _rows(normal)))
-            self._end = [self._keep[0].data, self._keep[1].data, np.float32(far)]
+            self._end = [opencl.upload(queue, directional, np.uint8), opencl.upload(queue, _rows(normal)),
+                         np.float32(far)]
 
     @classmethod
     def for_vpls(cls, queue, vpls, eps: float, features: dict | None = None) -> "RayBuilder":
@@ -119,18 +118,13 @@ class RayBuilder:
             raise ValueError(f"lum shape {lum.shape} does not match {len(origins)} origins x {self.m} targets")
         wanted = lum.reshape(-1) > 0
         org, dirs, tfar = self.out_buffers(n * m)
-        if n and m:
-            o_d = cla.to_device(self.queue, _rows(origins))
-            l_d = cla.to_device(self.queue, np.ascontiguousarray(lum, np.float32).reshape(-1))
-            k = opencl.kernel(self.queue.context, "rays", "pair_rays", self.flags)
-            k.set_args(np.int32(n), np.int32(m), self.eps, o_d.data, self._targets.data, l_d.data,
-                       org.data, dirs.data, tfar.data, *self._end)
-            opencl.launch(self.queue, k, (m, n), (_WG, 1))
+        opencl.run(self.queue, ("rays", self.flags), "pair_rays", (m, n), n, m, self.eps, origins, self._targets, lum,
+                   org, dirs, tfar, *self._end, local=(_WG, 1))
         return mapped_batch(self.queue, (org, dirs, tfar), n * m, wanted)[0]
 
     def set_origins(self, origins: np.ndarray):
         """Upload every receiver's ray origin once, for :meth:`samples`."""
-        self._origins = cla.to_device(self.queue, _rows(origins))
+        self._origins = opencl.upload(self.queue, _rows(origins))
 
     def samples(self, i0: int, j: np.ndarray) -> RayBatch:
         """Rays for samples ``j`` (count, spp) of receivers ``i0 .. i0 + count - 1`` (``set_origins``
@@ -139,12 +133,8 @@ class RayBuilder:
         n = count * spp
         org, dirs, tfar = self.out_buffers(n)
         wanted = j.reshape(-1) >= 0
-        if n:
-            j_d = cla.to_device(self.queue, np.ascontiguousarray(j, np.int32).reshape(-1))
-            k = opencl.kernel(self.queue.context, "rays", "sample_rays", self.flags)
-            k.set_args(np.int32(i0), np.int32(count), np.int32(spp), self.eps, self._origins.data,
-                       self._targets.data, j_d.data, org.data, dirs.data, tfar.data, *self._end)
-            opencl.launch(self.queue, k, (n,), (_WG,))
+        opencl.run(self.queue, ("rays", self.flags), "sample_rays", n, i0, count, spp, self.eps, self._origins,
+                   self._targets, j, org, dirs, tfar, *self._end, local=(_WG,))
         return mapped_batch(self.queue, (org, dirs, tfar), n, wanted)[0]
 
 

@@ -56,13 +56,9 @@ def uniform_from_bits(words) -> np.ndarray:
 
 def rng_words(queue: cl.CommandQueue, seed: int, pixel, sample, stream: int) -> np.ndarray:
     """The device's words for the given counters, (n, 4) uint32 (for tests)."""
-    pixel = np.ascontiguousarray(pixel, np.uint32)
-    sample = np.ascontiguousarray(np.broadcast_to(sample, pixel.shape), np.uint32)
+    pixel = np.ascontiguousarray(pixel, np.uint32).reshape(-1)
+    sample = np.broadcast_to(sample, pixel.shape)
     n = pixel.size
-    out = cla.empty(queue, (4 * max(n, 1),), np.uint32)
-    if n:
-        k = opencl.kernel(queue.context, "rng", "rng_fill")
-        pixel_d, sample_d = cla.to_device(queue, pixel), cla.to_device(queue, sample)  # alive until .get()
-        k.set_args(np.uint32(seed), np.uint32(stream), np.int32(n), pixel_d.data, sample_d.data, out.data)
-        opencl.launch(queue, k, (n,))
-    return out.get()[: 4 * n].reshape(n, 4)
+    out = cla.empty(queue, (n, 4), np.uint32)
+    opencl.run(queue, "rng", "rng_fill", n, seed, stream, n, pixel, sample, out)
+    return out.get()

@@ -20,7 +20,7 @@ import pyopencl.array as cla
 
 from . import opencl
 from .cdf import CdfTable, MixtureTable, cdf_steps_np
-from .contrib import DeviceVPLs, contrib_rgb_np, receiver_columns, vpl_term_np
+from .contrib import DeviceVPLs, contrib_rgb_np, point_args, vpl_term_np
 from .points import Receivers, VPLs
 from .rays import RayBatch, mapped_batch
 from .rng import rng_words_np, uniform_from_bits
@@ -40,10 +40,7 @@ class DeviceReceivers:
     def __init__(self, queue: cl.CommandQueue, rec: Receivers, glossy: bool | None = None):
         self.n = len(rec)
         self.glossy = rec.glossy is not None if glossy is None else bool(glossy)
-        cols = receiver_columns(queue, rec, self.glossy)
-        pix = cla.to_device(queue, rec.pixel.astype(np.uint32) if self.n else np.zeros(1, np.uint32))
-        self._keep = cols + [pix]
-        self.args = [pix.data] + [c.data for c in cols]
+        self.args = opencl.device_args(queue, [rec.pixel.astype(np.uint32)] + point_args(rec, self.glossy)[1:])
 
 
 @dataclass(frozen=True, repr=False)
@@ -173,10 +170,10 @@ def _launch_sampling(queue, dr: DeviceReceivers, dv: DeviceVPLs, dm: DeviceMixtu
                      spp: int, base: int, seed: int, rays=None):
     """Enqueue ``sample_vpls`` for ``count * spp`` samples: ``(out_j, out_e, ray buffers or None)``."""
     n = count * spp
-    out_j = cla.empty(queue, (max(n, 1),), np.int32)
-    out_e = cla.empty(queue, (max(3 * n, 1),), np.float32)
+    out_j = cla.empty(queue, (count, spp), np.int32)
+    out_e = cla.empty(queue, (3 * n,), np.float32)
     ray_out = None
-    if count and spp:
+    if n:
         if dr.glossy != dv.glossy:
             raise ValueError("receivers and VPLs were uploaded for different builds (glossy feature)")
         flags = dv.flags + dm.mix.flags
@@ -187,19 +184,12 @@ def _launch_sampling(queue, dr: DeviceReceivers, dv: DeviceVPLs, dm: DeviceMixtu
             if directional != bool(rays.end_args):
                 raise ValueError("the ray builder and the VPL build disagree on VPLs at infinity")
             ray_out = rays.out_buffers(n)
-            ray_args = [np.int32(1), rays.eps, rays.origins.data, rays.targets.data] + [b.data for b in ray_out]
-            ray_args += rays.end_args
-        else:
-            dummy = out_e.data
-            ray_args = [np.int32(0), np.float32(0), dummy, dummy, dummy, dummy, dummy]
-            if directional:
-                ray_args += [dummy, dummy, np.float32(0)]
-        k = opencl.kernel(queue.context, "sample", "sample_vpls", flags)
-        k.set_args(np.int32(i0), np.int32(count), np.int32(spp), np.uint32(base), np.uint32(seed),
-                   *dr.args, *dv.args(), dm.rec.data, dm.w.data, *dm.table.bank_args(),
-                   dm.table.guide.data, np.int32(dm.table.guide_size), dm.row_flags.data, dm.frac, dm.alpha,
-                   out_j.data, out_e.data, *ray_args)
-        opencl.launch(queue, k, (count,), (_WG,))
+            ray_args = [1, rays.eps, rays.origins, rays.targets, *ray_out, *rays.end_args]
+        else:  # no rays: the kernel reads none of these
+            ray_args = [0, 0.0] + [None] * 5 + ([None, None, 0.0] if directional else [])
+        opencl.run(queue, ("sample", flags), "sample_vpls", count, i0, count, spp, base, seed, *dr.args, *dv.args,
+                   dm.rec, dm.w, *dm.table.bank_args(), dm.table.guide, dm.table.guide_size, dm.row_flags, dm.frac,
+                   dm.alpha, out_j, out_e, *ray_args, local=(_WG,))
     return out_j, out_e, ray_out
 
 
@@ -211,7 +201,7 @@ def sample_vpls(queue, dr: DeviceReceivers, dv: DeviceVPLs, dm: DeviceMixture, i
     the unoccluded estimate of each sample (contribution x MIS weight / pdf).
     """
     out_j, out_e, _ = _launch_sampling(queue, dr, dv, dm, i0, count, spp, base, seed)
-    return out_j.get()[: count * spp].reshape(count, spp), out_e.get()[: 3 * count * spp].reshape(count, spp, 3)
+    return out_j.get(), out_e.get().reshape(count, spp, 3)
 
 
 class SampledPass:
@@ -248,7 +238,7 @@ def sample_pass(queue, dr: DeviceReceivers, dv: DeviceVPLs, dm: DeviceMixture, r
     called) whose ends the rays take."""
     n = count * spp
     out_j, out_e, ray_out = _launch_sampling(queue, dr, dv, dm, i0, count, spp, base, seed, rays)
-    j = out_j.get()[:n].reshape(count, spp)
+    j = out_j.get()
     if ray_out is None:
         empty = np.zeros((0, 3), np.float32)
         return SampledPass(j, out_e, RayBatch(empty, empty, np.zeros(0, np.float32), np.zeros(0, bool)), [])
@@ -260,19 +250,11 @@ def accumulate(queue, vis: np.ndarray, est) -> np.ndarray:
     """Per-receiver sum of visible estimates: ``vis`` (n, spp) bool, ``est`` (n, spp, 3) -> (n, 3)
     float32; ``est`` may be the device array of a :class:`SampledPass` (not copied)."""
     n, spp = vis.shape
-    out = cla.empty(queue, (max(3 * n, 1),), np.float32)
-    if n and spp:
-        vis_d = cla.to_device(queue, np.ascontiguousarray(vis, np.uint8).reshape(-1))
-        if isinstance(est, cla.Array):
-            if est.size < 3 * n * spp:
-                raise ValueError(f"{est.size} estimates on the device, {3 * n * spp} needed")
-            est_d = est
-        else:
-            est_d = cla.to_device(queue, np.ascontiguousarray(est, np.float32).reshape(-1))
-        k = opencl.kernel(queue.context, "sample", "accumulate")
-        k.set_args(np.int32(n), np.int32(spp), vis_d.data, est_d.data, out.data)
-        opencl.launch(queue, k, (n,))
-    return out.get()[: 3 * n].reshape(n, 3)
+    if isinstance(est, cla.Array) and est.size < 3 * n * spp:
+        raise ValueError(f"{est.size} estimates on the device, {3 * n * spp} needed")
+    out = cla.empty(queue, (n, 3), np.float32)
+    opencl.run(queue, "sample", "accumulate", n, n, spp, vis, est, out)
+    return out.get()
 
 
 # {{{ numpy twins

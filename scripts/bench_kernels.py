@@ -125,10 +125,9 @@ def main(argv=None):
     part = alpha_max_premultiply_np(wt, alpha).reshape(rt * 4, m)
     add("build_cdfs", f"{rt * 4}x{m}", lambda: build_cdfs(q, part), lambda: build_cdfs_np(part), 3 * part.nbytes)
     table = build_cdfs(q, part)
-    gk = opencl.kernel(q.context, "cdf", "cdf_guide")
-    gk.set_args(np.int32(rt * 4), np.int32(m), np.int32(table.guide_size), table.cdf.data, table.guide.data)
     cdf_host = table.cdf.get()
-    add("cdf_guide", f"{rt * 4}x{table.guide_size}", lambda: opencl.launch(q, gk, (rt * 4,)).wait(),
+    add("cdf_guide", f"{rt * 4}x{table.guide_size}",
+        lambda: opencl.run(q, "cdf", "cdf_guide", rt * 4, rt * 4, m, table.guide_size, table.cdf, table.guide).wait(),
         lambda: guide_np(cdf_host, table.guide_size), part.nbytes + 4 * rt * 4 * table.guide_size)
     big = MixtureTable(q, rt, 4, m)
     add("interleave_into", f"{rt}x4x{m}", lambda: (big.set_records(q, 0, table), q.finish()),

@@ -98,3 +98,55 @@ def test_fmath_equals_builtins(ctx_factory):
         both_nan = np.isnan(builtin) & np.isnan(inline)
         differ = (builtin.view(np.uint32) != inline.view(np.uint32)) & ~both_nan
         assert not differ.any(), (name, x[differ][:4], y[differ][:4], builtin[differ][:4], inline[differ][:4])
+
+
+def test_run_gives_arguments_the_kernels_types(ctx_factory):
+    """One call per launch: Python and numpy scalars become the parameters' types, host
+    arrays become device copies of the parameters' element types, device arrays pass."""
+    import numpy as np
+    import pyopencl.array as cla
+
+    from aic_cl import rng
+
+    queue = cl.CommandQueue(ctx_factory())
+    for n in (1, 255, 256, 257, 1019, 4099):
+        pixel = np.arange(n, dtype=np.int64) * 7919  # int64 on the host, uint on the device
+        want = rng.rng_words_np(2**32 - 1, pixel, 3, 5)
+        out = cla.empty(queue, (n, 4), np.uint32)
+        assert opencl.run(queue, "rng", "rng_fill", n, 2**32 - 1, np.uint32(5), n, pixel, np.full(n, 3), out)
+        np.testing.assert_array_equal(out.get(), want)
+        out2 = cla.empty(queue, (n, 4), np.uint32)
+        opencl.run(queue, "rng", "rng_fill", (n,), np.int64(2**32 - 1), 5, np.int32(n),
+                   cla.to_device(queue, pixel.astype(np.uint32)), np.full(n, 3, np.uint8), out2, local=(8,))
+        np.testing.assert_array_equal(out2.get(), want)
+
+
+def test_run_launches_nothing_for_no_work_items(ctx_factory):
+    import numpy as np
+    import pyopencl.array as cla
+
+    queue = cl.CommandQueue(ctx_factory())
+    out = cla.empty(queue, (0, 4), np.uint32)
+    assert opencl.run(queue, "rng", "rng_fill", 0, 1, 2, 0, np.zeros(0), np.zeros(0), out) is None
+    assert opencl.run(queue, "cdf", "cdf_guide", (0, 5), 0, 0, 1, None, None) is None
+
+
+def test_run_refuses_what_the_kernel_does_not_take(ctx_factory):
+    import numpy as np
+    import pyopencl.array as cla
+
+    queue = cl.CommandQueue(ctx_factory())
+    out = cla.empty(queue, (4,), np.uint32)
+    one = np.zeros(1, np.uint32)
+    args = [1, 2, 1, one, one, out]
+    opencl.run(queue, "rng", "rng_fill", 1, *args).wait()
+    with pytest.raises(TypeError, match="takes 6 arguments"):
+        opencl.run(queue, "rng", "rng_fill", 1, *args[:-1])
+    with pytest.raises(TypeError, match="out is written by the kernel"):
+        opencl.run(queue, "rng", "rng_fill", 1, *args[:-1], np.zeros(4, np.uint32))
+    with pytest.raises(TypeError, match="n is a int32, not float"):
+        opencl.run(queue, "rng", "rng_fill", 1, 1, 2, 1.0, one, one, out)
+    with pytest.raises(OverflowError, match="seed = -1"):
+        opencl.run(queue, "rng", "rng_fill", 1, -1, 2, 1, one, one, out)
+    with pytest.raises(TypeError, match="uint32 elements, not a float32 array"):
+        opencl.run(queue, "rng", "rng_fill", 1, 1, 2, 1, cla.zeros(queue, 1, np.float32), one, out)

@@ -56,10 +56,7 @@ def test_eight_lane_words_equal_the_one_lane_words(ctx_factory, n):
     sample = r.integers(0, 2**32, n, dtype=np.uint64).astype(np.uint32)
     sample[0] = 2**32 - 3  # lanes 3.. wrap to 0, 1, ...
     out = cla.empty(queue, (32 * n,), np.uint32)
-    p_d, s_d = cla.to_device(queue, pixel), cla.to_device(queue, sample)
-    k = opencl.kernel(queue.context, "rng", "rng_fill8")
-    k.set_args(np.uint32(77), np.uint32(5), np.int32(n), p_d.data, s_d.data, out.data)
-    opencl.launch(queue, k, (n,))
+    opencl.run(queue, "rng", "rng_fill8", n, 77, 5, n, pixel, sample, out)
     got = out.get().reshape(n * 8, 4)
     lanes = (sample[:, None].astype(np.uint64) + np.arange(8, dtype=np.uint64)) % 2**32
     want = rng.rng_words_np(77, np.repeat(pixel, 8), lanes.reshape(-1), 5)

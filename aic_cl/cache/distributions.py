@@ -79,16 +79,8 @@ def _inv_mass(w: np.ndarray) -> np.ndarray:
 def alpha_max_premultiply(queue: cl.CommandQueue, w: np.ndarray, alpha) -> cla.Array:
     """Keep each (record, VPL) weight only in its alpha-max technique; ``w`` (R, T, m) -> device (R*T*m,)."""
     R, T, m = w.shape
-    out = cla.empty(queue, (max(w.size, 1),), np.float32)
-    if w.size:
-        w_d = cla.to_device(queue, np.ascontiguousarray(w, np.float32).reshape(-1))
-        inv = cla.to_device(queue, _inv_mass(w).astype(np.float32).reshape(-1))
-        a = cl.Buffer(queue.context, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR,
-                      hostbuf=np.ascontiguousarray(alpha, np.float32))
-        k = opencl.kernel(queue.context, "distributions", "alpha_max_premultiply")
-        k.set_args(np.int32(R), np.int32(T), np.int32(m), w_d.data, inv.data, a, out.data)
-        opencl.launch(queue, k, (m, R))
-        queue.finish()
+    out = cla.empty(queue, (w.size,), np.float32)
+    opencl.run(queue, "distributions", "alpha_max_premultiply", (m, R), R, T, m, w, _inv_mass(w), alpha, out)
     return out
 
 

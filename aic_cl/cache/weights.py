@@ -17,6 +17,7 @@ import numpy as np
 import pyopencl.array as cla
 
 from .. import opencl
+from ..opencl import columns
 from ..points import Receivers
 
 __all__ = ["THETA_MAX", "LAMBDA", "clarberg_weights", "clarberg_weights_np", "interpolation_l1",
@@ -33,26 +34,17 @@ def w_floor(theta_max: float = THETA_MAX, lam: float = LAMBDA) -> float:
     return (1 - theta_max / math.pi) * (1 - 1 / (1 + lam))
 
 
-def _cols(queue, a):
-    return [cla.to_device(queue, np.ascontiguousarray(a[:, k], np.float32)) for k in range(3)]
-
-
 def clarberg_weights(queue, receivers: Receivers, records: Receivers, rec: np.ndarray, d_max: float,
                      theta_max: float = THETA_MAX, lam: float = LAMBDA) -> np.ndarray:
     """Normalised weights (n, M) float32 of each receiver's records ``rec`` (n, M) (-1: none)."""
     n, m = rec.shape
-    out = cla.empty(queue, (max(n * m, 1),), np.float32)
-    if n and len(records):
-        keep = _cols(queue, receivers.position) + _cols(queue, receivers.normal) + \
-            _cols(queue, records.position) + _cols(queue, records.normal)
-        rec_d = cla.to_device(queue, np.ascontiguousarray(rec, np.int32).reshape(-1))
-        k = opencl.kernel(queue.context, "weights", "clarberg_weights", (f"-DAIC_M={m}",))
-        k.set_args(np.int32(n), rec_d.data, *[c.data for c in keep], np.float32(1.0 / d_max), np.float32(lam),
-                   np.float32(w_floor(theta_max, lam)), out.data)
-        opencl.launch(queue, k, (n,))
-    elif n:
+    if not len(records):
         return np.zeros((n, m), np.float32)
-    return out.get()[: n * m].reshape(n, m)
+    out = cla.empty(queue, (n, m), np.float32)
+    opencl.run(queue, ("weights", (f"-DAIC_M={m}",)), "clarberg_weights", n, n, rec, *columns(receivers.position),
+               *columns(receivers.normal), *columns(records.position), *columns(records.normal), 1.0 / d_max, lam,
+               w_floor(theta_max, lam), out)
+    return out.get()
 
 
 def clarberg_weights_np(receivers: Receivers, records: Receivers, rec: np.ndarray, d_max: float,
@@ -86,18 +78,13 @@ def interpolation_l1(queue, pdf, nb: np.ndarray, nw: np.ndarray) -> np.ndarray:
     ``pdf`` (R, nv) float32 device or host array; ``nb`` (R, M) neighbour records (-1: none),
     ``nw`` (R, M) their weights (normalised)."""
     R, m = nb.shape
-    pdf_d = pdf if isinstance(pdf, cla.Array) else cla.to_device(queue, np.ascontiguousarray(pdf, np.float32))
-    nv = pdf_d.size // max(R, 1)
-    out = cla.empty(queue, (max(R, 1),), np.float32)
-    if R and nv:
-        nb_d = cla.to_device(queue, np.ascontiguousarray(nb, np.int32).reshape(-1))
-        nw_d = cla.to_device(queue, np.ascontiguousarray(nw, np.float32).reshape(-1))
-        k = opencl.kernel(queue.context, "weights", "interpolation_l1", (f"-DAIC_M={m}",))
-        k.set_args(np.int32(R), np.int32(nv), pdf_d.data, nb_d.data, nw_d.data, out.data)
-        # work-groups of 8 records: a render asks for a few dozen to a few thousand records,
-        # and groups of 64 would leave a few dozen to one core
-        opencl.launch(queue, k, (R,), (8,))
-    return out.get()[:R]
+    nv = pdf.size // max(R, 1)
+    out = cla.empty(queue, (R,), np.float32)
+    # work-groups of 8 records: a render asks for a few dozen to a few thousand records,
+    # and groups of 64 would leave a few dozen to one core
+    opencl.run(queue, ("weights", (f"-DAIC_M={m}",)), "interpolation_l1", (R if nv else 0), R, nv, pdf, nb, nw, out,
+               local=(8,))
+    return out.get()
 
 
 def interpolation_l1_np(pdf: np.ndarray, nb: np.ndarray, nw: np.ndarray) -> np.ndarray:
