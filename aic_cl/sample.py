@@ -35,12 +35,16 @@ _WG = 64
 
 class DeviceReceivers:
     """Receiver arrays on the device (uploaded once per render); ``glossy``: the build has the
-    glossy feature (None: when the receivers carry lobes), so their lobes are uploaded too."""
+    glossy feature (None: when the receivers carry lobes), so their lobes are uploaded too.
+    ``args``: the sampling kernel's ``RECEIVER_ARGS`` (cl/args.h)."""
 
     def __init__(self, queue: cl.CommandQueue, rec: Receivers, glossy: bool | None = None):
         self.n = len(rec)
         self.glossy = rec.glossy is not None if glossy is None else bool(glossy)
-        self.args = opencl.device_args(queue, [rec.pixel.astype(np.uint32)] + point_args(rec, self.glossy)[1:])
+        self.args = opencl.device_args(queue, point_args(rec, self.glossy) + [rec.pixel.astype(np.uint32)])
+
+    def __repr__(self):
+        return f"DeviceReceivers(n={self.n}, glossy={self.glossy})"
 
 
 @dataclass(frozen=True, repr=False)
@@ -143,24 +147,25 @@ def mixture_to_host(mix: Mixture) -> Mixture:
 class DeviceMixture:
     """A :class:`Mixture`'s per-receiver arrays on the device, and its table as a
     :class:`aic_cl.cdf.MixtureTable` (uploaded when it is a :class:`HostTable`, interleaved
-    when it is a row-major :class:`aic_cl.cdf.CdfTable`)."""
+    when it is a row-major :class:`aic_cl.cdf.CdfTable`).  ``args``: the sampling kernel's
+    ``MIXTURE_ARGS`` (cl/args.h)."""
 
     def __init__(self, queue, mix: Mixture):
         self.mix = mix
-        self.rec = cla.to_device(queue, np.ascontiguousarray(mix.rec, np.int32).reshape(-1))
-        self.w = cla.to_device(queue, np.ascontiguousarray(mix.weight, np.float32).reshape(-1))
+        self.rec = opencl.upload(queue, mix.rec, np.int32)
+        self.w = opencl.upload(queue, mix.weight, np.float32)
         table = mix.table
         if isinstance(table, HostTable):
             table = table.to_device(queue)
         elif isinstance(table, CdfTable):
             table = MixtureTable.from_rows(queue, table, mix.techniques)
         self.table = table
-        self.row_flags = cla.to_device(queue, np.ascontiguousarray(table.flags, np.uint8))
-        mf = cl.mem_flags
-        self.frac = cl.Buffer(queue.context, mf.READ_ONLY | mf.COPY_HOST_PTR,
-                              hostbuf=np.ascontiguousarray(mix.fractions, np.float32))
-        self.alpha = cl.Buffer(queue.context, mf.READ_ONLY | mf.COPY_HOST_PTR,
-                               hostbuf=np.ascontiguousarray(mix.alpha, np.float32))
+        row_flags = opencl.upload(queue, table.flags, np.uint8)
+        self.args = (self.rec, self.w, *table.bank_args(), table.guide, table.guide_size, row_flags,
+                     opencl.upload(queue, mix.fractions, np.float32), opencl.upload(queue, mix.alpha, np.float32))
+
+    def __repr__(self):
+        return f"DeviceMixture({self.mix!r})"
 
 
 _DIRECTIONAL = "-DAIC_DIRECTIONAL_VPLS"
@@ -188,8 +193,7 @@ def _launch_sampling(queue, dr: DeviceReceivers, dv: DeviceVPLs, dm: DeviceMixtu
         else:  # no rays: the kernel reads none of these
             ray_args = [0, 0.0] + [None] * 5 + ([None, None, 0.0] if directional else [])
         opencl.run(queue, ("sample", flags), "sample_vpls", count, i0, count, spp, base, seed, *dr.args, *dv.args,
-                   dm.rec, dm.w, *dm.table.bank_args(), dm.table.guide, dm.table.guide_size, dm.row_flags, dm.frac,
-                   dm.alpha, out_j, out_e, *ray_args, local=(_WG,))
+                   *dm.args, out_j, out_e, *ray_args, local=(_WG,))
     return out_j, out_e, ray_out
 
 

@@ -9,27 +9,9 @@
 // with W_j the VPL's weight (flux times its BRDF, per path count) and f_i the receiver's
 // diffuse BRDF (albedo / pi).  Positions and normals are structure-of-arrays, float32.
 // With AIC_GLOSSY, W_j and f_i become the direction-dependent W'_j and F_i of geometry.h.
+// Receivers and VPLs are the argument lists POINT_ARGS and VPL_ARGS of cl/args.h.
+#include "args.h"
 #include "geometry.h"
-
-#define VPL_ARGS                                                               \
-    const int nv,                                                              \
-    __global const float *restrict qx, __global const float *restrict qy,      \
-    __global const float *restrict qz,                                         \
-    __global const float *restrict mx, __global const float *restrict my,      \
-    __global const float *restrict mz,                                         \
-    __global const float *restrict wr, __global const float *restrict wg,      \
-    __global const float *restrict wb,                                         \
-    __global const uchar *restrict vomni,                                      \
-    __global const float4 *restrict vcone GLOSSY_VPL_ARGS
-
-#define POINT_ARGS                                                             \
-    const int np,                                                              \
-    __global const float *restrict px, __global const float *restrict py,      \
-    __global const float *restrict pz,                                         \
-    __global const float *restrict nx, __global const float *restrict ny,      \
-    __global const float *restrict nz,                                         \
-    __global const float *restrict fr, __global const float *restrict fg,      \
-    __global const float *restrict fb GLOSSY_POINT_ARGS
 
 __kernel void contrib_lum(POINT_ARGS, VPL_ARGS, __global float *restrict out)
 {

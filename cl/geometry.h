@@ -20,6 +20,7 @@
 #ifndef AIC_GEOMETRY_H
 #define AIC_GEOMETRY_H
 
+#include "args.h"
 #include "fmath.h"
 
 // Luminance of linear RGB (DESIGN.md).
@@ -60,7 +61,7 @@ inline float geometry_term_s(float dx, float dy, float dz, float nx, float ny, f
 #define AIC_VPL_SPOT 2
 #define AIC_VPL_DIRECTIONAL 3
 
-// For kernels with the VPL arguments vomni (kind byte) and vcone (spot cone):
+// For kernels with the arguments VPL_ARGS (cl/args.h), vomni (kind byte) and vcone (spot cone):
 // VPL_OMNI(j) is VPL j's kind (AIC_VPL_*), the constant AIC_VPL_SURFACE in a build without
 // point, spot or directional VPLs; VPL_CONE(j) its spot cone, zeros without spot VPLs.
 #if defined(AIC_OMNI_VPLS) || defined(AIC_DIRECTIONAL_VPLS)
@@ -153,28 +154,14 @@ inline float3 with_lobe(float3 base, float3 spec, float3 w, float3 n, float3 v, 
     return base + spec * phong_lobe(w, n, v, e);
 }
 
-// Extra kernel arguments of glossy receivers (p*) and glossy VPLs (v*), structure-of-arrays
-#define GLOSSY_POINT_ARGS                                                      \
-    , __global const float *restrict pwx, __global const float *restrict pwy,  \
-    __global const float *restrict pwz,                                        \
-    __global const float *restrict psr, __global const float *restrict psg,    \
-    __global const float *restrict psb, __global const float *restrict pe
-#define GLOSSY_VPL_ARGS                                                        \
-    , __global const float *restrict vwx, __global const float *restrict vwy,  \
-    __global const float *restrict vwz,                                        \
-    __global const float *restrict vsr, __global const float *restrict vsg,    \
-    __global const float *restrict vsb, __global const float *restrict ve
-
-// F_i and W'_j for a unit direction dhat from receiver i (normal n) to VPL j
+// F_i and W'_j for a unit direction dhat from receiver i (normal n) to VPL j, for kernels
+// with the arguments POINT_ARGS and VPL_ARGS (cl/args.h)
 #define RECEIVER_BRDF(i, n, dhat)                                              \
     with_lobe((float3)(fr[i], fg[i], fb[i]), (float3)(psr[i], psg[i], psb[i]), \
               (float3)(pwx[i], pwy[i], pwz[i]), (n), (dhat), pe[i])
 #define VPL_WEIGHT(j, dhat)                                                    \
     with_lobe((float3)(wr[j], wg[j], wb[j]), (float3)(vsr[j], vsg[j], vsb[j]), \
               (float3)(vwx[j], vwy[j], vwz[j]), (float3)(mx[j], my[j], mz[j]), -(dhat), ve[j])
-#else
-#define GLOSSY_POINT_ARGS
-#define GLOSSY_VPL_ARGS
 #endif
 
 #endif

@@ -3,6 +3,7 @@
 
 #pragma OPENCL FP_CONTRACT OFF  // no fused multiply-add: the rays must equal the host's, bit for bit
 
+#include "args.h"
 #include "rays.h"
 
 // Index space (m, n): VPL j = get_global_id(0), receiver i = get_global_id(1) of a tile;

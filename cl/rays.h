@@ -17,6 +17,7 @@
 #ifndef AIC_RAYS_H
 #define AIC_RAYS_H
 
+#include "args.h"
 #include "fmath.h"
 
 inline void write_ray_s(const size_t o, const float ax, const float ay, const float az, const float bx,
@@ -53,8 +54,7 @@ inline float3 load3(__global const float *restrict p, const size_t i)
 }
 
 #ifdef AIC_DIRECTIONAL_VPLS
-#define RAY_END_ARGS , __global const uchar *restrict vdir, __global const float *restrict vnormal, const float far
-// component c of ray j's end, from component a_c of its origin a (write_ray_s's form)
+// (the arguments RAY_END_ARGS, cl/args.h) component c of ray j's end, from component a_c of its origin a (write_ray_s's form)
 inline float ray_end_c(__global const float *restrict target, const size_t j, const int c, const float a_c,
                        __global const uchar *restrict vdir, __global const float *restrict vnormal, const float far)
 {
@@ -65,7 +65,6 @@ inline float ray_end_c(__global const float *restrict target, const size_t j, co
 // the whole end as a float3 (write_ray's form)
 #define RAY_END(j, a) ((float3)(RAY_END_C((j), 0, (a).x), RAY_END_C((j), 1, (a).y), RAY_END_C((j), 2, (a).z)))
 #else
-#define RAY_END_ARGS
 #define RAY_END(j, a) load3(target, (j))
 #define RAY_END_C(j, c, a_c) (target[3 * (size_t)(j) + (c)])
 #endif

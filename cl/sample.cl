@@ -6,7 +6,8 @@
 // cdf[(r * nv + j) * T + t], cl/cdf.h conventions; flagged rows (zero mass) are never
 // sampled.  The pdf of entry j is its CDF step cdf[j] - cdf[j-1], the probability that the
 // search draws j.  Each receiver i names AIC_M records rec[i * M + k] (-1: none) with
-// weights w[i * M + k].
+// weights recw[i * M + k].  Receivers, VPLs and the mixture are the argument lists
+// RECEIVER_ARGS, VPL_ARGS and MIXTURE_ARGS of cl/args.h.
 //
 // Index space of sample_vpls (1-D): one work-item per receiver i = i0 + ii, ii in
 // [0, count) (a tile of the receivers), looping over its samples s in [0, spp) (global
@@ -30,6 +31,7 @@
 // The estimate's contribution is contrib_lum's (cl/contrib.cl), glossy lobes included under
 // AIC_GLOSSY (cl/geometry.h: VPL_WEIGHT, RECEIVER_BRDF); a glossy build drops draws that
 // fall outside both lobes (out_j = -1: no shadow ray).
+#include "args.h"
 #include "geometry.h"
 #include "rng.h"
 #include "cdf.h"
@@ -44,22 +46,7 @@
 
 __kernel void sample_vpls(
     const int i0, const int count, const int spp, const uint base, const uint seed,
-    __global const uint *restrict pixel,
-    __global const float *restrict px, __global const float *restrict py, __global const float *restrict pz,
-    __global const float *restrict nx, __global const float *restrict ny, __global const float *restrict nz,
-    __global const float *restrict fr, __global const float *restrict fg, __global const float *restrict fb
-    GLOSSY_POINT_ARGS,
-    const int nv,
-    __global const float *restrict qx, __global const float *restrict qy, __global const float *restrict qz,
-    __global const float *restrict mx, __global const float *restrict my, __global const float *restrict mz,
-    __global const float *restrict wr, __global const float *restrict wg, __global const float *restrict wb,
-    __global const uchar *restrict vomni, __global const float4 *restrict vcone GLOSSY_VPL_ARGS,
-    __global const int *restrict rec, __global const float *restrict recw,
-    __global const float *restrict bank0, __global const float *restrict bank1,
-    __global const float *restrict bank2, __global const float *restrict bank3, const int bank_records,
-    __global const int *restrict guide, const int gsize,
-    __global const uchar *restrict row_flags,
-    __constant float *tech_frac, __constant float *alpha,
+    RECEIVER_ARGS, VPL_ARGS, MIXTURE_ARGS,
     __global int *restrict out_j, __global float *restrict out_e,
     const int want_rays, const float eps, __global const float *restrict origin, __global const float *restrict target,
     __global float *restrict ray_org, __global float *restrict ray_dir, __global float *restrict ray_tfar
