@@ -17,9 +17,7 @@
 #pragma OPENCL FP_CONTRACT OFF
 #include "cdf.h"
 
-#ifndef CDF_WG_MAX
-#define CDF_WG_MAX 256
-#endif
+#define CDF_WG_MAX 256  // aic_cl.cdf.WG_MAX
 
 // Sequential sum in double of the cleaned weights row[lo, hi); ORs invalid entries into *bad.
 inline double cdf_block_sum(__global const float *restrict row, int lo, int hi, int *bad)

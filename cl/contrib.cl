@@ -40,6 +40,8 @@ __kernel void contrib_lum(POINT_ARGS, VPL_ARGS, __global float *restrict out)
 }
 
 #ifdef AIC_GLOSSY
+// The glossy form: the receiver's lobe part is summed apart,
+//   out[i] = f_i * sum_j vis g W'_j + ks_i * sum_j vis g W'_j lobe_i(d_ij)
 __kernel void contrib_visible_sum(POINT_ARGS, VPL_ARGS,
                                   __global const uchar *restrict vis,
                                   __global float *restrict out)
@@ -52,18 +54,14 @@ __kernel void contrib_visible_sum(POINT_ARGS, VPL_ARGS,
     __global const uchar *row = vis + (size_t)i * nv;
     // Accumulate in double: a row sums up to 1e5 terms spanning many magnitudes
     double sr = 0.0, sg = 0.0, sb = 0.0;
-#ifdef AIC_GLOSSY
-    // The receiver's lobe part, summed apart: out = f_i * sum g W' + ks_i * sum g W' lobe_i
+    double tr = 0.0, tg = 0.0, tb = 0.0;
     const float3 wo = (float3)(pwx[i], pwy[i], pwz[i]);
     const int lobe_i = psr[i] > 0.0f || psg[i] > 0.0f || psb[i] > 0.0f;
-    double tr = 0.0, tg = 0.0, tb = 0.0;
-#endif
     for (int j = 0; j < nv; ++j) {
         if (!row[j])
             continue;
         float g = vpl_term(p, n, (float3)(qx[j], qy[j], qz[j]),
                            (float3)(mx[j], my[j], mz[j]), VPL_OMNI(j), VPL_CONE(j));
-#ifdef AIC_GLOSSY
         if (!(g > 0.0f))
             continue;
         float3 dhat = vpl_dir(p, (float3)(qx[j], qy[j], qz[j]), (float3)(mx[j], my[j], mz[j]), VPL_OMNI(j));
@@ -75,21 +73,10 @@ __kernel void contrib_visible_sum(POINT_ARGS, VPL_ARGS,
         tr += (double)(g * wv.x * lobe);
         tg += (double)(g * wv.y * lobe);
         tb += (double)(g * wv.z * lobe);
-#else
-        sr += (double)(g * wr[j]);
-        sg += (double)(g * wg[j]);
-        sb += (double)(g * wb[j]);
-#endif
     }
-#ifdef AIC_GLOSSY
     out[3 * i + 0] = (float)(sr * fr[i] + tr * psr[i]);
     out[3 * i + 1] = (float)(sg * fg[i] + tg * psg[i]);
     out[3 * i + 2] = (float)(sb * fb[i] + tb * psb[i]);
-#else
-    out[3 * i + 0] = (float)(sr * fr[i]);
-    out[3 * i + 1] = (float)(sg * fg[i]);
-    out[3 * i + 2] = (float)(sb * fb[i]);
-#endif
 }
 #else
 __kernel void contrib_visible_sum(POINT_ARGS, VPL_ARGS,
@@ -135,17 +122,11 @@ __kernel void contrib_visible_sum(POINT_ARGS, VPL_ARGS,
 // With AIC_GLOSSY the factors are bounded too: the receiver's lobe by its maximum
 // (e + 2) / (2 pi) (its normal and view direction vary over the region), the VPL's lobe
 // by widening the angle between its axis and the direction to p_i by the half-angle.
-#ifndef AIC_BOUND_CONE
-#define AIC_BOUND_CONE 0.7853982f
+#define AIC_BOUND_CONE 0.7853982f  // aic_cl.contrib.BOUND_CONE
 // PoCL's cos and sin of AIC_BOUND_CONE, bit for bit (tests/test_contrib.py checks them
 // against the builtins): literals, so that no call keeps the kernel from vectorising
 #define AIC_BOUND_COS 0x1.6a09e6p-1f
 #define AIC_BOUND_SIN 0x1.6a09e8p-1f
-#endif
-#ifndef AIC_BOUND_COS
-#define AIC_BOUND_COS cos(AIC_BOUND_CONE)
-#define AIC_BOUND_SIN sin(AIC_BOUND_CONE)
-#endif
 
 // cos(max(acos(c) - w, 0)) for c in [-1, 1] and a widening w in [0, pi] given by its
 // cosine and sine, without inverse trigonometry: acos(c) <= w exactly when c >= cos w,
