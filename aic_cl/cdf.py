@@ -1,9 +1,11 @@
-"""Many discrete distributions in one flat buffer: their CDF table and sampling it (kernels
-in ``cl/cdf.cl``, device-side search in ``cl/cdf.h``, which other kernels include).
+"""Many discrete distributions in one flat buffer: building their CDFs and sampling them
+(kernels in ``cl/cdf.cl``, device-side search in ``cl/cdf.h``, which other kernels include).
+The table itself, in its host and device forms, is :class:`aic_cl.cdf_table.CdfTable`.
 
 Conventions (the same as the header of ``cl/cdf.h``):
 
-* A table holds ``rows`` distributions over ``n`` entries (VPLs), row-major.
+* :func:`build_cdfs` makes a table of ``rows`` distributions over ``n`` entries (VPLs),
+  row-major (one technique, one bank).
 * ``w`` (rows, n) float32 weights.  An entry that is NaN, +-Inf or negative is *invalid*:
   it is treated as 0 (pdf 0, no CDF step), its row is flagged :data:`CDF_INVALID`, and it
   reaches no other entry or row.  -0 is 0.  ``c`` denotes the cleaned weights in double.
@@ -21,9 +23,9 @@ Conventions (the same as the header of ``cl/cdf.h``):
 * ``flags`` uint8 per row: 0 ok; :data:`CDF_ZERO_MASS` (1) every cleaned weight is 0
   (legitimate, e.g. every VPL occluded): pdf and cdf are all 0, the row is never divided
   by and must never be sampled; :data:`CDF_INVALID` (2) the row had invalid entries.
-* The pdf returned with a sample is read from the stored pdf, never from CDF differences
-  (:class:`MixtureTable`, the sampling kernel's table, stores the CDF alone and uses its
-  steps as the pdf: see there).
+* The pdf :func:`sample_rows` returns with a sample is read from the stored pdf, never from
+  CDF differences (the sampling kernel reads the CDF alone and uses its steps as the pdf:
+  :mod:`aic_cl.cdf_table`).
 * Sampling: ``u`` is clamped into ``[0, 1 - 2^-24]`` (NaN -> 0); the entry is the smallest
   ``i`` with ``cdf[i] > u`` (upper bound: ``u == cdf[i]`` goes to ``i + 1``), clamped to
   ``[0, n - 1]`` (pbrt-v4's clamped FindInterval).  So an entry with zero weight is never
@@ -36,19 +38,16 @@ has a float64-reasoned numpy twin (``*_np``); tests compare them.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import pyopencl as cl
 import pyopencl.array as cla
 
 from . import opencl
+from .cdf_table import CDF_INVALID, CDF_ZERO_MASS, CdfTable, cdf_steps_np, guide_size
 
-__all__ = ["CdfTable", "MixtureTable", "build_cdfs", "cdf_steps_np", "guide_size", "guide_np", "build_cdfs_np", "sample_rows", "sample_rows_np",
-           "CDF_ZERO_MASS", "CDF_INVALID", "U_MAX", "WG_MAX"]
+__all__ = ["CdfTable", "build_cdfs", "cdf_steps_np", "guide_size", "guide_np", "build_cdfs_np", "sample_rows",
+           "sample_rows_np", "CDF_ZERO_MASS", "CDF_INVALID", "U_MAX", "WG_MAX"]
 
-CDF_ZERO_MASS = 1
-CDF_INVALID = 2
 U_MAX = np.float32(1.0 - 2.0**-24)  # 0x1.fffffep-1f, the largest u a search sees
 WG_MAX = 256  # CDF_WG_MAX of cl/cdf.cl: work-items per row in cdf_build_rows (8 blocks each)
 
@@ -59,43 +58,6 @@ _LONG_BLOCK = 4096
 _FEW_ROWS = 4  # fewer rows than this (and long ones) take the three-launch build
 _LOCAL = 4     # work-items per group in the three-launch build
 _SAMPLE_LOCAL = 64
-
-
-@dataclass
-class CdfTable:
-    """The CDF table of ``rows`` distributions over ``n`` entries (conventions: module doc).
-
-    ``pdf``, ``cdf``, ``mass_dev``, ``mass64_dev`` and ``flags_dev`` live on the device;
-    ``mass`` (float64) and ``flags`` are host copies of the per-row values.  ``block`` is the
-    ``B`` of the build's prefix sums (pass it to :func:`build_cdfs_np` to reproduce the
-    table exactly).  ``build_cdfs(..., out=table)`` rebuilds a table in place.
-    """
-
-    pdf: cla.Array         # (rows, n) float32
-    cdf: cla.Array         # (rows, n) float32
-    mass: np.ndarray       # (rows,) float64, host
-    mass_dev: cla.Array    # (rows,) float32
-    flags: np.ndarray      # (rows,) uint8, host
-    flags_dev: cla.Array   # (rows,) uint8
-    block: int
-    mass64_dev: cla.Array  # (rows,) float64, as the kernels wrote it
-    guide: cla.Array       # (rows, guide_size) int32: guide tables of the CDF search (cl/cdf.h)
-
-    @property
-    def rows(self) -> int:
-        return self.pdf.shape[0]
-
-    @property
-    def n(self) -> int:
-        return self.pdf.shape[1]
-
-    @property
-    def guide_size(self) -> int:
-        return self.guide.shape[1]
-
-    def get(self):
-        """(pdf, cdf, mass, flags) as numpy arrays, the layout of :func:`build_cdfs_np`."""
-        return self.pdf.get(), self.cdf.get(), self.mass.copy(), self.flags.copy()
 
 
 def _device_weights(queue, w):
@@ -129,16 +91,15 @@ def _choose(rows: int, n: int, method: str | None, block: int | None):
     raise ValueError(f"unknown build method {method!r} (rows, blocks)")
 
 
-def guide_size(n: int) -> int:
-    """Entries of a row's guide table: the power of two nearest n / 8, in [1, 4096]."""
-    return int(min(4096, max(1, 2 ** round(np.log2(max(n, 1) / 8)))))
-
-
-def _new_table(queue, rows, n, b):
-    return CdfTable(cla.empty(queue, (rows, n), np.float32), cla.empty(queue, (rows, n), np.float32),
-                    np.zeros(rows), cla.empty(queue, (rows,), np.float32), np.zeros(rows, np.uint8),
-                    cla.empty(queue, (rows,), np.uint8), b, cla.empty(queue, (rows,), np.float64),
-                    cla.empty(queue, (max(rows, 1), guide_size(n)), np.int32))
+def _new_table(queue, rows, n, b) -> CdfTable:
+    """A one-technique device table of ``rows`` rows in one (rows, n) bank, with the build's
+    own outputs (stored pdf, masses)."""
+    return CdfTable(records=rows, techniques=1, n=n, banks=[cla.empty(queue, (rows, n), np.float32)],
+                    bank_records=max(rows, 1), guide=cla.empty(queue, (max(rows, 1), guide_size(n)), np.int32),
+                    flags=np.zeros(rows, np.uint8), mass=np.zeros(rows), queue=queue,
+                    flags_dev=cla.empty(queue, (rows,), np.uint8), pdf=cla.empty(queue, (rows, n), np.float32),
+                    mass_dev=cla.empty(queue, (rows,), np.float32), mass64_dev=cla.empty(queue, (rows,), np.float64),
+                    block=b)
 
 
 def build_cdfs(queue: cl.CommandQueue, w, method: str | None = None, block: int | None = None,
@@ -158,8 +119,8 @@ def build_cdfs(queue: cl.CommandQueue, w, method: str | None = None, block: int 
     method, b = _choose(rows, n, method, block)
     if out is None:
         t = _new_table(queue, rows, n, b)
-    elif out.pdf.shape != (rows, n):
-        raise ValueError(f"out table is {out.pdf.shape}, the weights are {(rows, n)}")
+    elif out.pdf is None or out.pdf.shape != (rows, n):
+        raise ValueError(f"out table {out!r} is not a build_cdfs table of the weights' shape {(rows, n)}")
     else:
         t = out
         t.block = b
@@ -189,148 +150,16 @@ def build_cdfs(queue: cl.CommandQueue, w, method: str | None = None, block: int 
     return t
 
 
-class MixtureTable:
-    """``records x techniques`` distributions over ``n`` entries, a record's rows side by side.
-
-    The sampling kernel draws from one row (record r, technique t) and then evaluates every
-    technique of up to M records at the entry drawn, so the table is interleaved:
-    ``cdf[(r * n + j) * T + t]``, one cache line for all techniques of a record at j.  It
-    stores the CDF only: the pdf of entry j is its CDF step ``cdf[j] - cdf[j-1]`` (float32),
-    which is the probability that the search returns j for u uniform on [0, 1).  So the
-    density an estimate divides by is the one the sampler really drew with, and the table
-    needs 4 bytes per (record, technique, entry) instead of 12 (pdf, CDF and an
-    interleaved pdf copy).
-
-    Built record tile by record tile (:meth:`set_records`) from row-major
-    :class:`CdfTable` tiles, so building needs memory for the table plus one tile.  A table
-    larger than the device's largest buffer is split into up to :data:`BANKS` buffers of
-    ``bank_records`` whole records each (the kernel picks a record's bank once per receiver).
-
-    banks : device (bank_records * n * T,) float32 buffers, record r in bank r // bank_records
-    guide : device (records * T, guide_size) int32, the rows' guide tables (cl/cdf.h)
-    mass : (records * T,) float64 host; flags : (records * T,) uint8 host, row ``r * T + t``
-    """
-
-    BANKS = 4
-    #: largest buffer, in bytes (None: the device's ``max_mem_alloc_size``); tests set it low
-    MAX_BUFFER = None
-
-    def __init__(self, queue, records: int, techniques: int, n: int, max_buffer: int | None = None):
-        R, T = int(records), int(techniques)
-        if n > 2**30:
-            raise ValueError(f"{n} entries per row do not fit the kernels' int indices (n <= 2^30)")
-        self.records, self.techniques, self.n = R, T, int(n)
-        limit = int(max_buffer or self.MAX_BUFFER or queue.device.max_mem_alloc_size)
-        per_record = max(self.n * T * 4, 4)
-        self.bank_records = max(1, min(R, limit // per_record)) if R else 1
-        count = -(-R // self.bank_records) if R else 1
-        if count > self.BANKS:
-            raise ValueError(f"a cache table of {R} records x {T} techniques x {n} VPLs needs "
-                             f"{R * per_record / 2**30:.1f} GiB, more than {self.BANKS} device buffers of "
-                             f"{limit / 2**30:.1f} GiB; use fewer cache points or VPLs")
-        self.banks = [cla.empty(queue, (max(min(self.bank_records, R - b * self.bank_records) * self.n * T, 1),),
-                                np.float32) for b in range(count)]
-        self.guide = cla.empty(queue, (max(R * T, 1), guide_size(n)), np.int32)
-        self.mass = np.zeros(R * T)
-        self.flags = np.full(R * T, CDF_ZERO_MASS, np.uint8)
-
-    def __repr__(self):
-        return f"MixtureTable(records={self.records}, T={self.techniques}, n={self.n}, banks={len(self.banks)})"
-
-    @property
-    def rows(self) -> int:
-        return self.records * self.techniques
-
-    @property
-    def guide_size(self) -> int:
-        return self.guide.shape[1]
-
-    @property
-    def nbytes(self) -> int:
-        return sum(b.nbytes for b in self.banks) + self.guide.nbytes
-
-    def bank_args(self) -> list:
-        """The kernel's ``BANKS`` buffer arguments (unused ones repeat the first) and ``bank_records``."""
-        bufs = [b.data for b in self.banks]
-        return bufs + [bufs[0]] * (self.BANKS - len(bufs)) + [np.int32(self.bank_records)]
-
-    @classmethod
-    def from_rows(cls, queue, table: CdfTable, techniques: int, max_buffer: int | None = None) -> "MixtureTable":
-        """The interleaved form of a whole row-major table (rows ``r * T + t``)."""
-        if table.rows % techniques:
-            raise ValueError(f"{table.rows} rows are not whole records of {techniques} techniques")
-        out = cls(queue, table.rows // techniques, techniques, table.n, max_buffer)
-        out.set_records(queue, 0, table)
-        return out
-
-    @classmethod
-    def from_host(cls, queue, cdf, guide, flags, mass, records: int, techniques: int, n: int,
-                  max_buffer: int | None = None) -> "MixtureTable":
-        """A table from its host arrays (:class:`aic_cl.sample.HostTable`), banked for this device."""
-        out = cls(queue, records, techniques, n, max_buffer)
-        per_bank = out.bank_records * n * techniques
-        flat = np.ascontiguousarray(cdf, np.float32).reshape(-1)
-        for b, buf in enumerate(out.banks):
-            part = flat[b * per_bank:(b + 1) * per_bank]
-            if part.size:
-                buf[: part.size].set(part)
-        if guide.size:
-            out.guide[: len(guide)].set(np.ascontiguousarray(guide, np.int32))
-        out.flags = np.asarray(flags, np.uint8).copy()
-        out.mass = np.asarray(mass, np.float64).copy()
-        return out
-
-    def set_records(self, queue, r0: int, tile: CdfTable):
-        """Rows of records ``r0 .. r0 + tile.rows / T - 1`` from the row-major ``tile``."""
-        T, n = self.techniques, self.n
-        R = tile.rows // T
-        if tile.rows % T or tile.n != n or r0 < 0 or r0 + R > self.records:
-            raise ValueError(f"tile of {tile.rows} x {tile.n} does not fit records {r0}.. of {self!r}")
-        if R == 0:
-            return
-        if n:
-            done = 0
-            while done < R:  # the tile's records, split where they cross into the next bank
-                r = r0 + done
-                bank, within = divmod(r, self.bank_records)
-                cnt = min(R - done, self.bank_records - within)
-                opencl.run(queue, "distributions", "interleave_into", (n, cnt), cnt, T, n, done, tile.cdf,
-                           self.banks[bank], within)
-                done += cnt
-            g4 = self.guide_size * 4
-            cl.enqueue_copy(queue, self.guide.data, tile.guide.data, byte_count=tile.rows * g4,
-                            dst_offset=r0 * T * g4)
-        self.mass[r0 * T:(r0 + R) * T] = tile.mass
-        self.flags[r0 * T:(r0 + R) * T] = tile.flags
-
-    def interleaved_cdf(self) -> np.ndarray:
-        """The whole table on the host in its own layout: (records * n * T,) float32, the banks
-        one after another."""
-        return np.concatenate([b.get() for b in self.banks])[: self.records * self.n * self.techniques]
-
-    def get(self):
-        """Host ``(pdf, cdf, mass, flags)`` in the row-major layout of :func:`build_cdfs_np`,
-        the pdf as the CDF steps the sampler uses (:func:`cdf_steps_np`)."""
-        R, T, n = self.records, self.techniques, self.n
-        cdf = np.ascontiguousarray(self.interleaved_cdf().reshape(R, n, T).transpose(0, 2, 1).reshape(R * T, n))
-        return cdf_steps_np(cdf), cdf, self.mass.copy(), self.flags.copy()
-
-
-def cdf_steps_np(cdf) -> np.ndarray:
-    """The pdf of each entry as its CDF step, ``cdf[j] - cdf[j-1]`` in float32 (``cl/cdf.h``)."""
-    cdf = np.asarray(cdf, np.float32)
-    out = cdf.copy()
-    out[..., 1:] -= cdf[..., :-1]
-    return out
-
-
 def sample_rows(queue: cl.CommandQueue, table: CdfTable, row, u):
     """One entry of row ``row[i]`` per uniform ``u[i]``: (index int32, pdf float32).
 
-    ``u``: float32, numpy or on the device; ``row``: an int (every sample) or an int32 array
-    like ``u``.  The pdf is the stored pdf of the entry drawn.  A flagged zero row (or a
+    ``table``: from :func:`build_cdfs`.  ``u``: float32, numpy or on the device; ``row``: an
+    int (every sample) or an int32 array like ``u``.  The pdf is the stored pdf of the entry
+    drawn.  A flagged zero row (or a
     row out of range) gives index -1 and pdf 0.  Returns device arrays when ``u`` is one.
     """
+    if table.pdf is None:
+        raise ValueError(f"{table!r} stores no pdf: sample_rows takes a table of build_cdfs")
     on_device = isinstance(u, cla.Array)
     ud = u if on_device else np.ravel(u)
     if on_device and ud.dtype != np.float32:

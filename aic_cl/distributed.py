@@ -121,7 +121,7 @@ class _Shared:
     vpls: object
     clamp: object
     features: dict         # the render's kernel features (aic_cl.features): the same builds as locally
-    mixture: object        # sampled methods: the Mixture with a HostTable; None: the reference
+    mixture: object        # sampled methods: the Mixture, its table in the host form; None: the reference
     seed: int
     tile_entries: int
 
@@ -148,7 +148,7 @@ def scatter_nbytes(shared: _Shared) -> int:
 def cache_scatter_nbytes(records: int, vpls: int, receivers: int, techniques: int = 4, neighbours: int = 3) -> int:
     """Bytes of a sampled method's cache as scattered here, without building it: the CDF
     table (float32 CDFs, ``(records + 1) * techniques`` rows of ``vpls``, with guide tables,
-    row flags and masses; :class:`aic_cl.cdf.MixtureTable`) and each receiver's mixture
+    row flags and masses; :class:`aic_cl.cdf_table.CdfTable`) and each receiver's mixture
     (``neighbours`` int32 records and float32 weights).  The receivers and VPLs themselves
     are not counted."""
     from .cdf import guide_size

@@ -19,13 +19,13 @@ import pyopencl as cl
 import pyopencl.array as cla
 
 from . import opencl
-from .cdf import CdfTable, MixtureTable, cdf_steps_np
+from .cdf import CdfTable, cdf_steps_np
 from .contrib import DeviceVPLs, contrib_rgb_np, point_args, vpl_term_np
 from .points import Receivers, VPLs
 from .rays import RayBatch, mapped_batch
 from .rng import rng_words_np, uniform_from_bits
 
-__all__ = ["Mixture", "sample_order", "HostTable", "mixture_to_host", "DeviceReceivers", "DeviceMixture", "sample_vpls",
+__all__ = ["Mixture", "sample_order", "mixture_to_host", "DeviceReceivers", "DeviceMixture", "sample_vpls",
            "sample_pass", "SampledPass", "accumulate", "sample_vpls_np", "accumulate_np", "mixture_np", "cdf_search_np"]
 
 
@@ -51,9 +51,9 @@ class DeviceReceivers:
 class Mixture:
     """Which distributions each receiver mixes, and how.
 
-    table : a :class:`aic_cl.cdf.MixtureTable` (or a row-major :class:`aic_cl.cdf.CdfTable`)
-        with ``records * techniques`` rows over the VPLs
-    techniques : T, number of techniques per record
+    table : the :class:`aic_cl.cdf_table.CdfTable` of ``records x techniques`` rows over the VPLs,
+        in either form
+    techniques : T, number of techniques per record (the table's)
     rec : (n, M) int32 record of each receiver's k-th neighbour (-1: none)
     weight : (n, M) float32 interpolation weights (need not be normalised)
     fractions : (T,) probability of drawing with each technique (renormalised per receiver
@@ -62,13 +62,17 @@ class Mixture:
     balance : use the balance heuristic instead of alpha-max
     """
 
-    table: object
+    table: CdfTable
     techniques: int
     rec: np.ndarray
     weight: np.ndarray
     fractions: np.ndarray
     alpha: np.ndarray
     balance: bool = False
+
+    def __post_init__(self):
+        if self.table.techniques != self.techniques:
+            raise ValueError(f"a mixture of {self.techniques} techniques needs a table of as many, not {self.table!r}")
 
     def __repr__(self):
         return (f"Mixture(rows={self.table.rows}, T={self.techniques}, M={self.rec.shape[1]}, "
@@ -98,71 +102,26 @@ def sample_order(mix: Mixture) -> np.ndarray | None:
     return np.argsort(first, kind="stable")
 
 
-@dataclass(frozen=True, repr=False)
-class HostTable:
-    """What the sampling kernel reads of a :class:`aic_cl.cdf.MixtureTable`, as host arrays: a
-    table that can travel to another process (:func:`mixture_to_host`).
-
-    cdf : (records * n * T,) float32, interleaved;  guide : (records * T, guide_size) int32;
-    flags : (records * T,) uint8;  mass : (records * T,) float64
-    """
-
-    cdf: np.ndarray
-    guide: np.ndarray
-    flags: np.ndarray
-    mass: np.ndarray
-    records: int
-    techniques: int
-    n: int
-
-    def __repr__(self):
-        return f"HostTable(records={self.records}, T={self.techniques}, n={self.n}, {self.nbytes} bytes)"
-
-    @property
-    def rows(self) -> int:
-        return self.records * self.techniques
-
-    @property
-    def nbytes(self) -> int:
-        return int(self.cdf.nbytes + self.guide.nbytes + self.flags.nbytes + self.mass.nbytes)
-
-    def to_device(self, queue) -> MixtureTable:
-        return MixtureTable.from_host(queue, self.cdf, self.guide, self.flags, self.mass, self.records,
-                                      self.techniques, self.n)
-
-
 def mixture_to_host(mix: Mixture) -> Mixture:
-    """The same mixture with its table as a :class:`HostTable` (picklable, for other processes)."""
-    t = mix.table
-    if isinstance(t, CdfTable):
-        t = MixtureTable.from_rows(t.cdf.queue, t, mix.techniques)
-    if not isinstance(t, HostTable):
-        t = HostTable(t.interleaved_cdf(), t.guide.get()[: t.rows], np.asarray(t.flags, np.uint8).copy(), np.asarray(t.mass).copy(),
-                      t.records, t.techniques, t.n)
-    return Mixture(table=t, techniques=mix.techniques, rec=np.ascontiguousarray(mix.rec, np.int32),
+    """The same mixture with its table in the host form (:meth:`aic_cl.cdf_table.CdfTable.to_host`):
+    picklable, for other processes."""
+    return Mixture(table=mix.table.to_host(), techniques=mix.techniques, rec=np.ascontiguousarray(mix.rec, np.int32),
                    weight=np.ascontiguousarray(mix.weight, np.float32), fractions=np.asarray(mix.fractions, np.float32),
                    alpha=np.asarray(mix.alpha, np.float32), balance=mix.balance)
 
 
 class DeviceMixture:
-    """A :class:`Mixture`'s per-receiver arrays on the device, and its table as a
-    :class:`aic_cl.cdf.MixtureTable` (uploaded when it is a :class:`HostTable`, interleaved
-    when it is a row-major :class:`aic_cl.cdf.CdfTable`).  ``args``: the sampling kernel's
-    ``MIXTURE_ARGS`` (cl/args.h)."""
+    """A :class:`Mixture`'s per-receiver arrays on the device, and its table in the device form
+    (:meth:`aic_cl.cdf_table.CdfTable.to_device`: uploaded when the mixture came from another
+    process).  ``args``: the sampling kernel's ``MIXTURE_ARGS`` (cl/args.h)."""
 
     def __init__(self, queue, mix: Mixture):
         self.mix = mix
         self.rec = opencl.upload(queue, mix.rec, np.int32)
         self.w = opencl.upload(queue, mix.weight, np.float32)
-        table = mix.table
-        if isinstance(table, HostTable):
-            table = table.to_device(queue)
-        elif isinstance(table, CdfTable):
-            table = MixtureTable.from_rows(queue, table, mix.techniques)
-        self.table = table
-        row_flags = opencl.upload(queue, table.flags, np.uint8)
-        self.args = (self.rec, self.w, *table.bank_args(), table.guide, table.guide_size, row_flags,
-                     opencl.upload(queue, mix.fractions, np.float32), opencl.upload(queue, mix.alpha, np.float32))
+        self.table = mix.table.to_device(queue)
+        self.args = (self.rec, self.w, *self.table.args, opencl.upload(queue, mix.fractions, np.float32),
+                     opencl.upload(queue, mix.alpha, np.float32))
 
     def __repr__(self):
         return f"DeviceMixture({self.mix!r})"

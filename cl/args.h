@@ -4,7 +4,7 @@
 //   POINT_ARGS     receivers at some points            aic_cl/contrib.py: point_args
 //   VPL_ARGS       VPLs                                aic_cl/contrib.py: vpl_args, DeviceVPLs.args
 //   RECEIVER_ARGS  the sampler's receivers             aic_cl/sample.py: DeviceReceivers.args
-//   TABLE_ARGS     a CDF table as the sampler reads it aic_cl/cdf.py: MixtureTable.args
+//   TABLE_ARGS     a CDF table as the sampler reads it aic_cl/cdf_table.py: CdfTable.args
 //   MIXTURE_ARGS   each receiver's records and table   aic_cl/sample.py: DeviceMixture.args
 //   RAY_END_ARGS   ray ends of VPLs at infinity        aic_cl/rays.py: RayBuilder.end_args
 // Points and VPLs are structure-of-arrays, float32 (x, y, z and r, g, b columns).

@@ -20,8 +20,9 @@
 //   flags  uchar per row: 0 ok; CDF_ZERO_MASS (1): every cleaned weight is 0 (legitimate,
 //          e.g. every VPL occluded): pdf and cdf are all 0, the row is never divided by
 //          and must never be sampled; CDF_INVALID (2): the row had invalid entries.
-//   The pdf that goes with a sample of a row-major table is its stored pdf; the interleaved
-//   tables at the end of this file (MixtureTable) store no pdf and use the CDF step instead.
+//   The pdf that goes with a sample of a built table (cdf_sample) is its stored pdf; the
+//   sampler's tables (aic_cl/cdf_table.py: CdfTable) store no pdf and use the CDF step
+//   instead (the strided searches at the end of this file).
 //
 // Sampling (cdf_search): u is clamped into [0, 1 - 2^-24] (NaN -> 0); the result is the
 // smallest i with cdf[i] > u (upper bound: u == cdf[i] goes to i + 1), clamped to
@@ -55,7 +56,7 @@ inline float cdf_clamp_u(float u)
 }
 
 // The searches over a row whose entries lie `stride` floats apart (stride 1: a row-major
-// table; stride T: the interleaved tables of aic_cl/cdf.py: MixtureTable, a record's T rows
+// table; stride T: the interleaved tables of aic_cl/cdf_table.py: CdfTable, a record's T rows
 // side by side, entry j of row (r, t) at cdf[(r * n + j) * T + t]).
 
 // Smallest i in [lo, lo + len) with cdf[i * stride] > u, or lo + len when there is none

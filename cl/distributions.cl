@@ -34,7 +34,7 @@ __kernel void alpha_max_premultiply(const int R, const int T, const int nv,
 }
 
 // Records rs .. rs + R - 1 of a tile's row-major CDFs into a bank of an interleaved table
-// (aic_cl/cdf.py: MixtureTable), from record r_out of the bank on:
+// (aic_cl/cdf_table.py: CdfTable), from record r_out of the bank on:
 //   out[(r_out + r) * nv + j) * T + t] = cdf[((rs + r) * T + t) * nv + j]
 // Index space (2-D): dim 0 j in [0, nv), dim 1 r in [0, R).
 __kernel void interleave_into(const int R, const int T, const int nv, const int rs, __global const float *restrict cdf,

@@ -2,7 +2,7 @@
 // multiple importance sampling, and sum the visible estimates (launchers in aic_cl/sample.py).
 //
 // Tables: one distribution over the nv VPLs per row, row = record * AIC_T + technique,
-// interleaved (aic_cl/cdf.py: MixtureTable): entry j of row (r, t) at
+// interleaved (aic_cl/cdf_table.py: CdfTable): entry j of row (r, t) at
 // cdf[(r * nv + j) * T + t], cl/cdf.h conventions; flagged rows (zero mass) are never
 // sampled.  The pdf of entry j is its CDF step cdf[j] - cdf[j-1], the probability that the
 // search draws j.  Each receiver i names AIC_M records rec[i * M + k] (-1: none) with
@@ -62,7 +62,7 @@ __kernel void sample_vpls(
     float wt[AIC_T][AIC_M];
     float c[AIC_T];
     float csum = 0.0f;
-    // each record's interleaved rows: record r lives in bank r / bank_records (MixtureTable)
+    // each record's interleaved rows: record r lives in bank r / bank_records (CdfTable)
     __global const float *tab[AIC_M];
     for (int k = 0; k < AIC_M; ++k) {
         r[k] = rec[i * AIC_M + k];

@@ -33,7 +33,7 @@ from aic_cl import contrib, opencl, rays as rays_mod
 from aic_cl.cache import alpha_max_premultiply, alpha_max_premultiply_np, nearest_records
 from aic_cl.cache.distributions import record_weight_tiles
 from aic_cl.cache.weights import clarberg_weights, clarberg_weights_np, interpolation_l1, interpolation_l1_np
-from aic_cl.cdf import MixtureTable, build_cdfs, build_cdfs_np, guide_np
+from aic_cl.cdf import CdfTable, build_cdfs, build_cdfs_np, guide_np
 from aic_cl.methods import get_method
 from aic_cl.render import start_job
 from aic_cl.sample import (DeviceMixture, DeviceReceivers, accumulate, accumulate_np, sample_pass, sample_vpls,
@@ -129,7 +129,7 @@ def main(argv=None):
     add("cdf_guide", f"{rt * 4}x{table.guide_size}",
         lambda: opencl.run(q, "cdf", "cdf_guide", rt * 4, rt * 4, m, table.guide_size, table.cdf, table.guide).wait(),
         lambda: guide_np(cdf_host, table.guide_size), part.nbytes + 4 * rt * 4 * table.guide_size)
-    big = MixtureTable(q, rt, 4, m)
+    big = CdfTable.allocate(q, rt, 4, m)
     add("interleave_into", f"{rt}x4x{m}", lambda: (big.set_records(q, 0, table), q.finish()),
         lambda: np.ascontiguousarray(part.reshape(rt, 4, m).transpose(0, 2, 1)), 2 * part.nbytes)
 

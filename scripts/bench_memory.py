@@ -6,7 +6,7 @@
 Each size ``VPLSxCACHE_POINTS`` runs in a fresh process (so peaks do not carry over):
 the bundled Cornell box at 128 x 96 (12,288 shading points, enough for 10^4 records),
 ``--method`` with 1 sample per pixel.  Printed per size: the table's bytes (16 per
-(record, VPL): four techniques' float32 CDFs, :class:`aic_cl.cdf.MixtureTable`) and its
+(record, VPL): four techniques' float32 CDFs, :class:`aic_cl.cdf_table.CdfTable`) and its
 device buffers, the process's peak resident memory, the peak over the table (the working
 set the tiles bound: ray batches, one tile of weights, the scene, the pyopencl pools),
 cache-generation seconds and rays.  The OpenCL device is the CPU, so device buffers are

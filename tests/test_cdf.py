@@ -371,7 +371,7 @@ def test_guide_entries_are_the_searches_of_the_bucket_edges(ctx_factory, rows, n
 
 @pytest.mark.parametrize("records, T, n", [(1, 1, 1), (3, 4, 7), (5, 4, 1031), (2, 3, 4099)])
 def test_mixture_table_interleaves_the_rows_exactly(ctx_factory, records, T, n):
-    from aic_cl.cdf import MixtureTable, cdf_steps_np
+    from aic_cl.cdf import CdfTable, cdf_steps_np
     queue = cl.CommandQueue(ctx_factory())
     rng = np.random.default_rng(records * 100 + n)
     w = rng.random((records * T, n)).astype(np.float32)
@@ -379,7 +379,7 @@ def test_mixture_table_interleaves_the_rows_exactly(ctx_factory, records, T, n):
     if records * T > 1:
         w[1] = 0  # a zero-mass row keeps its flag
     whole = cdf.build_cdfs(queue, w)
-    table = MixtureTable.from_rows(queue, whole, T)
+    table = CdfTable.from_rows(queue, whole, T)
     pdf, cdf_, mass, flags = table.get()
     np.testing.assert_array_equal(cdf_, whole.cdf.get())
     np.testing.assert_array_equal(flags, whole.flags)
@@ -397,12 +397,12 @@ def test_mixture_table_interleaves_the_rows_exactly(ctx_factory, records, T, n):
 
 
 def test_mixture_table_built_by_tiles_equals_whole(ctx_factory):
-    from aic_cl.cdf import MixtureTable
+    from aic_cl.cdf import CdfTable
     queue = cl.CommandQueue(ctx_factory())
     T, n, records = 4, 333, 9
     w = np.random.default_rng(1).random((records * T, n)).astype(np.float32)
-    whole = MixtureTable.from_rows(queue, cdf.build_cdfs(queue, w), T)
-    tiled = MixtureTable(queue, records, T, n, max_buffer=3 * T * n * 4 + 5)  # banks of three records
+    whole = CdfTable.from_rows(queue, cdf.build_cdfs(queue, w), T)
+    tiled = CdfTable.allocate(queue, records, T, n, max_buffer=3 * T * n * 4 + 5)  # banks of three records
     assert len(tiled.banks) == 3 and tiled.bank_records == 3
     for r0, r1 in ((0, 4), (4, 5), (5, 9)):
         tiled.set_records(queue, r0, cdf.build_cdfs(queue, w[r0 * T:r1 * T]))
@@ -412,8 +412,51 @@ def test_mixture_table_built_by_tiles_equals_whole(ctx_factory):
     with pytest.raises(ValueError, match="does not fit"):
         tiled.set_records(queue, 8, cdf.build_cdfs(queue, w[:2 * T]))
     with pytest.raises(ValueError, match="more than 4 device buffers"):
-        MixtureTable(queue, records, T, n, max_buffer=2 * T * n * 4)
+        CdfTable.allocate(queue, records, T, n, max_buffer=2 * T * n * 4)
     with pytest.raises(ValueError, match="whole records"):
-        MixtureTable.from_rows(queue, cdf.build_cdfs(queue, w[:3]), T)
+        CdfTable.from_rows(queue, cdf.build_cdfs(queue, w[:3]), T)
+
+
+def test_table_host_and_device_forms(ctx_factory):
+    """A table goes to the host (picklable numpy arrays: what the sampler reads) and back to
+    a device, banked for it, unchanged; each form is itself when asked for it."""
+    import pickle
+
+    from aic_cl.cdf import CdfTable
+    queue = cl.CommandQueue(ctx_factory())
+    T, n, records = 4, 257, 7
+    w = np.random.default_rng(2).random((records * T, n)).astype(np.float32)
+    w[5] = 0
+    dev = CdfTable.from_rows(queue, cdf.build_cdfs(queue, w), T, max_buffer=2 * T * n * 4)  # 4 banks of 2
+    host = pickle.loads(pickle.dumps(dev.to_host()))
+    assert not host.on_device and host.to_host() is host and dev.to_device(queue) is dev
+    assert host.nbytes == records * T * (n * 4 + host.guide_size * 4 + 1 + 8)
+    with pytest.raises(ValueError, match="to_device"):
+        host.args
+    for back in (host.to_device(queue), host.to_device(queue, max_buffer=3 * T * n * 4 + 1)):
+        assert back.on_device and len(back.args) == CdfTable.BANKS + 4
+        for a, b in zip(dev.get(), back.get()):
+            np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(back.interleaved_cdf(), dev.interleaved_cdf())
+        np.testing.assert_array_equal(back.guide.get()[: dev.rows], dev.guide.get()[: dev.rows])
+        np.testing.assert_array_equal(back.flags_dev.get(), dev.flags)
+    assert len(host.to_device(queue, max_buffer=3 * T * n * 4 + 1).banks) == 3
+    np.testing.assert_array_equal(dev.flags_dev.get(), dev.flags)  # set_records keeps the device flags
+
+
+def test_a_build_table_is_a_one_technique_table(ctx_factory):
+    """build_cdfs' table is the sampler's table of one technique (row-major, one bank) and
+    keeps its stored pdf on the device; its host form carries the CDF alone."""
+    queue = cl.CommandQueue(ctx_factory())
+    w = np.random.default_rng(3).random((3, 1019)).astype(np.float32)
+    t = cdf.build_cdfs(queue, w)
+    assert (t.records, t.techniques, t.rows, len(t.banks)) == (3, 1, 3, 1)
+    np.testing.assert_array_equal(t.interleaved_cdf(), t.cdf.get().reshape(-1))
+    host = t.to_host()
+    assert host.pdf is None
+    np.testing.assert_array_equal(host.cdf, t.cdf.get())
+    np.testing.assert_array_equal(host.to_device(queue).get()[0], cdf.cdf_steps_np(t.cdf.get()))
+    with pytest.raises(ValueError, match="stores no pdf"):
+        cdf.sample_rows(queue, host.to_device(queue), 0, np.zeros(4, np.float32))
 
 # }}}

@@ -141,10 +141,10 @@ def test_tiling_does_not_change_the_image(method):
 def test_table_split_into_banks_gives_the_same_image(monkeypatch):
     """A cache table larger than the device's largest buffer lives in several buffers; the
     sampler finds each record in its bank, so the image does not change."""
-    from aic_cl.cdf import MixtureTable
+    from aic_cl.cdf import CdfTable
     scene = occluded_scene(res=10)
     s = RenderSettings(vpls=200, cache_points=24, spp=4, quiet=True)
     one = aic_cl.render(scene, method="ic", settings=s)
-    monkeypatch.setattr(MixtureTable, "MAX_BUFFER", 7 * 4 * 200 * 4)  # 7 records per bank: 4 banks
+    monkeypatch.setattr(CdfTable, "MAX_BUFFER", 7 * 4 * 200 * 4)  # 7 records per bank: 4 banks
     banked = aic_cl.render(scene, method="ic", settings=s)
     np.testing.assert_array_equal(one.image, banked.image)

@@ -19,7 +19,7 @@ import numpy as np
 
 from ..cache import (TECHNIQUES, CacheRecords, alpha_max_premultiply, equal_weights, nearest_records, place_random,
                      record_radius, record_weight_tiles)
-from ..cdf import MixtureTable, build_cdfs
+from ..cdf import CdfTable, build_cdfs
 from ..sample import Mixture
 from .base import SampledMethod
 
@@ -50,14 +50,14 @@ class ImportanceCaching(SampledMethod):
         ins = np.zeros(len(idx), bool) if inserted is None else np.asarray(inserted, bool)
         return CacheRecords(index=np.asarray(idx, np.int64), receivers=rec, radius=radius, inserted=ins)
 
-    def tables(self, job, records: CacheRecords, fu=None) -> MixtureTable:
+    def tables(self, job, records: CacheRecords, fu=None) -> CdfTable:
         """The interleaved CDF table of every record's techniques, alpha-max partitioned, and
         of the fallback record; built a tile of records at a time, so memory holds the table
         and one tile."""
         s = job.settings
         v = job.vpls
         R, T, m = len(records), len(TECHNIQUES), len(v)
-        table = MixtureTable(job.queue, R + 1, T, m)
+        table = CdfTable.allocate(job.queue, R + 1, T, m)
         # compare sample densities alpha_t c_t p_t, as the kernel does at the receiver
         alpha = np.asarray(s.alpha) * np.asarray(s.technique_fractions)
 

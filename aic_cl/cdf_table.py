@@ -1,0 +1,239 @@
+"""The CDF table: ``records x techniques`` distributions over ``n`` entries in the layout the
+sampling kernel reads, in a host form and a device form.
+
+* **Rows**: row ``r * T + t`` is technique t of record r (T = ``techniques``); a table of one
+  technique is a plain list of rows (what :func:`aic_cl.cdf.build_cdfs` returns).
+* **CDF only, interleaved**: entry j of row (r, t) at ``cdf[(r * n + j) * T + t]``, so the
+  sampler, which searches one row and then evaluates every technique of a record at the
+  entry drawn, reads one cache line per record; with T = 1 that is row-major.  The pdf of
+  entry j is its CDF step ``cdf[j] - cdf[j-1]`` (float32, :func:`cdf_steps_np`), the
+  probability that the search returns j for u uniform on [0, 1): the density an estimate
+  divides by is the one the sampler drew with, and 4 bytes per (record, technique, entry)
+  suffice.  Conventions of each row: ``aic_cl/cdf.py`` and ``cl/cdf.h``.
+* **Banks**: a device table larger than the device's largest buffer is split into up to
+  :attr:`CdfTable.BANKS` buffers of ``bank_records`` whole records each (the sampler picks
+  a record's bank once per receiver).  The host form holds one flat array.
+* **Forms**: the device form (``queue`` set) is what the kernels take (:attr:`CdfTable.args`);
+  the host form (``queue`` None) is numpy arrays, picklable, for other processes.
+  :meth:`CdfTable.to_host` and :meth:`CdfTable.to_device` convert between them.
+* A table from :func:`aic_cl.cdf.build_cdfs` also keeps what its build wrote on the device:
+  the stored pdf (``pdf``, what :func:`aic_cl.cdf.sample_rows` returns), the masses in both
+  precisions and its block size; the host form carries what the sampler reads only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pyopencl as cl
+import pyopencl.array as cla
+
+from . import opencl
+
+__all__ = ["CdfTable", "CDF_ZERO_MASS", "CDF_INVALID", "guide_size", "cdf_steps_np"]
+
+CDF_ZERO_MASS = 1
+CDF_INVALID = 2
+
+
+def guide_size(n: int) -> int:
+    """Entries of a row's guide table: the power of two nearest n / 8, in [1, 4096]."""
+    return int(min(4096, max(1, 2 ** round(np.log2(max(n, 1) / 8)))))
+
+
+def cdf_steps_np(cdf) -> np.ndarray:
+    """The pdf of each entry as its CDF step, ``cdf[j] - cdf[j-1]`` in float32 (``cl/cdf.h``)."""
+    cdf = np.asarray(cdf, np.float32)
+    out = cdf.copy()
+    out[..., 1:] -= cdf[..., :-1]
+    return out
+
+
+@dataclass(eq=False, repr=False, kw_only=True)
+class CdfTable:
+    """``records x techniques`` distributions over ``n`` entries (layout and forms: module doc).
+
+    banks : the interleaved CDF, float32; device: 1 to :attr:`BANKS` arrays, record r in bank
+        ``r // bank_records``; host: one flat (records * n * T,) array
+    guide : (rows, guide_size) int32, each row's guide table (``cl/cdf.h``); on the device
+        at least one row
+    flags : (rows,) uint8 host, :data:`CDF_ZERO_MASS` / :data:`CDF_INVALID` per row
+    mass : (rows,) float64 host, each row's weight sum
+    queue : the device form's queue, None for the host form
+    flags_dev : the device form's flags
+    pdf, mass_dev, mass64_dev, block : what :func:`aic_cl.cdf.build_cdfs` wrote on the device
+        ((rows, n) stored pdf, float32 and float64 masses, the prefix sums' block size);
+        None for other tables
+    """
+
+    records: int
+    techniques: int
+    n: int
+    banks: list
+    bank_records: int
+    guide: object
+    flags: np.ndarray
+    mass: np.ndarray
+    queue: object = None
+    flags_dev: object = None
+    pdf: object = None
+    mass_dev: object = None
+    mass64_dev: object = None
+    block: int | None = None
+
+    BANKS = 4
+    #: largest buffer, in bytes (None: the device's ``max_mem_alloc_size``); tests set it low
+    MAX_BUFFER = None
+
+    # {{{ making tables
+
+    @classmethod
+    def allocate(cls, queue, records: int, techniques: int, n: int, max_buffer: int | None = None) -> "CdfTable":
+        """A device table of zero-mass rows, banked for ``queue``'s device (filled by :meth:`set_records`).
+
+        ``max_buffer``: the largest buffer in bytes (default :attr:`MAX_BUFFER`, else the
+        device's); a table that needs more than :attr:`BANKS` of them is refused."""
+        R, T, n = int(records), int(techniques), int(n)
+        if n > 2**30:
+            raise ValueError(f"{n} entries per row do not fit the kernels' int indices (n <= 2^30)")
+        limit = int(max_buffer or cls.MAX_BUFFER or queue.device.max_mem_alloc_size)
+        per_record = max(n * T * 4, 4)
+        bank_records = max(1, min(R, limit // per_record)) if R else 1
+        count = -(-R // bank_records) if R else 1
+        if count > cls.BANKS:
+            raise ValueError(f"a cache table of {R} records x {T} techniques x {n} VPLs needs "
+                             f"{R * per_record / 2**30:.1f} GiB, more than {cls.BANKS} device buffers of "
+                             f"{limit / 2**30:.1f} GiB; use fewer cache points or VPLs")
+        banks = [cla.empty(queue, (max(min(bank_records, R - b * bank_records) * n * T, 1),), np.float32)
+                 for b in range(count)]
+        flags = np.full(R * T, CDF_ZERO_MASS, np.uint8)
+        return cls(records=R, techniques=T, n=n, banks=banks, bank_records=bank_records,
+                   guide=cla.empty(queue, (max(R * T, 1), guide_size(n)), np.int32), flags=flags,
+                   mass=np.zeros(R * T), queue=queue, flags_dev=opencl.upload(queue, flags))
+
+    @classmethod
+    def from_rows(cls, queue, table: "CdfTable", techniques: int, max_buffer: int | None = None) -> "CdfTable":
+        """The interleaved form of a one-technique table whose rows ``r * T + t`` are technique t
+        of record r."""
+        if table.rows % techniques:
+            raise ValueError(f"{table.rows} rows are not whole records of {techniques} techniques")
+        out = cls.allocate(queue, table.rows // techniques, techniques, table.n, max_buffer)
+        out.set_records(queue, 0, table)
+        return out
+
+    def set_records(self, queue, r0: int, tile: "CdfTable"):
+        """Rows of records ``r0 .. r0 + tile.rows / T - 1`` from the one-technique device table
+        ``tile`` (rows ``r * T + t``), so that a table is built a tile of records at a time."""
+        T, n = self.techniques, self.n
+        R = tile.rows // T
+        if tile.techniques != 1 or tile.rows % T or tile.n != n or r0 < 0 or r0 + R > self.records:
+            raise ValueError(f"tile of {tile.rows} x {tile.n} does not fit records {r0}.. of {self!r}")
+        if R == 0:
+            return
+        if n:
+            done = 0
+            while done < R:  # the tile's records, split where they cross into the next bank
+                bank, within = divmod(r0 + done, self.bank_records)
+                cnt = min(R - done, self.bank_records - within)
+                opencl.run(queue, "distributions", "interleave_into", (n, cnt), cnt, T, n, done, tile.cdf,
+                           self.banks[bank], within)
+                done += cnt
+            g4 = self.guide_size * 4
+            cl.enqueue_copy(queue, self.guide.data, tile.guide.data, byte_count=tile.rows * g4, dst_offset=r0 * T * g4)
+        cl.enqueue_copy(queue, self.flags_dev.data, tile.flags_dev.data, byte_count=tile.rows, dst_offset=r0 * T)
+        self.mass[r0 * T:(r0 + R) * T] = tile.mass
+        self.flags[r0 * T:(r0 + R) * T] = tile.flags
+
+    # }}}
+
+    # {{{ the two forms
+
+    @property
+    def on_device(self) -> bool:
+        return self.queue is not None
+
+    def to_host(self) -> "CdfTable":
+        """The host form: what the sampler reads (CDF, guide tables, flags, masses) as numpy
+        arrays; the table itself when it is one."""
+        if not self.on_device:
+            return self
+        R = max(self.records, 1)
+        return CdfTable(records=self.records, techniques=self.techniques, n=self.n, banks=[self.interleaved_cdf()],
+                        bank_records=R, guide=self.guide.get()[: self.rows], flags=self.flags.copy(),
+                        mass=np.asarray(self.mass, np.float64).copy())
+
+    def to_device(self, queue, max_buffer: int | None = None) -> "CdfTable":
+        """The device form on ``queue``'s context, banked for its device; the table itself when it
+        is one there already."""
+        if self.on_device:
+            if self.queue.context.int_ptr == queue.context.int_ptr:
+                return self
+            return self.to_host().to_device(queue, max_buffer)
+        out = CdfTable.allocate(queue, self.records, self.techniques, self.n, max_buffer)
+        per_bank = out.bank_records * self.n * self.techniques
+        flat = np.ascontiguousarray(self.banks[0], np.float32).reshape(-1)
+        for b, buf in enumerate(out.banks):
+            part = flat[b * per_bank:(b + 1) * per_bank]
+            if part.size:
+                buf[: part.size].set(part)
+        if self.rows and len(self.guide):
+            out.guide[: self.rows].set(np.ascontiguousarray(self.guide, np.int32))
+        out.flags = np.asarray(self.flags, np.uint8).copy()
+        out.mass = np.asarray(self.mass, np.float64).copy()
+        if self.rows:
+            out.flags_dev.set(out.flags)
+        return out
+
+    # }}}
+
+    def __repr__(self):
+        form = f"banks={len(self.banks)}" if self.on_device else "host"
+        return f"CdfTable(records={self.records}, T={self.techniques}, n={self.n}, {form})"
+
+    @property
+    def rows(self) -> int:
+        return self.records * self.techniques
+
+    @property
+    def guide_size(self) -> int:
+        return self.guide.shape[1]
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of the CDF, guide tables, flags and masses."""
+        return int(sum(b.nbytes for b in self.banks) + self.guide.nbytes + self.flags.nbytes + self.mass.nbytes)
+
+    @property
+    def args(self) -> tuple:
+        """The sampling kernel's ``TABLE_ARGS`` (cl/args.h): :attr:`BANKS` bank buffers (unused
+        ones repeat the first), ``bank_records``, the guide tables and their size, the row
+        flags.  Device form only."""
+        if not self.on_device:
+            raise ValueError("a host table has no kernel arguments: to_device(queue) first")
+        banks = self.banks + [self.banks[0]] * (self.BANKS - len(self.banks))
+        return (*banks, self.bank_records, self.guide, self.guide_size, self.flags_dev)
+
+    @property
+    def cdf(self):
+        """The CDF as (rows, n) rows, for a table of one technique in one bank (in its form)."""
+        if self.techniques != 1 or len(self.banks) != 1:
+            raise ValueError(f"{self!r} is interleaved or banked: its CDF has no row-major form (see get())")
+        b = self.banks[0]
+        return b if b.shape == (self.rows, self.n) else b[: self.rows * self.n].reshape(self.rows, self.n)
+
+    def interleaved_cdf(self) -> np.ndarray:
+        """The whole CDF on the host in the table's layout: (records * n * T,) float32."""
+        size = self.records * self.n * self.techniques
+        if not self.on_device:
+            return np.asarray(self.banks[0], np.float32).reshape(-1)[:size]
+        return np.concatenate([b.get().reshape(-1) for b in self.banks])[:size]
+
+    def get(self):
+        """Host ``(pdf, cdf, mass, flags)``, row-major (rows, n) as :func:`aic_cl.cdf.build_cdfs_np`
+        gives them: the pdf is the stored one where the table has it (``build_cdfs``' tables),
+        else the CDF steps the sampler uses (:func:`cdf_steps_np`)."""
+        R, T, n = self.records, self.techniques, self.n
+        cdf = np.ascontiguousarray(self.interleaved_cdf().reshape(R, n, T).transpose(0, 2, 1).reshape(R * T, n))
+        pdf = self.pdf.get() if self.pdf is not None else cdf_steps_np(cdf)
+        return pdf, cdf, np.asarray(self.mass).copy(), np.asarray(self.flags).copy()
