@@ -134,6 +134,8 @@ def _launch_sampling(queue, dr: DeviceReceivers, dv: DeviceVPLs, dm: DeviceMixtu
                      spp: int, base: int, seed: int, rays=None):
     """Enqueue ``sample_vpls`` for ``count * spp`` samples: ``(out_j, out_e, ray buffers or None)``."""
     n = count * spp
+    if i0 < 0 or count < 0 or i0 + count > dr.n:
+        raise ValueError(f"receivers {i0} .. {i0 + count - 1} of {dr.n}")
     out_j = cla.empty(queue, (count, spp), np.int32)
     out_e = cla.empty(queue, (3 * n,), np.float32)
     ray_out = None
