@@ -140,6 +140,16 @@ def window_room(res=24, max_depth=3, albedo=0.6, sun=None, environment=None):
     cam = Camera(lookat((0, -0.95, 0.6), (0.3, 0.3, -1), (0, 0, 1)), fov_x=80.0, width=res, height=res, near=1e-3)
     return make_scene(faces, [mat], [0] * len(faces), camera=cam, max_depth=max_depth, name="window-room").replace(
         directional_lights=(sun,) if sun is not None else (), environment=environment)
+def random_envmap(h=8, w=16, seed=0):
+    """A lat-long environment image (h, w, 3) float32: random texels, one sun-like bright
+    texel and a black ground row."""
+    rng = np.random.default_rng(seed)
+    img = rng.random((h, w, 3)).astype(np.float32) ** 3
+    img[2, 5] = (40, 30, 20)  # a sun-like bright texel
+    img[h - 1] = 0  # a black ground row
+    return img
+
+
 def light_kinds_room(environment_image, res=12):
     """:func:`window_room` lit by every light kind at once: a sun and an environment
     (``environment_image``, lat-long RGB) through the window, a point light and a spot inside."""

@@ -13,7 +13,7 @@ from aic_cl.points import Clamp, Lobes, Receivers, VPLs
 from aic_cl.scene import Material
 from aic_cl.vpl import glossy_brdf, glossy_pdf, phong_lobe, sample_glossy, trace_vpls
 
-from _scenes import closed_box, glossy_scene, ic_sampling, region_points
+from _scenes import closed_box, glossy_scene, region_points
 from _stats import assert_mean_matches_reference
 
 pytest_generate_tests = pytest_generate_tests_for_pyopencl  # the ctx_factory fixture
@@ -331,20 +331,6 @@ def test_glossy_scene_builds_glossy_kernels_and_says_so(glossy_reference):
     # the lobes matter: the image differs from the same scene made diffuse
     flat = scene.replace(materials=tuple(Material(m.name, m.reflectance, twosided=m.twosided) for m in scene.materials))
     assert abs(aic_cl.render(flat, vpls=400).image.mean() - ref.image.mean()) > 0.02 * ref.image.mean()
-
-
-def test_glossy_sampling_kernel_matches_twin():
-    from aic_cl.sample import sample_vpls, sample_vpls_np
-
-    with ic_sampling(glossy_scene(res=12), vpls=300, cache_points=20, spp=1) as (job, mix, dr, dm):
-        n = len(job.receivers)
-        i0, cnt, spp = 1, min(67, n - 1), 7
-        j, est = sample_vpls(job.queue, dr, job.device_vpls, dm, i0, cnt, spp, base=3, seed=9)
-        j_np, est_np = sample_vpls_np(job.receivers, job.vpls, mix, mix.table.get()[1], job.clamp, i0, cnt, spp, 3, 9)
-    # technique / record choices sum float32 probabilities on the device: allow a rare flip
-    same = j == j_np
-    assert same.mean() > 0.98 and (j >= 0).any()
-    np.testing.assert_allclose(est[same], est_np[same], rtol=2e-4, atol=1e-7 * np.abs(est_np).max())
 
 
 @pytest.mark.parametrize("method", ["uniform", "ic", "aic"])

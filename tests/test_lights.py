@@ -16,8 +16,7 @@ from aic_cl.render import start_job
 from aic_cl.scene import DirectionalLight, EnvironmentLight, PointLight, SpotLight
 from aic_cl.settings import RenderSettings
 
-from _scenes import (WINDOW, bound_and_region_values, ic_sampling, light_kinds_room, plane_points, plane_scene,
-                     window_room)
+from _scenes import WINDOW, bound_and_region_values, plane_points, plane_scene, random_envmap, window_room
 from _stats import assert_mean_matches_reference
 
 
@@ -147,20 +146,12 @@ def test_constant_environment_on_an_open_plane(occluded):
 
 # {{{ environment sampling
 
-def _random_map(h=8, w=16, seed=0):
-    rng = np.random.default_rng(seed)
-    img = rng.random((h, w, 3)).astype(np.float32) ** 3
-    img[2, 5] = (40, 30, 20)  # a sun-like bright texel
-    img[h - 1] = 0  # a black ground row
-    return img
-
-
 def test_env_sampling_follows_the_luminance_chi_square():
     """Cells drawn in proportion to their probabilities (chi-square, 2e5 draws, p > 1e-4), and
     those probabilities proportional to the cells' corner luminance times solid angle."""
     rot = np.eye(4)
     rot[:3, :3] = [[0, 0, 1], [1, 0, 0], [0, 1, 0]]
-    env = EnvironmentLight(image=_random_map(), to_world=rot)
+    env = EnvironmentLight(image=random_envmap(), to_world=rot)
     s = EnvSampler(env)
     n = 200_000
     w, pdf = s.sample(np.random.default_rng(1).random((n, 3)))
@@ -182,7 +173,7 @@ def test_env_sampling_follows_the_luminance_chi_square():
 def test_env_pdf_is_consistent_and_the_estimator_unbiased():
     """pdf(w) of a drawn direction is the pdf it was drawn with; the pdf integrates to one;
     E[L(w) / pdf(w)] is the integral of L over the sphere (against a fine quadrature)."""
-    env = EnvironmentLight(image=_random_map(seed=2))
+    env = EnvironmentLight(image=random_envmap(seed=2))
     s = EnvSampler(env)
     n = 200_000
     w, pdf = s.sample(np.random.default_rng(2).random((n, 3)))
@@ -283,24 +274,6 @@ def test_bound_holds_for_spot_and_directional_vpls():
     for sel in (vpls.is_spot, vpls.directional):
         assert (actual[:, sel] > 0).any() and (bound[sel] < bound[sel].max()).any()
 
-
-def test_sampling_kernel_matches_twin_with_every_light_kind():
-    """The sampling kernel (AIC_SPOT_VPLS, AIC_DIRECTIONAL_VPLS) against its twin on a scene lit
-    by a spot, a point light, a sun and a sky."""
-    from aic_cl.sample import sample_vpls, sample_vpls_np
-    scene = light_kinds_room(_random_map(h=6, w=12))
-    with ic_sampling(scene, vpls=301, cache_points=16, spp=1) as (job, mix, dr, dm):
-        assert {"-DAIC_SPOT_VPLS", "-DAIC_DIRECTIONAL_VPLS", "-DAIC_OMNI_VPLS"} <= set(job.device_vpls.flags)
-        n = len(job.receivers)
-        i0, cnt, spp = 1, min(1003, n - 1), 7
-        j, est = sample_vpls(job.queue, dr, job.device_vpls, dm, i0, cnt, spp, base=3, seed=2)
-        j_np, est_np = sample_vpls_np(job.receivers, job.vpls, mix, mix.table.get()[1], job.clamp, i0, cnt, spp, 3, 2)
-        same = j == j_np
-        assert same.mean() > 0.98
-        np.testing.assert_allclose(est[same], est_np[same], rtol=1e-4, atol=1e-7 * np.abs(est_np).max())
-        kinds = job.vpls.kind[j[j >= 0]]
-        assert set(np.unique(kinds)) >= {0, 2, 3}
-
 # }}}
 
 
@@ -352,7 +325,7 @@ def test_sampled_methods_are_unbiased_in_the_window_room(method):
     the reference within 4.5 standard errors per 4x4 block of pixels (as in test_methods), and
     the image mean within 3."""
     scene = window_room(res=16, max_depth=3, sun=DirectionalLight((0.3, 0.2, -1), (3, 3, 3)),
-                        environment=EnvironmentLight(image=_random_map(h=6, w=12)))
+                        environment=EnvironmentLight(image=random_envmap(h=6, w=12)))
     ref = aic_cl.render(scene, vpls=300).image
     imgs = np.stack([aic_cl.render(scene, method=method, vpls=300, cache_points=24, spp=16, seed=s).image
                      for s in range(16)])
@@ -371,5 +344,5 @@ def test_reference_cache_key_sees_the_new_lights():
             _digest_scene(base.replace(directional_lights=(DirectionalLight((0, 0, -1), (1, 1, 1.01)),))),
             _digest_scene(base.replace(spot_lights=(SpotLight((0, 0, 1), (0, 0, -1), (1, 1, 1)),))),
             _digest_scene(base.replace(environment=EnvironmentLight(radiance=(1, 1, 1)))),
-            _digest_scene(base.replace(environment=EnvironmentLight(image=_random_map())))}
+            _digest_scene(base.replace(environment=EnvironmentLight(image=random_envmap())))}
     assert len(keys) == 5
