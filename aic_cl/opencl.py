@@ -1,8 +1,8 @@
 """OpenCL plumbing: the context and queue, and programs built from ``cl/`` with feature flags.
 
 This is the only module that knows where the kernel sources live.  Programs are built
-once per (context, source stem, flags) and memoised; launchers fetch kernels through
-:func:`kernel`, which also memoises the kernel object.
+once per (context, source stem, flags) and memoised, with ``-cl-kernel-arg-info`` so that
+each kernel's parameters can be read; :func:`kernel` memoises the kernel objects.
 
 A launch is one call, :func:`run`: the program (a source stem and its ``-D`` flags), the
 kernel's name, the size and the arguments.  It converts each argument to what the kernel
