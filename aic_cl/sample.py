@@ -19,13 +19,13 @@ import pyopencl as cl
 import pyopencl.array as cla
 
 from . import opencl
-from .cdf import CdfTable, MixtureTable, cdf_steps_np
-from .contrib import DeviceVPLs, contrib_rgb_np, receiver_columns, vpl_term_np
+from .cdf import CdfTable, cdf_steps_np
+from .contrib import DeviceVPLs, contrib_rgb_np, point_args, vpl_term_np
 from .points import Receivers, VPLs
 from .rays import RayBatch, mapped_batch
 from .rng import rng_words_np, uniform_from_bits
 
-__all__ = ["Mixture", "sample_order", "HostTable", "mixture_to_host", "DeviceReceivers", "DeviceMixture", "sample_vpls",
+__all__ = ["Mixture", "sample_order", "mixture_to_host", "DeviceReceivers", "DeviceMixture", "sample_vpls",
            "sample_pass", "SampledPass", "accumulate", "sample_vpls_np", "accumulate_np", "mixture_np", "cdf_search_np"]
 
 
@@ -35,24 +35,25 @@ _WG = 64
 
 class DeviceReceivers:
     """Receiver arrays on the device (uploaded once per render); ``glossy``: the build has the
-    glossy feature (None: when the receivers carry lobes), so their lobes are uploaded too."""
+    glossy feature (None: when the receivers carry lobes), so their lobes are uploaded too.
+    ``args``: the sampling kernel's ``RECEIVER_ARGS`` (cl/args.h)."""
 
     def __init__(self, queue: cl.CommandQueue, rec: Receivers, glossy: bool | None = None):
         self.n = len(rec)
         self.glossy = rec.glossy is not None if glossy is None else bool(glossy)
-        cols = receiver_columns(queue, rec, self.glossy)
-        pix = cla.to_device(queue, rec.pixel.astype(np.uint32) if self.n else np.zeros(1, np.uint32))
-        self._keep = cols + [pix]
-        self.args = [pix.data] + [c.data for c in cols]
+        self.args = opencl.device_args(queue, point_args(rec, self.glossy) + [rec.pixel.astype(np.uint32)])
+
+    def __repr__(self):
+        return f"DeviceReceivers(n={self.n}, glossy={self.glossy})"
 
 
 @dataclass(frozen=True, repr=False)
 class Mixture:
     """Which distributions each receiver mixes, and how.
 
-    table : a :class:`aic_cl.cdf.MixtureTable` (or a row-major :class:`aic_cl.cdf.CdfTable`)
-        with ``records * techniques`` rows over the VPLs
-    techniques : T, number of techniques per record
+    table : the :class:`aic_cl.cdf_table.CdfTable` of ``records x techniques`` rows over the VPLs,
+        in either form
+    techniques : T, number of techniques per record (the table's)
     rec : (n, M) int32 record of each receiver's k-th neighbour (-1: none)
     weight : (n, M) float32 interpolation weights (need not be normalised)
     fractions : (T,) probability of drawing with each technique (renormalised per receiver
@@ -61,13 +62,17 @@ class Mixture:
     balance : use the balance heuristic instead of alpha-max
     """
 
-    table: object
+    table: CdfTable
     techniques: int
     rec: np.ndarray
     weight: np.ndarray
     fractions: np.ndarray
     alpha: np.ndarray
     balance: bool = False
+
+    def __post_init__(self):
+        if self.table.techniques != self.techniques:
+            raise ValueError(f"a mixture of {self.techniques} techniques needs a table of as many, not {self.table!r}")
 
     def __repr__(self):
         return (f"Mixture(rows={self.table.rows}, T={self.techniques}, M={self.rec.shape[1]}, "
@@ -97,73 +102,29 @@ def sample_order(mix: Mixture) -> np.ndarray | None:
     return np.argsort(first, kind="stable")
 
 
-@dataclass(frozen=True, repr=False)
-class HostTable:
-    """What the sampling kernel reads of a :class:`aic_cl.cdf.MixtureTable`, as host arrays: a
-    table that can travel to another process (:func:`mixture_to_host`).
-
-    cdf : (records * n * T,) float32, interleaved;  guide : (records * T, guide_size) int32;
-    flags : (records * T,) uint8;  mass : (records * T,) float64
-    """
-
-    cdf: np.ndarray
-    guide: np.ndarray
-    flags: np.ndarray
-    mass: np.ndarray
-    records: int
-    techniques: int
-    n: int
-
-    def __repr__(self):
-        return f"HostTable(records={self.records}, T={self.techniques}, n={self.n}, {self.nbytes} bytes)"
-
-    @property
-    def rows(self) -> int:
-        return self.records * self.techniques
-
-    @property
-    def nbytes(self) -> int:
-        return int(self.cdf.nbytes + self.guide.nbytes + self.flags.nbytes + self.mass.nbytes)
-
-    def to_device(self, queue) -> MixtureTable:
-        return MixtureTable.from_host(queue, self.cdf, self.guide, self.flags, self.mass, self.records,
-                                      self.techniques, self.n)
-
-
 def mixture_to_host(mix: Mixture) -> Mixture:
-    """The same mixture with its table as a :class:`HostTable` (picklable, for other processes)."""
-    t = mix.table
-    if isinstance(t, CdfTable):
-        t = MixtureTable.from_rows(t.cdf.queue, t, mix.techniques)
-    if not isinstance(t, HostTable):
-        t = HostTable(t.interleaved_cdf(), t.guide.get()[: t.rows], np.asarray(t.flags, np.uint8).copy(), np.asarray(t.mass).copy(),
-                      t.records, t.techniques, t.n)
-    return Mixture(table=t, techniques=mix.techniques, rec=np.ascontiguousarray(mix.rec, np.int32),
+    """The same mixture with its table in the host form (:meth:`aic_cl.cdf_table.CdfTable.to_host`):
+    picklable, for other processes."""
+    return Mixture(table=mix.table.to_host(), techniques=mix.techniques, rec=np.ascontiguousarray(mix.rec, np.int32),
                    weight=np.ascontiguousarray(mix.weight, np.float32), fractions=np.asarray(mix.fractions, np.float32),
                    alpha=np.asarray(mix.alpha, np.float32), balance=mix.balance)
 
 
 class DeviceMixture:
-    """A :class:`Mixture`'s per-receiver arrays on the device, and its table as a
-    :class:`aic_cl.cdf.MixtureTable` (uploaded when it is a :class:`HostTable`, interleaved
-    when it is a row-major :class:`aic_cl.cdf.CdfTable`)."""
+    """A :class:`Mixture`'s per-receiver arrays on the device, and its table in the device form
+    (:meth:`aic_cl.cdf_table.CdfTable.to_device`: uploaded when the mixture came from another
+    process).  ``args``: the sampling kernel's ``MIXTURE_ARGS`` (cl/args.h)."""
 
     def __init__(self, queue, mix: Mixture):
         self.mix = mix
-        self.rec = cla.to_device(queue, np.ascontiguousarray(mix.rec, np.int32).reshape(-1))
-        self.w = cla.to_device(queue, np.ascontiguousarray(mix.weight, np.float32).reshape(-1))
-        table = mix.table
-        if isinstance(table, HostTable):
-            table = table.to_device(queue)
-        elif isinstance(table, CdfTable):
-            table = MixtureTable.from_rows(queue, table, mix.techniques)
-        self.table = table
-        self.row_flags = cla.to_device(queue, np.ascontiguousarray(table.flags, np.uint8))
-        mf = cl.mem_flags
-        self.frac = cl.Buffer(queue.context, mf.READ_ONLY | mf.COPY_HOST_PTR,
-                              hostbuf=np.ascontiguousarray(mix.fractions, np.float32))
-        self.alpha = cl.Buffer(queue.context, mf.READ_ONLY | mf.COPY_HOST_PTR,
-                               hostbuf=np.ascontiguousarray(mix.alpha, np.float32))
+        self.rec = opencl.upload(queue, mix.rec, np.int32)
+        self.w = opencl.upload(queue, mix.weight, np.float32)
+        self.table = mix.table.to_device(queue)
+        self.args = (self.rec, self.w, *self.table.args, opencl.upload(queue, mix.fractions, np.float32),
+                     opencl.upload(queue, mix.alpha, np.float32))
+
+    def __repr__(self):
+        return f"DeviceMixture({self.mix!r})"
 
 
 _DIRECTIONAL = "-DAIC_DIRECTIONAL_VPLS"
@@ -173,10 +134,12 @@ def _launch_sampling(queue, dr: DeviceReceivers, dv: DeviceVPLs, dm: DeviceMixtu
                      spp: int, base: int, seed: int, rays=None):
     """Enqueue ``sample_vpls`` for ``count * spp`` samples: ``(out_j, out_e, ray buffers or None)``."""
     n = count * spp
-    out_j = cla.empty(queue, (max(n, 1),), np.int32)
-    out_e = cla.empty(queue, (max(3 * n, 1),), np.float32)
+    if i0 < 0 or count < 0 or i0 + count > dr.n:
+        raise ValueError(f"receivers {i0} .. {i0 + count - 1} of {dr.n}")
+    out_j = cla.empty(queue, (count, spp), np.int32)
+    out_e = cla.empty(queue, (3 * n,), np.float32)
     ray_out = None
-    if count and spp:
+    if n:
         if dr.glossy != dv.glossy:
             raise ValueError("receivers and VPLs were uploaded for different builds (glossy feature)")
         flags = dv.flags + dm.mix.flags
@@ -187,19 +150,11 @@ def _launch_sampling(queue, dr: DeviceReceivers, dv: DeviceVPLs, dm: DeviceMixtu
             if directional != bool(rays.end_args):
                 raise ValueError("the ray builder and the VPL build disagree on VPLs at infinity")
             ray_out = rays.out_buffers(n)
-            ray_args = [np.int32(1), rays.eps, rays.origins.data, rays.targets.data] + [b.data for b in ray_out]
-            ray_args += rays.end_args
-        else:
-            dummy = out_e.data
-            ray_args = [np.int32(0), np.float32(0), dummy, dummy, dummy, dummy, dummy]
-            if directional:
-                ray_args += [dummy, dummy, np.float32(0)]
-        k = opencl.kernel(queue.context, "sample", "sample_vpls", flags)
-        k.set_args(np.int32(i0), np.int32(count), np.int32(spp), np.uint32(base), np.uint32(seed),
-                   *dr.args, *dv.args(), dm.rec.data, dm.w.data, *dm.table.bank_args(),
-                   dm.table.guide.data, np.int32(dm.table.guide_size), dm.row_flags.data, dm.frac, dm.alpha,
-                   out_j.data, out_e.data, *ray_args)
-        opencl.launch(queue, k, (count,), (_WG,))
+            ray_args = [1, rays.eps, rays.origins, rays.targets, *ray_out, *rays.end_args]
+        else:  # no rays: the kernel reads none of these
+            ray_args = [0, 0.0] + [None] * 5 + ([None, None, 0.0] if directional else [])
+        opencl.run(queue, ("sample", flags), "sample_vpls", count, i0, count, spp, base, seed, *dr.args, *dv.args,
+                   *dm.args, out_j, out_e, *ray_args, local=(_WG,))
     return out_j, out_e, ray_out
 
 
@@ -211,7 +166,7 @@ def sample_vpls(queue, dr: DeviceReceivers, dv: DeviceVPLs, dm: DeviceMixture, i
     the unoccluded estimate of each sample (contribution x MIS weight / pdf).
     """
     out_j, out_e, _ = _launch_sampling(queue, dr, dv, dm, i0, count, spp, base, seed)
-    return out_j.get()[: count * spp].reshape(count, spp), out_e.get()[: 3 * count * spp].reshape(count, spp, 3)
+    return out_j.get(), out_e.get().reshape(count, spp, 3)
 
 
 class SampledPass:
@@ -248,7 +203,7 @@ def sample_pass(queue, dr: DeviceReceivers, dv: DeviceVPLs, dm: DeviceMixture, r
     called) whose ends the rays take."""
     n = count * spp
     out_j, out_e, ray_out = _launch_sampling(queue, dr, dv, dm, i0, count, spp, base, seed, rays)
-    j = out_j.get()[:n].reshape(count, spp)
+    j = out_j.get()
     if ray_out is None:
         empty = np.zeros((0, 3), np.float32)
         return SampledPass(j, out_e, RayBatch(empty, empty, np.zeros(0, np.float32), np.zeros(0, bool)), [])
@@ -260,19 +215,11 @@ def accumulate(queue, vis: np.ndarray, est) -> np.ndarray:
     """Per-receiver sum of visible estimates: ``vis`` (n, spp) bool, ``est`` (n, spp, 3) -> (n, 3)
     float32; ``est`` may be the device array of a :class:`SampledPass` (not copied)."""
     n, spp = vis.shape
-    out = cla.empty(queue, (max(3 * n, 1),), np.float32)
-    if n and spp:
-        vis_d = cla.to_device(queue, np.ascontiguousarray(vis, np.uint8).reshape(-1))
-        if isinstance(est, cla.Array):
-            if est.size < 3 * n * spp:
-                raise ValueError(f"{est.size} estimates on the device, {3 * n * spp} needed")
-            est_d = est
-        else:
-            est_d = cla.to_device(queue, np.ascontiguousarray(est, np.float32).reshape(-1))
-        k = opencl.kernel(queue.context, "sample", "accumulate")
-        k.set_args(np.int32(n), np.int32(spp), vis_d.data, est_d.data, out.data)
-        opencl.launch(queue, k, (n,))
-    return out.get()[: 3 * n].reshape(n, 3)
+    if isinstance(est, cla.Array) and est.size < 3 * n * spp:
+        raise ValueError(f"{est.size} estimates on the device, {3 * n * spp} needed")
+    out = cla.empty(queue, (n, 3), np.float32)
+    opencl.run(queue, "sample", "accumulate", n, n, spp, vis, est, out)
+    return out.get()
 
 
 # {{{ numpy twins

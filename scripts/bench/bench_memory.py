@@ -7,7 +7,7 @@
 Each size ``VPLSxCACHE_POINTS`` runs in a fresh process (so peaks do not carry over):
 the bundled Cornell box at ``--res`` (128 x 96: 12,288 shading points, enough for 10^4
 records), the shared stages and ``--method``'s cache.  Printed per size: the table's bytes
-(16 per (record, VPL): four techniques' float32 CDFs, :class:`aic_cl.cdf.MixtureTable`)
+(16 per (record, VPL): four techniques' float32 CDFs, :class:`aic_cl.cdf_table.CdfTable`)
 and its device buffers, the process's peak resident memory, the peak over the table (the
 working set the tiles bound: ray batches, one tile of weights, the scene, the pyopencl
 pools) and peak / table, the seconds and rays of the cache stages
