@@ -94,8 +94,8 @@ def _choose(rows: int, n: int, method: str | None, block: int | None):
 def _new_table(queue, rows, n, b) -> CdfTable:
     """A one-technique device table of ``rows`` rows in one (rows, n) bank, with the build's
     own outputs (stored pdf, masses)."""
-    return CdfTable(records=rows, techniques=1, n=n, banks=[cla.empty(queue, (rows, n), np.float32)],
-                    bank_records=max(rows, 1), guide=cla.empty(queue, (max(rows, 1), guide_size(n)), np.int32),
+    return CdfTable(cache_points=rows, techniques=1, n=n, banks=[cla.empty(queue, (rows, n), np.float32)],
+                    bank_cache_points=max(rows, 1), guide=cla.empty(queue, (max(rows, 1), guide_size(n)), np.int32),
                     flags=np.zeros(rows, np.uint8), mass=np.zeros(rows), queue=queue,
                     flags_dev=cla.empty(queue, (rows,), np.uint8), pdf=cla.empty(queue, (rows, n), np.float32),
                     mass_dev=cla.empty(queue, (rows,), np.float32), mass64_dev=cla.empty(queue, (rows,), np.float64),

@@ -1,18 +1,18 @@
-"""The CDF table: ``records x techniques`` distributions over ``n`` entries in the layout the
+"""The CDF table: ``cache points x techniques`` distributions over ``n`` entries in the layout the
 sampling kernel reads, in a host form and a device form.
 
-* **Rows**: row ``r * T + t`` is technique t of record r (T = ``techniques``); a table of one
+* **Rows**: row ``r * T + t`` is technique t of cache point r (T = ``techniques``); a table of one
   technique is a plain list of rows (what :func:`aic_cl.cdf.build_cdfs` returns).
 * **CDF only, interleaved**: entry j of row (r, t) at ``cdf[(r * n + j) * T + t]``, so the
-  sampler, which searches one row and then evaluates every technique of a record at the
-  entry drawn, reads one cache line per record; with T = 1 that is row-major.  The pdf of
+  sampler, which searches one row and then evaluates every technique of a cache point at the
+  entry drawn, reads one cache line per cache point; with T = 1 that is row-major.  The pdf of
   entry j is its CDF step ``cdf[j] - cdf[j-1]`` (float32, :func:`cdf_steps_np`), the
   probability that the search returns j for u uniform on [0, 1): the density an estimate
-  divides by is the one the sampler drew with, and 4 bytes per (record, technique, entry)
+  divides by is the one the sampler drew with, and 4 bytes per (cache point, technique, entry)
   suffice.  Conventions of each row: ``aic_cl/cdf.py`` and ``cl/cdf.h``.
 * **Banks**: a device table larger than the device's largest buffer is split into up to
-  :attr:`CdfTable.BANKS` buffers of ``bank_records`` whole records each (the sampler picks
-  a record's bank once per receiver).  The host form holds one flat array.
+  :attr:`CdfTable.BANKS` buffers of ``bank_cache_points`` whole cache points each (the sampler picks
+  a cache point's bank once per receiver).  The host form holds one flat array.
 * **Forms**: the device form (``queue`` set) is what the kernels take (:attr:`CdfTable.args`);
   the host form (``queue`` None) is numpy arrays, picklable, for other processes.
   :meth:`CdfTable.to_host` and :meth:`CdfTable.to_device` convert between them.
@@ -52,10 +52,10 @@ def cdf_steps_np(cdf) -> np.ndarray:
 
 @dataclass(eq=False, repr=False, kw_only=True)
 class CdfTable:
-    """``records x techniques`` distributions over ``n`` entries (layout and forms: module doc).
+    """``cache points x techniques`` distributions over ``n`` entries (layout and forms: module doc).
 
-    banks : the interleaved CDF, float32; device: 1 to :attr:`BANKS` arrays, record r in bank
-        ``r // bank_records``; host: one flat (records * n * T,) array
+    banks : the interleaved CDF, float32; device: 1 to :attr:`BANKS` arrays, cache point r in bank
+        ``r // bank_cache_points``; host: one flat (cache points * n * T,) array
     guide : (rows, guide_size) int32, each row's guide table (``cl/cdf.h``); on the device
         at least one row
     flags : (rows,) uint8 host, :data:`CDF_ZERO_MASS` / :data:`CDF_INVALID` per row
@@ -67,11 +67,11 @@ class CdfTable:
         None for other tables
     """
 
-    records: int
+    cache_points: int
     techniques: int
     n: int
     banks: list
-    bank_records: int
+    bank_cache_points: int
     guide: object
     flags: np.ndarray
     mass: np.ndarray
@@ -89,53 +89,53 @@ class CdfTable:
     # {{{ making tables
 
     @classmethod
-    def allocate(cls, queue, records: int, techniques: int, n: int, max_buffer: int | None = None) -> "CdfTable":
-        """A device table of zero-mass rows, banked for ``queue``'s device (filled by :meth:`set_records`).
+    def allocate(cls, queue, cache_points: int, techniques: int, n: int, max_buffer: int | None = None) -> "CdfTable":
+        """A device table of zero-mass rows, banked for ``queue``'s device (filled by :meth:`set_cache_points`).
 
         ``max_buffer``: the largest buffer in bytes (default :attr:`MAX_BUFFER`, else the
         device's); a table that needs more than :attr:`BANKS` of them is refused."""
-        R, T, n = int(records), int(techniques), int(n)
+        R, T, n = int(cache_points), int(techniques), int(n)
         if n > 2**30:
             raise ValueError(f"{n} entries per row do not fit the kernels' int indices (n <= 2^30)")
         limit = int(max_buffer or cls.MAX_BUFFER or queue.device.max_mem_alloc_size)
-        per_record = max(n * T * 4, 4)
-        bank_records = max(1, min(R, limit // per_record)) if R else 1
-        count = -(-R // bank_records) if R else 1
+        per_cache_point = max(n * T * 4, 4)
+        bank_cache_points = max(1, min(R, limit // per_cache_point)) if R else 1
+        count = -(-R // bank_cache_points) if R else 1
         if count > cls.BANKS:
-            raise ValueError(f"a cache table of {R} records x {T} techniques x {n} VPLs needs "
-                             f"{R * per_record / 2**30:.1f} GiB, more than {cls.BANKS} device buffers of "
+            raise ValueError(f"a cache table of {R} cache points x {T} techniques x {n} VPLs needs "
+                             f"{R * per_cache_point / 2**30:.1f} GiB, more than {cls.BANKS} device buffers of "
                              f"{limit / 2**30:.1f} GiB; use fewer cache points or VPLs")
-        banks = [cla.empty(queue, (max(min(bank_records, R - b * bank_records) * n * T, 1),), np.float32)
+        banks = [cla.empty(queue, (max(min(bank_cache_points, R - b * bank_cache_points) * n * T, 1),), np.float32)
                  for b in range(count)]
         flags = np.full(R * T, CDF_ZERO_MASS, np.uint8)
-        return cls(records=R, techniques=T, n=n, banks=banks, bank_records=bank_records,
+        return cls(cache_points=R, techniques=T, n=n, banks=banks, bank_cache_points=bank_cache_points,
                    guide=cla.empty(queue, (max(R * T, 1), guide_size(n)), np.int32), flags=flags,
                    mass=np.zeros(R * T), queue=queue, flags_dev=opencl.upload(queue, flags))
 
     @classmethod
     def from_rows(cls, queue, table: "CdfTable", techniques: int, max_buffer: int | None = None) -> "CdfTable":
         """The interleaved form of a one-technique table whose rows ``r * T + t`` are technique t
-        of record r."""
+        of cache point r."""
         if table.rows % techniques:
-            raise ValueError(f"{table.rows} rows are not whole records of {techniques} techniques")
+            raise ValueError(f"{table.rows} rows are not whole cache points of {techniques} techniques")
         out = cls.allocate(queue, table.rows // techniques, techniques, table.n, max_buffer)
-        out.set_records(queue, 0, table)
+        out.set_cache_points(queue, 0, table)
         return out
 
-    def set_records(self, queue, r0: int, tile: "CdfTable"):
-        """Rows of records ``r0 .. r0 + tile.rows / T - 1`` from the one-technique device table
-        ``tile`` (rows ``r * T + t``), so that a table is built a tile of records at a time."""
+    def set_cache_points(self, queue, r0: int, tile: "CdfTable"):
+        """Rows of cache points ``r0 .. r0 + tile.rows / T - 1`` from the one-technique device table
+        ``tile`` (rows ``r * T + t``), so that a table is built a tile of cache points at a time."""
         T, n = self.techniques, self.n
         R = tile.rows // T
-        if tile.techniques != 1 or tile.rows % T or tile.n != n or r0 < 0 or r0 + R > self.records:
-            raise ValueError(f"tile of {tile.rows} x {tile.n} does not fit records {r0}.. of {self!r}")
+        if tile.techniques != 1 or tile.rows % T or tile.n != n or r0 < 0 or r0 + R > self.cache_points:
+            raise ValueError(f"tile of {tile.rows} x {tile.n} does not fit cache points {r0}.. of {self!r}")
         if R == 0:
             return
         if n:
             done = 0
-            while done < R:  # the tile's records, split where they cross into the next bank
-                bank, within = divmod(r0 + done, self.bank_records)
-                cnt = min(R - done, self.bank_records - within)
+            while done < R:  # the tile's cache points, split where they cross into the next bank
+                bank, within = divmod(r0 + done, self.bank_cache_points)
+                cnt = min(R - done, self.bank_cache_points - within)
                 opencl.run(queue, "distributions", "interleave_into", (n, cnt), cnt, T, n, done, tile.cdf,
                            self.banks[bank], within)
                 done += cnt
@@ -158,9 +158,9 @@ class CdfTable:
         arrays; the table itself when it is one."""
         if not self.on_device:
             return self
-        R = max(self.records, 1)
-        return CdfTable(records=self.records, techniques=self.techniques, n=self.n, banks=[self.interleaved_cdf()],
-                        bank_records=R, guide=self.guide.get()[: self.rows], flags=self.flags.copy(),
+        R = max(self.cache_points, 1)
+        return CdfTable(cache_points=self.cache_points, techniques=self.techniques, n=self.n, banks=[self.interleaved_cdf()],
+                        bank_cache_points=R, guide=self.guide.get()[: self.rows], flags=self.flags.copy(),
                         mass=np.asarray(self.mass, np.float64).copy())
 
     def to_device(self, queue, max_buffer: int | None = None) -> "CdfTable":
@@ -170,8 +170,8 @@ class CdfTable:
             if self.queue.context.int_ptr == queue.context.int_ptr:
                 return self
             return self.to_host().to_device(queue, max_buffer)
-        out = CdfTable.allocate(queue, self.records, self.techniques, self.n, max_buffer)
-        per_bank = out.bank_records * self.n * self.techniques
+        out = CdfTable.allocate(queue, self.cache_points, self.techniques, self.n, max_buffer)
+        per_bank = out.bank_cache_points * self.n * self.techniques
         flat = np.ascontiguousarray(self.banks[0], np.float32).reshape(-1)
         for b, buf in enumerate(out.banks):
             part = flat[b * per_bank:(b + 1) * per_bank]
@@ -189,11 +189,11 @@ class CdfTable:
 
     def __repr__(self):
         form = f"banks={len(self.banks)}" if self.on_device else "host"
-        return f"CdfTable(records={self.records}, T={self.techniques}, n={self.n}, {form})"
+        return f"CdfTable(cache points={self.cache_points}, T={self.techniques}, n={self.n}, {form})"
 
     @property
     def rows(self) -> int:
-        return self.records * self.techniques
+        return self.cache_points * self.techniques
 
     @property
     def guide_size(self) -> int:
@@ -207,12 +207,12 @@ class CdfTable:
     @property
     def args(self) -> tuple:
         """The sampling kernel's ``TABLE_ARGS`` (cl/args.h): :attr:`BANKS` bank buffers (unused
-        ones repeat the first), ``bank_records``, the guide tables and their size, the row
+        ones repeat the first), ``bank_cache_points``, the guide tables and their size, the row
         flags.  Device form only."""
         if not self.on_device:
             raise ValueError("a host table has no kernel arguments: to_device(queue) first")
         banks = self.banks + [self.banks[0]] * (self.BANKS - len(self.banks))
-        return (*banks, self.bank_records, self.guide, self.guide_size, self.flags_dev)
+        return (*banks, self.bank_cache_points, self.guide, self.guide_size, self.flags_dev)
 
     @property
     def cdf(self):
@@ -223,8 +223,8 @@ class CdfTable:
         return b if b.shape == (self.rows, self.n) else b[: self.rows * self.n].reshape(self.rows, self.n)
 
     def interleaved_cdf(self) -> np.ndarray:
-        """The whole CDF on the host in the table's layout: (records * n * T,) float32."""
-        size = self.records * self.n * self.techniques
+        """The whole CDF on the host in the table's layout: (cache points * n * T,) float32."""
+        size = self.cache_points * self.n * self.techniques
         if not self.on_device:
             return np.asarray(self.banks[0], np.float32).reshape(-1)[:size]
         return np.concatenate([b.get().reshape(-1) for b in self.banks])[:size]
@@ -233,7 +233,7 @@ class CdfTable:
         """Host ``(pdf, cdf, mass, flags)``, row-major (rows, n) as :func:`aic_cl.cdf.build_cdfs_np`
         gives them: the pdf is the stored one where the table has it (``build_cdfs``' tables),
         else the CDF steps the sampler uses (:func:`cdf_steps_np`)."""
-        R, T, n = self.records, self.techniques, self.n
+        R, T, n = self.cache_points, self.techniques, self.n
         cdf = np.ascontiguousarray(self.interleaved_cdf().reshape(R, n, T).transpose(0, 2, 1).reshape(R * T, n))
         pdf = self.pdf.get() if self.pdf is not None else cdf_steps_np(cdf)
         return pdf, cdf, np.asarray(self.mass).copy(), np.asarray(self.flags).copy()

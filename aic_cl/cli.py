@@ -175,7 +175,7 @@ def render_main(argv: list[str] | None = None) -> int:
         paths = write_outputs(out, result.image, result.stats)
         if args.cache_viz:
             from .film import cache_points_picture, write_srgb_png
-            rec = result.records
+            rec = result.cache_points
             write_srgb_png(args.cache_viz, cache_points_picture(result.image, rec.receivers.pixel, rec.inserted))
     except AicError as exc:
         print(f"aic-render: error: {exc}", file=sys.stderr)

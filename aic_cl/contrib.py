@@ -131,7 +131,7 @@ def contrib_visible_sum(queue: cl.CommandQueue, pts: Receivers, dv: DeviceVPLs, 
     return out.get()
 
 
-BOUND_CONE = np.pi / 4  # normal spread of a record's region (cl/contrib.cl: AIC_BOUND_CONE)
+BOUND_CONE = np.pi / 4  # normal spread of a cache point's region (cl/contrib.cl: AIC_BOUND_CONE)
 
 
 def bound_floor2(clamp: Clamp, radius: np.ndarray) -> float:

@@ -8,7 +8,7 @@ One image (``aic_cl.render(..., client=client)``, ``aic-render --scheduler ADDRE
 ``--workers N``):
 
 1. The driver runs every stage that needs all shading points at once: the BVH, the
-   shading points, the VPLs and the method's cache (records, distributions, CDFs, each
+   shading points, the VPLs and the method's cache (cache points, distributions, CDFs, each
    receiver's mixture).
 2. What a tile reads (the scene's triangles, the receivers, the VPLs and the mixture) is
    scattered to every worker once (``client.scatter(..., broadcast=True)``).
@@ -149,15 +149,15 @@ def scatter_nbytes(shared: _Shared) -> int:
     return int(n)
 
 
-def cache_scatter_nbytes(records: int, vpls: int, receivers: int, techniques: int = 4, neighbours: int = 3) -> int:
+def cache_scatter_nbytes(cache_points: int, vpls: int, receivers: int, techniques: int = 4, neighbours: int = 3) -> int:
     """Bytes of a sampled method's cache as scattered here, without building it: the CDF
-    table (float32 CDFs, ``(records + 1) * techniques`` rows of ``vpls``, with guide tables,
+    table (float32 CDFs, ``(cache points + 1) * techniques`` rows of ``vpls``, with guide tables,
     row flags and masses; :class:`aic_cl.cdf_table.CdfTable`) and each receiver's mixture
-    (``neighbours`` int32 records and float32 weights).  The receivers and VPLs themselves
+    (``neighbours`` int32 cache points and float32 weights).  The receivers and VPLs themselves
     are not counted."""
     from .cdf import guide_size
 
-    rows = (records + 1) * techniques  # + the fallback record
+    rows = (cache_points + 1) * techniques  # + the fallback cache point
     table = rows * vpls * 4 + rows * guide_size(vpls) * 4 + rows + rows * 8
     return int(table + receivers * neighbours * (4 + 4) + 2 * techniques * 4)
 

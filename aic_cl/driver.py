@@ -3,7 +3,7 @@
     frame = open_frame(scene, settings)           # settings resolved, features, BVH
     shading_point_stage(frame)                    # camera rays: the receivers
     vpl_stage(frame)                              # light paths: the VPLs (--vpl-seed)
-    cache = method.cache(frame)                   # sampled methods: records, distributions, lookup
+    cache = method.cache(frame)                   # sampled methods: cache points, distributions, lookup
     radiance = render_passes(frame, cache.mixture, executor)   # or executor.reference(frame)
     image = film_stage(frame, radiance)           # emission + radiance scattered to pixels
 
@@ -36,12 +36,18 @@ __all__ = ["render", "RenderResult", "film_stage"]
 
 @dataclass(frozen=True, repr=False)
 class RenderResult:
-    """``image`` (H, W, 3) float32 linear RGB; ``stats`` the JSON sidecar's dict."""
+    """``image`` (H, W, 3) float32 linear RGB; ``stats`` the JSON sidecar's dict; ``vpls``
+    the VPL set; ``cache_points`` the cached method's :class:`aic_cl.cache.CachePoints`."""
 
     image: np.ndarray
     stats: dict
     vpls: VPLs | None = None
-    records: object = None
+    cache_points: object = None
+
+    @property
+    def records(self):
+        """The former name of :attr:`cache_points`."""
+        return self.cache_points
 
     def __repr__(self):
         h, w = self.image.shape[:2]
@@ -91,7 +97,7 @@ def render(scene: Scene, method: str = "reference", settings: RenderSettings | N
         frame.close()
         executor.release(frame)
     return RenderResult(image=image, stats=_stats(frame, meth, cache, run, executor, rays), vpls=frame.vpls,
-                        records=None if cache is None else cache.records)
+                        cache_points=None if cache is None else cache.cache_points)
 
 
 def _stats(frame: Frame, meth, cache, run, executor, rays: dict) -> dict:

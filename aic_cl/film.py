@@ -21,7 +21,7 @@ from .imageio import read_linear
 __all__ = ["write_image", "read_image", "srgb_encode", "write_outputs", "output_paths", "atomic_path",
            "cache_points_picture", "write_srgb_png"]
 
-#: colours of the cache-point picture: initial records, inserted records (sRGB)
+#: colours of the cache-point picture: initial cache points, inserted cache points (sRGB)
 INITIAL_COLOUR = (1.0, 0.15, 0.1)
 INSERTED_COLOUR = (0.1, 0.9, 1.0)
 
@@ -137,7 +137,7 @@ def write_outputs(out: str, image: np.ndarray, stats: dict) -> dict:
 
 def cache_points_picture(image: np.ndarray, pixels: np.ndarray, inserted: np.ndarray, radius: int = 1) -> np.ndarray:
     """The image (sRGB preview, dimmed) with a dot at each cache point's pixel, as the
-    paper's Fig. 3: initial records in red, inserted ones in cyan.  Returns (H, W, 3) sRGB
+    paper's Fig. 3: initial cache points in red, inserted ones in cyan.  Returns (H, W, 3) sRGB
     values in [0, 1] (write them with :func:`write_srgb_png`)."""
     h, w = image.shape[:2]
     pic = 0.6 * srgb_encode(image)

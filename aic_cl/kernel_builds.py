@@ -9,11 +9,11 @@ from three places, and this module spans each of them:
 * the VPL kernels (``contrib``, ``sample``, ``rays``): the scene's kernel features
   (:data:`aic_cl.features.KERNEL_FEATURES`, ``spot_vpls`` implying ``omni_vpls``) and the
   clamp (``rmin``, ``gmax`` or none): every combination, 36 in all;
-* the sampler (``sample``): the mixture's records per receiver ``AIC_M`` (1 ..
+* the sampler (``sample``): the mixture's cache points per receiver ``AIC_M`` (1 ..
   :data:`aic_cl.settings.MAX_NEIGHBOURS`), its techniques ``AIC_T`` (1 for ``uniform``,
   4 for the cache methods) and the MIS heuristic: each mixture kind with every feature
   combination, and every ``AIC_M`` with and without the balance heuristic under the
-  empty and the full feature set (the record count sizes arrays, it selects no code);
+  empty and the full feature set (the cache points per receiver size arrays, they select no code);
 * ``weights``: every ``AIC_M``; ``cdf``, ``distributions``, ``rng``: no flags.
 
 A non-empty log is a defect even when the build succeeds: on another CPU the same

@@ -42,7 +42,7 @@ class PassesRun:
 def render_passes(frame, mix, executor) -> PassesRun:
     """Render the passes of :class:`aic_cl.sample.Mixture` ``mix`` on ``executor``."""
     s, n = frame.settings, len(frame.receivers)
-    # The passes take the receivers grouped by their nearest record: neighbouring
+    # The passes take the receivers grouped by their nearest cache point: neighbouring
     # receivers draw from the same rows of the cache table, which then stay in cache.
     # Every value is per receiver (random numbers keyed by its pixel), so the order
     # changes nothing but the time; the result goes back to the frame's order below.

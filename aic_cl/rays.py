@@ -6,7 +6,7 @@ host costs as much as tracing them (a gather of both ends per ray, then a normal
 so the kernels here write them straight into the arrays embreex reads:
 
 * :meth:`RayBuilder.pairs` -- every (receiver, VPL) pair of a tile, a ray where the
-  unoccluded contribution is positive (the reference and the cache records);
+  unoccluded contribution is positive (the reference and the cache points);
 * :meth:`RayBuilder.samples` -- one ray per drawn sample (the render passes).
 
 A VPL at infinity (directional and environment lights, ``VPLs.directional``) has no

@@ -1,7 +1,7 @@
 """Drawing VPLs for receivers from cached distributions, with MIS (kernels in ``cl/sample.cl``).
 
 Every sampled method shares this stage; a method only decides the *table* (rows of
-distributions over the VPLs, ``row = record * T + technique``), which records each
+distributions over the VPLs, ``row = cache point * T + technique``), which cache points each
 receiver uses (``M`` per receiver, with weights) and the technique fractions.  The
 estimator, its MIS weights and the random-number layout are documented at the top of
 ``cl/sample.cl``.
@@ -51,10 +51,10 @@ class DeviceReceivers:
 class Mixture:
     """Which distributions each receiver mixes, and how.
 
-    table : the :class:`aic_cl.cdf_table.CdfTable` of ``records x techniques`` rows over the VPLs,
+    table : the :class:`aic_cl.cdf_table.CdfTable` of ``cache points x techniques`` rows over the VPLs,
         in either form
-    techniques : T, number of techniques per record (the table's)
-    rec : (n, M) int32 record of each receiver's k-th neighbour (-1: none)
+    techniques : T, number of techniques per cache point (the table's)
+    rec : (n, M) int32 cache point of each receiver's k-th neighbour (-1: none)
     weight : (n, M) float32 interpolation weights (need not be normalised)
     fractions : (T,) probability of drawing with each technique (renormalised per receiver
         over the techniques it can use)
@@ -84,13 +84,13 @@ class Mixture:
             ("-DAIC_MIS_BALANCE",) if self.balance else ())
 
     def take(self, order: np.ndarray) -> "Mixture":
-        """The same mixture for the receivers in ``order`` (their records and weights; the table is shared)."""
+        """The same mixture for the receivers in ``order`` (their cache points and weights; the table is shared)."""
         return dataclasses.replace(self, rec=np.ascontiguousarray(self.rec[order]),
                                    weight=np.ascontiguousarray(self.weight[order]))
 
 
 def sample_order(mix: Mixture) -> np.ndarray | None:
-    """An order of the receivers for the render passes: grouped by their nearest record (the
+    """An order of the receivers for the render passes: grouped by their nearest cache point (the
     first of ``mix.rec``), in their own order within a group; None when that is the order
     they are in.  A group's samples read the same rows of the table, so a launch's rows stay
     in cache (``scripts/bench_order.py`` times both orders)."""

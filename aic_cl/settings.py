@@ -26,7 +26,7 @@ DEFAULT_RMIN_FRACTION = 0.03
 #: largest image side and VPL count accepted (beyond them memory and time are absurd here)
 MAX_SIDE = 1 << 14
 MAX_VPLS = 1 << 22
-#: the most records a receiver may interpolate (``neighbours``, the kernels' AIC_M)
+#: the most cache points a receiver may interpolate (``neighbours``, the kernels' AIC_M)
 MAX_NEIGHBOURS = 16
 
 
@@ -83,14 +83,14 @@ class RenderSettings:
     cache_points, spp, time_budget : used by the sampled methods
     clamp_mode, clamp : geometry-term bound (see :class:`aic_cl.points.Clamp`); clamp None
         means r_min = 0.03 x the scene diagonal for ``rmin`` (no default for ``gmax``)
-    neighbours : M, the records each receiver interpolates (3, as in importance caching)
+    neighbours : M, the cache points each receiver interpolates (3, as in importance caching)
     mis : ``"alpha-max"`` (default) or ``"balance"``, the MIS heuristic over techniques
     technique_fractions : probability of drawing with F, U, B, C (renormalised per receiver)
     alpha : alpha-max confidence factors of F, U, B, C
     initial_fraction : aic: share of ``cache_points`` placed by clustering (the rest is inserted)
-    delta : aic: insertion threshold on the L1 distance of a record's distribution to its
+    delta : aic: insertion threshold on the L1 distance of a cache point's distribution to its
         interpolation (in [0, 2])
-    min_insert : aic: insertion stops when a round adds fewer records (None: 1 % of the budget)
+    min_insert : aic: insertion stops when a round adds fewer cache points (None: 1 % of the budget)
     d_max : aic: Clarberg weights' search range in scene units (None: see aic_cl.cache.weights)
     tile_entries : receivers x VPLs evaluated per tile (bounds memory)
     threads : Embree threads (None: every core)

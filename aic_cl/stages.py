@@ -9,7 +9,7 @@ Each stage has a ``group``:
 
 * ``shared``: what every method needs before its own work (the BVH, the camera's shading
   points, the VPLs);
-* ``cache``: building a cached method's records (placement, their distributions, the
+* ``cache``: building a cached method's cache points (placement, their distributions, the
   receivers' lookups and interpolation weights);
 * ``render``: the per-pixel work (the reference's sums, or the sampled passes) and the film;
   with a Dask executor also the scatter and the wait for tile tasks (and, in the workers'
@@ -39,14 +39,14 @@ _ORDER = (
     Stage("bvh", "shared", None, "the Embree BVH of the scene's triangles"),
     Stage("shading_points", "shared", "closest", "camera rays to the receivers (hit points, normals, albedo)"),
     Stage("vpls", "shared", "closest", "light paths traced to VPLs, uploaded with their shadow-ray builder"),
-    Stage("cache_clusters", "cache", None, "aic: 6-D clustering of the shading points, one initial record each"),
-    Stage("cache_contributions", "cache", None, "records' unoccluded contributions from every VPL (kernels)"),
-    Stage("cache_shadow_rays", "cache", "occluded", "records' shadow rays to every VPL"),
-    Stage("cache_insertion", "cache", None, "aic: interpolation errors and new records, round by round"),
-    Stage("cache_points", "cache", None, "the records' final set (regions, radii)"),
-    Stage("cache_distributions", "cache", None, "the records' four distributions, alpha-max split, CDF table"),
+    Stage("cache_clusters", "cache", None, "aic: 6-D clustering of the shading points, one initial cache point each"),
+    Stage("cache_contributions", "cache", None, "cache points' unoccluded contributions from every VPL (kernels)"),
+    Stage("cache_shadow_rays", "cache", "occluded", "cache points' shadow rays to every VPL"),
+    Stage("cache_insertion", "cache", None, "aic: interpolation errors and new cache points, round by round"),
+    Stage("cache_points", "cache", None, "the cache points' final set (regions, radii)"),
+    Stage("cache_distributions", "cache", None, "the cache points' four distributions, alpha-max split, CDF table"),
     Stage("weights", "cache", None, "aic: Clarberg interpolation weights of every receiver"),
-    Stage("lookup", "cache", None, "each receiver's nearest records and their weights"),
+    Stage("lookup", "cache", None, "each receiver's nearest cache points and their weights"),
     Stage("upload", "render", None, "the receivers and the mixture put on the device for the passes"),
     Stage("contributions", "render", None, "reference: unoccluded contributions of each tile (kernels)"),
     Stage("sampling", "render", None, "the passes' VPL samples and their shadow rays (kernel)"),

@@ -5,7 +5,7 @@
 //   VPL_ARGS       VPLs                                aic_cl/contrib.py: vpl_args, DeviceVPLs.args
 //   RECEIVER_ARGS  the sampler's receivers             aic_cl/sample.py: DeviceReceivers.args
 //   TABLE_ARGS     a CDF table as the sampler reads it aic_cl/cdf_table.py: CdfTable.args
-//   MIXTURE_ARGS   each receiver's records and table   aic_cl/sample.py: DeviceMixture.args
+//   MIXTURE_ARGS   each receiver's cache points and table   aic_cl/sample.py: DeviceMixture.args
 //   RAY_END_ARGS   ray ends of VPLs at infinity        aic_cl/rays.py: RayBuilder.end_args
 // Points and VPLs are structure-of-arrays, float32 (x, y, z and r, g, b columns).
 #ifndef AIC_ARGS_H
@@ -55,16 +55,16 @@
 // The sampler's receivers: the points and each one's pixel (its random numbers' key)
 #define RECEIVER_ARGS POINT_ARGS, __global const uint *restrict pixel
 
-// A CDF table of records x AIC_T techniques over the nv VPLs, interleaved (cl/sample.cl):
-// record r in bank r / bank_records, each row's guide table of gsize entries, row flags
+// A CDF table of cache points x AIC_T techniques over the nv VPLs, interleaved (cl/sample.cl):
+// cache point r in bank r / bank_cache_points, each row's guide table of gsize entries, row flags
 #define TABLE_ARGS                                                             \
     __global const float *restrict bank0, __global const float *restrict bank1, \
     __global const float *restrict bank2, __global const float *restrict bank3, \
-    const int bank_records,                                                    \
+    const int bank_cache_points,                                                    \
     __global const int *restrict guide, const int gsize,                       \
     __global const uchar *restrict row_flags
 
-// Each receiver's AIC_M records and their weights, the table, and per technique its
+// Each receiver's AIC_M cache points and their weights, the table, and per technique its
 // fraction and alpha-max confidence
 #define MIXTURE_ARGS                                                           \
     __global const int *restrict rec, __global const float *restrict recw,    \

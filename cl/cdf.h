@@ -56,7 +56,7 @@ inline float cdf_clamp_u(float u)
 }
 
 // The searches over a row whose entries lie `stride` floats apart (stride 1: a row-major
-// table; stride T: the interleaved tables of aic_cl/cdf_table.py: CdfTable, a record's T rows
+// table; stride T: the interleaved tables of aic_cl/cdf_table.py: CdfTable, a cache point's T rows
 // side by side, entry j of row (r, t) at cdf[(r * n + j) * T + t]).
 
 // Smallest i in [lo, lo + len) with cdf[i * stride] > u, or lo + len when there is none

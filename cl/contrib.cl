@@ -114,7 +114,7 @@ __kernel void contrib_visible_sum(POINT_ARGS, VPL_ARGS,
 }
 #endif
 
-// Upper bound of the unoccluded geometry term over a record's region: a sphere of
+// Upper bound of the unoccluded geometry term over a cache point's region: a sphere of
 // radius rad[i] about p_i holding receivers whose normals lie within AIC_BOUND_CONE
 // (radians) of n_i.  Both cosines are bounded by widening their angle by the sphere's
 // half-angle (and the receiver's by the normal cone), the distance by dist - rad.

@@ -1,12 +1,12 @@
-// distributions.cl: per-record distributions after cache generation (launcher: aic_cl/cache/distributions.py).
+// distributions.cl: per-cache-point distributions after cache generation (launcher: aic_cl/cache/distributions.py).
 //
 // Index space of alpha_max_premultiply (2-D):
 //   dim 0: j in [0, nv)   VPL
-//   dim 1: r in [0, R)    record; its T techniques are rows r * T + t of w and out
+//   dim 1: r in [0, R)    cache point; its T techniques are rows r * T + t of w and out
 // For each (r, j) the technique t* = argmax_t alpha_t w[r, t, j] / mass[r, t] (lowest t on
 // ties, rows of zero mass excluded) keeps its weight; every other technique's weight at j
-// becomes 0.  So each record's techniques partition the VPLs, and no technique spends
-// samples where the alpha-max heuristic would give them weight 0 at the record.
+// becomes 0.  So each cache point's techniques partition the VPLs, and no technique spends
+// samples where the alpha-max heuristic would give them weight 0 at the cache point.
 __kernel void alpha_max_premultiply(const int R, const int T, const int nv,
                                     __global const float *restrict w,
                                     __global const float *restrict inv_mass,
@@ -33,8 +33,8 @@ __kernel void alpha_max_premultiply(const int R, const int T, const int nv,
     }
 }
 
-// Records rs .. rs + R - 1 of a tile's row-major CDFs into a bank of an interleaved table
-// (aic_cl/cdf_table.py: CdfTable), from record r_out of the bank on:
+// Cache points rs .. rs + R - 1 of a tile's row-major CDFs into a bank of an interleaved table
+// (aic_cl/cdf_table.py: CdfTable), from cache point r_out of the bank on:
 //   out[(r_out + r) * nv + j) * T + t] = cdf[((rs + r) * T + t) * nv + j]
 // Index space (2-D): dim 0 j in [0, nv), dim 1 r in [0, R).
 __kernel void interleave_into(const int R, const int T, const int nv, const int rs, __global const float *restrict cdf,

@@ -1,11 +1,11 @@
 // sample.cl: draw VPLs for receivers from mixtures of cached distributions, weight them by
 // multiple importance sampling, and sum the visible estimates (launchers in aic_cl/sample.py).
 //
-// Tables: one distribution over the nv VPLs per row, row = record * AIC_T + technique,
+// Tables: one distribution over the nv VPLs per row, row = cache point * AIC_T + technique,
 // interleaved (aic_cl/cdf_table.py: CdfTable): entry j of row (r, t) at
 // cdf[(r * nv + j) * T + t], cl/cdf.h conventions; flagged rows (zero mass) are never
 // sampled.  The pdf of entry j is its CDF step cdf[j] - cdf[j-1], the probability that the
-// search draws j.  Each receiver i names AIC_M records rec[i * M + k] (-1: none) with
+// search draws j.  Each receiver i names AIC_M cache points rec[i * M + k] (-1: none) with
 // weights recw[i * M + k].  Receivers, VPLs and the mixture are the argument lists
 // RECEIVER_ARGS, VPL_ARGS and MIXTURE_ARGS of cl/args.h.
 //
@@ -57,18 +57,18 @@ __kernel void sample_vpls(
         return;
     const int i = i0 + ii;
 
-    // Mixture weights of each technique over this receiver's records
+    // Mixture weights of each technique over this receiver's cache points
     int r[AIC_M];
     float wt[AIC_T][AIC_M];
     float c[AIC_T];
     float csum = 0.0f;
-    // each record's interleaved rows: record r lives in bank r / bank_records (CdfTable)
+    // each cache point's interleaved rows: cache point r lives in bank r / bank_cache_points (CdfTable)
     __global const float *tab[AIC_M];
     for (int k = 0; k < AIC_M; ++k) {
         r[k] = rec[i * AIC_M + k];
-        const int b = r[k] >= 0 ? r[k] / bank_records : 0;
+        const int b = r[k] >= 0 ? r[k] / bank_cache_points : 0;
         __global const float *bank = b == 0 ? bank0 : b == 1 ? bank1 : b == 2 ? bank2 : bank3;
-        tab[k] = bank + (size_t)(r[k] >= 0 ? r[k] - b * bank_records : 0) * nv * AIC_T;
+        tab[k] = bank + (size_t)(r[k] >= 0 ? r[k] - b * bank_cache_points : 0) * nv * AIC_T;
     }
     for (int t = 0; t < AIC_T; ++t) {
         float sum = 0.0f;
@@ -96,9 +96,9 @@ __kernel void sample_vpls(
     if (want_rays)  // no ray unless a VPL is drawn below (sample_rays' ray for j = -1)
         write_ray(o, a_i, RAY_END((size_t)0, a_i), eps, 0, ray_org, ray_dir, ray_tfar);
     if (!(csum > 0.0f))
-        continue;  // no record at all: the caller gives such receivers a table of their own
+        continue;  // no cache point at all: the caller gives such receivers a table of their own
 
-    // Pick a technique, a record, then a VPL by CDF search (csum > 0 from here on).  The
+    // Pick a technique, a cache point, then a VPL by CDF search (csum > 0 from here on).  The
     // random words of samples s .. s + 7 come from one rng_words8 (cl/rng.h: the same words
     // as rng_uniform4's one at a time)
     if ((s & 7) == 0) {
@@ -125,7 +125,7 @@ __kernel void sample_vpls(
     const size_t rr = (size_t)r[k] * AIC_T + t;
     const int j = cdf_search_guided_strided(tab[k] + t, AIC_T, guide + rr * gsize, gsize, nv, u.z);
 
-    // Evaluate every technique's mixture pdf at j (a record's techniques side by side)
+    // Evaluate every technique's mixture pdf at j (a cache point's techniques side by side)
     float p[AIC_T];
     for (int q = 0; q < AIC_T; ++q)
         p[q] = 0.0f;

@@ -1,18 +1,18 @@
-// weights.cl: Clarberg-Akenine-Moller interpolation weights of a receiver's M records
+// weights.cl: Clarberg-Akenine-Moller interpolation weights of a receiver's M cache points
 // (adaptive importance caching, eqs. 2-4; launcher and twin in aic_cl/cache/weights.py).
 //
-// Index space: one work-item per receiver i; its records rec[i * M + k] (-1: none).
+// Index space: one work-item per receiver i; its cache points rec[i * M + k] (-1: none).
 //   v = (c_k - x) / |c_k - x|,  d = |c_k - x|,  theta = angle(n_x, n_k)
 //   w(d, theta) = (1 - theta / pi) (1 - d' / (1 + lambda d')),   d' = d / d_max
 //   w_hat = (w - w(d_max, theta_max)) / (1 - w(d_max, theta_max))
 //   w_k = sqrt(1 - |n_x . v|) * max(w_hat, 0), and 0 beyond the search range d > d_max
 //   (eq. 4 alone never reaches zero with distance: 1 - d'/(1 + lambda d') > 1 - 1/lambda)
 // Degenerate cases, on purpose:
-//   d = 0 (the record is the receiver itself): v is undefined; the record is as close as a
-//     record can be, so the direction factor is 1.
-//   every weight 0 (no record within d_max and theta_max): equal weights over the found
-//     records, importance caching's interpolation, so the receiver still gets an estimate.
-// Weights are normalised to sum to 1 over the receiver's records.
+//   d = 0 (the cache point is the receiver itself): v is undefined; the cache point is as close as a
+//     cache point can be, so the direction factor is 1.
+//   every weight 0 (no cache point within d_max and theta_max): equal weights over the found
+//     cache points, importance caching's interpolation, so the receiver still gets an estimate.
+// Weights are normalised to sum to 1 over the receiver's cache points.
 #include "fmath.h"
 
 #ifndef AIC_M
@@ -69,16 +69,16 @@ __kernel void clarberg_weights(const int n, __global const int *restrict rec,
         float v;
         if (sum > 0.0f)
             v = w[k] / sum;
-        else  // every weight zero: equal weights over the found records (found > 0 when r >= 0)
+        else  // every weight zero: equal weights over the found cache points (found > 0 when r >= 0)
             v = r >= 0 ? 1.0f / (float)found : 0.0f;
         out[i * AIC_M + k] = v;
     }
 }
 
-// Insertion criterion: L1 distance between a record's distribution and the one
+// Insertion criterion: L1 distance between a cache point's distribution and the one
 // interpolated from its neighbours, over the contribution matrix rows.
 //   out[r] = sum_j | pdf[r, j] - sum_k nw[r, k] pdf[nb[r, k], j] |      (in [0, 2])
-// One work-item per record; double accumulation over the nv entries.
+// One work-item per cache point; double accumulation over the nv entries.
 __kernel void interpolation_l1(const int R, const int nv, __global const float *restrict pdf,
                                __global const int *restrict nb, __global const float *restrict nw,
                                __global float *restrict out)

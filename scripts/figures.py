@@ -48,7 +48,7 @@ def main(argv=None):
                           ("two-rooms", os.path.join(ROOT, "scenes", "two-rooms", "scene.xml"))):
         sc = aic_cl.load_scene(path_in)
         r = aic_cl.render(sc, method="aic", spp=64, seed=0)
-        rec = r.records
+        rec = r.cache_points
         out = os.path.join(args.out, f"cache-points-{name}.png")
         write_srgb_png(out, cache_points_picture(r.image, rec.receivers.pixel, rec.inserted))
         print(f"wrote {out}: {r.stats['aic_initial']} initial, {r.stats['aic_inserted']} inserted cache points")

@@ -195,7 +195,7 @@ def glossy_scene(res=16, max_depth=3, exponent=20.0):
 
 def region_points(rng, radius, k, cone):
     """``k`` positions uniform in the ball of ``radius`` about the origin and unit normals
-    uniform in the cone of half-angle ``cone`` about +z: receivers a record's bound covers."""
+    uniform in the cone of half-angle ``cone`` about +z: receivers a cache point's bound covers."""
     offs = rng.standard_normal((k, 3))
     offs *= (radius * rng.random(k) ** (1 / 3) / np.linalg.norm(offs, axis=1))[:, None]
     theta = np.arccos(1 - rng.random(k) * (1 - np.cos(cone)))
@@ -205,7 +205,7 @@ def region_points(rng, radius, k, cone):
 
 
 def bound_and_region_values(rng, vpls, clamp, radius=0.25, k=400):
-    """A diffuse record at the origin (normal +z) with a region of ``radius``: its bounded
+    """A diffuse cache point at the origin (normal +z) with a region of ``radius``: its bounded
     luminances towards ``vpls`` (m,), and the unoccluded luminances (k, m) at ``k`` receivers
     of that region (:func:`region_points`), both from the float64 twins."""
     from aic_cl import contrib

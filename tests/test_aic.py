@@ -155,13 +155,13 @@ def test_clarberg_degenerate_cases(ctx_factory):
     queue = cl.CommandQueue(ctx_factory())
     up = [[0, 0, 1.0]]
     x = Receivers([[0, 0, 0]], up, [[0, 0, 0]], [[1, 1, 1]], [0])
-    # records: at the receiver itself, straight above it (|n.v| = 1), far away, turned 90 degrees
+    # cache points: at the receiver itself, straight above it (|n.v| = 1), far away, turned 90 degrees
     recs = Receivers([[0, 0, 0], [0, 0, 0.1], [5, 0, 0], [0.1, 0, 0]], [[0, 0, 1], [0, 0, 1], [0, 0, 1], [1, 0, 0]],
                      np.zeros((4, 3)), np.ones((4, 3)), np.arange(4))
     w = clarberg_weights(queue, x, recs, np.array([[0, 1, 2]], np.int32), d_max=1.0)[0]
     assert np.all(np.isfinite(w))
-    assert w[0] == pytest.approx(1.0) and w[1] == 0 and w[2] == 0  # coincident record: factor 1; others 0
-    # every weight zero (far and turned records): equal weights over the found ones
+    assert w[0] == pytest.approx(1.0) and w[1] == 0 and w[2] == 0  # coincident cache point: factor 1; others 0
+    # every weight zero (far and turned cache points): equal weights over the found ones
     w = clarberg_weights(queue, x, recs, np.array([[2, 3, -1]], np.int32), d_max=1.0)[0]
     np.testing.assert_allclose(w, [0.5, 0.5, 0.0])
     # a zero-length normal (a hit on a degenerate triangle): finite weights that still sum to 1
@@ -191,7 +191,7 @@ def test_interpolation_l1_matches_twin(ctx_factory, R, nv):
     np.testing.assert_allclose(d, interpolation_l1_np(pdf, nb, nw), rtol=1e-5, atol=1e-6)
     same = interpolation_l1(queue, pdf, np.tile(np.arange(R, dtype=np.int32)[:, None], (1, 3)),
                             np.full((R, 3), 1 / 3, np.float32))
-    np.testing.assert_allclose(same, 0.0, atol=1e-6)  # a record interpolated from itself
+    np.testing.assert_allclose(same, 0.0, atol=1e-6)  # a cache point interpolated from itself
 
 # }}}
 
@@ -206,14 +206,14 @@ def shadow_plane(res=48):
     return make_scene(tris, [mat], [0] * 4, point_lights=base.point_lights, camera=base.camera, max_depth=2)
 
 
-def test_insertion_adds_records_near_the_shadow_boundary():
+def test_insertion_adds_cache_points_near_the_shadow_boundary():
     scene = shadow_plane(res=48)
     r = aic_cl.render(scene, method="aic", vpls=8, cache_points=160, spp=1, seed=2)
-    rec = r.records
+    rec = r.cache_points
     assert len(rec) == 160 and r.stats["cache_points_used"] == 160          # the budget, exactly
     assert rec.inserted.sum() == r.stats["aic_inserted"] > 0
     assert not rec.inserted[: r.stats["aic_initial"]].any()                 # initial first, then only additions
-    assert len(np.unique(rec.index)) == len(rec)                            # no record twice
+    assert len(np.unique(rec.index)) == len(rec)                            # no cache point twice
     p = rec.receivers.position.astype(np.float64)
     on_floor = p[:, 2] < 0.1
     # distance to the shadow's boundary, the square |x|, |y| = 0.5 on the floor
@@ -230,6 +230,6 @@ def test_aic_uses_the_same_budget_as_ic():
     a = aic_cl.render(scene, method="aic", vpls=200, cache_points=50, spp=1)
     i = aic_cl.render(scene, method="ic", vpls=200, cache_points=50, spp=1)
     assert a.stats["cache_points_used"] == i.stats["cache_points_used"] == 50
-    assert a.stats["rays"]["cache"] <= i.stats["rays"]["cache"] * 1.5  # contributions once per record
+    assert a.stats["rays"]["cache"] <= i.stats["rays"]["cache"] * 1.5  # contributions once per cache point
 
 # }}}

@@ -369,14 +369,14 @@ def test_guide_entries_are_the_searches_of_the_bucket_edges(ctx_factory, rows, n
 
 # {{{ the interleaved table of the sampling kernel
 
-@pytest.mark.parametrize("records, T, n", [(1, 1, 1), (3, 4, 7), (5, 4, 1031), (2, 3, 4099)])
-def test_mixture_table_interleaves_the_rows_exactly(ctx_factory, records, T, n):
+@pytest.mark.parametrize("cache_points, T, n", [(1, 1, 1), (3, 4, 7), (5, 4, 1031), (2, 3, 4099)])
+def test_mixture_table_interleaves_the_rows_exactly(ctx_factory, cache_points, T, n):
     from aic_cl.cdf import CdfTable, cdf_steps_np
     queue = cl.CommandQueue(ctx_factory())
-    rng = np.random.default_rng(records * 100 + n)
-    w = rng.random((records * T, n)).astype(np.float32)
+    rng = np.random.default_rng(cache_points * 100 + n)
+    w = rng.random((cache_points * T, n)).astype(np.float32)
     w[rng.random(w.shape) < 0.3] = 0
-    if records * T > 1:
+    if cache_points * T > 1:
         w[1] = 0  # a zero-mass row keeps its flag
     whole = cdf.build_cdfs(queue, w)
     table = CdfTable.from_rows(queue, whole, T)
@@ -385,11 +385,11 @@ def test_mixture_table_interleaves_the_rows_exactly(ctx_factory, records, T, n):
     np.testing.assert_array_equal(flags, whole.flags)
     np.testing.assert_array_equal(mass, whole.mass)
     np.testing.assert_array_equal(pdf, cdf_steps_np(cdf_))
-    raw = table.banks[0].get()[: records * n * T].reshape(records, n, T)
-    np.testing.assert_array_equal(raw[:, :, 0], cdf_.reshape(records, T, n)[:, 0])
+    raw = table.banks[0].get()[: cache_points * n * T].reshape(cache_points, n, T)
+    np.testing.assert_array_equal(raw[:, :, 0], cdf_.reshape(cache_points, T, n)[:, 0])
     # guide tables are the rows' own
     g = table.guide.get()
-    np.testing.assert_array_equal(g[: records * T], whole.guide.get())
+    np.testing.assert_array_equal(g[: cache_points * T], whole.guide.get())
     # the steps are the stored pdf up to the CDF's rounding, and exactly 0 where w is 0
     assert np.all(pdf[w == 0] == 0)
     ok = whole.flags == 0
@@ -399,21 +399,21 @@ def test_mixture_table_interleaves_the_rows_exactly(ctx_factory, records, T, n):
 def test_mixture_table_built_by_tiles_equals_whole(ctx_factory):
     from aic_cl.cdf import CdfTable
     queue = cl.CommandQueue(ctx_factory())
-    T, n, records = 4, 333, 9
-    w = np.random.default_rng(1).random((records * T, n)).astype(np.float32)
+    T, n, cache_points = 4, 333, 9
+    w = np.random.default_rng(1).random((cache_points * T, n)).astype(np.float32)
     whole = CdfTable.from_rows(queue, cdf.build_cdfs(queue, w), T)
-    tiled = CdfTable.allocate(queue, records, T, n, max_buffer=3 * T * n * 4 + 5)  # banks of three records
-    assert len(tiled.banks) == 3 and tiled.bank_records == 3
+    tiled = CdfTable.allocate(queue, cache_points, T, n, max_buffer=3 * T * n * 4 + 5)  # banks of three cache points
+    assert len(tiled.banks) == 3 and tiled.bank_cache_points == 3
     for r0, r1 in ((0, 4), (4, 5), (5, 9)):
-        tiled.set_records(queue, r0, cdf.build_cdfs(queue, w[r0 * T:r1 * T]))
+        tiled.set_cache_points(queue, r0, cdf.build_cdfs(queue, w[r0 * T:r1 * T]))
     for a, b in zip(whole.get(), tiled.get()):
         np.testing.assert_array_equal(a, b)
     np.testing.assert_array_equal(whole.guide.get(), tiled.guide.get())
     with pytest.raises(ValueError, match="does not fit"):
-        tiled.set_records(queue, 8, cdf.build_cdfs(queue, w[:2 * T]))
+        tiled.set_cache_points(queue, 8, cdf.build_cdfs(queue, w[:2 * T]))
     with pytest.raises(ValueError, match="more than 4 device buffers"):
-        CdfTable.allocate(queue, records, T, n, max_buffer=2 * T * n * 4)
-    with pytest.raises(ValueError, match="whole records"):
+        CdfTable.allocate(queue, cache_points, T, n, max_buffer=2 * T * n * 4)
+    with pytest.raises(ValueError, match="whole cache points"):
         CdfTable.from_rows(queue, cdf.build_cdfs(queue, w[:3]), T)
 
 
@@ -424,13 +424,13 @@ def test_table_host_and_device_forms(ctx_factory):
 
     from aic_cl.cdf import CdfTable
     queue = cl.CommandQueue(ctx_factory())
-    T, n, records = 4, 257, 7
-    w = np.random.default_rng(2).random((records * T, n)).astype(np.float32)
+    T, n, cache_points = 4, 257, 7
+    w = np.random.default_rng(2).random((cache_points * T, n)).astype(np.float32)
     w[5] = 0
     dev = CdfTable.from_rows(queue, cdf.build_cdfs(queue, w), T, max_buffer=2 * T * n * 4)  # 4 banks of 2
     host = pickle.loads(pickle.dumps(dev.to_host()))
     assert not host.on_device and host.to_host() is host and dev.to_device(queue) is dev
-    assert host.nbytes == records * T * (n * 4 + host.guide_size * 4 + 1 + 8)
+    assert host.nbytes == cache_points * T * (n * 4 + host.guide_size * 4 + 1 + 8)
     with pytest.raises(ValueError, match="to_device"):
         host.args
     for back in (host.to_device(queue), host.to_device(queue, max_buffer=3 * T * n * 4 + 1)):
@@ -441,7 +441,7 @@ def test_table_host_and_device_forms(ctx_factory):
         np.testing.assert_array_equal(back.guide.get()[: dev.rows], dev.guide.get()[: dev.rows])
         np.testing.assert_array_equal(back.flags_dev.get(), dev.flags)
     assert len(host.to_device(queue, max_buffer=3 * T * n * 4 + 1).banks) == 3
-    np.testing.assert_array_equal(dev.flags_dev.get(), dev.flags)  # set_records keeps the device flags
+    np.testing.assert_array_equal(dev.flags_dev.get(), dev.flags)  # set_cache_points keeps the device flags
 
 
 def test_a_build_table_is_a_one_technique_table(ctx_factory):
@@ -450,7 +450,7 @@ def test_a_build_table_is_a_one_technique_table(ctx_factory):
     queue = cl.CommandQueue(ctx_factory())
     w = np.random.default_rng(3).random((3, 1019)).astype(np.float32)
     t = cdf.build_cdfs(queue, w)
-    assert (t.records, t.techniques, t.rows, len(t.banks)) == (3, 1, 3, 1)
+    assert (t.cache_points, t.techniques, t.rows, len(t.banks)) == (3, 1, 3, 1)
     np.testing.assert_array_equal(t.interleaved_cdf(), t.cdf.get().reshape(-1))
     host = t.to_host()
     assert host.pdf is None

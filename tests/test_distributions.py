@@ -1,4 +1,4 @@
-"""The alpha-max partition of the record distributions (aic_cl/cache/distributions.py,
+"""The alpha-max partition of the cache point distributions (aic_cl/cache/distributions.py,
 cl/distributions.cl) against its numpy twin."""
 
 import numpy as np
@@ -11,7 +11,7 @@ from aic_cl.cache.distributions import alpha_max_premultiply, alpha_max_premulti
 
 def _weights(rng, R, T, m):
     """(R, T, m) float32 weights over many magnitudes, with zeros, a zero-mass row, and ties:
-    in record 0 technique 1 copies technique 0 (with the same alpha the two tie everywhere)."""
+    in cache point 0 technique 1 copies technique 0 (with the same alpha the two tie everywhere)."""
     w = (rng.random((R, T, m)) * 10.0 ** rng.uniform(-20, 20, (R, T, 1))).astype(np.float32)
     w[rng.random(w.shape) < 0.3] = 0
     if T > 1:
@@ -24,7 +24,7 @@ def _weights(rng, R, T, m):
 @pytest.mark.parametrize("R, T", [(1, 1), (1, 4), (3, 4), (257, 4), (5, 3)])
 def test_alpha_max_premultiply_matches_twin(ctx_factory, R, T, m):
     """Bit for bit (the kernel only copies or zeroes weights, and both pick the first of equal
-    maxima of alpha_t w / mass in float32); each (record, VPL) keeps at most one technique,
+    maxima of alpha_t w / mass in float32); each (cache point, VPL) keeps at most one technique,
     exactly one where any of its weights is positive."""
     queue = cl.CommandQueue(ctx_factory())
     rng = np.random.default_rng(R * 1000 + T * 10 + m)

@@ -176,7 +176,7 @@ def test_diffuse_build_refuses_glossy_points(ctx_factory):
 
 
 def test_glossy_bound_holds_over_the_region():
-    """Receivers in the sphere (normals within the cone, any view direction, the record's
+    """Receivers in the sphere (normals within the cone, any view direction, the cache point's
     material) and glossy VPLs: every contribution is at most the bound."""
     rng = np.random.default_rng(5)
     clamp = Clamp("rmin", 0.02)

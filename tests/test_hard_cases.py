@@ -54,7 +54,7 @@ def grazing_light():
 
 def occluded_cache_points():
     """A low wall casts an umbra on the floor (direct light only): cache points there see no
-    VPL at all (rows of F are zero), and receivers at the umbra's edge mix such records."""
+    VPL at all (rows of F are zero), and receivers at the umbra's edge mix such cache points."""
     floor = quad((0, 0, 0), (2, 0, 0), (0, 2, 0))
     wall = quad((0, 0, 0.25), (0, 2, 0), (0, 0, 0.25))  # x = 0, height 0.5
     light = quad((1.0, 0, 1.5), (0, 0.2, 0), (0.2, 0, 0))  # facing down
@@ -123,7 +123,7 @@ def test_images_are_finite_and_non_negative(case, method):
 
 
 def test_fully_occluded_cache_points_exist_and_are_flagged():
-    """The umbra case really has records that see no VPL: their F rows are zero-mass (flagged)."""
+    """The umbra case really has cache points that see no VPL: their F rows are zero-mass (flagged)."""
     from aic_cl.methods import get_method
     from aic_cl.frame import prepare_frame
     from aic_cl.settings import RenderSettings
@@ -133,7 +133,7 @@ def test_fully_occluded_cache_points_exist_and_are_flagged():
         mix = get_method("ic").cache(job).mixture
     finally:
         job.tracer.close()
-    f_rows = np.asarray(mix.table.flags)[0:-4:4]  # technique F of every record (the fallback last)
+    f_rows = np.asarray(mix.table.flags)[0:-4:4]  # technique F of every cache point (the fallback last)
     assert (f_rows & 1).sum() >= 3
 
 

@@ -263,7 +263,7 @@ def test_light_kind_kernels_match_twins(ctx_factory, n, m, clamp):
 
 
 def test_bound_holds_for_spot_and_directional_vpls():
-    """Every receiver in a record's sphere, with its normal in the cone, gets at most the bound."""
+    """Every receiver in a cache point's sphere, with its normal in the cone, gets at most the bound."""
     rng = np.random.default_rng(4)
     clamp = Clamp("rmin", 0.02)
     v = _mixed_vpls(2000, seed=5)

@@ -58,7 +58,7 @@ def test_ic_beats_uniform_in_the_cornell_box():
     assert err["ic"] < 0.7 * err["uniform"], err
 
 
-def test_stats_record_the_samples_and_passes():
+def test_stats_cache_point_the_samples_and_passes():
     scene = occluded_scene(res=8)
     r = aic_cl.render(scene, method="ic", vpls=100, cache_points=10, spp=20)
     assert r.stats["spp"] == 20 and r.stats["passes"] == 3 and r.stats["cache_points"] == 10

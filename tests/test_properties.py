@@ -77,7 +77,7 @@ def test_interpolation_weights_are_non_negative_and_normalised(n, r, d_max, seed
     x, recs = pts(n, 1.0), pts(r, 1.0)
     rec = rng.integers(-1, r, (n, 3)).astype(np.int32)
     rec[0, 0] = 0
-    recs.position[0] = x.position[0]  # a record exactly at a receiver
+    recs.position[0] = x.position[0]  # a cache point exactly at a receiver
     w = clarberg_weights(queue(), x, recs, rec, d_max)
     assert np.all(np.isfinite(w)) and np.all(w >= 0)
     found = (rec >= 0).any(axis=1)

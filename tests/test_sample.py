@@ -45,7 +45,7 @@ def test_sampling_kernel_matches_twin(prepared, balance):
     j, est = sample_vpls(q, dr, job.device_vpls, dm, i0, cnt, spp, base=11, seed=5)
     cdf = mix.table.get()[1]
     j_np, est_np = sample_vpls_np(job.receivers, job.vpls, mix, cdf, job.clamp, i0, cnt, spp, 11, 5)
-    # technique and record choices sum float32 probabilities on the device: allow a rare flip
+    # technique and cache point choices sum float32 probabilities on the device: allow a rare flip
     same = j == j_np
     assert same.mean() > 0.98
     np.testing.assert_allclose(est[same], est_np[same], rtol=1e-4, atol=1e-7 * np.abs(est_np).max())
@@ -67,7 +67,7 @@ def wide():
 def test_sampling_kernel_matches_twin_at_awkward_sizes(wide, count, spp, i0, method):
     """Receiver counts at work-group edges (the kernel's 64-wide groups), samples per receiver
     across the eight-lane random words; the same draws as the twin but for a rare flip of a
-    technique or record choice (float32 sums on the device), the same estimates to float32."""
+    technique or cache point choice (float32 sums on the device), the same estimates to float32."""
     job, mixes, dr = wide
     mix, dm = mixes[method]
     j, est = sample_vpls(job.queue, dr, job.device_vpls, dm, i0, count, spp, base=5, seed=11)
@@ -84,7 +84,7 @@ def test_glossy_sampling_kernel_matches_twin():
         i0, cnt, spp = 1, min(67, n - 1), 7
         j, est = sample_vpls(job.queue, dr, job.device_vpls, dm, i0, cnt, spp, base=3, seed=9)
         j_np, est_np = sample_vpls_np(job.receivers, job.vpls, mix, mix.table.get()[1], job.clamp, i0, cnt, spp, 3, 9)
-    # technique / record choices sum float32 probabilities on the device: allow a rare flip
+    # technique / cache point choices sum float32 probabilities on the device: allow a rare flip
     same = j == j_np
     assert same.mean() > 0.98 and (j >= 0).any()
     np.testing.assert_allclose(est[same], est_np[same], rtol=2e-4, atol=1e-7 * np.abs(est_np).max())
@@ -226,12 +226,12 @@ def test_mixture_needs_a_table_of_its_techniques(prepared):
 
 def test_table_split_into_banks_gives_the_same_image(monkeypatch):
     """A cache table larger than the device's largest buffer lives in several buffers; the
-    sampler finds each record in its bank, so the image does not change."""
+    sampler finds each cache point in its bank, so the image does not change."""
     from aic_cl.cdf import CdfTable
     scene = occluded_scene(res=10)
     s = RenderSettings(vpls=200, cache_points=24, spp=4, quiet=True)
     one = aic_cl.render(scene, method="ic", settings=s)
-    monkeypatch.setattr(CdfTable, "MAX_BUFFER", 7 * 4 * 200 * 4)  # 7 records per bank: 4 banks
+    monkeypatch.setattr(CdfTable, "MAX_BUFFER", 7 * 4 * 200 * 4)  # 7 cache points per bank: 4 banks
     banked = aic_cl.render(scene, method="ic", settings=s)
     np.testing.assert_array_equal(one.image, banked.image)
 

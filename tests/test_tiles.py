@@ -33,7 +33,7 @@ def test_tile_entries_do_not_change_the_image(cornell, method):
 
 @pytest.mark.parametrize("method", ["ic", "aic"])
 def test_receiver_order_of_the_passes_does_not_change_the_image(cornell, method, monkeypatch):
-    """The passes take the receivers grouped by nearest record (aic_cl.sample.sample_order);
+    """The passes take the receivers grouped by nearest cache point (aic_cl.sample.sample_order);
     rendering them in pixel order instead gives the same bits, by time budget's passes too."""
     import importlib
 

@@ -1,17 +1,17 @@
-"""The four distributions of importance caching at each record, and their alpha-max partition.
+"""The four distributions of importance caching at each cache point, and their alpha-max partition.
 
-At record r, over VPLs j (luminance of the RGB contribution):
+At cache point r, over VPLs j (luminance of the RGB contribution):
 
-* ``F`` full: ``Y(C_rj) V_rj`` -- the exact contribution at the record;
-* ``U`` unoccluded: ``Y(C_rj)`` -- right where the record's visibility is wrong;
-* ``B`` bounded: an upper bound of ``Y(C_xj)`` over the record's region (a sphere of the
-  record's radius, normals within 45 degrees; ``contrib_bound_lum``);
-* ``C`` conservative: uniform over **all** VPLs.  Receivers look records up without a
+* ``F`` full: ``Y(C_rj) V_rj`` -- the exact contribution at the cache point;
+* ``U`` unoccluded: ``Y(C_rj)`` -- right where the cache point's visibility is wrong;
+* ``B`` bounded: an upper bound of ``Y(C_xj)`` over the cache point's region (a sphere of the
+  cache point's radius, normals within 45 degrees; ``contrib_bound_lum``);
+* ``C`` conservative: uniform over **all** VPLs.  Receivers look cache points up without a
   distance limit, so "every VPL that can contribute" is every VPL: C keeps each VPL
   drawable at every receiver, which makes every estimator built on these tables unbiased.
 
 Then :func:`alpha_max_premultiply` gives each VPL to the technique with the largest
-``alpha_t p_t(j)`` at the record (Bonez's pre-multiplication), so techniques partition the
+``alpha_t p_t(j)`` at the cache point (Bonez's pre-multiplication), so techniques partition the
 VPLs and no technique draws samples the alpha-max heuristic would weight by zero there.
 Rows are finally normalised into CDFs by :func:`aic_cl.cdf.build_cdfs`.
 """
@@ -25,12 +25,12 @@ import pyopencl.array as cla
 from .. import opencl
 from ..contrib import contrib_bound_lum, contrib_lum
 
-__all__ = ["TECHNIQUES", "record_full", "record_weight_tiles", "alpha_max_premultiply", "alpha_max_premultiply_np"]
+__all__ = ["TECHNIQUES", "cache_point_contributions", "technique_weight_tiles", "alpha_max_premultiply", "alpha_max_premultiply_np"]
 
 TECHNIQUES = ("F", "U", "B", "C")
 
 
-def record_full(job, rec) -> tuple[np.ndarray, np.ndarray]:
+def cache_point_contributions(job, rec) -> tuple[np.ndarray, np.ndarray]:
     """``(F, U)``, each (R, m) float32, at the receivers ``rec`` (tiled; shadow rays on the host)."""
     n, m = len(rec), len(job.vpls)
     f_all = np.empty((n, m), np.float32)
@@ -47,27 +47,27 @@ def record_full(job, rec) -> tuple[np.ndarray, np.ndarray]:
     return f_all, u_all
 
 
-def record_weight_tiles(job, records, fu=None):
-    """The weights of F, U, B, C at the records, a tile of records at a time.
+def technique_weight_tiles(job, cache_points, fu=None):
+    """The weights of F, U, B, C at the cache points, a tile of cache points at a time.
 
-    Yields ``(r0, w)``: ``w`` (R_tile, 4, m) float32 for records ``r0 .. r0 + R_tile - 1``, at
-    most ``tile_entries`` entries per tile.  ``fu``: the records' ``(F, U)`` when already
-    known (adaptive insertion computes them as it goes), so no record's shadow rays are
+    Yields ``(r0, w)``: ``w`` (R_tile, 4, m) float32 for cache points ``r0 .. r0 + R_tile - 1``, at
+    most ``tile_entries`` entries per tile.  ``fu``: the cache points' ``(F, U)`` when already
+    known (adaptive insertion computes them as it goes), so no cache point's shadow rays are
     traced twice; else they are computed tile by tile here, so no (R, m) array is ever
     whole.  The bound kernel runs in the ``cache_contributions`` stage.
     """
-    rec = records.receivers
+    rec = cache_points.receivers
     n, m = len(rec), len(job.vpls)
     rows = max(1, job.settings.tile_entries // max(len(TECHNIQUES) * m, 1))
     for s in range(0, n, rows):
         sl = slice(s, min(s + rows, n))
         tile = rec.take(sl)
-        f, u = (fu[0][sl], fu[1][sl]) if fu is not None else record_full(job, tile)
+        f, u = (fu[0][sl], fu[1][sl]) if fu is not None else cache_point_contributions(job, tile)
         out = np.empty((sl.stop - s, len(TECHNIQUES), m), np.float32)
         out[:, 0], out[:, 1], out[:, 3] = f, u, 1.0
         with job.stage("cache_contributions"):
-            b = contrib_bound_lum(job.queue, tile, records.radius[sl], job.device_vpls)
-        out[:, 2] = np.maximum(b, u)  # a bound is never below the record's own value
+            b = contrib_bound_lum(job.queue, tile, cache_points.radius[sl], job.device_vpls)
+        out[:, 2] = np.maximum(b, u)  # a bound is never below the cache point's own value
         yield s, out
 
 
@@ -77,7 +77,7 @@ def _inv_mass(w: np.ndarray) -> np.ndarray:
 
 
 def alpha_max_premultiply(queue: cl.CommandQueue, w: np.ndarray, alpha) -> cla.Array:
-    """Keep each (record, VPL) weight only in its alpha-max technique; ``w`` (R, T, m) -> device (R*T*m,)."""
+    """Keep each (cache point, VPL) weight only in its alpha-max technique; ``w`` (R, T, m) -> device (R*T*m,)."""
     R, T, m = w.shape
     out = cla.empty(queue, (w.size,), np.float32)
     opencl.run(queue, "distributions", "alpha_max_premultiply", (m, R), R, T, m, w, _inv_mass(w), alpha, out)

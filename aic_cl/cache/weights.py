@@ -1,12 +1,12 @@
-"""Interpolation weights of a receiver's records (Clarberg and Akenine-Moller 2008, as
+"""Interpolation weights of a receiver's cache points (Clarberg and Akenine-Moller 2008, as
 adaptive importance caching's eqs. 2-4) and the insertion criterion's L1 distance.
 
 Kernels in ``cl/weights.cl`` (the degenerate cases are documented there); numpy twins here.
 
-Settings (paper values): M = 3 records, theta_max = pi / 6, lambda = 5.  d_max, the
+Settings (paper values): M = 3 cache points, theta_max = pi / 6, lambda = 5.  d_max, the
 maximum search range, is not given by the paper; the default is twice the median over
-records of the distance to their M-th nearest other record, so that a receiver's usual
-neighbours fall well inside it wherever the records are dense or sparse.
+cache points of the distance to their M-th nearest other cache point, so that a receiver's usual
+neighbours fall well inside it wherever the cache points are dense or sparse.
 """
 
 from __future__ import annotations
@@ -34,29 +34,29 @@ def w_floor(theta_max: float = THETA_MAX, lam: float = LAMBDA) -> float:
     return (1 - theta_max / math.pi) * (1 - 1 / (1 + lam))
 
 
-def clarberg_weights(queue, receivers: Receivers, records: Receivers, rec: np.ndarray, d_max: float,
+def clarberg_weights(queue, receivers: Receivers, cache_points: Receivers, rec: np.ndarray, d_max: float,
                      theta_max: float = THETA_MAX, lam: float = LAMBDA) -> np.ndarray:
-    """Normalised weights (n, M) float32 of each receiver's records ``rec`` (n, M) (-1: none)."""
+    """Normalised weights (n, M) float32 of each receiver's cache points ``rec`` (n, M) (-1: none)."""
     n, m = rec.shape
-    if not len(records):
+    if not len(cache_points):
         return np.zeros((n, m), np.float32)
     out = cla.empty(queue, (n, m), np.float32)
     opencl.run(queue, ("weights", (f"-DAIC_M={m}",)), "clarberg_weights", n, n, rec, *columns(receivers.position),
-               *columns(receivers.normal), *columns(records.position), *columns(records.normal), 1.0 / d_max, lam,
+               *columns(receivers.normal), *columns(cache_points.position), *columns(cache_points.normal), 1.0 / d_max, lam,
                w_floor(theta_max, lam), out)
     return out.get()
 
 
-def clarberg_weights_np(receivers: Receivers, records: Receivers, rec: np.ndarray, d_max: float,
+def clarberg_weights_np(receivers: Receivers, cache_points: Receivers, rec: np.ndarray, d_max: float,
                         theta_max: float = THETA_MAX, lam: float = LAMBDA) -> np.ndarray:
     """Twin of :func:`clarberg_weights`, float64."""
     found = rec >= 0
     r = np.maximum(rec, 0)
     x = receivers.position.astype(np.float64)[:, None]
     n = receivers.normal.astype(np.float64)[:, None]
-    dv = records.position.astype(np.float64)[r] - x
+    dv = cache_points.position.astype(np.float64)[r] - x
     d = np.linalg.norm(dv, axis=-1)
-    nk = records.normal.astype(np.float64)[r]
+    nk = cache_points.normal.astype(np.float64)[r]
     theta = np.arctan2(np.linalg.norm(np.cross(np.broadcast_to(n, nk.shape), nk), axis=-1), (n * nk).sum(-1))
     dp = d / d_max
     w = (1 - theta / np.pi) * (1 - dp / (1 + lam * dp))
@@ -73,14 +73,14 @@ def clarberg_weights_np(receivers: Receivers, records: Receivers, rec: np.ndarra
 
 
 def interpolation_l1(queue, pdf, nb: np.ndarray, nw: np.ndarray) -> np.ndarray:
-    """(R,) float32: L1 distance of each record's pdf row to the mix of its neighbours' rows.
+    """(R,) float32: L1 distance of each cache point's pdf row to the mix of its neighbours' rows.
 
-    ``pdf`` (R, nv) float32 device or host array; ``nb`` (R, M) neighbour records (-1: none),
+    ``pdf`` (R, nv) float32 device or host array; ``nb`` (R, M) neighbour cache points (-1: none),
     ``nw`` (R, M) their weights (normalised)."""
     R, m = nb.shape
     nv = pdf.size // max(R, 1)
     out = cla.empty(queue, (R,), np.float32)
-    # work-groups of 8 records: a render asks for a few dozen to a few thousand records,
+    # work-groups of 8 cache points: a render asks for a few dozen to a few thousand cache points,
     # and groups of 64 would leave a few dozen to one core
     opencl.run(queue, ("weights", (f"-DAIC_M={m}",)), "interpolation_l1", (R if nv else 0), R, nv, pdf, nb, nw, out,
                local=(8,))

@@ -1,15 +1,15 @@
 """Adaptive importance caching (Yoshida, Nabata, Iwasaki, Dobashi, Nishita), sections 4.1-4.3.
 
 Shares every stage with :mod:`aic_cl.methods.ic` (the four distributions, alpha-max
-partition, CDFs, lookup of M = 3 records, one-sample MIS) and replaces two parts:
+partition, CDFs, lookup of M = 3 cache points, one-sample MIS) and replaces two parts:
 
 * **placement** (``place``): shading points clustered in 6-D (:mod:`aic_cl.cache.cluster`),
-  one random point per cluster as the initial records, then rounds of *adaptive
-  insertion*: a record whose normalised full distribution F differs from the one
-  interpolated from its M nearest other records by more than ``delta`` in L1 (an OpenCL
-  reduction over the contribution matrix, ``interpolation_l1``) gets a new record at
+  one random point per cluster as the initial cache points, then rounds of *adaptive
+  insertion*: a cache point whose normalised full distribution F differs from the one
+  interpolated from its M nearest other cache points by more than ``delta`` in L1 (an OpenCL
+  reduction over the contribution matrix, ``interpolation_l1``) gets a new cache point at
   another random shading point of its own cluster.  Contributions are computed only for
-  new records.  Rounds stop when fewer than ``min_insert`` records were added or the
+  new cache points.  Rounds stop when fewer than ``min_insert`` cache points were added or the
   budget is spent.
 * **interpolation** (``interpolation_weights``): Clarberg weights (eqs. 2-4,
   :mod:`aic_cl.cache.weights`), also used for the insertion criterion.
@@ -20,27 +20,27 @@ inserts fewer than ``min_insert`` while budget remains, delta is halved (at most
 so that the budget is spent; the delta reached is reported (``aic_delta``).
 
 Ablations (the paper's section 5): ``aic-insert-only`` (clusters + insertion, equal weights)
-and ``aic-weights-only`` (random records as ``ic``, Clarberg weights).
+and ``aic-weights-only`` (random cache points as ``ic``, Clarberg weights).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..cache import cluster_keys, cluster_points, nearest_records, one_per_cluster, record_full
+from ..cache import cluster_keys, cluster_points, nearest_cache_points, one_per_cluster, cache_point_contributions
 from ..cache.lookup import equal_weights
-from ..cache.records import record_radius
+from ..cache.cache_points import cache_point_radius
 from ..cache.weights import clarberg_weights, interpolation_l1
 from .ic import ImportanceCaching, Placement
 
 __all__ = ["AdaptiveImportanceCaching", "AicInsertOnly", "AicWeightsOnly", "default_dmax"]
 
 
-def default_dmax(records_position: np.ndarray, neighbours: int, extent: float) -> float:
-    """Twice the median distance from a record to its ``neighbours``-th nearest other record."""
-    if len(records_position) < 2:
+def default_dmax(cache_points_position: np.ndarray, neighbours: int, extent: float) -> float:
+    """Twice the median distance from a cache point to its ``neighbours``-th nearest other cache point."""
+    if len(cache_points_position) < 2:
         return max(float(extent), 1e-30)
-    r = record_radius(records_position, neighbours, fallback=extent)
+    r = cache_point_radius(cache_points_position, neighbours, fallback=extent)
     return max(2.0 * float(np.median(r)), 1e-6 * extent, 1e-30)
 
 
@@ -58,20 +58,20 @@ class AdaptiveImportanceCaching(ImportanceCaching):
         s = frame.settings
         return s.d_max if s.d_max else default_dmax(positions, s.neighbours, frame.scene.extent)
 
-    def interpolation_weights(self, frame, records, rec, key_dist, stats):
+    def interpolation_weights(self, frame, cache_points, rec, key_dist, stats):
         if not self.clarberg:
             return equal_weights(rec)
-        d_max = self.d_max(frame, records.receivers.position)
+        d_max = self.d_max(frame, cache_points.receivers.position)
         stats["aic_d_max"] = d_max
         with frame.stage("weights"):
-            return clarberg_weights(frame.queue, frame.receivers, records.receivers, rec, d_max)
+            return clarberg_weights(frame.queue, frame.receivers, cache_points.receivers, rec, d_max)
 
     def _neighbour_weights(self, frame, pts):
-        """Each record's M nearest *other* records and their interpolation weights."""
+        """Each cache point's M nearest *other* cache points and their interpolation weights."""
         m = frame.settings.neighbours
-        nb, dist = nearest_records(pts, pts, m + 1, frame.scene.extent)
+        nb, dist = nearest_cache_points(pts, pts, m + 1, frame.scene.extent)
         own = np.arange(len(pts))[:, None]
-        # drop the record itself (normally the first column); keep M others
+        # drop the cache point itself (normally the first column); keep M others
         others = np.where(nb == own, -1, nb)
         order = np.argsort(others < 0, axis=1, kind="stable")
         nb = np.take_along_axis(others, order, axis=1)[:, :m]
@@ -97,7 +97,7 @@ class AdaptiveImportanceCaching(ImportanceCaching):
             idx = idx[idx >= 0]
         taken = np.zeros(n, bool)
         taken[idx] = True
-        f, u = record_full(frame, rec.take(idx))
+        f, u = cache_point_contributions(frame, rec.take(idx))
         pdf = _normalise_rows(f)
         inserted = np.zeros(len(idx), bool)
         delta, halvings, rounds = float(s.delta), 0, 0
@@ -110,7 +110,7 @@ class AdaptiveImportanceCaching(ImportanceCaching):
                 diff = interpolation_l1(frame.queue, pdf, nb, nw)
                 cand = np.flatnonzero(diff > delta)
                 cand = cand[np.argsort(-diff[cand], kind="stable")]
-                # one new record per cluster per round, for the most different record in it
+                # one new cache point per cluster per round, for the most different cache point in it
                 clusters = labels[idx[cand]]
                 _, first = np.unique(clusters, return_index=True)
                 cand = cand[np.sort(first)]
@@ -118,7 +118,7 @@ class AdaptiveImportanceCaching(ImportanceCaching):
                 new = new[new >= 0][: budget - len(idx)]
             if len(new):
                 taken[new] = True
-                f_new, u_new = record_full(frame, rec.take(new))
+                f_new, u_new = cache_point_contributions(frame, rec.take(new))
                 idx = np.concatenate([idx, new])
                 f, u = np.concatenate([f, f_new]), np.concatenate([u, u_new])
                 pdf = np.concatenate([pdf, _normalise_rows(f_new)])
@@ -130,18 +130,18 @@ class AdaptiveImportanceCaching(ImportanceCaching):
         stats = dict(aic_initial=int((~inserted).sum()), aic_inserted=int(inserted.sum()), aic_rounds=rounds,
                      aic_delta=delta)
         with frame.stage("cache_points"):
-            return Placement(self.make_records(frame, idx, inserted), fu=(f, u), stats=stats)
+            return Placement(self.make_cache_points(frame, idx, inserted), fu=(f, u), stats=stats)
 
 
 class AicInsertOnly(AdaptiveImportanceCaching):
-    """Ablation: clustered records and adaptive insertion, importance caching's equal weights."""
+    """Ablation: clustered cache points and adaptive insertion, importance caching's equal weights."""
 
     name = "aic-insert-only"
     clarberg = False
 
 
 class AicWeightsOnly(AdaptiveImportanceCaching):
-    """Ablation: random records as importance caching, Clarberg weights."""
+    """Ablation: random cache points as importance caching, Clarberg weights."""
 
     name = "aic-weights-only"
     insert = False

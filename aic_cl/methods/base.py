@@ -6,7 +6,7 @@ A method is a class with a ``name`` and ``sampled``:
   that work to its executor;
 * a sampled method builds its cache, ``cache(frame) -> Cache``: the
   :class:`aic_cl.sample.Mixture` each receiver draws VPLs from (a table of distributions
-  and which records each receiver mixes), the records, and the statistics of the cache's
+  and which cache points each receiver mixes), the cache points, and the statistics of the cache's
   construction for the JSON sidecar; the driver then runs the render passes with the
   mixture (:func:`aic_cl.passes.render_passes`).
 """
@@ -20,16 +20,16 @@ __all__ = ["Cache", "SampledMethod"]
 
 @dataclass(frozen=True)
 class Cache:
-    """A sampled method's cache: ``mixture`` (:class:`aic_cl.sample.Mixture`), ``records``
-    (:class:`aic_cl.cache.CacheRecords`, None without cache points) and ``stats`` (sidecar
+    """A sampled method's cache: ``mixture`` (:class:`aic_cl.sample.Mixture`), ``cache_points``
+    (:class:`aic_cl.cache.CachePoints`, None without cache points) and ``stats`` (sidecar
     entries, e.g. ``cache_points_used``)."""
 
     mixture: object
-    records: object = None
+    cache_points: object = None
     stats: dict = field(default_factory=dict)
 
     def __repr__(self):
-        return f"Cache({self.mixture!r}, records={None if self.records is None else len(self.records)})"
+        return f"Cache({self.mixture!r}, cache points={None if self.cache_points is None else len(self.cache_points)})"
 
 
 class SampledMethod:

@@ -1,14 +1,14 @@
 """Importance caching (Georgiev, Krivanek, Popov, Slusallek 2012) as the baseline.
 
-* Placement: ``cache_points`` records at receivers chosen uniformly at random (``--seed``).
-* At each record: every VPL's unoccluded contribution (OpenCL), its visibility (Embree)
+* Placement: ``cache_points`` cache points at receivers chosen uniformly at random (``--seed``).
+* At each cache point: every VPL's unoccluded contribution (OpenCL), its visibility (Embree)
   and the four distributions F, U, B, C (:mod:`aic_cl.cache.distributions`), partitioned
   by the alpha-max heuristic and turned into CDFs on the device.
-* Interpolation: the M = 3 nearest records in position and normal, equal weights.
+* Interpolation: the M = 3 nearest cache points in position and normal, equal weights.
 * Sampling: one-sample MIS over the four techniques' mixtures (``cl/sample.cl``).
 
-Fallback: the table carries one extra record whose only row is the VPL power
-distribution (:meth:`aic_cl.points.VPLs.power`); a receiver with no usable record (no records at all, or, for methods with
+Fallback: the table carries one extra cache point whose only row is the VPL power
+distribution (:meth:`aic_cl.points.VPLs.power`); a receiver with no usable cache point (no cache points at all, or, for methods with
 distance-limited weights, none in range) mixes that one, so it still gets an unbiased
 estimate.
 """
@@ -19,8 +19,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..cache import (TECHNIQUES, CacheRecords, alpha_max_premultiply, equal_weights, nearest_records, place_random,
-                     record_radius, record_weight_tiles)
+from ..cache import (TECHNIQUES, CachePoints, alpha_max_premultiply, equal_weights, nearest_cache_points, place_random,
+                     cache_point_radius, technique_weight_tiles)
 from ..cdf import CdfTable, build_cdfs
 from ..sample import Mixture
 from .base import Cache, SampledMethod
@@ -30,11 +30,11 @@ __all__ = ["ImportanceCaching", "Placement"]
 
 @dataclass(frozen=True)
 class Placement:
-    """Where a method put its records: ``records``; ``fu`` the records' ``(F, U)`` when the
+    """Where a method put its cache points: ``cache_points``; ``fu`` the cache points' ``(F, U)`` when the
     placement computed them already (adaptive insertion does), so the table reuses them;
     ``stats`` the sidecar entries of the placement."""
 
-    records: CacheRecords
+    cache_points: CachePoints
     fu: tuple | None = None
     stats: dict = field(default_factory=dict)
 
@@ -46,32 +46,32 @@ class ImportanceCaching(SampledMethod):
     # {{{ the three parts a method variant may replace
 
     def place(self, frame) -> Placement:
-        """Random records (importance caching)."""
+        """Random cache points (importance caching)."""
         with frame.stage("cache_points"):
             idx = place_random(len(frame.receivers), frame.settings.cache_points, frame.settings.seed)
-            return Placement(self.make_records(frame, idx))
+            return Placement(self.make_cache_points(frame, idx))
 
-    def interpolation_weights(self, frame, records: CacheRecords, rec: np.ndarray, key_dist: np.ndarray,
+    def interpolation_weights(self, frame, cache_points: CachePoints, rec: np.ndarray, key_dist: np.ndarray,
                               stats: dict) -> np.ndarray:
-        """(n, M) weights of each receiver's records: equal, as in importance caching.
+        """(n, M) weights of each receiver's cache points: equal, as in importance caching.
         ``stats``: the cache's sidecar entries, for a variant to add to."""
         return equal_weights(rec)
 
     # }}}
 
-    def make_records(self, frame, idx, inserted=None) -> CacheRecords:
+    def make_cache_points(self, frame, idx, inserted=None) -> CachePoints:
         rec = frame.receivers.take(idx)
-        radius = record_radius(rec.position, frame.settings.neighbours, fallback=0.1 * frame.scene.extent)
+        radius = cache_point_radius(rec.position, frame.settings.neighbours, fallback=0.1 * frame.scene.extent)
         ins = np.zeros(len(idx), bool) if inserted is None else np.asarray(inserted, bool)
-        return CacheRecords(index=np.asarray(idx, np.int64), receivers=rec, radius=radius, inserted=ins)
+        return CachePoints(index=np.asarray(idx, np.int64), receivers=rec, radius=radius, inserted=ins)
 
-    def tables(self, frame, records: CacheRecords, fu=None) -> CdfTable:
-        """The interleaved CDF table of every record's techniques, alpha-max partitioned, and
-        of the fallback record; built a tile of records at a time, so memory holds the table
+    def tables(self, frame, cache_points: CachePoints, fu=None) -> CdfTable:
+        """The interleaved CDF table of every cache point's techniques, alpha-max partitioned, and
+        of the fallback cache point; built a tile of cache points at a time, so memory holds the table
         and one tile."""
         s = frame.settings
         v = frame.vpls
-        R, T, m = len(records), len(TECHNIQUES), len(v)
+        R, T, m = len(cache_points), len(TECHNIQUES), len(v)
         table = CdfTable.allocate(frame.queue, R + 1, T, m)
         # compare sample densities alpha_t c_t p_t, as the kernel does at the receiver
         alpha = np.asarray(s.alpha) * np.asarray(s.technique_fractions)
@@ -79,9 +79,9 @@ class ImportanceCaching(SampledMethod):
         def add(r0, w):
             with frame.stage("cache_distributions"):
                 part = alpha_max_premultiply(frame.queue, w, alpha)
-                table.set_records(frame.queue, r0, build_cdfs(frame.queue, part.reshape(len(w) * T, m)))
+                table.set_cache_points(frame.queue, r0, build_cdfs(frame.queue, part.reshape(len(w) * T, m)))
 
-        for r0, w in record_weight_tiles(frame, records, fu):
+        for r0, w in technique_weight_tiles(frame, cache_points, fu):
             add(r0, w)
         fallback = np.zeros((1, T, m), np.float32)
         fallback[0, T - 1] = v.power()
@@ -91,16 +91,16 @@ class ImportanceCaching(SampledMethod):
     def cache(self, frame) -> Cache:
         s = frame.settings
         placed = self.place(frame)  # times its own stages
-        records = placed.records
-        table = self.tables(frame, records, fu=placed.fu)
+        cache_points = placed.cache_points
+        table = self.tables(frame, cache_points, fu=placed.fu)
         stats = dict(placed.stats)
         with frame.stage("lookup"):
-            rec, dist = nearest_records(frame.receivers, records.receivers, s.neighbours, frame.scene.extent)
-            w = self.interpolation_weights(frame, records, rec, dist, stats)
+            rec, dist = nearest_cache_points(frame.receivers, cache_points.receivers, s.neighbours, frame.scene.extent)
+            w = self.interpolation_weights(frame, cache_points, rec, dist, stats)
             none = ~(w > 0).any(axis=1)
-            rec[none, 0], w[none, 0] = len(records), 1.0  # the fallback record
-        stats.update(cache_points_used=len(records), fallback_receivers=int(none.sum()))
+            rec[none, 0], w[none, 0] = len(cache_points), 1.0  # the fallback cache point
+        stats.update(cache_points_used=len(cache_points), fallback_receivers=int(none.sum()))
         mix = Mixture(table=table, techniques=len(TECHNIQUES), rec=rec, weight=w,
                       fractions=np.asarray(s.technique_fractions, np.float32),
                       alpha=np.asarray(s.alpha, np.float32), balance=(s.mis == "balance"))
-        return Cache(mix, records, stats)
+        return Cache(mix, cache_points, stats)

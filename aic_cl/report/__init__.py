@@ -49,7 +49,7 @@ from .run import compare, run_comparison
 __all__ = ["CompareConfig", "Plan", "prepare", "run_comparison", "compare", "parse_number_list", "parse_crops",
            "reference_key", "CACHE_STAGES", "SHARED_STAGES", "INSERTING_METHODS", "REFERENCE_RENDERS"]
 
-#: stages that build the cache (records, their distributions, the receivers' lookups and weights):
+#: stages that build the cache (cache points, their distributions, the receivers' lookups and weights):
 #: the registry's ``cache`` group
 CACHE_STAGES = CACHE
 #: stages every method shares before its own work (the rest is rendering): the ``shared`` group

@@ -5,7 +5,7 @@
         [--repeat 3] [--copy-mib 256]
 
 The data are a real job's: the scene's shading points and VPLs, and the ``ic`` cache
-(its records, one tile of their weights, its CDF table, the receivers' mixtures).  Each
+(its cache points, one tile of their weights, its CDF table, the receivers' mixtures).  Each
 stage runs on the same inputs as OpenCL (the launcher, host transfers included: what a
 render pays) and as its numpy twin, best of ``--repeat`` each, interleaved.  Twins that
 loop in Python per sample (``sample_vpls``) are timed on a slice and scaled to the full
@@ -29,8 +29,8 @@ import numpy as np
 
 import aic_cl
 from aic_cl import contrib, opencl, rays as rays_mod
-from aic_cl.cache import alpha_max_premultiply, alpha_max_premultiply_np, nearest_records
-from aic_cl.cache.distributions import record_weight_tiles
+from aic_cl.cache import alpha_max_premultiply, alpha_max_premultiply_np, nearest_cache_points
+from aic_cl.cache.distributions import technique_weight_tiles
 from aic_cl.cache.weights import clarberg_weights, clarberg_weights_np, interpolation_l1, interpolation_l1_np
 from aic_cl.cdf import CdfTable, build_cdfs, build_cdfs_np, guide_np
 from aic_cl.methods import get_method
@@ -71,8 +71,8 @@ def main(argv=None):
     q, rec, vpls, dv, clamp = job.queue, job.receivers, job.vpls, job.device_vpls, job.clamp
     n, m = len(rec), len(vpls)
     cache = get_method("ic").cache(job)
-    records, mix = cache.records, cache.mixture
-    R = len(records)
+    cache_points, mix = cache.cache_points, cache.mixture
+    R = len(cache_points)
     tile_rows = max(1, job.settings.tile_entries // m)
     tile = rec.take(slice(0, min(tile_rows, n)))
     nt = len(tile)
@@ -107,8 +107,8 @@ def main(argv=None):
     add("sample_rays", f"{cnt}x{spp}", lambda: job.rays.samples(0, j),
         lambda: rays_mod.sample_rays_np(rec.ray_origin, vpls.ray_target, 0, j, job.tracer.eps), 32 * cnt * spp)
 
-    # cache distributions: one tile of records
-    r0, wt = next(record_weight_tiles(job, records))
+    # cache distributions: one tile of cache points
+    r0, wt = next(technique_weight_tiles(job, cache_points))
     rt = len(wt)
     alpha = np.asarray(job.settings.alpha) * np.asarray(job.settings.technique_fractions)
     add("alpha_max_premultiply", f"{rt}x4x{m}", lambda: alpha_max_premultiply(q, wt, alpha).get(),
@@ -121,7 +121,7 @@ def main(argv=None):
         lambda: opencl.run(q, "cdf", "cdf_guide", rt * 4, rt * 4, m, table.guide_size, table.cdf, table.guide).wait(),
         lambda: guide_np(cdf_host, table.guide_size), part.nbytes + 4 * rt * 4 * table.guide_size)
     big = CdfTable.allocate(q, rt, 4, m)
-    add("interleave_into", f"{rt}x4x{m}", lambda: (big.set_records(q, 0, table), q.finish()),
+    add("interleave_into", f"{rt}x4x{m}", lambda: (big.set_cache_points(q, 0, table), q.finish()),
         lambda: np.ascontiguousarray(part.reshape(rt, 4, m).transpose(0, 2, 1)), 2 * part.nbytes)
 
     # sampling and accumulation (one pass of spp samples over a tile of receivers)
@@ -139,19 +139,19 @@ def main(argv=None):
         13 * cnt * spp + 12 * cnt)
 
     # interpolation weights and the insertion criterion
-    nb, dist = nearest_records(rec, records.receivers, job.settings.neighbours, scene.extent)
-    d_max = 2.0 * float(np.median(records.radius))
-    add("clarberg_weights", f"{n}x{nb.shape[1]}", lambda: clarberg_weights(q, rec, records.receivers, nb, d_max),
-        lambda: clarberg_weights_np(rec, records.receivers, nb, d_max), n * nb.shape[1] * 8 + 24 * n)
+    nb, dist = nearest_cache_points(rec, cache_points.receivers, job.settings.neighbours, scene.extent)
+    d_max = 2.0 * float(np.median(cache_points.radius))
+    add("clarberg_weights", f"{n}x{nb.shape[1]}", lambda: clarberg_weights(q, rec, cache_points.receivers, nb, d_max),
+        lambda: clarberg_weights_np(rec, cache_points.receivers, nb, d_max), n * nb.shape[1] * 8 + 24 * n)
     f_rows = wt[:, 0] / np.maximum(wt[:, 0].sum(axis=1, keepdims=True), 1e-30)
-    rnb, _ = nearest_records(records.receivers.take(slice(0, rt)), records.receivers.take(slice(0, rt)),
+    rnb, _ = nearest_cache_points(cache_points.receivers.take(slice(0, rt)), cache_points.receivers.take(slice(0, rt)),
                              job.settings.neighbours, scene.extent)
     rnw = np.full(rnb.shape, 1.0 / rnb.shape[1], np.float32)
     add("interpolation_l1", f"{rt}x{m}", lambda: interpolation_l1(q, f_rows, rnb, rnw),
         lambda: interpolation_l1_np(f_rows, rnb, rnw), f_rows.nbytes)
     job.close()
 
-    print(f"scene {path}: {w}x{h}, {m:,} VPLs, {R:,} records; copy bandwidth {bw / 1e9:.1f} GB/s "
+    print(f"scene {path}: {w}x{h}, {m:,} VPLs, {R:,} cache points; copy bandwidth {bw / 1e9:.1f} GB/s "
           f"(read + write); {os.cpu_count()} cores")
     print(f"  {'stage':<22}{'size':>16}{'OpenCL ms':>11}{'numpy ms':>11}{'speed-up':>10}{'GB/s':>8}{'of bw':>7}")
     slow = []

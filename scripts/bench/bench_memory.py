@@ -6,8 +6,8 @@
 
 Each size ``VPLSxCACHE_POINTS`` runs in a fresh process (so peaks do not carry over):
 the bundled Cornell box at ``--res`` (128 x 96: 12,288 shading points, enough for 10^4
-records), the shared stages and ``--method``'s cache.  Printed per size: the table's bytes
-(16 per (record, VPL): four techniques' float32 CDFs, :class:`aic_cl.cdf_table.CdfTable`)
+cache points), the shared stages and ``--method``'s cache.  Printed per size: the table's bytes
+(16 per (cache point, VPL): four techniques' float32 CDFs, :class:`aic_cl.cdf_table.CdfTable`)
 and its device buffers, the process's peak resident memory, the peak over the table (the
 working set the tiles bound: ray batches, one tile of weights, the scene, the pyopencl
 pools) and peak / table, the seconds and rays of the cache stages
@@ -47,7 +47,7 @@ def child(vpls: int, cache_points: int, method: str, width: int, height: int):
     finally:
         job.close()
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    out = {"vpls": len(job.vpls), "records": t.records, "table_bytes": t.nbytes, "banks": len(t.banks),
+    out = {"vpls": len(job.vpls), "cache_points": t.cache_points, "table_bytes": t.nbytes, "banks": len(t.banks),
            "peak_bytes": peak * 1024, "start_bytes": base * 1024,
            "cache_s": sum(inst.seconds.get(k, 0.0) for k in CACHE),
            "cache_rays": sum(inst.rays.get(k, 0) for k in CACHE), "stages": inst.seconds}
@@ -68,7 +68,7 @@ def main(argv=None):
         return 0
     GiB = 2.0**30
     print(f"bundled Cornell box at {w}x{h}, {args.method}, each size in a fresh process")
-    print(f"{'VPLs':>8} {'records':>8} {'table GiB':>10} {'banks':>6} {'peak GiB':>9} {'peak - table':>13} "
+    print(f"{'VPLs':>8} {'cache_points':>8} {'table GiB':>10} {'banks':>6} {'peak GiB':>9} {'peak - table':>13} "
           f"{'peak/table':>11} {'cache s':>8} {'cache rays':>12}")
     for size in args.sizes.split(","):
         r = subprocess.run([sys.executable, os.path.abspath(__file__), "--child", size, "--method", args.method,
@@ -77,7 +77,7 @@ def main(argv=None):
             print(f"{size}: failed: {r.stderr.strip().splitlines()[-1] if r.stderr.strip() else r.returncode}")
             continue
         d = json.loads(r.stdout.strip().splitlines()[-1])
-        print(f"{d['vpls']:>8,} {d['records']:>8,} {d['table_bytes'] / GiB:>10.2f} {d['banks']:>6} "
+        print(f"{d['vpls']:>8,} {d['cache_points']:>8,} {d['table_bytes'] / GiB:>10.2f} {d['banks']:>6} "
               f"{d['peak_bytes'] / GiB:>9.2f} {(d['peak_bytes'] - d['table_bytes']) / GiB:>13.2f} "
               f"{d['peak_bytes'] / d['table_bytes']:>11.2f} {d['cache_s']:>8.1f} {d['cache_rays']:>12,}")
     return 0

@@ -8,8 +8,8 @@ cache-point counts), then times the render's sampling launches (``sample_pass``:
 samples and their shadow rays) over every receiver, one pass of 8 samples each (best of
 ``--repeat``):
 
-* ``table``: as rendered, each receiver drawing from its own records' rows;
-* ``hot``: every receiver given the records and weights of one receiver, so the rows the
+* ``table``: as rendered, each receiver drawing from its own cache points' rows;
+* ``hot``: every receiver given the cache points and weights of one receiver, so the rows the
   kernel reads stay in cache; the same instructions, the memory latency taken out.
 
 The ratio of the two is the share of the kernel's time that is table reads.
@@ -34,7 +34,7 @@ from _bench import best, parse_res, scene_path, smoke
 
 def render_inputs(scene, method, width, height):
     """What a render's passes hand the sampling kernel: the frame, and the device
-    receivers and mixture in the passes' order (grouped by nearest record, as
+    receivers and mixture in the passes' order (grouped by nearest cache point, as
     :func:`aic_cl.passes.render_passes` takes them)."""
     frame = prepare_frame(scene, RenderSettings(width=width, height=height, spp=PASS_SAMPLES, quiet=True))
     meth = get_method(method)
@@ -72,8 +72,8 @@ def main(argv=None):
 
     table = dm.table
     print(f"{os.path.basename(os.path.dirname(path))} {w}x{h}, method {args.method}: {n:,} receivers x {spp} samples, "
-          f"{table.records:,} records x {table.n:,} VPLs x {table.techniques} techniques "
-          f"({table.nbytes / 2**20:,.0f} MiB with the guide), {M} records per receiver")
+          f"{table.cache_points:,} cache points x {table.n:,} VPLs x {table.techniques} techniques "
+          f"({table.nbytes / 2**20:,.0f} MiB with the guide), {M} cache points per receiver")
     t_table = best(run, args.repeat)
     rec, wt = dm.rec.get().reshape(n, M), dm.w.get().reshape(n, M)
     one = int(np.argmax((rec >= 0).all(axis=1)))
@@ -90,7 +90,7 @@ def main(argv=None):
 
 
 def test_smoke(capsys):
-    smoke(main, ["cornell-box", "--res", "32x24", "--repeat", "1"], capsys, "records per receiver", "table ",
+    smoke(main, ["cornell-box", "--res", "32x24", "--repeat", "1"], capsys, "cache points per receiver", "table ",
           "hot ", "M samples/s", "table reads:")
 
 

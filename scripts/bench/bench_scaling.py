@@ -11,8 +11,8 @@ factor: total seconds, the ratio to the base, the ratio the algorithm predicts, 
 stages that grew the most.  Predictions (this method at fixed spp):
 
 * pixels x2: shading points, lookup, sampling and shadow rays scale with pixels; cache
-  generation with its records only (fixed), clustering (aic) with pixels: ~2x;
-* VPLs x2: every record's contributions, shadow rays and table grow 2x; the render
+  generation with its cache points only (fixed), clustering (aic) with pixels: ~2x;
+* VPLs x2: every cache point's contributions, shadow rays and table grow 2x; the render
   passes draw the same number of samples (a CDF search grows by one step): between
   1x and 2x, the base's share of cache generation decides;
 * cache points x2: cache generation 2x, render passes unchanged;

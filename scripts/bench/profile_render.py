@@ -11,7 +11,7 @@ sample of the very rays the render traced (every batch contributes an evenly str
 share, up to ``--raw-rays`` in all) with raw embreex -- one ``run`` call per thread, no
 offsets, no gathers -- on 1 and on all threads, which gives this machine's raw rate on
 these rays.  The rate is measured per stage on that stage's own rays (``raw M/s``): the
-records' pair rays (to every VPL) are longer than the passes' sampled ones and cost more.
+cache points' pair rays (to every VPL) are longer than the passes' sampled ones and cost more.
 
 Targets, each printed as a ratio measured in this run:
 
@@ -105,7 +105,7 @@ class RayLog(Instruments):
 
 def raw_rates(scene, samples, threads: int) -> dict:
     """Raw embreex rays/s on the kept rays, per (kind, stage): a stage's own rays, since
-    stages trace rays of different lengths (the records' pair rays against the passes'
+    stages trace rays of different lengths (the cache points' pair rays against the passes'
     sampled ones).  Also ``(kind, None)``: the rate over all of that kind's kept rays."""
     from embreex import rtcore_scene
     from embreex.mesh_construction import TriangleMesh

@@ -1,4 +1,4 @@
-"""Cache points ("records" in importance caching): where they go and the region each covers."""
+"""Cache points (Georgiev et al.'s "importance records"): where they go and the region each covers."""
 
 from __future__ import annotations
 
@@ -9,17 +9,17 @@ from scipy.spatial import cKDTree
 
 from ..points import Receivers
 
-__all__ = ["CacheRecords", "place_random", "record_radius"]
+__all__ = ["CachePoints", "place_random", "cache_point_radius"]
 
 
 @dataclass(frozen=True, repr=False)
-class CacheRecords:
-    """Records at a subset of the render's receivers.
+class CachePoints:
+    """Cache points at a subset of the render's receivers.
 
     index : (R,) int64 indices into the render's receivers
-    receivers : the records' own shading points (``receivers.take(index)``)
-    radius : (R,) float64 radius of each record's region (for the bounded distribution B)
-    inserted : (R,) bool, True for records added by adaptive insertion
+    receivers : the cache points' own shading points (``receivers.take(index)``)
+    radius : (R,) float64 radius of each cache point's region (for the bounded distribution B)
+    inserted : (R,) bool, True for cache points added by adaptive insertion
     """
 
     index: np.ndarray
@@ -31,25 +31,25 @@ class CacheRecords:
         return int(self.index.size)
 
     def __repr__(self):
-        return f"CacheRecords(n={len(self)}, inserted={int(self.inserted.sum())})"
+        return f"CachePoints(n={len(self)}, inserted={int(self.inserted.sum())})"
 
 
 def place_random(n_receivers: int, count: int, seed: int) -> np.ndarray:
     """``count`` distinct receiver indices chosen uniformly (all of them if fewer), decided by ``seed``.
 
     Uniform over receivers is uniform over image-space positions of visible surfaces, as
-    importance caching places its records.
+    importance caching places its cache points.
     """
     rng = np.random.Generator(np.random.Philox(key=[int(seed), 0x43414348]))  # 'CACH'
     count = min(int(count), int(n_receivers))
     return np.sort(rng.choice(n_receivers, size=count, replace=False)).astype(np.int64)
 
 
-def record_radius(positions: np.ndarray, neighbours: int, fallback: float) -> np.ndarray:
-    """Region radius of each record: the distance to its ``neighbours``-th nearest other record.
+def cache_point_radius(positions: np.ndarray, neighbours: int, fallback: float) -> np.ndarray:
+    """Region radius of each cache point: the distance to its ``neighbours``-th nearest other cache point.
 
-    That is about the distance over which the record is interpolated (each receiver uses
-    its ``neighbours`` nearest records).  ``fallback`` when there are too few records.
+    That is about the distance over which the cache point is interpolated (each receiver uses
+    its ``neighbours`` nearest cache points).  ``fallback`` when there are too few cache points.
     """
     n = len(positions)
     if n <= 1:
