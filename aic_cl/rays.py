@@ -127,13 +127,13 @@ class RayBuilder:
         self._origins = opencl.upload(self.queue, _rows(origins))
 
     def samples(self, i0: int, j: np.ndarray) -> RayBatch:
-        """Rays for samples ``j`` (count, spp) of receivers ``i0 .. i0 + count - 1`` (``set_origins``
+        """Rays for samples ``j`` (count, samples) of receivers ``i0 .. i0 + count - 1`` (``set_origins``
         first); wanted where ``j >= 0``."""
-        count, spp = j.shape
-        n = count * spp
+        count, samples = j.shape
+        n = count * samples
         org, dirs, tfar = self.out_buffers(n)
         wanted = j.reshape(-1) >= 0
-        opencl.run(self.queue, ("rays", self.flags), "sample_rays", n, i0, count, spp, self.eps, self._origins,
+        opencl.run(self.queue, ("rays", self.flags), "sample_rays", n, i0, count, samples, self.eps, self._origins,
                    self._targets, j, org, dirs, tfar, *self._end, local=(_WG,))
         return mapped_batch(self.queue, (org, dirs, tfar), n, wanted)[0]
 
@@ -190,9 +190,9 @@ def pair_rays_np(origins, targets, lum, eps, directional=None, normal=None, far=
 
 def sample_rays_np(origins, targets, i0, j, eps, directional=None, normal=None, far=0.0) -> RayBatch:
     """Twin of :meth:`RayBuilder.samples`."""
-    count, spp = j.shape
+    count, samples = j.shape
     jj = np.asarray(j).reshape(-1)
-    a = np.repeat(np.asarray(origins, np.float32)[i0:i0 + count], spp, axis=0)
+    a = np.repeat(np.asarray(origins, np.float32)[i0:i0 + count], samples, axis=0)
     b = _ends_np(a, targets, np.maximum(jj, 0), directional, normal, far)
     return _rays_np(a, b, eps, jj >= 0)
 

@@ -131,12 +131,12 @@ _DIRECTIONAL = "-DAIC_DIRECTIONAL_VPLS"
 
 
 def _launch_sampling(queue, dr: DeviceReceivers, dv: DeviceVPLs, dm: DeviceMixture, i0: int, count: int,
-                     spp: int, base: int, seed: int, rays=None):
-    """Enqueue ``sample_vpls`` for ``count * spp`` samples: ``(out_j, out_e, ray buffers or None)``."""
-    n = count * spp
+                     samples: int, base: int, seed: int, rays=None):
+    """Enqueue ``sample_vpls`` for ``count * samples`` samples: ``(out_j, out_e, ray buffers or None)``."""
+    n = count * samples
     if i0 < 0 or count < 0 or i0 + count > dr.n:
         raise ValueError(f"receivers {i0} .. {i0 + count - 1} of {dr.n}")
-    out_j = cla.empty(queue, (count, spp), np.int32)
+    out_j = cla.empty(queue, (count, samples), np.int32)
     out_e = cla.empty(queue, (3 * n,), np.float32)
     ray_out = None
     if n:
@@ -153,24 +153,24 @@ def _launch_sampling(queue, dr: DeviceReceivers, dv: DeviceVPLs, dm: DeviceMixtu
             ray_args = [1, rays.eps, rays.origins, rays.targets, *ray_out, *rays.end_args]
         else:  # no rays: the kernel reads none of these
             ray_args = [0, 0.0] + [None] * 5 + ([None, None, 0.0] if directional else [])
-        opencl.run(queue, ("sample", flags), "sample_vpls", count, i0, count, spp, base, seed, *dr.args, *dv.args,
+        opencl.run(queue, ("sample", flags), "sample_vpls", count, i0, count, samples, base, seed, *dr.args, *dv.args,
                    *dm.args, out_j, out_e, *ray_args, local=(_WG,))
     return out_j, out_e, ray_out
 
 
 def sample_vpls(queue, dr: DeviceReceivers, dv: DeviceVPLs, dm: DeviceMixture, i0: int, count: int,
-                spp: int, base: int, seed: int):
-    """Draw ``spp`` VPLs for receivers ``[i0, i0 + count)``, samples ``base .. base + spp - 1``.
+                samples: int, base: int, seed: int):
+    """Draw ``samples`` VPLs for receivers ``[i0, i0 + count)``, samples ``base .. base + samples - 1``.
 
-    Returns ``j`` (count, spp) int32 (-1: no estimate) and ``est`` (count, spp, 3) float32,
+    Returns ``j`` (count, samples) int32 (-1: no estimate) and ``est`` (count, samples, 3) float32,
     the unoccluded estimate of each sample (contribution x MIS weight / pdf).
     """
-    out_j, out_e, _ = _launch_sampling(queue, dr, dv, dm, i0, count, spp, base, seed)
-    return out_j.get(), out_e.get().reshape(count, spp, 3)
+    out_j, out_e, _ = _launch_sampling(queue, dr, dv, dm, i0, count, samples, base, seed)
+    return out_j.get(), out_e.get().reshape(count, samples, 3)
 
 
 class SampledPass:
-    """One launch of :func:`sample_pass`: ``j`` (count, spp) int32 on the host, ``est`` the
+    """One launch of :func:`sample_pass`: ``j`` (count, samples) int32 on the host, ``est`` the
     estimates on the device (for :func:`accumulate`), and ``rays`` the samples' shadow rays
     (:class:`aic_cl.rays.RayBatch`), read in place from the device buffers where the device
     shares host memory (mapped).  :meth:`release` (or leaving a ``with`` block) unmaps them;
@@ -196,13 +196,13 @@ class SampledPass:
 
 
 def sample_pass(queue, dr: DeviceReceivers, dv: DeviceVPLs, dm: DeviceMixture, rays, i0: int, count: int,
-                spp: int, base: int, seed: int) -> SampledPass:
+                samples: int, base: int, seed: int) -> SampledPass:
     """:func:`sample_vpls` and :meth:`aic_cl.rays.RayBuilder.samples` in one launch: the same
     ``j`` and estimates, bit for bit, and the same ray batch, with no round trip of ``j``
     and no second kernel; ``rays`` is the :class:`aic_cl.rays.RayBuilder` (``set_origins``
     called) whose ends the rays take."""
-    n = count * spp
-    out_j, out_e, ray_out = _launch_sampling(queue, dr, dv, dm, i0, count, spp, base, seed, rays)
+    n = count * samples
+    out_j, out_e, ray_out = _launch_sampling(queue, dr, dv, dm, i0, count, samples, base, seed, rays)
     j = out_j.get()
     if ray_out is None:
         empty = np.zeros((0, 3), np.float32)
@@ -212,13 +212,13 @@ def sample_pass(queue, dr: DeviceReceivers, dv: DeviceVPLs, dm: DeviceMixture, r
 
 
 def accumulate(queue, vis: np.ndarray, est) -> np.ndarray:
-    """Per-receiver sum of visible estimates: ``vis`` (n, spp) bool, ``est`` (n, spp, 3) -> (n, 3)
+    """Per-receiver sum of visible estimates: ``vis`` (n, samples) bool, ``est`` (n, samples, 3) -> (n, 3)
     float32; ``est`` may be the device array of a :class:`SampledPass` (not copied)."""
-    n, spp = vis.shape
-    if isinstance(est, cla.Array) and est.size < 3 * n * spp:
-        raise ValueError(f"{est.size} estimates on the device, {3 * n * spp} needed")
+    n, samples = vis.shape
+    if isinstance(est, cla.Array) and est.size < 3 * n * samples:
+        raise ValueError(f"{est.size} estimates on the device, {3 * n * samples} needed")
     out = cla.empty(queue, (n, 3), np.float32)
-    opencl.run(queue, "sample", "accumulate", n, n, spp, vis, est, out)
+    opencl.run(queue, "sample", "accumulate", n, n, samples, vis, est, out)
     return out.get()
 
 
@@ -231,7 +231,7 @@ def cdf_search_np(cdf_row: np.ndarray, u: float) -> int:
 
 
 def sample_vpls_np(rec: Receivers, vpls: VPLs, mix: Mixture, cdf: np.ndarray, clamp,
-                   i0: int, count: int, spp: int, base: int, seed: int):
+                   i0: int, count: int, samples: int, base: int, seed: int):
     """Twin of :func:`sample_vpls` (cdf: the table's (rows, nv) host CDFs, row-major; the pdf is
     their float32 steps); float64 arithmetic."""
     pdf = cdf_steps_np(cdf)
@@ -250,15 +250,15 @@ def sample_vpls_np(rec: Receivers, vpls: VPLs, mix: Mixture, cdf: np.ndarray, cl
     csum = c.sum(axis=1, keepdims=True)
     cn = np.where(csum > 0, c / np.where(csum > 0, csum, 1), 0.0)    # (count, T)
 
-    pix = np.repeat(rec.pixel[idx].astype(np.uint64), spp)
-    smp = np.tile(np.arange(base, base + spp, dtype=np.uint64), count)
-    u = uniform_from_bits(rng_words_np(seed, pix, smp, 0)).astype(np.float64).reshape(count, spp, 4)
-    out_j = np.full((count, spp), -1, np.int32)
-    est = np.zeros((count, spp, 3))
+    pix = np.repeat(rec.pixel[idx].astype(np.uint64), samples)
+    smp = np.tile(np.arange(base, base + samples, dtype=np.uint64), count)
+    u = uniform_from_bits(rng_words_np(seed, pix, smp, 0)).astype(np.float64).reshape(count, samples, 4)
+    out_j = np.full((count, samples), -1, np.int32)
+    est = np.zeros((count, samples, 3))
     for a in range(count):
         if csum[a, 0] <= 0:
             continue
-        for s in range(spp):
+        for s in range(samples):
             t = int(np.searchsorted(np.cumsum(cn[a]), u[a, s, 0], side="right"))
             t = min(t, T - 1)
             while cn[a, t] == 0:

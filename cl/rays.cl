@@ -25,18 +25,18 @@ __kernel void pair_rays(const int n, const int m, const float eps,
                 org, dir, tfar);
 }
 
-// Index space (count * spp): sample o of receiver i0 + o / spp drew VPL vpl[o] (-1: none).
-__kernel void sample_rays(const int i0, const int count, const int spp, const float eps,
+// Index space (count * samples): sample o of receiver i0 + o / samples drew VPL vpl[o] (-1: none).
+__kernel void sample_rays(const int i0, const int count, const int samples, const float eps,
                           __global const float *restrict origin, __global const float *restrict target,
                           __global const int *restrict vpl,
                           __global float *restrict org, __global float *restrict dir, __global float *restrict tfar
                           RAY_END_ARGS)
 {
     const int o = get_global_id(0);
-    if (o >= count * spp)
+    if (o >= count * samples)
         return;
     const int j = vpl[o];
-    const size_t i = (size_t)(i0 + o / spp), jj = (size_t)(j >= 0 ? j : 0);
+    const size_t i = (size_t)(i0 + o / samples), jj = (size_t)(j >= 0 ? j : 0);
     const float ax = origin[3 * i + 0], ay = origin[3 * i + 1], az = origin[3 * i + 2];
     write_ray_s((size_t)o, ax, ay, az, RAY_END_C(jj, 0, ax), RAY_END_C(jj, 1, ay), RAY_END_C(jj, 2, az), eps, j >= 0,
                 org, dir, tfar);

@@ -10,10 +10,10 @@
 // RECEIVER_ARGS, VPL_ARGS and MIXTURE_ARGS of cl/args.h.
 //
 // Index space of sample_vpls (1-D): one work-item per receiver i = i0 + ii, ii in
-// [0, count) (a tile of the receivers), looping over its samples s in [0, spp) (global
+// [0, count) (a tile of the receivers), looping over its samples s in [0, samples) (global
 // sample index base + s); the per-receiver mixture weights are computed once.
-//   out_j[ii * spp + s]    the VPL drawn, or -1 when the sample carries no estimate
-//   out_e[3 * (ii * spp + s) + c]   its unoccluded estimate C_ij * weight / pdf (RGB)
+//   out_j[ii * samples + s]    the VPL drawn, or -1 when the sample carries no estimate
+//   out_e[3 * (ii * samples + s) + c]   its unoccluded estimate C_ij * weight / pdf (RGB)
 //
 // One-sample MIS over techniques t (probability c_t, renormalised over the techniques
 // with a non-zero mixture at this receiver).  Technique t's mixture at the receiver is
@@ -45,7 +45,7 @@
 #endif
 
 __kernel void sample_vpls(
-    const int i0, const int count, const int spp, const uint base, const uint seed,
+    const int i0, const int count, const int samples, const uint base, const uint seed,
     RECEIVER_ARGS, VPL_ARGS, MIXTURE_ARGS,
     __global int *restrict out_j, __global float *restrict out_e,
     const int want_rays, const float eps, __global const float *restrict origin, __global const float *restrict target,
@@ -87,8 +87,8 @@ __kernel void sample_vpls(
     const float3 n_i = (float3)(nx[i], ny[i], nz[i]);
     const float3 a_i = want_rays ? load3(origin, (size_t)i) : (float3)(0.0f);
     uint words[4][8];
-    for (int s = 0; s < spp; ++s) {
-    const size_t o = (size_t)ii * spp + s;
+    for (int s = 0; s < samples; ++s) {
+    const size_t o = (size_t)ii * samples + s;
     out_j[o] = -1;
     out_e[3 * o + 0] = 0.0f;
     out_e[3 * o + 1] = 0.0f;
@@ -184,16 +184,16 @@ __kernel void sample_vpls(
 }
 
 // Sum of a pass's visible estimates per receiver (double accumulation):
-//   out[3 * i + c] = sum_s vis[i * spp + s] * est[3 * (i * spp + s) + c]
-__kernel void accumulate(const int np, const int spp, __global const uchar *restrict vis,
+//   out[3 * i + c] = sum_s vis[i * samples + s] * est[3 * (i * samples + s) + c]
+__kernel void accumulate(const int np, const int samples, __global const uchar *restrict vis,
                          __global const float *restrict est, __global float *restrict out)
 {
     const int i = get_global_id(0);
     if (i >= np)
         return;
     double a = 0.0, b = 0.0, c = 0.0;
-    for (int s = 0; s < spp; ++s) {
-        const size_t o = (size_t)i * spp + s;
+    for (int s = 0; s < samples; ++s) {
+        const size_t o = (size_t)i * samples + s;
         if (vis[o]) {
             a += est[3 * o + 0];
             b += est[3 * o + 1];
