@@ -51,7 +51,7 @@ __all__ = ["CdfTable", "build_cdfs", "cdf_steps_np", "guide_size", "guide_np", "
 U_MAX = np.float32(1.0 - 2.0**-24)  # 0x1.fffffep-1f, the largest u a search sees
 WG_MAX = 256  # CDF_WG_MAX of cl/cdf.cl: work-items per row in cdf_build_rows (8 blocks each)
 
-# Build parameters, measured on PoCL's CPU device (scripts/bench_cdf.py): entries per
+# Build parameters, measured on PoCL's CPU device (docs/RESULTS.md, "CDF builds"): entries per
 # block in cdf_build_rows and in the three-launch build for a few long rows.
 _ROWS_BLOCK = 16
 _LONG_BLOCK = 4096

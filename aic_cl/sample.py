@@ -93,7 +93,7 @@ def sample_order(mix: Mixture) -> np.ndarray | None:
     """An order of the receivers for the render passes: grouped by their nearest cache point (the
     first of ``mix.rec``), in their own order within a group; None when that is the order
     they are in.  A group's samples read the same rows of the table, so a launch's rows stay
-    in cache (``scripts/bench_order.py`` times both orders)."""
+    in cache (docs/RESULTS.md, "Measured design choices", has the times of both orders)."""
     if mix.rec.ndim != 2 or not len(mix.rec):
         return None
     first = mix.rec[:, 0]
