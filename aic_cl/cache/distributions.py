@@ -18,6 +18,8 @@ Rows are finally normalised into CDFs by :func:`aic_cl.cdf.build_cdfs`.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 import pyopencl as cl
 import pyopencl.array as cla
@@ -25,29 +27,33 @@ import pyopencl.array as cla
 from .. import opencl
 from ..contrib import contrib_bound_lum, contrib_lum
 
+if TYPE_CHECKING:  # annotations only: the cache stays below the frame in the import graph
+    from ..frame import Frame
+
 __all__ = ["TECHNIQUES", "cache_point_contributions", "technique_weight_tiles", "alpha_max_premultiply", "alpha_max_premultiply_np"]
 
 TECHNIQUES = ("F", "U", "B", "C")
 
 
-def cache_point_contributions(job, rec) -> tuple[np.ndarray, np.ndarray]:
-    """``(F, U)``, each (R, m) float32, at the receivers ``rec`` (tiled; shadow rays on the host)."""
-    n, m = len(rec), len(job.vpls)
+def cache_point_contributions(frame: Frame, rec) -> tuple[np.ndarray, np.ndarray]:
+    """``(F, U)``, each (R, m) float32, at the receivers ``rec`` (tiled; shadow rays on the host):
+    ``frame``'s VPLs and tile size, its stages timing the work."""
+    n, m = len(rec), len(frame.vpls)
     f_all = np.empty((n, m), np.float32)
     u_all = np.empty((n, m), np.float32)
-    rows = max(1, job.settings.tile_entries // max(m, 1))
+    rows = max(1, frame.settings.tile_entries // max(m, 1))
     for s in range(0, n, rows):
         sl = slice(s, min(s + rows, n))
         tile = rec.take(sl)
-        with job.stage("cache_contributions"):
-            u = contrib_lum(job.queue, tile, job.device_vpls)
-        with job.stage("cache_shadow_rays"):
-            f = u * job.visibility(tile, u, kind="cache")
+        with frame.stage("cache_contributions"):
+            u = contrib_lum(frame.queue, tile, frame.device_vpls)
+        with frame.stage("cache_shadow_rays"):
+            f = u * frame.visibility(tile, u, kind="cache")
         f_all[sl], u_all[sl] = f, u
     return f_all, u_all
 
 
-def technique_weight_tiles(job, cache_points, fu=None):
+def technique_weight_tiles(frame: Frame, cache_points, fu=None):
     """The weights of F, U, B, C at the cache points, a tile of cache points at a time.
 
     Yields ``(r0, w)``: ``w`` (R_tile, 4, m) float32 for cache points ``r0 .. r0 + R_tile - 1``, at
@@ -57,16 +63,16 @@ def technique_weight_tiles(job, cache_points, fu=None):
     whole.  The bound kernel runs in the ``cache_contributions`` stage.
     """
     rec = cache_points.receivers
-    n, m = len(rec), len(job.vpls)
-    rows = max(1, job.settings.tile_entries // max(len(TECHNIQUES) * m, 1))
+    n, m = len(rec), len(frame.vpls)
+    rows = max(1, frame.settings.tile_entries // max(len(TECHNIQUES) * m, 1))
     for s in range(0, n, rows):
         sl = slice(s, min(s + rows, n))
         tile = rec.take(sl)
-        f, u = (fu[0][sl], fu[1][sl]) if fu is not None else cache_point_contributions(job, tile)
+        f, u = (fu[0][sl], fu[1][sl]) if fu is not None else cache_point_contributions(frame, tile)
         out = np.empty((sl.stop - s, len(TECHNIQUES), m), np.float32)
         out[:, 0], out[:, 1], out[:, 3] = f, u, 1.0
-        with job.stage("cache_contributions"):
-            b = contrib_bound_lum(job.queue, tile, cache_points.radius[sl], job.device_vpls)
+        with frame.stage("cache_contributions"):
+            b = contrib_bound_lum(frame.queue, tile, cache_points.radius[sl], frame.device_vpls)
         out[:, 2] = np.maximum(b, u)  # a bound is never below the cache point's own value
         yield s, out
 
