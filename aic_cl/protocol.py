@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["RatioCI", "mse_ratio", "tail_share", "mse_difference", "MIN_SEEDS"]
+__all__ = ["RatioCI", "mse_ratio", "mean_interval", "tail_share", "mse_difference", "MIN_SEEDS"]
 
 #: the fewest seeds a comparison of methods is reported from
 MIN_SEEDS = 8
@@ -64,6 +64,18 @@ def mse_ratio(a, b, level: float = 0.95, resamples: int = 4000, seed: int = 0) -
     r = ma / np.where(mbs > 0, mbs, np.nan)
     lo, hi = np.nanquantile(r, [(1 - level) / 2, (1 + level) / 2])
     return RatioCI(ratio, float(lo), float(hi), level, int(a.size), int(b.size))
+
+
+def mean_interval(values, level: float = 0.95, resamples: int = 4000, seed: int = 0) -> tuple[float, float]:
+    """The percentile-bootstrap interval at ``level`` of the mean of ``values`` (per-seed
+    errors); NaN for fewer than two values.  The accuracy plot's bands."""
+    v = np.asarray(list(values), np.float64)
+    if v.size < 2:
+        return float("nan"), float("nan")
+    rng = np.random.default_rng(seed)
+    means = v[rng.integers(0, v.size, (resamples, v.size))].mean(axis=1)
+    lo, hi = np.quantile(means, [(1 - level) / 2, (1 + level) / 2])
+    return float(lo), float(hi)
 
 
 def tail_share(image: np.ndarray, reference: np.ndarray, fraction: float = 1e-3) -> float:

@@ -323,3 +323,11 @@ def test_equal_samples_ratios(report):
             assert c["ratio"] == pytest.approx(np.mean(row["mse_values"]) / np.mean(b["mse_values"]))
             assert c["lo"] <= c["ratio"] <= c["hi"]
     assert "Equal samples (quality per sample" in report["md"]
+
+
+def test_accuracy_bands_are_intervals_of_the_mean(report):
+    for m in METHODS:
+        for row in report["results"]["summary"][m]:
+            lo, hi = row["rmse_interval"]
+            assert row["rmse"]["min"] <= lo <= row["rmse"]["mean"] <= hi <= row["rmse"]["max"]
+    assert "band: 95 % bootstrap interval of the mean" in report["md"]

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from aic_cl.protocol import MIN_SEEDS, mse_ratio, mse_difference, tail_share
+from aic_cl.protocol import MIN_SEEDS, mean_interval, mse_difference, mse_ratio, tail_share
 
 
 def test_the_ratio_interval_covers_the_true_ratio():
@@ -57,3 +57,15 @@ def test_mse_difference_is_negative_where_a_wins():
     assert d.shape == (4, 5)
     assert d[2, 3] == pytest.approx(0.01 - (0.04 + 1.0) / 2)
     assert d[0, 0] == pytest.approx(0.01 - 0.02)
+
+
+def test_the_mean_interval_covers_the_mean():
+    """95 % bootstrap intervals of the mean of 8 normal draws cover the true mean in 85-99 %
+    of 300 experiments (fixed seed); fewer than two values give NaN."""
+    rng = np.random.default_rng(3)
+    hits = 0
+    for _ in range(300):
+        lo, hi = mean_interval(rng.normal(2.0, 0.5, 8), resamples=1000)
+        hits += lo <= 2.0 <= hi
+    assert 0.85 <= hits / 300 <= 0.99, hits
+    assert all(np.isnan(mean_interval([1.0])))

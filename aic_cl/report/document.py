@@ -192,7 +192,7 @@ def _write_report(plan: Plan, results: dict):
             [[m] + [star(r, "ratio_at_time") for r in summ[m]] + [star(r, "speedup") for r in summ[m]]
              for m in methods])
     d.images([("accuracy_time.png", "RMSE against wall time (log-log; bars: standard deviation over seeds, "
-                                    "band: min to max, dots: single runs)")])
+                                    "band: 95 % bootstrap interval of the mean, dots: single runs)")])
 
     d.h(2, "Time split")
     d.p("Mean wall seconds per image: cache generation (stages " + ", ".join(CACHE) + ") and rendering "

@@ -229,12 +229,14 @@ def _plot_accuracy_time(plan: Plan, results: dict, path: str):
         t = np.array([r["time_s"]["mean"] for r in rows])
         e = np.array([r["rmse"]["mean"] for r in rows])
         sd = np.array([r["rmse"]["std"] for r in rows])
-        lo, hi = np.array([r["rmse"]["min"] for r in rows]), np.array([r["rmse"]["max"] for r in rows])
+        band = np.array([r["rmse_interval"] for r in rows], np.float64)  # 95 % interval of the mean over seeds
+        lo, hi = band[:, 0], band[:, 1]
         line = ax.errorbar(t, e, yerr=np.vstack([np.minimum(sd, e * 0.999), sd]), marker="o", ms=4, capsize=3,
                            label=m, lw=1.5)
         col = line[0].get_color()
         colours[m] = col
-        ax.fill_between(t, lo, hi, color=col, alpha=0.15, lw=0)
+        if np.isfinite(band).all():
+            ax.fill_between(t, lo, hi, color=col, alpha=0.15, lw=0)
         pts = [(r["time_s"], r["rmse"]) for r in results["runs"] if r["method"] == m]
         ax.scatter([p[0] for p in pts], [p[1] for p in pts], s=6, color=col, alpha=0.5, lw=0)
         if results["ground_truth"] is not None:

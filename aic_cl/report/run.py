@@ -17,7 +17,7 @@ import numpy as np
 from .. import __version__
 from ..errors import AicError
 from ..metrics import MC_SLOPE, RELMSE_EPS, loglog_interp, rel_mse, rmse, spread, time_to_error
-from ..protocol import mse_ratio, tail_share
+from ..protocol import mean_interval, mse_ratio, tail_share
 from ..stages import CACHE
 from .document import _write_report
 from .figures import _pictures
@@ -137,6 +137,7 @@ class _Runner:
 def _summarise(runs: list[dict], with_gt: bool) -> dict:
     out = {"rmse": spread(r["rmse"] for r in runs), "relmse": spread(r["relmse"] for r in runs),
            "mse_values": [r["rmse"] ** 2 for r in runs], "tail_share": spread(r["tail_share"] for r in runs),
+           "rmse_interval": list(mean_interval(r["rmse"] for r in runs)),
            "time_s": spread(r["time_s"] for r in runs), "cache_s": spread(r["cache_s"] for r in runs),
            "render_s": spread(r["render_s"] for r in runs), "spp": spread(r["spp"] for r in runs),
            "seeds": [r["seed"] for r in runs]}
