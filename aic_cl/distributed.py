@@ -248,8 +248,8 @@ def _timed(fn, shared: _Shared, *args):
         with inst.stage("setup"):
             w = _work(shared)
         w.instruments = inst
-        sums, rays = fn(w, *args)
-    return sums, rays, inst.seconds
+        sums, rays, *peak = fn(w, *args)  # sampled tiles add each receiver's largest estimate
+    return sums, rays, inst.seconds, (peak[0] if peak else None)
 
 
 def _sampled_task(shared: _Shared, i0: int, count: int, passes):
@@ -281,8 +281,9 @@ def _tiles(ex, n: int) -> list[tuple[int, int]]:
     return [(i0, min(rows, n - i0)) for i0 in range(0, n, rows)]
 
 
-def _run(ex, frame, task, fut, n: int, width: int, dtype, args=(), name="tiles") -> np.ndarray:
-    """Submit ``task(shared, i0, count, *args)`` per tile and assemble the (n, width) sums."""
+def _run(ex, frame, task, fut, n: int, width: int, dtype, args=(), name="tiles"):
+    """Submit ``task(shared, i0, count, *args)`` per tile and assemble the (n, width) sums
+    and, from sampled tiles, the (n,) largest estimates (None from the reference's)."""
     d = _dask()
     client, info = ex.client, ex.info
     tiles = _tiles(ex, n)
@@ -290,13 +291,17 @@ def _run(ex, frame, task, fut, n: int, width: int, dtype, args=(), name="tiles")
     info["rounds"] = rnd + 1
     token = ex.state[0]
     out = np.zeros((n, width), dtype)
+    peaks = None
     with frame.stage("tiles"):
         futures = {client.submit(task, fut, i0, cnt, *args, key=f"aic-{name}-{token}-{rnd}-{i0}"): (i0, cnt)
                    for i0, cnt in tiles}
         for k, f in enumerate(d.as_completed(list(futures))):
-            sums, rays, stages = f.result()
+            sums, rays, stages, peak = f.result()
             i0, cnt = futures.pop(f)
             out[i0:i0 + cnt] = sums
+            if peak is not None:
+                peaks = np.zeros(n, np.float32) if peaks is None else peaks
+                peaks[i0:i0 + cnt] = peak
             ex.remote_rays["shadow"] = ex.remote_rays.get("shadow", 0) + rays
             ws = info["worker_stages"]
             for s, v in stages.items():
@@ -304,7 +309,7 @@ def _run(ex, frame, task, fut, n: int, width: int, dtype, args=(), name="tiles")
             f.release()
             _on_tile_done(k + 1, len(tiles))
     info["tasks"] += len(tiles)
-    return out
+    return out, peaks
 
 
 class DaskExecutor:
@@ -331,15 +336,19 @@ class DaskExecutor:
         """The all-VPL reference with its tiles as tasks: (n, 3) float32."""
         self.remote_rays = {}
         fut = _scatter(self, frame)
-        return _run(self, frame, _reference_task, fut, len(frame.receivers), 3, np.float32, (), "reference")
+        return _run(self, frame, _reference_task, fut, len(frame.receivers), 3, np.float32, (), "reference")[0]
 
     def sampled_rounds(self, frame, mix, receivers):
         """Scatter the render's inputs (``receivers`` and ``mix`` in the passes' order); a
-        function ``passes -> (n, 3) float64`` sums that runs one round of tile tasks."""
+        function ``passes -> ((n, 3) float64 sums, (n,) largest estimates)`` that runs one
+        round of tile tasks."""
         self.remote_rays = {}
         fut = _scatter(self, frame, mix, receivers)
         n = len(frame.receivers)
-        return lambda passes: _run(self, frame, _sampled_task, fut, n, 3, np.float64, (list(passes),), "sampled")
+        def run_round(passes):
+            sums, peak = _run(self, frame, _sampled_task, fut, n, 3, np.float64, (list(passes),), "sampled")
+            return sums, (np.zeros(n, np.float32) if peak is None else peak)
+        return run_round
 
     def release(self, frame=None):
         """Forget the render's scattered inputs, here and on the workers."""

@@ -128,7 +128,7 @@ def _stats(frame: Frame, meth, cache, run, executor, rays: dict) -> dict:
         stats.update(cache.stats)
     stats.update(executor.stats())
     if run is not None:
-        stats.update(passes=run.passes, interrupted=run.interrupted)
+        stats.update(passes=run.passes, interrupted=run.interrupted, max_sample_weight=run.max_sample_weight)
     if meth.sampled:
         stats["mis"] = s.mis
         stats["time_budget"] = s.time_budget

@@ -9,7 +9,8 @@ numbers are keyed by pixel and sample, every tile's sums by its receivers alone,
   calls it only with receivers and VPLs);
 * ``sampled_rounds(frame, mix, receivers) -> run_round``: a function that renders one
   round of passes (``[(first sample, samples), ...]``) at every receiver and returns the
-  (n, 3) float64 sums of the visible estimates;
+  (n, 3) float64 sums of the visible estimates and the (n,) float32 largest visible
+  estimate's luminance at each receiver;
 * ``whole_plan``: True when a round may take every pass of a fixed sample count at once
   (one round of tasks on a cluster), False when a round is one pass (local passes, so
   Ctrl-C and time budgets act between passes);
@@ -50,7 +51,10 @@ class LocalExecutor:
     def sampled_rounds(self, frame, mix, receivers):
         work = frame.tile_work(mix, receivers)
         n = len(receivers)
-        return lambda passes: sampled_tile(work, 0, n, passes)[0]
+        def run_round(passes):
+            sums, _, peak = sampled_tile(work, 0, n, passes)
+            return sums, peak
+        return run_round
 
     def release(self, frame) -> None:
         pass

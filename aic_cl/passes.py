@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .points import LUMINANCE
 from .sample import sample_order
 from .tiles import pass_plan
 
@@ -28,12 +29,15 @@ __all__ = ["PassesRun", "render_passes"]
 @dataclass(frozen=True)
 class PassesRun:
     """``radiance`` (n, 3) float32 at the frame's receivers, in their order; ``spp`` the
-    samples per pixel taken, ``passes`` how many, ``interrupted`` whether Ctrl-C ended them."""
+    samples per pixel taken, ``passes`` how many, ``interrupted`` whether Ctrl-C ended them;
+    ``max_sample_weight`` the largest single sample's estimate over its pixel's mean
+    (luminance; the tail of the estimator, 0 for a black image)."""
 
     radiance: np.ndarray
     spp: int
     passes: int
     interrupted: bool
+    max_sample_weight: float = 0.0
 
     def __repr__(self):
         return f"PassesRun(spp={self.spp}, passes={self.passes}, interrupted={self.interrupted})"
@@ -51,6 +55,7 @@ def render_passes(frame, mix, executor) -> PassesRun:
     mix = mix if order is None else mix.take(order)
     run_round = executor.sampled_rounds(frame, mix, receivers)
     total = np.zeros((n, 3), np.float64)
+    peak = np.zeros(n, np.float32)
     done, passes, pass_samples, last = 0, 0, 1, 0.0
     stop = threading.Event()
     old = None
@@ -66,7 +71,9 @@ def render_passes(frame, mix, executor) -> PassesRun:
             k = sum(p[1] for p in plan)
             t0 = time.perf_counter()
             # rounds of several passes only start from zero: total + (a + b) could differ from (total + a) + b
-            total += run_round(plan)
+            sums, round_peak = run_round(plan)
+            total += sums
+            np.maximum(peak, round_peak, out=peak)
             done += k
             passes += len(plan)
             last = time.perf_counter() - t0
@@ -82,8 +89,11 @@ def render_passes(frame, mix, executor) -> PassesRun:
         if old is not None:
             signal.signal(signal.SIGINT, old)
     out = (total / max(done, 1)).astype(np.float32)
+    mean_y = out.astype(np.float64) @ LUMINANCE
+    lit = mean_y > 0
+    weight = float((peak[lit] / mean_y[lit]).max()) if lit.any() else 0.0
     if order is not None:
         back = np.empty_like(out)
         back[order] = out
         out = back
-    return PassesRun(radiance=out, spp=done, passes=passes, interrupted=stop.is_set())
+    return PassesRun(radiance=out, spp=done, passes=passes, interrupted=stop.is_set(), max_sample_weight=weight)

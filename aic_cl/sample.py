@@ -211,15 +211,20 @@ def sample_pass(queue, dr: DeviceReceivers, dv: DeviceVPLs, dm: DeviceMixture, r
     return SampledPass(j, out_e, batch, maps)
 
 
-def accumulate(queue, vis: np.ndarray, est) -> np.ndarray:
+def accumulate(queue, vis: np.ndarray, est, peak: bool = False):
     """Per-receiver sum of visible estimates: ``vis`` (n, samples) bool, ``est`` (n, samples, 3) -> (n, 3)
-    float32; ``est`` may be the device array of a :class:`SampledPass` (not copied)."""
+    float32; ``est`` may be the device array of a :class:`SampledPass` (not copied).  With
+    ``peak``, also (n,) float32: each receiver's largest visible estimate's luminance (0 when
+    none is visible)."""
     n, samples = vis.shape
     if isinstance(est, cla.Array) and est.size < 3 * n * samples:
         raise ValueError(f"{est.size} estimates on the device, {3 * n * samples} needed")
     out = cla.empty(queue, (n, 3), np.float32)
-    opencl.run(queue, "sample", "accumulate", n, n, samples, vis, est, out)
-    return out.get()
+    pk = cla.empty(queue, (max(n, 1),), np.float32)
+    opencl.run(queue, "sample", "accumulate", n, n, samples, vis, est, out, pk)
+    if not peak:
+        return out.get()
+    return out.get(), pk.get()[:n]
 
 
 # {{{ numpy twins
@@ -313,8 +318,14 @@ def mixture_np(mix: Mixture, pdf: np.ndarray, i: int):
     return c, p, w
 
 
-def accumulate_np(vis: np.ndarray, est: np.ndarray) -> np.ndarray:
+def accumulate_np(vis: np.ndarray, est: np.ndarray, peak: bool = False):
     """Twin of :func:`accumulate`."""
-    return (np.asarray(est, np.float64) * np.asarray(vis, bool)[..., None]).sum(axis=1)
+    v = np.asarray(vis, bool)
+    sums = (np.asarray(est, np.float64) * v[..., None]).sum(axis=1)
+    if not peak:
+        return sums
+    e = np.asarray(est, np.float32)
+    y = np.float32(0.2126) * e[..., 0] + np.float32(0.7152) * e[..., 1] + np.float32(0.0722) * e[..., 2]
+    return sums, np.where(v, y, np.float32(0)).max(axis=1, initial=np.float32(0)).astype(np.float32)
 
 # }}}

@@ -110,13 +110,15 @@ def pass_plan(base: int, spp: int) -> list[tuple[int, int]]:
     return [(b, min(PASS_SAMPLES, spp - b)) for b in range(base, spp, PASS_SAMPLES)]
 
 
-def sampled_tile(w: TileWork, i0: int, count: int, passes) -> tuple[np.ndarray, int]:
+def sampled_tile(w: TileWork, i0: int, count: int, passes) -> tuple[np.ndarray, int, np.ndarray]:
     """Sums of the visible estimates at receivers ``[i0, i0 + count)`` over ``passes``
-    (``(first sample, samples)`` pairs, in order): ((count, 3) float64, shadow rays traced).
+    (``(first sample, samples)`` pairs, in order): ((count, 3) float64, shadow rays traced,
+    (count,) float32 the largest visible estimate's luminance at each receiver).
 
     Each pass's float32 per-receiver sums are added to a float64 total that starts at zero,
     pass after pass, whatever the launches' split (``tile_entries`` pairs at most)."""
     total, rays = np.zeros((count, 3), np.float64), 0
+    peak = np.zeros(count, np.float32)
     for base, k in passes:
         rows = max(1, w.tile_entries // k)
         for s in range(i0, i0 + count, rows):
@@ -131,5 +133,7 @@ def sampled_tile(w: TileWork, i0: int, count: int, passes) -> tuple[np.ndarray, 
                 vis = (b.wanted & ~w.tracer.occluded(b.origin, b.direction, b.tfar, count=wanted)).reshape(p.j.shape)
                 rays += wanted
             with w.stage("accumulate"):
-                total[s - i0:s - i0 + cnt] += accumulate(w.queue, vis, p.est)
-    return total, rays
+                sums, pk = accumulate(w.queue, vis, p.est, peak=True)
+                total[s - i0:s - i0 + cnt] += sums
+                np.maximum(peak[s - i0:s - i0 + cnt], pk, out=peak[s - i0:s - i0 + cnt])
+    return total, rays, peak

@@ -183,24 +183,32 @@ __kernel void sample_vpls(
     }
 }
 
-// Sum of a pass's visible estimates per receiver (double accumulation):
+// Sum of a pass's visible estimates per receiver (double accumulation), and the largest
+// visible estimate's luminance (the tail statistic of aic-compare):
 //   out[3 * i + c] = sum_s vis[i * samples + s] * est[3 * (i * samples + s) + c]
+//   peak[i] = max(0, max_s vis * Y(est)),  Y = 0.2126 R + 0.7152 G + 0.0722 B in float
 __kernel void accumulate(const int np, const int samples, __global const uchar *restrict vis,
-                         __global const float *restrict est, __global float *restrict out)
+                         __global const float *restrict est, __global float *restrict out,
+                         __global float *restrict peak)
 {
     const int i = get_global_id(0);
     if (i >= np)
         return;
     double a = 0.0, b = 0.0, c = 0.0;
+    float pk = 0.0f;
     for (int s = 0; s < samples; ++s) {
         const size_t o = (size_t)i * samples + s;
         if (vis[o]) {
-            a += est[3 * o + 0];
-            b += est[3 * o + 1];
-            c += est[3 * o + 2];
+            const float r = est[3 * o + 0], g = est[3 * o + 1], bl = est[3 * o + 2];
+            a += r;
+            b += g;
+            c += bl;
+            const float y = 0.2126f * r + 0.7152f * g + 0.0722f * bl;
+            pk = y > pk ? y : pk;
         }
     }
     out[3 * i + 0] = (float)a;
     out[3 * i + 1] = (float)b;
     out[3 * i + 2] = (float)c;
+    peak[i] = pk;
 }

@@ -331,3 +331,14 @@ def test_accuracy_bands_are_intervals_of_the_mean(report):
             lo, hi = row["rmse_interval"]
             assert row["rmse"]["min"] <= lo <= row["rmse"]["mean"] <= hi <= row["rmse"]["max"]
     assert "band: 95 % bootstrap interval of the mean" in report["md"]
+
+
+def test_largest_sample_weight_is_reported(report):
+    res = report["results"]
+    for m in METHODS:
+        for row in res["summary"][m]:
+            w = row["max_sample_weight"]
+            assert w["mean"] >= 1.0 and w["max"] >= w["mean"]
+    for r in res["runs"]:
+        assert r["max_sample_weight"] >= 1.0
+    assert "Largest sample weight" in report["md"]

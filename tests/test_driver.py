@@ -145,3 +145,17 @@ def test_no_import_circles_and_dask_only_from_above():
     assert import_circles({"aic_cl.a": {"aic_cl.b"}, "aic_cl.b": {"aic_cl.a"}})
     importers = sorted(m for m, ts in graph.items() if "aic_cl.distributed" in ts)
     assert set(importers) <= {"aic_cl", "aic_cl.cli", "aic_cl.compare"} | {m for m in graph if m.startswith("aic_cl.report")}, importers
+
+
+def test_the_largest_sample_weight(cornell):
+    """max_sample_weight: the largest single sample's luminance over its pixel's mean.  With
+    direct light from one point light every VPL sits at the light with the same power, so
+    every sample of a pixel is the same estimate and the weight is 1; with VPLs that differ
+    it is above 1 (a maximum is never below the mean of samples that include it)."""
+    from _scenes import plane_with_point_light
+
+    one = aic_cl.render(plane_with_point_light(res=10), "uniform", vpls=8, spp=16)
+    assert one.stats["max_sample_weight"] == pytest.approx(1.0, rel=1e-5)
+    many = aic_cl.render(cornell, "ic", vpls=64, cache_points=12, spp=16)
+    assert 1.0 < many.stats["max_sample_weight"] < float("inf")
+    assert "max_sample_weight" not in aic_cl.render(cornell, "reference", vpls=16).stats

@@ -116,6 +116,11 @@ def test_accumulate_matches_twin(ctx_factory, n, spp):
     got = accumulate(queue, vis, est)
     assert got.shape == (n, 3) and got.dtype == np.float32
     np.testing.assert_allclose(got, accumulate_np(vis, est), rtol=1e-6)  # float32 of a double sum
+    sums, peak = accumulate(queue, vis, est, peak=True)
+    _, want_peak = accumulate_np(vis, est, peak=True)
+    assert np.array_equal(sums, got) and peak.shape == (n,) and peak.dtype == np.float32
+    np.testing.assert_allclose(peak, want_peak, rtol=1e-6, atol=0)  # one float32 luminance, contraction aside
+    assert (peak[~vis.any(axis=1)] == 0).all()
 
 # }}}
 

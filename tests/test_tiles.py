@@ -82,14 +82,15 @@ def test_sampled_tile_ranges_and_pass_grouping(cornell):
         work = job.tile_work(mix)
         n = len(job.receivers)
         passes = pass_plan(0, 19)
-        whole, rays = sampled_tile(work, 0, n, passes)
+        whole, rays, peak = sampled_tile(work, 0, n, passes)
         step = np.zeros((n, 3))
         for p in passes:
             step += sampled_tile(work, 0, n, [p])[0]
         assert np.array_equal(whole, step)
         assert rays > 0 and whole.max() > 0
         for i0, cnt in ((0, 1), (5, 7), (n - 3, 3), (1, n - 1)):
-            part, _ = sampled_tile(work, i0, cnt, passes)
+            part, _, part_peak = sampled_tile(work, i0, cnt, passes)
             assert np.array_equal(part, whole[i0:i0 + cnt]), (i0, cnt)
+            assert np.array_equal(part_peak, peak[i0:i0 + cnt]), (i0, cnt)
     finally:
         job.tracer.close()

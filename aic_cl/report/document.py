@@ -179,6 +179,13 @@ def _write_report(plan: Plan, results: dict):
     d.p("Mean over seeds. Near 1, a few spikes (single samples of rare VPLs) make the error, and the mean of "
         "few seeds is decided by how many spikes each run drew.")
     d.table(["method"] + bh, [[m] + [_pm(r["tail_share"]) for r in summ[m]] for m in methods])
+    d.h(3, "Largest sample weight")
+    d.p("The largest single sample's estimate over its pixel's mean (luminance), mean and largest over seeds: "
+        "where it is high, one draw of a VPL the interpolated distribution makes rare carries the pixel.")
+    def weight(r):
+        w = r["max_sample_weight"]
+        return f"{_g(w['mean'], 4)} (max {_g(w['max'], 4)})"
+    d.table(["method"] + bh, [[m] + [weight(r) for r in summ[m]] for m in methods])
     d.h(3, "Ratio at the same measured time, and speed-up at equal error")
     d.p(f"A method's measured time is not exactly its budget (one pass at least, cache generation may "
         f"overrun a small budget). Ratio: RMSE(method) over {base}'s RMSE interpolated in log-log at the "

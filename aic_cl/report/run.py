@@ -122,6 +122,7 @@ class _Runner:
                "tail_share": tail_share(r.image, self.ref),
                "time_s": st["time_s"], "cache_s": cache_s, "render_s": render_s, "spp": st["spp"],
                "passes": st.get("passes"), "cache_points_used": st.get("cache_points_used"),
+               "max_sample_weight": st.get("max_sample_weight", 0.0),
                "stages": dict(st["stages"]), "rays": int(sum(st["rays"].values()))}
         rec.update({k: v for k, v in st.items() if k.startswith("aic_")})
         if self.gt is not None:
@@ -138,6 +139,7 @@ def _summarise(runs: list[dict], with_gt: bool) -> dict:
     out = {"rmse": spread(r["rmse"] for r in runs), "relmse": spread(r["relmse"] for r in runs),
            "mse_values": [r["rmse"] ** 2 for r in runs], "tail_share": spread(r["tail_share"] for r in runs),
            "rmse_interval": list(mean_interval(r["rmse"] for r in runs)),
+           "max_sample_weight": spread(r["max_sample_weight"] for r in runs),
            "time_s": spread(r["time_s"] for r in runs), "cache_s": spread(r["cache_s"] for r in runs),
            "render_s": spread(r["render_s"] for r in runs), "spp": spread(r["spp"] for r in runs),
            "seeds": [r["seed"] for r in runs]}
