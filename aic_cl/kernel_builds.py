@@ -32,6 +32,7 @@ from . import opencl
 from .cache.distributions import TECHNIQUES
 from .features import KERNEL_FEATURES
 from .points import Clamp
+from .sample import mixture_flags
 from .settings import MAX_NEIGHBOURS
 
 __all__ = ["vpl_feature_sets", "all_builds", "check_builds", "main"]
@@ -53,11 +54,6 @@ def vpl_feature_sets() -> list[dict]:
     return out
 
 
-def _mixture_flags(m: int, t: int, balance: bool) -> tuple[str, ...]:
-    # sample.Mixture.flags
-    return (f"-DAIC_M={m}", f"-DAIC_T={t}") + (("-DAIC_MIS_BALANCE",) if balance else ())
-
-
 def all_builds() -> list[tuple[str, tuple[str, ...]]]:
     """(stem, flags) of every build the renderer can ask for, each once."""
     t = len(TECHNIQUES)
@@ -69,17 +65,12 @@ def all_builds() -> list[tuple[str, tuple[str, ...]]]:
     for feats in feature_sets:
         flags = opencl.flags_from_features(feats)
         builds.append(("contrib", flags))
-        builds += [("sample", flags + _mixture_flags(*k)) for k in kinds]
+        builds += [("sample", flags + mixture_flags(*k)) for k in kinds]
     for feats in (feature_sets[0], feature_sets[-1]):  # rmin with nothing, and everything with no clamp
         flags = opencl.flags_from_features(feats)
-        builds += [("sample", flags + _mixture_flags(m, t, b)) for m in range(1, MAX_NEIGHBOURS + 1)
+        builds += [("sample", flags + mixture_flags(m, t, b)) for m in range(1, MAX_NEIGHBOURS + 1)
                    for b in (False, True)]
-    seen, out = set(), []
-    for b in builds:
-        if b not in seen:
-            seen.add(b)
-            out.append(b)
-    return out
+    return list(dict.fromkeys(builds))
 
 
 def check_builds(ctx=None, builds=None, progress=None) -> list[tuple[str, tuple[str, ...], str]]:

@@ -21,11 +21,11 @@ import pyopencl.array as cla
 from . import opencl
 from .cdf import CdfTable, cdf_steps_np
 from .contrib import DeviceVPLs, contrib_rgb_np, point_args, vpl_term_np
-from .points import Receivers, VPLs
+from .points import LUMINANCE, Receivers, VPLs
 from .rays import RayBatch, mapped_batch
 from .rng import rng_words_np, uniform_from_bits
 
-__all__ = ["Mixture", "sample_order", "mixture_to_host", "DeviceReceivers", "DeviceMixture", "sample_vpls",
+__all__ = ["Mixture", "mixture_flags", "sample_order", "mixture_to_host", "DeviceReceivers", "DeviceMixture", "sample_vpls",
            "sample_pass", "SampledPass", "accumulate", "sample_vpls_np", "accumulate_np", "mixture_np", "cdf_search_np"]
 
 
@@ -45,6 +45,12 @@ class DeviceReceivers:
 
     def __repr__(self):
         return f"DeviceReceivers(n={self.n}, glossy={self.glossy})"
+
+
+def mixture_flags(m: int, t: int, balance: bool) -> tuple[str, ...]:
+    """The sampler's build flags for ``m`` cache points per receiver, ``t`` techniques and
+    the MIS heuristic (:attr:`Mixture.flags`; :mod:`aic_cl.kernel_builds` lists them all)."""
+    return (f"-DAIC_M={m}", f"-DAIC_T={t}") + (("-DAIC_MIS_BALANCE",) if balance else ())
 
 
 @dataclass(frozen=True, repr=False)
@@ -80,8 +86,7 @@ class Mixture:
 
     @property
     def flags(self) -> tuple[str, ...]:
-        return ("-DAIC_M=%d" % self.rec.shape[1], "-DAIC_T=%d" % self.techniques) + (
-            ("-DAIC_MIS_BALANCE",) if self.balance else ())
+        return mixture_flags(self.rec.shape[1], self.techniques, self.balance)
 
     def take(self, order: np.ndarray) -> "Mixture":
         """The same mixture for the receivers in ``order`` (their cache points and weights; the table is shared)."""
@@ -325,7 +330,8 @@ def accumulate_np(vis: np.ndarray, est: np.ndarray, peak: bool = False):
     if not peak:
         return sums
     e = np.asarray(est, np.float32)
-    y = np.float32(0.2126) * e[..., 0] + np.float32(0.7152) * e[..., 1] + np.float32(0.0722) * e[..., 2]
+    lum = LUMINANCE.astype(np.float32)
+    y = lum[0] * e[..., 0] + lum[1] * e[..., 1] + lum[2] * e[..., 2]
     return sums, np.where(v, y, np.float32(0)).max(axis=1, initial=np.float32(0)).astype(np.float32)
 
 # }}}
