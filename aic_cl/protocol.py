@@ -45,6 +45,10 @@ class RatioCI:
     def __str__(self):
         return f"{self.ratio:.3f} [{self.lo:.3f}, {self.hi:.3f}]"
 
+    def as_dict(self) -> dict:
+        """The report's form: ratio, lo, hi, level and decided."""
+        return {"ratio": self.ratio, "lo": self.lo, "hi": self.hi, "level": self.level, "decided": self.decided}
+
 
 def mse_ratio(a, b, level: float = 0.95, resamples: int = 4000, seed: int = 0) -> RatioCI:
     """The ratio of the mean of ``a`` to the mean of ``b`` (per-seed errors, e.g. MSE) with its

@@ -273,9 +273,7 @@ def _run_comparison(plan: Plan, t_all: float, client) -> dict:
         spp_knob = sweep["knobs"]["spp"]
         for m in spp_knob["methods"]:  # equal samples: quality per sample, the cost left out
             for row, base_row in zip(spp_knob["rows"][m], spp_knob["rows"][plan.baseline]):
-                ci = mse_ratio(row["mse_values"], base_row["mse_values"])
-                row["mse_ratio"] = {"ratio": ci.ratio, "lo": ci.lo, "hi": ci.hi, "level": ci.level,
-                                    "decided": ci.decided}
+                row["mse_ratio"] = mse_ratio(row["mse_values"], base_row["mse_values"]).as_dict()
         knob("delta", "insertion threshold delta", insert_methods, sweep_delta,
              lambda v: {"time_budget": tb, "delta": float(v)}, lambda v: _same(v, res.delta))
 
@@ -333,9 +331,7 @@ def _ratios(summary: dict, baseline: str, budgets):
             e, t = row["rmse"]["mean"], row["time_s"]["mean"]
             base = summary[baseline][b]["rmse"]["mean"]
             row["ratio"] = e / base if base > 0 else float("nan")
-            ci = mse_ratio(row["mse_values"], summary[baseline][b]["mse_values"])
-            row["mse_ratio"] = {"ratio": ci.ratio, "lo": ci.lo, "hi": ci.hi, "level": ci.level,
-                                "decided": ci.decided}
+            row["mse_ratio"] = mse_ratio(row["mse_values"], summary[baseline][b]["mse_values"]).as_dict()
             at = loglog_interp(bt, be, t, slope=MC_SLOPE)
             row["ratio_at_time"] = e / at if at > 0 else float("nan")
             row["ratio_at_time_extrapolated"] = not (lo * (1 - 1e-9) <= t <= hi * (1 + 1e-9))
