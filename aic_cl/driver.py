@@ -1,8 +1,8 @@
 """The driver: from a loaded scene to an image, in the order of the paper's Fig. 2.
 
-    frame = open_frame(scene, settings)           # settings resolved, features, BVH
-    shading_point_stage(frame)                    # camera rays: the receivers
-    vpl_stage(frame)                              # light paths: the VPLs (--vpl-seed)
+    frame = prepare_frame(scene, settings)        # aic_cl.frame: the shared stages, in order:
+        # open_frame (settings resolved, features, BVH), shading_point_stage (camera rays:
+        # the receivers), vpl_stage (light paths: the VPLs, --vpl-seed)
     cache = method.cache(frame)                   # sampled methods: cache points, distributions, lookup
     radiance = render_passes(frame, cache.mixture, executor)   # or executor.reference(frame)
     image = film_stage(frame, radiance)           # emission + radiance scattered to pixels
@@ -23,7 +23,7 @@ import numpy as np
 
 from . import __version__
 from .executor import LocalExecutor
-from .frame import Frame, open_frame, shading_point_stage, vpl_stage
+from .frame import Frame, prepare_frame
 from .instruments import Instruments
 from .methods import get_method
 from .passes import render_passes
@@ -75,11 +75,9 @@ def render(scene: Scene, method: str = "reference", settings: RenderSettings | N
     settings = (settings or RenderSettings()).replace(**overrides)
     meth = get_method(method)
     executor = executor if executor is not None else LocalExecutor()
-    frame = open_frame(scene, settings, instruments)
+    frame = prepare_frame(scene, settings, instruments)  # BVH, shading points, VPLs
     cache, run = None, None
     try:
-        shading_point_stage(frame)
-        vpl_stage(frame)
         if frame.vpls is None:
             radiance = np.zeros((len(frame.receivers), 3), np.float32)
         elif meth.sampled:
