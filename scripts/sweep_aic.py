@@ -1,0 +1,153 @@
+#!/usr/bin/env python
+"""Sweep the choices adaptive importance caching leaves open, each against importance caching.
+
+    python scripts/sweep_aic.py SCENE [--width W --height H] [--vpls N] [--cache-points C]
+        [--spp S | --budget SECONDS] [--seeds 8] [--methods aic,aic-insert-only,aic-weights-only]
+        [--sweep initial_fraction=0.3,0.6,0.9] [--sweep delta=0.1,0.25,0.5] [--sweep neighbours=2,3,5]
+        [--sweep d_max=0.5,1,2] [--clamps 0.03,0.01,0.003] [--json OUT.json]
+
+Every row is one configuration of one method, rendered with ``--seeds`` seeds (cache placement
+and pixel sampling; the VPL set is fixed) and compared with ``ic`` rendered with the same seeds
+and settings (``ic`` is rendered once per clamp: the swept knobs are aic's own).  Errors are
+against the all-VPL reference of the same VPL set and clamp.  A row reports the mean MSE over
+seeds, the ratio mean MSE(method) / mean MSE(ic) with its 95 % bootstrap interval
+(:func:`aic_cl.protocol.mse_ratio`; "decided" when it excludes 1), the share of the squared
+error in the worst 0.1 % of pixels, the largest sample weight, and the mean time per render
+with the cache's share.
+
+``--spp`` compares at equal samples (quality per sample), ``--budget`` at equal wall time
+(cost included).  ``--clamps`` gives r_min as fractions of the scene's diagonal (the default
+0.03 is the renderer's); each clamp gets its own reference.  ``d_max`` values are multiples of
+the default search range (twice the median M-th neighbour distance of the cache points).
+``--sweep`` names a setting of :class:`aic_cl.settings.RenderSettings`; ``default`` rows use
+the renderer's defaults.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+import warnings
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SWEEPABLE = {"initial_fraction": float, "delta": float, "neighbours": int, "d_max": float, "min_insert": int}
+CACHE_STAGES = ("cache_clusters", "cache_contributions", "cache_shadow_rays", "cache_insertion", "cache_points",
+                "cache_distributions", "weights", "lookup")
+
+
+def scene_file(name: str) -> str:
+    if os.path.exists(name):
+        return name
+    path = os.path.join(HERE, "scenes", name, "scene.xml")
+    if os.path.exists(path):
+        return path
+    raise SystemExit(f"sweep_aic: no scene {name!r} (a path, or a name under scenes/)")
+
+
+def parse_sweep(text: str) -> tuple[str, list]:
+    name, _, values = text.partition("=")
+    name = name.strip()
+    if name not in SWEEPABLE or not values:
+        raise SystemExit(f"sweep_aic: --sweep {text!r}: expected NAME=V1,V2,... with NAME one of "
+                         f"{', '.join(SWEEPABLE)}")
+    try:
+        vals = [SWEEPABLE[name](v) for v in values.split(",") if v.strip()]
+    except ValueError:
+        raise SystemExit(f"sweep_aic: --sweep {text!r}: values must be {SWEEPABLE[name].__name__}s") from None
+    return name, vals
+
+
+def mse(image, reference) -> float:
+    return float(np.mean((np.asarray(image, np.float64) - reference) ** 2))
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("scene")
+    ap.add_argument("--width", type=int)
+    ap.add_argument("--height", type=int)
+    ap.add_argument("--vpls", type=int)
+    ap.add_argument("--cache-points", type=int)
+    g = ap.add_mutually_exclusive_group()
+    g.add_argument("--spp", type=int)
+    g.add_argument("--budget", type=float, help="seconds per render (equal time)")
+    ap.add_argument("--seeds", type=int, default=8)
+    ap.add_argument("--methods", default="aic")
+    ap.add_argument("--sweep", action="append", default=[], type=parse_sweep)
+    ap.add_argument("--clamps", default="0.03", help="r_min / scene diagonal, comma-separated")
+    ap.add_argument("--json", help="write every row here")
+    args = ap.parse_args(argv)
+    if args.seeds < 2:
+        raise SystemExit("sweep_aic: --seeds must be at least 2 for an interval (8 to decide)")
+    warnings.simplefilter("ignore")
+    import aic_cl
+    from aic_cl.protocol import mse_ratio, tail_share
+
+    methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+    clamps = [float(c) for c in args.clamps.split(",")]
+    scene = aic_cl.load_scene(scene_file(args.scene), resx=args.width, resy=args.height)
+    base = {k: v for k, v in dict(width=args.width, height=args.height, vpls=args.vpls,
+                                  cache_points=args.cache_points).items() if v is not None}
+    budget = dict(time_budget=args.budget) if args.budget else dict(spp=args.spp or 16)
+    rows = []
+
+    def runs(method, reference, **changes):
+        errs, tails, peaks, times, cache = [], [], [], [], []
+        for seed in range(args.seeds):
+            r = aic_cl.render(scene, method=method, seed=seed, **base, **budget, **changes)
+            errs.append(mse(r.image, reference))
+            tails.append(tail_share(r.image, reference))
+            peaks.append(float(r.stats.get("max_sample_weight") or 0.0))
+            times.append(float(r.stats["time_s"]))
+            cache.append(sum(float(r.stats["stages"].get(k, 0.0)) for k in CACHE_STAGES))
+        return dict(mse=errs, tail=float(np.mean(tails)), peak=float(np.max(peaks)), time_s=float(np.mean(times)),
+                    cache_s=float(np.mean(cache)), spp=r.stats.get("spp"))
+
+    print(f"# {os.path.basename(os.path.dirname(scene_file(args.scene)))}  {len(scene.triangles)} triangles, "
+          f"{args.seeds} seeds, {'budget %g s' % args.budget if args.budget else 'spp %d' % budget['spp']}")
+    header = "| clamp | method | setting | MSE | ratio to ic [95 %] | decided | tail 0.1 % | peak weight | time s | cache s |"
+    print(header)
+    print("|---" * (header.count("|") - 1) + "|")
+    for c in clamps:
+        clamp = dict(clamp_mode="rmin", clamp=c * scene.extent)
+        t0 = time.perf_counter()
+        ref = aic_cl.render(scene, method="reference", **base, **clamp).image.astype(np.float64)
+        t_ref = time.perf_counter() - t0
+        ic = runs("ic", ref, **clamp)
+        configs = [(m, "default", {}) for m in methods]
+        for name, vals in args.sweep:
+            for v in vals:
+                ch = {name: v}
+                if name == "d_max":
+                    ch = {"d_max": None, "_dmax_scale": v}
+                configs += [(m, f"{name}={v:g}", ch) for m in methods]
+        results = [("ic", "default", ic)]
+        for m, label, ch in configs:
+            ch = dict(ch)
+            scale = ch.pop("_dmax_scale", None)
+            if scale is not None:
+                # the default range of this method's cache points (seed 0), scaled
+                probe = aic_cl.render(scene, method=m, seed=0, **base, spp=1, **clamp)
+                ch["d_max"] = scale * float(probe.stats.get("aic_d_max") or scene.extent)
+            results.append((m, label, runs(m, ref, **clamp, **ch)))
+        for m, label, res in results:
+            r = mse_ratio(res["mse"], ic["mse"])
+            row = dict(clamp=c, method=m, setting=label, mse=float(np.mean(res["mse"])), ratio=r.as_dict(),
+                       tail=res["tail"], peak=res["peak"], time_s=res["time_s"], cache_s=res["cache_s"],
+                       spp=res["spp"], reference_s=t_ref, mse_seeds=res["mse"])
+            rows.append(row)
+            print(f"| {c:g} | {m} | {label} | {row['mse']:.4g} | {r} | {'yes' if r.decided else 'no'} | "
+                  f"{res['tail']:.2f} | {res['peak']:.3g} | {res['time_s']:.2f} | {res['cache_s']:.2f} |", flush=True)
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(dict(command=" ".join(sys.argv), rows=rows), fh, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
