@@ -23,6 +23,17 @@ Glossy lobes and light kinds combine freely: emission VPLs (every light kind) ca
 a glossy receiver evaluates its lobe towards every kind (towards the light's direction for
 VPLs at infinity, ``vpl_dir`` in ``cl/geometry.h``).  ``spot_vpls`` implies ``omni_vpls``.
 
+Host features (no kernel flag; the host code runs only when they are on, listed in the
+sidecar's ``features``):
+
+================  =====================================  ============================================
+mask              some material has a cut-out mask       the tracer's re-trace loop (``aic_cl.mask``)
+bump              some material has a bump / normal map  perturbed shading normals (``surface_at``)
+specular_chain    some material is a delta BSDF          camera rays followed through dielectrics and
+                  (dielectric, thindielectric, smooth    mirrors before the VPL gather
+                  conductor)                             (``aic_cl.specular``)
+================  =====================================  ============================================
+
 Stages follow the same dict: no light tracing at ``max_depth`` 0 or 1 (``vpl_stage``), no
 lobes traced, stored or uploaded for a diffuse scene, textures looked up on the host only
 for textured materials.  Kernels that do not evaluate VPLs (CDFs, weights, random numbers)
@@ -83,6 +94,9 @@ class Features:
     clamp: Clamp
     forced: tuple[str, ...] = ()
     kernel: dict = field(default_factory=dict)
+    mask: bool = False
+    bump: bool = False
+    specular_chain: bool = False
 
     @property
     def flags(self) -> tuple[str, ...]:
@@ -106,6 +120,9 @@ class Features:
             "clamp": self.clamp.mode,
             "kernel_flags": list(self.flags),
             "forced": list(self.forced),
+            "mask": self.mask,
+            "bump": self.bump,
+            "specular_chain": self.specular_chain,
         }
 
 
@@ -136,4 +153,7 @@ def scene_features(scene: Scene, clamp: Clamp, force: tuple[str, ...] | None = N
         clamp=clamp,
         forced=tuple(force),
         kernel=kernel,
+        mask=any(m.mask is not None for m in scene.materials),
+        bump=any(m.normals is not None for m in scene.materials),
+        specular_chain=any(m.delta is not None for m in scene.materials),
     )

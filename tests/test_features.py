@@ -107,14 +107,14 @@ DIELECTRIC = """<scene version="3.0.0">
 </scene>"""
 
 
-def test_dielectrics_load_with_a_warning_and_render_as_opaque_black(tmp_path):
+def test_dielectrics_load_with_a_warning_and_camera_rays_follow_them(tmp_path):
     p = tmp_path / "glass.xml"
     p.write_text(DIELECTRIC)
     scene = aic_cl.load_scene(str(p))
-    assert any("'dielectric'" in w and "opaque black" in w for w in scene.warnings)
+    assert any("'dielectric'" in w and "camera rays follow it" in w and "caustics" in w for w in scene.warnings)
     assert any("'thindielectric'" in w for w in scene.warnings)
+    assert {m.delta.kind for m in scene.materials if m.delta is not None} == {"dielectric", "thindielectric"}
     for method in ("reference", "ic"):
-        img = aic_cl.render(scene, method=method, vpls=100, cache_points=8, spp=2).image
-        assert np.all(np.isfinite(img)) and img.max() > 0
-    # the sphere is black and casts a shadow: the centre pixel (on the sphere) gets nothing
-    assert img[6, 6].max() == 0
+        res = aic_cl.render(scene, method=method, vpls=100, cache_points=8, spp=2)
+        assert np.all(np.isfinite(res.image)) and res.image.max() > 0
+        assert res.stats["features"]["specular_chain"] and not res.stats["features"]["mask"]

@@ -106,6 +106,11 @@ class Material:
     kind: str = "diffuse"
     specular: np.ndarray = field(default_factory=lambda: np.zeros(3, np.float32))
     exponent: float = 0.0
+    # What the surface adds beyond its BRDF (aic_cl/scene/surface_ops.py), None where absent:
+    # a cut-out mask, a bump or normal map, a delta BSDF the camera chain follows
+    mask: "Opacity | None" = None
+    normals: "NormalPerturbation | None" = None
+    delta: "DeltaBsdf | None" = None
 
     def __post_init__(self):
         r = np.asarray(self.reflectance, dtype=np.float32).reshape(3)
@@ -130,7 +135,8 @@ class Material:
         refl = self.texture if self.texture is not None else np.round(self.reflectance, 4).tolist()
         extra = (f", specular={np.round(self.specular, 4).tolist()}, exponent={self.exponent:g}"
                  if self.kind == "phong" else "")
-        return f"Material({self.name!r}, {self.kind}, reflectance={refl}{extra}, twosided={self.twosided})"
+        ops = "".join(f", {k}={getattr(self, k)!r}" for k in ("mask", "normals", "delta") if getattr(self, k) is not None)
+        return f"Material({self.name!r}, {self.kind}, reflectance={refl}{extra}, twosided={self.twosided}{ops})"
 
 
 @dataclass(frozen=True, repr=False)

@@ -13,8 +13,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..surface_ops import DeltaBsdf, NormalPerturbation, Opacity
 from ..types import MAX_PHONG_EXPONENT, Material, Texture
-from .textures import colour
+from .textures import colour, colour_el
 
 if TYPE_CHECKING:
     from .parser import Parser
@@ -31,6 +32,10 @@ CONDUCTOR_F0 = {"none": (1.0, 1.0, 1.0), "Au": (1.0, 0.71, 0.29), "Ag": (0.95, 0
                 "Fe": (0.56, 0.57, 0.58), "Ti": (0.54, 0.50, 0.45), "Ni": (0.66, 0.61, 0.53)}
 BLACK_LIKE = {"conductor", "roughconductor", "dielectric", "roughdielectric", "thindielectric", "null",
               "polarizer", "retarder", "measured", "hair", "pplastic"}
+#: wrappers simulated as Mitsuba defines them (_wrapper); the other WRAPPERS use their nested bsdf
+SIMULATED_WRAPPERS = {"mask", "bumpmap", "normalmap"}
+#: smooth delta BSDFs the camera chain follows (_delta)
+DELTA_TYPES = {"dielectric", "thindielectric", "conductor"}
 WRAPPERS = {"mask", "bumpmap", "normalmap", "coating", "roughcoating", "bump", "blendbsdf", "mixturebsdf"}
 
 
@@ -43,6 +48,10 @@ class _Bsdf:
     kind: str = "diffuse"
     specular: np.ndarray | None = None  # (3,) for kind "phong"
     exponent: float = 0.0
+    # surface operations (aic_cl/scene/surface_ops.py; _wrapper, _delta below)
+    mask: Opacity | None = None
+    normals: NormalPerturbation | None = None
+    delta: DeltaBsdf | None = None
 
     def with_(self, **kw) -> "_Bsdf":
         return dataclasses.replace(self, **kw)
@@ -120,6 +129,8 @@ def _bsdf(ps: Parser, el) -> _Bsdf:
                     key=("twosided2",))
         inner = bsdf(ps, nested[0])
         return inner.with_(twosided=True, name=bid or inner.name)
+    if t in SIMULATED_WRAPPERS:
+        return _wrapper(ps, el, t, p, bid, name)
     if t in WRAPPERS:
         nested = nested_bsdfs(ps, el)
         ps.warn(f"bsdf type '{t}' is not simulated; its nested bsdf is used as it is "
@@ -140,6 +151,8 @@ def _bsdf(ps: Parser, el) -> _Bsdf:
         refl = colour(ps, el, p, key, np.full(3, 0.5), emitter=False, allow_texture=True)
         ps.warn(f"bsdf type '{t}' is not simulated; treated as diffuse with its {key} (default 0.5), "
                 f"specular part dropped (first: {ps.where(el)})", key=("bsdf", t))
+    elif t in ("dielectric", "thindielectric"):
+        refl = np.zeros(3)  # light paths end there and shadow rays are blocked, as Mitsuba's NEE
     elif t in BLACK_LIKE:
         refl = np.zeros(3)
         ps.warn(f"bsdf type '{t}' is not simulated; treated as opaque black (light reaching it is absorbed, "
@@ -147,6 +160,8 @@ def _bsdf(ps: Parser, el) -> _Bsdf:
     else:
         refl = np.full(3, 0.5)
         ps.warn(f"unknown bsdf type '{t}'; treated as diffuse 0.5 (first: {ps.where(el)})", key=("bsdf", t))
+    # smooth dielectrics and conductors: the camera chain follows them (aic_cl/specular.py)
+    delta = _delta(ps, el, t, p) if t in DELTA_TYPES else None
     tex = None
     if isinstance(refl, Texture):
         tex = refl
@@ -163,7 +178,7 @@ def _bsdf(ps: Parser, el) -> _Bsdf:
                     f"{np.round(c, 4).tolist()} (energy conservation)")
             refl = c
     if glossy is None:
-        return _Bsdf(refl, tex, False, name)
+        return _Bsdf(refl, tex, False, name, delta=delta)
     ks, n = glossy
     kd_max = np.asarray(refl, np.float64)
     if np.any(kd_max + ks > 1.0 + 1e-6):
@@ -172,7 +187,7 @@ def _bsdf(ps: Parser, el) -> _Bsdf:
                 f"{np.round(ks, 4).tolist()} exceeds 1; specular scaled to {np.round(scaled, 4).tolist()} "
                 "(energy conservation)")
         ks = scaled
-    return _Bsdf(refl, tex, False, name, kind="phong", specular=ks, exponent=n)
+    return _Bsdf(refl, tex, False, name, kind="phong", specular=ks, exponent=n, delta=delta)
 
 
 def _glossy(ps: Parser, el, t, p):
@@ -237,5 +252,107 @@ def material_index(ps: Parser, b: _Bsdf, key) -> int:
     return ps.builder.material(
         key, lambda: Material(name=b.name, reflectance=b.reflectance, texture=b.texture, twosided=b.twosided,
                               kind=b.kind, specular=b.specular if b.specular is not None else np.zeros(3),
-                              exponent=b.exponent)
+                              exponent=b.exponent, mask=b.mask, normals=b.normals, delta=b.delta)
     )
+
+
+# {{{ wrappers and delta BSDFs (masks, bump and normal maps, the camera chain's surfaces)
+
+#: Mitsuba's named indices of refraction (``int_ior`` / ``ext_ior`` given by name)
+IOR_PRESETS = {"vacuum": 1.0, "helium": 1.000036, "hydrogen": 1.000132, "air": 1.000277,
+               "carbon dioxide": 1.00045, "water": 1.3330, "acetone": 1.36, "ethanol": 1.361,
+               "carbon tetrachloride": 1.461, "glycerol": 1.4729, "benzene": 1.501, "silicone oil": 1.52045,
+               "bromine": 1.661, "water ice": 1.31, "fused quartz": 1.458, "pyrex": 1.470,
+               "acrylic glass": 1.49, "polypropylene": 1.49, "bk7": 1.5046, "sodium chloride": 1.544,
+               "amber": 1.55, "pet": 1.5750, "diamond": 2.419}
+#: complex index (eta, k) in linear RGB of Mitsuba's conductor presets that real scenes use
+#: (the RGB values of Mitsuba 0.5's spectral tables); other presets take an equivalent
+#: dielectric index from CONDUCTOR_F0
+CONDUCTOR_ETA_K = {"none": ((0.0, 0.0, 0.0), (1.0, 1.0, 1.0)),
+                   "Ag": ((0.155265, 0.116723, 0.138342), (4.82835, 3.12225, 2.14696)),
+                   "Al": ((1.65746, 0.880369, 0.521229), (9.22387, 6.26952, 4.837)),
+                   "Au": ((0.143119, 0.374957, 1.44248), (3.98316, 2.38572, 1.60322)),
+                   "Cu": ((0.200438, 0.924033, 1.10221), (3.91295, 2.45285, 2.14219))}
+
+
+def _ior(ps: Parser, el, p, name: str, default: float) -> float:
+    """An index of refraction given as a number or by Mitsuba's preset name."""
+    q = p.get(name)
+    if q is None:
+        return default
+    raw = ps.value_of(q).strip()
+    if raw.lower() in IOR_PRESETS:
+        return IOR_PRESETS[raw.lower()]
+    v = ps.get_float(p, name, default)
+    if not (v > 0):
+        ps.fail(q, f"{name} must be positive, got {v}")
+    return v
+
+
+def _delta(ps: Parser, el, t: str, p) -> DeltaBsdf:
+    """The :class:`DeltaBsdf` of a smooth ``dielectric``, ``thindielectric`` or ``conductor``."""
+    def factor(key):
+        c = colour(ps, el, p, key, np.ones(3), emitter=False, allow_texture=True)
+        if isinstance(c, Texture):
+            mean = c.image.reshape(-1, 3).mean(axis=0).astype(np.float64)
+            ps.warn(f"{ps.where(el)}: textured {key} is not simulated; using its mean {np.round(mean, 4).tolist()}",
+                    key=("deltatex", key))
+            c = mean
+        return np.clip(np.asarray(c, np.float64), 0.0, None)
+
+    if t == "conductor":
+        if "eta" in p or "k" in p:
+            eta = np.asarray(colour(ps, el, p, "eta", np.zeros(3), emitter=False, allow_texture=False), np.float64)
+            k = np.asarray(colour(ps, el, p, "k", np.ones(3), emitter=False, allow_texture=False), np.float64)
+        else:
+            preset = ps.get_str(p, "material", "none")
+            if preset in CONDUCTOR_ETA_K:
+                eta, k = (np.array(x, np.float64) for x in CONDUCTOR_ETA_K[preset])
+            else:  # a real index with the preset's normal-incidence reflectance
+                r = np.sqrt(np.clip(np.array(CONDUCTOR_F0.get(preset, CONDUCTOR_F0["Al"])), 0.0, 0.999))
+                eta, k = (1 + r) / (1 - r), np.zeros(3)
+        ext = _ior(ps, el, p, "ext_eta", 1.0)
+        return DeltaBsdf("conductor", reflectance=factor("specular_reflectance"), eta_c=eta / ext, k=k / ext)
+    eta = _ior(ps, el, p, "int_ior", 1.5046) / _ior(ps, el, p, "ext_ior", 1.000277)
+    ps.warn(f"bsdf type '{t}' is approximated: camera rays follow it (Fresnel-weighted reflection and "
+            f"{'refraction' if t == 'dielectric' else 'transmission'}); light paths end at it and it blocks "
+            f"shadow rays, so light through it onto other surfaces (caustics) is missing "
+            f"(first: {ps.where(el)})", key=("bsdf", t))
+    return DeltaBsdf(t, eta=eta, reflectance=factor("specular_reflectance"),
+                     transmittance=factor("specular_transmittance"))
+
+
+def _float_texture(ps: Parser, el, name: str):
+    """The texture (or constant) named ``name`` of ``el``, or its only unnamed nested texture."""
+    p = ps.props(el)
+    if name in p:
+        return colour(ps, el, p, name, None, emitter=False, allow_texture=True)
+    for c in el:
+        if c.tag == "texture" and c.get("name") is None:
+            return colour_el(ps, el, c, emitter=False, allow_texture=True)
+    return None
+
+
+def _wrapper(ps: Parser, el, t: str, p, bid, name) -> _Bsdf:
+    """``mask`` (opacity), ``bumpmap`` (a height field) and ``normalmap`` (tangent-space
+    normals) around their nested bsdf: the surface operation is attached to its material."""
+    nested = nested_bsdfs(ps, el)
+    if not nested:
+        ps.fail(el, f"{t} without a nested bsdf")
+    inner = bsdf(ps, nested[0])
+    if t == "mask":
+        op = _float_texture(ps, el, "opacity")
+        if op is None:
+            op = np.full(3, 0.5)  # Mitsuba's default opacity
+        if isinstance(op, Texture):
+            return inner.with_(mask=Opacity(texture=op), name=bid or inner.name)
+        value = float(np.clip(np.dot(np.asarray(op, np.float64), [0.2126, 0.7152, 0.0722]), 0.0, 1.0))
+        return inner.with_(mask=None if value >= 1.0 else Opacity(value), name=bid or inner.name)
+    tex = _float_texture(ps, el, "normalmap" if t == "normalmap" else "map")
+    if not isinstance(tex, Texture):
+        ps.warn(f"{ps.where(el)}: {t} without a bitmap texture changes nothing; ignored", key=("bump", t))
+        return inner.with_(name=bid or inner.name)
+    scale = ps.get_float(p, "scale", 1.0) if t == "bumpmap" else 1.0
+    return inner.with_(normals=NormalPerturbation(t, tex, scale), name=bid or inner.name)
+
+# }}}
