@@ -128,6 +128,7 @@ class _Shared:
     mixture: object        # sampled methods: the Mixture, its table in the host form; None: the reference
     seed: int
     tile_entries: int
+    mask: object = None    # the tracer's aic_cl.mask.SurfaceMask (scenes with cut-outs); in the geometry key
 
     def __repr__(self):
         return f"_Shared({self.token}, receivers={len(self.receivers)}, vpls={len(self.vpls)})"
@@ -174,13 +175,14 @@ def _scatter(ex, frame, mixture=None, receivers=None):
     from .sample import mixture_to_host
 
     client = ex.client
-    shared = _Shared(token=uuid.uuid4().hex, geometry=_geometry_digest(frame.scene),
+    mask = frame.tracer.mask
+    shared = _Shared(token=uuid.uuid4().hex, geometry=_geometry_digest(frame.scene) + ("+mask" if mask is not None else ""),
                      positions=np.ascontiguousarray(frame.scene.positions, np.float32),
                      triangles=np.ascontiguousarray(frame.scene.triangles, np.int32),
                      receivers=frame.receivers if receivers is None else receivers,
                      vpls=frame.vpls, clamp=frame.clamp,
                      features=dict(frame.device_vpls.features), mixture=None if mixture is None else mixture_to_host(mixture),
-                     seed=frame.settings.seed, tile_entries=frame.settings.tile_entries)
+                     seed=frame.settings.seed, tile_entries=frame.settings.tile_entries, mask=mask)
     with frame.stage("scatter"):
         t0 = time.perf_counter()
         fut = client.scatter(shared, broadcast=True, hash=False)
@@ -221,7 +223,7 @@ def _work(shared: _Shared):
         return _WORKS[shared.token]
     tracer = _TRACERS.pop(shared.geometry, None)
     if tracer is None:
-        tracer = Tracer(shared.positions, shared.triangles, threads=_threads())
+        tracer = Tracer(shared.positions, shared.triangles, threads=_threads(), mask=shared.mask)
     _TRACERS[shared.geometry] = tracer
     while len(_TRACERS) > _KEEP:
         old = _TRACERS.popitem(last=False)[1]

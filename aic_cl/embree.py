@@ -10,6 +10,13 @@ scales with the scene: ``eps = 1e-5 * extent + 8 ulp(max |coordinate|)``.  The f
 term keeps the offset a fixed fraction of the scene whatever its units (1e-3 or 1e4);
 the second keeps it above float32 rounding for scenes far from the origin.
 Shadow rays run between two such offset points and stop ``eps`` short of the target.
+
+Cut-out masks (a :class:`aic_cl.mask.SurfaceMask`, only for scenes that have one): embreex
+has no filter callbacks, so a closest hit on a masked triangle that the mask makes
+transparent is re-traced from ``eps`` past it along the same ray, until an opaque hit, a
+miss or ``MASK_LAYERS`` layers; an occlusion query's blocked rays are re-traced as closest
+hits through the same loop.  The extra rays are counted in ``rays["mask"]``.  Without a
+mask, none of this runs.
 """
 
 from __future__ import annotations
@@ -27,6 +34,8 @@ from embreex.mesh_construction import TriangleMesh
 __all__ = ["Tracer", "Hits", "offset_eps"]
 
 _CHUNK = 1 << 16
+#: most transparent layers a ray passes before it is taken as blocked by the next one
+MASK_LAYERS = 64
 
 
 def _buf(a, n=None) -> np.ndarray:
@@ -70,9 +79,10 @@ class Tracer:
     positions : (V, 3) float array, world space
     triangles : (T, 3) int array
     threads : worker threads for large batches (default: every core)
+    mask : an :class:`aic_cl.mask.SurfaceMask` (None: every triangle is opaque)
     """
 
-    def __init__(self, positions: np.ndarray, triangles: np.ndarray, threads: int | None = None):
+    def __init__(self, positions: np.ndarray, triangles: np.ndarray, threads: int | None = None, mask=None):
         pos = np.ascontiguousarray(positions, dtype=np.float32)
         tri = np.ascontiguousarray(triangles, dtype=np.int32)
         self._scene = rtcore_scene.EmbreeScene()
@@ -86,9 +96,13 @@ class Tracer:
         self.rays = {"closest": 0, "shadow": 0}
         #: an :class:`aic_cl.instruments.Instruments` told of every batch (None: nobody)
         self.instruments = None
+        self.mask = mask
+        if mask is not None:
+            self.rays["mask"] = 0
 
     def __repr__(self):
-        return f"Tracer(eps={self.eps:.3g}, threads={self.threads})"
+        m = "" if self.mask is None else f", {self.mask!r}"
+        return f"Tracer(eps={self.eps:.3g}, threads={self.threads}{m})"
 
     def close(self):
         if self._pool is not None:
@@ -118,6 +132,8 @@ class Tracer:
             r = self._scene.run(o[s], d[s], dists=None if far is None else far[s], output=1)
             prim[s] = np.where(r["geomID"] >= 0, r["primID"], -1)
             u[s], v[s], t[s] = r["u"], r["v"], r["tfar"]
+            if self.mask is not None:
+                self._through_masks(o[s], d[s], None if far is None else far[s], prim[s], u[s], v[s], t[s])
 
         t0 = time.perf_counter()
         if n:
@@ -145,6 +161,8 @@ class Tracer:
         def run(s):
             # embreex answers -1 where the ray is free, 0 where something blocks it
             out[s] = self._scene.run(o[s], d[s], dists=far[s], query="OCCLUDED") != -1
+            if self.mask is not None:
+                out[s] = self._blocked_through_masks(o[s], d[s], far[s], out[s])
 
         t0 = time.perf_counter()
         if n:
@@ -175,8 +193,11 @@ class Tracer:
             dist = np.sqrt((d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]) + d[:, 2] * d[:, 2])  # as cl/rays.cl
             ok = dist > eps
             d /= np.where(ok, dist, np.float32(1))[:, None]
-            hit = self._scene.run(a[s], d, dists=np.where(ok, dist - eps, np.float32(0)), query="OCCLUDED")
-            vis[s] = (hit == -1) | ~ok
+            far = np.where(ok, dist - eps, np.float32(0))
+            hit = self._scene.run(a[s], d, dists=far, query="OCCLUDED") != -1
+            if self.mask is not None:
+                hit = self._blocked_through_masks(a[s], d, far, hit & ok)
+            vis[s] = ~hit | ~ok
 
         t0 = time.perf_counter()
         if n:
@@ -187,3 +208,56 @@ class Tracer:
             self.instruments.count_rays(n)
             self.instruments.traced("visible", a, b, None, n, time.perf_counter() - t0)
         return vis
+
+    # {{{ cut-out masks
+
+    def _count_mask(self, n: int):
+        with self._lock:
+            self.rays["mask"] += int(n)
+
+    def _through_masks(self, o, d, far, prim, u, v, t):
+        """Continue the closest hits ``prim, u, v, t`` (views, updated in place) of rays
+        ``o + t d`` past the hits the mask makes transparent."""
+        mask, eps = self.mask, np.float32(self.eps)
+        todo = np.flatnonzero(prim >= 0)
+        todo = todo[mask.masked[prim[todo]]]
+        for _ in range(MASK_LAYERS):
+            if todo.size == 0:
+                return
+            todo = todo[mask.transparent(prim[todo], u[todo], v[todo], d[todo])]
+            if todo.size == 0:
+                return
+            dn = d[todo]
+            length = np.sqrt(np.einsum("ij,ij->i", dn, dn))
+            start = (t[todo] + eps / np.maximum(length, np.float32(1e-30))).astype(np.float32)
+            o2 = _buf(o[todo] + start[:, None] * dn)
+            far2 = None if far is None else _buf(far[todo] - start)
+            r = self._scene.run(o2, _buf(dn), dists=far2, output=1)
+            self._count_mask(todo.size)
+            hit = r["geomID"] >= 0
+            if far2 is not None:
+                hit &= far2 > 0
+            prim[todo] = np.where(hit, r["primID"], -1)
+            u[todo], v[todo] = r["u"], r["v"]
+            t[todo] = start + r["tfar"]
+            todo = todo[hit]
+            todo = todo[mask.masked[prim[todo]]]
+        # rays still passing layers after MASK_LAYERS stop at their last hit
+
+    def _blocked_through_masks(self, o, d, far, blocked):
+        """(n,) bool: ``blocked`` (what an occlusion query answered) with the rays whose
+        blockers are all transparent set free (those rays re-traced as closest hits)."""
+        idx = np.flatnonzero(blocked)
+        if idx.size == 0:
+            return blocked
+        oi, di, fi = _buf(o[idx]), _buf(d[idx]), _buf(far[idx])
+        r = self._scene.run(oi, di, dists=fi, output=1)
+        self._count_mask(idx.size)
+        prim = np.where(r["geomID"] >= 0, r["primID"], -1).astype(np.int32)
+        u, v, t = (np.array(r[k], np.float32) for k in ("u", "v", "tfar"))
+        self._through_masks(oi, di, fi, prim, u, v, t)
+        out = blocked.copy()
+        out[idx] = prim >= 0
+        return out
+
+    # }}}

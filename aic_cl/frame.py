@@ -22,6 +22,7 @@ from .contrib import DeviceVPLs
 from .embree import Tracer
 from .features import Features, scene_features
 from .instruments import Instruments
+from .mask import SurfaceMask
 from .points import Clamp, VPLs
 from .rays import RayBuilder
 from .scene import Scene
@@ -112,7 +113,8 @@ def open_frame(scene: Scene, settings: RenderSettings, instruments: Instruments 
     inst = instruments if instruments is not None else Instruments()
     queue = opencl.get_queue(opencl.get_context())
     with inst.stage("bvh"):
-        tracer = Tracer(scene.positions, scene.triangles, threads=s.threads)
+        tracer = Tracer(scene.positions, scene.triangles, threads=s.threads,
+                        mask=SurfaceMask.from_scene(scene) if feats.mask else None)
     tracer.instruments = inst
     return Frame(scene=scene, settings=s, clamp=clamp, features=feats, queue=queue, tracer=tracer, instruments=inst,
                  t_start=t_start, surfaces=surfaces)

@@ -1,0 +1,184 @@
+"""Cut-out masks (aic_cl.mask, the re-trace loop of aic_cl.embree.Tracer): camera rays,
+shadow rays and light paths pass through the transparent parts, and a partial opacity
+lets each ray through with probability 1 - opacity."""
+
+import numpy as np
+import pytest
+
+import aic_cl
+from aic_cl.embree import Tracer
+from aic_cl.mask import SurfaceMask, hash_uniform
+from aic_cl.scene import Material, PointLight, Texture
+from aic_cl.scene.surface_ops import Opacity
+from aic_cl.surface import SurfaceCache, shading_points
+from aic_cl.vpl import trace_vpls
+
+from _scenes import Camera, lookat, make_scene, quad
+
+CELLS = 8
+
+
+def checker(cells=CELLS):
+    """An opacity texture: cells x cells squares, opaque where (i + j) is even (nearest filter)."""
+    i, j = np.mgrid[0:cells, 0:cells]
+    img = np.repeat(((i + j) % 2 == 0).astype(np.float32)[..., None], 3, axis=2)
+    return Texture(img, "checker", filter="nearest")
+
+
+def masked_scene(opacity, res=32, light_z=2.0):
+    """A floor z = 0 (half-size 2), a masked square z = 0.5 (half-size 1, uv over [0, 1]^2),
+    a point light above at z = ``light_z``, a camera looking down from z = 3."""
+    floor = quad((0, 0, 0), (2, 0, 0), (0, 2, 0))
+    leaf = quad((0, 0, 0.5), (1, 0, 0), (0, 1, 0))
+    op = Opacity(texture=opacity) if isinstance(opacity, Texture) else Opacity(float(opacity))
+    mats = [Material("floor", reflectance=np.full(3, 0.5)),
+            Material("leaf", reflectance=np.full(3, 0.8), twosided=True, mask=op)]
+    cam = Camera(lookat((0, 0, 3.0), (0, 0, 0), (0, 1, 0)), fov_x=60.0, width=res, height=res)
+    s = make_scene(np.concatenate([floor, leaf]), mats, [0, 0, 1, 1], point_lights=[PointLight((0, 0, light_z), (4, 4, 4))],
+                   camera=cam, max_depth=3)
+    # uvs of the leaf: its corners (-1, -1), (1, -1), (1, 1), (-1, 1) map to [0, 1]^2
+    corners = np.array([[0, 0], [1, 0], [1, 1], [0, 0], [1, 1], [0, 1]], np.float32)
+    uvs = s.uvs.copy()
+    uvs[6:] = corners
+    return s.replace(uvs=uvs)
+
+
+def opaque_cell(x, y):
+    """Whether the leaf point (x, y) lies in an opaque checker cell (uv (0, 0) at the bottom-left)."""
+    u, v = (x + 1) / 2, (y + 1) / 2
+    col = np.floor(u * CELLS).astype(int)
+    row = np.floor((1 - v) * CELLS).astype(int)
+    return (row + col) % 2 == 0
+
+
+def _tracer(scene):
+    return Tracer(scene.positions, scene.triangles, threads=1, mask=SurfaceMask.from_scene(scene))
+
+
+def test_a_checker_mask_casts_its_shadow():
+    """Shadow rays from floor points to the light are blocked exactly where they cross an
+    opaque cell (away from the cell edges), through occluded() and visible() alike."""
+    scene = masked_scene(checker())
+    tracer = _tracer(scene)
+    rng = np.random.default_rng(1)
+    p = np.column_stack([rng.uniform(-0.9, 0.9, (20000, 2)), np.zeros(20000)])
+    light = np.array([0.0, 0.0, 2.0])
+    a = p + [0, 0, tracer.eps]
+    d = light - a
+    dist = np.linalg.norm(d, axis=1)
+    x = a + d * ((0.5 - a[:, 2]) / d[:, 2])[:, None]  # where the ray crosses the leaf
+    cell = (x[:, :2] + 1) / 2 * CELLS
+    inner = (np.abs(cell - np.round(cell)) > 0.02).all(axis=1)
+    blocked = tracer.occluded(a, d / dist[:, None], dist - tracer.eps)
+    vis = tracer.visible(a, np.broadcast_to(light, a.shape))
+    expect = opaque_cell(x[:, 0], x[:, 1])
+    assert inner.sum() > 15000
+    assert np.array_equal(blocked[inner], expect[inner]) and np.array_equal(vis[inner], ~expect[inner])
+    assert abs(blocked.mean() - 0.5) < 0.02
+    assert tracer.rays["mask"] >= blocked.sum()
+    tracer.close()
+
+
+@pytest.mark.parametrize("opacity", [0.3, 0.75])
+def test_partial_opacity_lets_rays_through_with_its_probability(opacity):
+    """A constant opacity: the fraction of blocked shadow rays and of closest hits that stop
+    on the leaf is the opacity (binomial, 4 standard deviations, 40,000 rays, fixed seed)."""
+    scene = masked_scene(opacity)
+    tracer = _tracer(scene)
+    rng = np.random.default_rng(2)
+    n = 40000
+    p = np.column_stack([rng.uniform(-0.4, 0.4, (n, 2)), np.zeros(n)]) + [0, 0, tracer.eps]
+    d = np.array([0.0, 0.0, 2.0]) - p
+    dist = np.linalg.norm(d, axis=1)
+    blocked = tracer.occluded(p, d / dist[:, None], dist - tracer.eps)
+    sd = np.sqrt(opacity * (1 - opacity) / n)
+    assert abs(blocked.mean() - opacity) < 4 * sd
+    down = np.column_stack([p[:, :2], np.full(n, 2.0)])
+    hits = tracer.intersect(down, np.tile([0.0, 0.0, -1.0], (n, 1)).astype(np.float32))
+    on_leaf = scene.tri_material[hits.prim] == 1
+    assert hits.hit.all() and abs(on_leaf.mean() - opacity) < 4 * sd
+    np.testing.assert_allclose(hits.t[~on_leaf], 2.0, atol=1e-5)  # t from the ray's own origin
+    tracer.close()
+
+
+def test_coins_are_fixed_per_ray_and_uniform():
+    rng = np.random.default_rng(0)
+    words = [rng.integers(0, 2 ** 31, 100000).astype(np.int32), rng.random(100000).astype(np.float32)]
+    u = hash_uniform(*words)
+    assert np.array_equal(u, hash_uniform(*words)) and u.min() >= 0 and u.max() < 1
+    counts = np.bincount((u * 20).astype(int), minlength=20)
+    chi2 = ((counts - 5000) ** 2 / 5000).sum()
+    assert chi2 < 45  # 19 degrees of freedom: p < 1e-3
+
+
+def test_the_camera_sees_through_the_cut_outs():
+    scene = masked_scene(checker(), res=48)
+    tracer = _tracer(scene)
+    rec, _ = shading_points(scene, tracer, SurfaceCache(scene))
+    tracer.close()
+    on_leaf = rec.position[:, 2] > 0.25
+    xy = rec.position[:, :2]
+    # pixels whose ray crosses the leaf (|x|, |y| < 1 at z = 0.5) away from cell edges
+    cam = scene.camera
+    py, px = np.mgrid[0:48, 0:48]
+    d = cam.ray_directions(px.ravel() + 0.5, py.ravel() + 0.5)[rec.pixel]
+    x = cam.origin + d * ((0.5 - 3.0) / d[:, 2])[:, None]
+    cell = (x[:, :2] + 1) / 2 * CELLS
+    inside = (np.abs(x[:, :2]) < 1).all(axis=1) & (np.abs(cell - np.round(cell)) > 0.05).all(axis=1)
+    assert inside.sum() > 300
+    assert np.array_equal(on_leaf[inside], opaque_cell(x[inside, 0], x[inside, 1]))
+    assert np.all(np.abs(xy[on_leaf]) <= 1 + 1e-6)
+
+
+def test_light_paths_pass_a_transparent_mask():
+    """With opacity 0 the leaf is invisible to light paths: the VPLs are those of the scene
+    without it (same count and places)."""
+    clear = masked_scene(0.0)
+    tracer = _tracer(clear)
+    v = trace_vpls(clear, tracer, 400, seed=4)
+    tracer.close()
+    bare = make_scene(clear.positions[:6].reshape(2, 3, 3), clear.materials[:1], [0, 0],
+                      point_lights=clear.point_lights, camera=clear.camera, max_depth=3)
+    t2 = Tracer(bare.positions, bare.triangles, threads=1)
+    w = trace_vpls(bare, t2, 400, seed=4)
+    t2.close()
+    assert len(v) == len(w) and np.array_equal(v.depth, w.depth)
+    np.testing.assert_allclose(v.position, w.position, atol=1e-4)
+    np.testing.assert_allclose(v.weight, w.weight, rtol=1e-4)
+
+
+def test_renders_through_a_mask_and_lists_the_feature():
+    r = aic_cl.render(masked_scene(checker(), res=16), vpls=100)
+    f = r.stats["features"]
+    assert f["mask"] and not f["bump"] and not f["specular_chain"] and r.stats["rays"]["mask"] > 0
+    assert np.isfinite(r.image).all() and r.image.max() > 0
+    plain = aic_cl.render(masked_scene(1.0, res=16).replace(materials=(masked_scene(1.0).materials[0],
+                                                                       Material("leaf", reflectance=np.full(3, 0.8),
+                                                                                twosided=True))), vpls=100)
+    assert not plain.stats["features"]["mask"] and "mask" not in plain.stats["rays"]
+
+
+MASK_XML = """<scene version="3.0.0">
+  <sensor type="perspective"><float name="fov" value="60"/>
+    <transform name="to_world"><lookat origin="0, 0, 3" target="0, 0, 0" up="0, 1, 0"/></transform>
+    <film type="hdrfilm"><integer name="width" value="8"/><integer name="height" value="8"/></film></sensor>
+  <bsdf type="mask" id="leaf"><spectrum name="opacity" value="0.25"/>
+    <bsdf type="twosided"><bsdf type="diffuse"/></bsdf></bsdf>
+  <bsdf type="mask" id="cut"><texture name="opacity" type="bitmap"><string name="filename" value="op.exr"/>
+    <string name="filter_type" value="nearest"/></texture><bsdf type="diffuse"/></bsdf>
+  <shape type="rectangle"><ref id="leaf"/></shape>
+  <shape type="rectangle"><transform name="to_world"><translate z="-1"/></transform><ref id="cut"/></shape>
+  <shape type="rectangle"><transform name="to_world"><translate z="2"/><rotate x="1" angle="180"/></transform>
+    <emitter type="area"><rgb name="radiance" value="1"/></emitter></shape>
+</scene>"""
+
+
+def test_mitsuba_mask_loads_opacity_values_and_textures(tmp_path):
+    aic_cl.write_image(str(tmp_path / "op.exr"), checker(4).image)
+    (tmp_path / "s.xml").write_text(MASK_XML)
+    scene = aic_cl.load_scene(str(tmp_path / "s.xml"))
+    masks = {m.name: m.mask for m in scene.materials}
+    assert masks["leaf"].texture is None and masks["leaf"].value == pytest.approx(0.25)
+    assert masks["cut"].texture is not None and set(np.unique(masks["cut"].texture.image)) == {0.0, 1.0}
+    assert next(m for m in scene.materials if m.name == "leaf").twosided
+    assert not any("'mask' is not simulated" in w for w in scene.warnings)
