@@ -56,11 +56,15 @@ class RenderResult:
 
 def film_stage(frame: Frame, radiance: np.ndarray) -> np.ndarray:
     """(H, W, 3) float32: the emission the camera sees (none at ``max_depth`` 0) plus
-    ``radiance`` at each receiver's pixel."""
+    ``radiance`` at each receiver's pixel (added per receiver: behind a specular chain a
+    pixel may have several)."""
     s = frame.settings
     with frame.stage("film"):
         pixels = frame.emitted if frame.scene.max_depth != 0 else np.zeros_like(frame.emitted)
-        pixels[frame.receivers.pixel] += radiance
+        if frame.features.specular_chain:
+            np.add.at(pixels, frame.receivers.pixel, np.asarray(radiance, np.float32))
+        else:  # one receiver per pixel at most
+            pixels[frame.receivers.pixel] += radiance
         return pixels.reshape(s.height, s.width, 3).astype(np.float32)
 
 

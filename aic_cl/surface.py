@@ -17,7 +17,7 @@ import numpy as np
 from .points import Lobes, Receivers
 from .scene import Scene
 
-__all__ = ["SurfaceCache", "SurfaceHits", "surface_at", "shading_points"]
+__all__ = ["SurfaceCache", "SurfaceHits", "surface_at", "shading_points", "camera_rays"]
 
 
 class SurfaceCache:
@@ -40,6 +40,11 @@ class SurfaceCache:
         self.textured = np.flatnonzero(self.is_textured)  # their indices, ascending
         #: the scene has a material with a Phong lobe: hits then carry their lobes
         self.glossy = any(m.glossy for m in scene.materials)
+        #: the scene has a delta surface: camera rays follow the specular chain
+        self.delta = any(m.delta is not None for m in scene.materials)
+        #: bump / normal maps: (material index, NormalPerturbation) of the materials that have one
+        self.bumped = [(i, m.normals) for i, m in enumerate(scene.materials) if m.normals is not None]
+        self.is_bumped = np.array([m.normals is not None for m in scene.materials] or [False])
         if self.glossy:
             self.spec = np.stack([m.specular for m in scene.materials]).astype(np.float64)
             self.exponent = np.array([m.exponent for m in scene.materials], np.float64)
@@ -87,6 +92,8 @@ def surface_at(cache: SurfaceCache, prim: np.ndarray, u: np.ndarray, v: np.ndarr
     bad = ~(ns_len > 1e-12)
     ns = np.where(bad[:, None], ng, ns / np.where(bad, 1.0, ns_len)[:, None])
     ns = np.where((np.einsum("ij,ij->i", ns, ng) < 0)[:, None], -ns, ns)
+    if cache.bumped:
+        ns = perturbed_normals(cache, prim, u[:, 0], v[:, 0], ns, ng)
 
     front = np.einsum("ij,ij->i", ng, np.asarray(direction, np.float64)) < 0
     sign = np.where(front, 1.0, -1.0)[:, None]
@@ -114,6 +121,85 @@ def surface_at(cache: SurfaceCache, prim: np.ndarray, u: np.ndarray, v: np.ndarr
     return SurfaceHits(pos, ng * sign, ns * sign, albedo, emission, spec, exponent)
 
 
+def _uv_frame(cache: SurfaceCache, prim: np.ndarray, u: np.ndarray, v: np.ndarray):
+    """Texture coordinates (n, 2) and the position's derivatives dp/du, dp/dv (n, 3) at hits
+    (Mitsuba's mesh: from the triangle's edges and uv differences; a triangle without a uv
+    parametrisation gets a frame about its geometric normal)."""
+    scene = cache.scene
+    tri = scene.triangles[prim]
+    uv0, uv1, uv2 = (scene.uvs[tri[:, i]].astype(np.float64) for i in range(3))
+    w = (1.0 - u - v)[:, None]
+    uv = w * uv0 + u[:, None] * uv1 + v[:, None] * uv2
+    d1, d2 = uv1 - uv0, uv2 - uv0
+    det = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
+    e1, e2 = cache.e1[prim], cache.e2[prim]
+    ok = np.abs(det) > 1e-12
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)[:, None]
+    dp_du = (d2[:, 1:2] * e1 - d1[:, 1:2] * e2) * inv
+    dp_dv = (-d2[:, 0:1] * e1 + d1[:, 0:1] * e2) * inv
+    if not ok.all():  # any frame in the plane: the geometric normal's coordinate system
+        n = cache.ng[prim[~ok]]
+        a = np.where((np.abs(n[:, 0]) > 0.9)[:, None], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0])
+        s = np.cross(a, n)
+        s /= np.maximum(np.linalg.norm(s, axis=1), 1e-300)[:, None]
+        dp_du[~ok], dp_dv[~ok] = s, np.cross(n, s)
+    return uv, dp_du, dp_dv
+
+
+def height_gradient(tex, uv: np.ndarray) -> np.ndarray:
+    """(n, 2) gradient d/du, d/dv of a texture's bilinear luminance at ``uv`` (n, 2), in
+    units per uv (as :meth:`aic_cl.scene.Texture.lookup` places its texels)."""
+    img = tex.image
+    h, w = img.shape[:2]
+    lum = (img.reshape(h * w, -1)[:, :3].astype(np.float64) @ np.array([0.2126, 0.7152, 0.0722]))
+    x = uv[:, 0] * w - 0.5
+    y = (1.0 - uv[:, 1]) * h - 0.5
+    x0, y0 = np.floor(x), np.floor(y)
+    fx, fy = x - x0, y - y0
+    x0, y0 = x0.astype(np.int64), y0.astype(np.int64)
+    xa, xb = x0 % w, (x0 + 1) % w
+    ya, yb = (y0 % h) * w, ((y0 + 1) % h) * w
+    t00, t01, t10, t11 = lum[ya + xa], lum[ya + xb], lum[yb + xa], lum[yb + xb]
+    d_dx = (t01 - t00) * (1 - fy) + (t11 - t10) * fy
+    d_dy = (t10 - t00) * (1 - fx) + (t11 - t01) * fx
+    return np.stack([d_dx * w, -d_dy * h], axis=1)
+
+
+def perturbed_normals(cache: SurfaceCache, prim, u, v, ns: np.ndarray, ng: np.ndarray) -> np.ndarray:
+    """Shading normals ``ns`` (n, 3) (unit, on the side of the geometric normals ``ng``) with
+    the scene's bump and normal maps applied, as Mitsuba 3's ``bumpmap`` and ``normalmap``:
+
+    * bumpmap: ``g = scale * grad h(uv)``; ``dp/du' = dp/du + n (g_u - n . dp/du)`` and the
+      same in v; the normal is ``dp/du' x dp/dv'``, turned to the geometric normal's side;
+    * normalmap: ``m = 2 rgb - 1`` in the shading frame ``(s, t, n)``,
+      ``s = dp/du - n (n . dp/du)`` normalised, ``t = n x s``.
+    """
+    mat = cache.scene.tri_material[prim]
+    out = ns.copy()
+    for mi, op in cache.bumped:
+        sel = np.flatnonzero(mat == mi)
+        if not sel.size:
+            continue
+        n = ns[sel]
+        uv, dp_du, dp_dv = _uv_frame(cache, prim[sel], u[sel].astype(np.float64), v[sel].astype(np.float64))
+        if op.kind == "bumpmap":
+            g = op.scale * height_gradient(op.texture, uv)
+            du = dp_du + n * (g[:, 0] - np.einsum("ij,ij->i", n, dp_du))[:, None]
+            dv = dp_dv + n * (g[:, 1] - np.einsum("ij,ij->i", n, dp_dv))[:, None]
+            m = np.cross(du, dv)
+        else:
+            t = op.texture.lookup(uv).astype(np.float64) * 2.0 - 1.0
+            s_ = dp_du - n * np.einsum("ij,ij->i", n, dp_du)[:, None]
+            s_ /= np.maximum(np.linalg.norm(s_, axis=1), 1e-300)[:, None]
+            m = s_ * t[:, 0:1] + np.cross(n, s_) * t[:, 1:2] + n * t[:, 2:3]
+        length = np.linalg.norm(m, axis=1)
+        good = length > 1e-12
+        m = np.where(good[:, None], m / np.where(good, length, 1.0)[:, None], n)
+        m = np.where((np.einsum("ij,ij->i", m, ng[sel]) < 0)[:, None], -m, m)
+        out[sel] = m
+    return out
+
+
 def _surface_chunks(tracer, cache: SurfaceCache, prim, u, v, direction) -> SurfaceHits:
     """:func:`surface_at` over chunks of the hits on the tracer's threads (every value is
     computed per hit, so the chunks change nothing but the time)."""
@@ -133,16 +219,10 @@ def _surface_chunks(tracer, cache: SurfaceCache, prim, u, v, direction) -> Surfa
     return SurfaceHits(**cat)
 
 
-def shading_points(scene: Scene, tracer, cache: SurfaceCache | None = None):
-    """Shading points of the scene's camera, one ray per pixel through its centre.
-
-    Returns
-    -------
-    receivers : :class:`Receivers` for the pixels whose ray hit a surface
-    emitted : (H * W, 3) float32, radiance of emitters seen directly (area lights; the
-        environment where the ray leaves the scene; zero elsewhere)
-    """
-    cache = cache or SurfaceCache(scene)
+def camera_rays(scene: Scene):
+    """The camera's rays, one per pixel through its centre: ``(origin, direction, far)``,
+    (H * W, 3) float64 origins on the near clip plane, unit directions, (H * W,) lengths to
+    the far plane (t along the unit directions); pixel index = row-major ray index."""
     cam = scene.camera
     py, px = np.mgrid[0:cam.height, 0:cam.width]
     d = cam.ray_directions(px.ravel() + 0.5, py.ravel() + 0.5)
@@ -152,6 +232,32 @@ def shading_points(scene: Scene, tracer, cache: SurfaceCache | None = None):
     tnear = cam.near / np.maximum(cos_axis, 1e-6)
     o_near = o + d * tnear[:, None]
     far = np.maximum(cam.far / np.maximum(cos_axis, 1e-6) - tnear, 0.0)
+    return o_near, d, far
+
+
+def shading_points(scene: Scene, tracer, cache: SurfaceCache | None = None, rays=None):
+    """Shading points of the scene's camera, one ray per pixel through its centre.
+
+    ``rays``: the camera rays ``(origin, direction, far)`` (default :func:`camera_rays`).
+    A scene with delta surfaces (feature ``specular_chain``) follows the rays through them
+    (:func:`aic_cl.specular.specular_chain`): a pixel may then have several shading
+    points, or none.
+
+    Returns
+    -------
+    receivers : :class:`Receivers` for the pixels whose ray hit a surface
+    emitted : (H * W, 3) float32, radiance of emitters seen directly (area lights; the
+        environment where the ray leaves the scene; zero elsewhere)
+    """
+    cache = cache or SurfaceCache(scene)
+    o_near, d, far = camera_rays(scene) if rays is None else rays
+    if cache.delta:
+        from .specular import specular_chain
+
+        def surface_fn(prim, u, v, direction):
+            return _surface_chunks(tracer, cache, prim, u, v, direction)
+
+        return specular_chain(scene, tracer, cache, o_near, d, far, np.arange(len(d)), surface_fn)
     hits = tracer.intersect(o_near, d, far)
     emitted = np.zeros((d.shape[0], 3), np.float32)
     if scene.environment is not None:  # rays that leave the scene see the environment

@@ -1,0 +1,288 @@
+"""The specular camera chain: camera rays followed through delta surfaces before the VPL gather.
+
+Camera rays that hit a smooth ``dielectric``, ``thindielectric`` or ``conductor``
+(:class:`aic_cl.scene.surface_ops.DeltaBsdf`) are reflected and refracted with Mitsuba 3's
+Fresnel weights, up to the integrator's ``max_depth``, until they reach a non-delta
+surface, which becomes a shading point whose BRDF (and Phong lobe weight) is multiplied by
+the chain's RGB throughput.  Emitters and the environment seen along the chain add
+throughput x radiance to the pixel's ``emitted``.
+
+Deterministic splitting: at a dielectric both branches are followed, so one pixel can
+have several shading points, while the pixel has at most ``SPLIT_CAP`` rays in flight;
+past that a pixel's rays follow one branch each, drawn with probability proportional to
+the branch weights' luminance and weighted by one over it (a hash of the pixel, the
+segment and the direction: fixed per frame).  Zero-weight branches (total internal
+reflection's transmission, a black ``specular_transmittance``) are dropped, and a branch
+whose throughput luminance falls under ``ROULETTE`` survives with probability Y / ROULETTE
+and weight divided by it (unbiased; this ends the long trains of internal reflections).
+
+Path length: a chain of k segments reaches its shading point, whose light from the VPLs
+is the one a camera hit gathers.  The point is kept when its direct light is within
+``max_depth`` (``k + 1 <= max_depth``); its bounce VPLs are not cut further (the VPL kernels
+have no per-receiver depth), so a bounded ``max_depth`` gets up to ``k - 1`` bounces more
+behind a specular chain than Mitsuba (docs/DESIGN.md).  Emitters seen at segment k count
+when ``k <= max_depth``.  Unbounded depth stops chains at ``MAX_SEGMENTS``.
+
+Fresnel formulas (written after Mitsuba 3's ``fresnel``, ``fresnel_conductor`` and the
+``dielectric``, ``thindielectric``, ``conductor`` plugins): :func:`fresnel_dielectric`,
+:func:`fresnel_conductor`, :func:`thin_dielectric_reflectance`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .mask import hash_uniform
+from .points import LUMINANCE, Lobes, Receivers
+
+__all__ = ["fresnel_dielectric", "fresnel_conductor", "thin_dielectric_reflectance", "scatter_delta",
+           "specular_chain", "SPLIT_CAP", "MAX_SEGMENTS"]
+
+#: most rays in flight per pixel along the chain (deterministic splitting up to it)
+SPLIT_CAP = 8
+#: longest chain (segments) for an unbounded max_depth
+MAX_SEGMENTS = 16
+#: branches whose throughput luminance falls below this go on by Russian roulette
+#: (survival probability Y / ROULETTE, weight divided by it)
+ROULETTE = 0.01
+
+
+def fresnel_dielectric(cos_i: np.ndarray, eta):
+    """Mitsuba 3's ``fresnel(cos_theta_i, eta)`` for a dielectric interface.
+
+    ``cos_i`` (n,): cosine between the direction towards the viewer and the normal on the
+    outside (the side the normal points to; negative from inside); ``eta`` = int / ext (a
+    scalar or (n,)).  Returns ``(F, cos_t, eta_it, eta_ti)``: the unpolarised reflectance
+    (1 under total internal reflection, 0 for eta = 1), the signed cosine of the
+    transmitted direction (opposite in sign to ``cos_i``) and the relative indices.
+    """
+    cos_i = np.asarray(cos_i, np.float64)
+    eta = np.broadcast_to(np.asarray(eta, np.float64), cos_i.shape)
+    outside = cos_i >= 0
+    eta_it = np.where(outside, eta, 1.0 / eta)
+    eta_ti = np.where(outside, 1.0 / eta, eta)
+    cos_t2 = 1.0 - (1.0 - cos_i * cos_i) * (eta_ti * eta_ti)
+    ci = np.abs(cos_i)
+    ct = np.sqrt(np.maximum(cos_t2, 0.0))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        a_s = (ci - eta_it * ct) / (ci + eta_it * ct)
+        a_p = (ct - eta_it * ci) / (ct + eta_it * ci)
+    r = 0.5 * (a_s * a_s + a_p * a_p)
+    matched = eta == 1.0
+    r = np.where(matched | (ci == 0), np.where(matched, 0.0, 1.0), r)  # past the critical angle ct = 0: r = 1
+    cos_t = -np.sign(np.where(cos_i == 0, 1.0, cos_i)) * ct
+    return r, cos_t, eta_it, eta_ti
+
+
+def fresnel_conductor(cos_i: np.ndarray, eta: np.ndarray, k: np.ndarray) -> np.ndarray:
+    """Unpolarised reflectance (n, 3) of a conductor of complex index ``eta + i k`` ((3,) or
+    (n, 3)) at ``cos_i`` (n,) in [0, 1] (Mitsuba 3's ``fresnel_conductor``, after Moeller's
+    "Optics")."""
+    c = np.clip(np.asarray(cos_i, np.float64), 0.0, 1.0)[:, None]
+    eta, k = np.asarray(eta, np.float64), np.asarray(k, np.float64)
+    c2 = c * c
+    s2 = 1.0 - c2
+    s4 = s2 * s2
+    t1 = eta * eta - k * k - s2
+    a2pb2 = np.sqrt(np.maximum(t1 * t1 + 4.0 * k * k * eta * eta, 0.0))
+    a = np.sqrt(np.maximum(0.5 * (a2pb2 + t1), 0.0))
+    term1 = a2pb2 + c2
+    term2 = 2.0 * c * a
+    with np.errstate(invalid="ignore", divide="ignore"):
+        r_s = (term1 - term2) / (term1 + term2)
+        term3 = a2pb2 * c2 + s4
+        term4 = term2 * s2
+        r_p = r_s * (term3 - term4) / (term3 + term4)
+    r = 0.5 * (r_s + r_p)
+    return np.where(np.isfinite(r), r, 1.0)
+
+
+def thin_dielectric_reflectance(cos_i: np.ndarray, eta) -> np.ndarray:
+    """Reflectance of a thin slab (Mitsuba 3's ``thindielectric``): the interface's F with
+    the slab's inter-reflections, ``2 F / (1 + F)`` (F < 1); transmission is one minus it."""
+    r = fresnel_dielectric(np.abs(np.asarray(cos_i, np.float64)), eta)[0]
+    return np.where(r < 1.0, 2.0 * r / (1.0 + r), 1.0)
+
+
+def _dot(a, b):
+    return np.einsum("ij,ij->i", a, b)
+
+
+def scatter_delta(kind: np.ndarray, eta: np.ndarray, refl: np.ndarray, trans: np.ndarray, eta_c: np.ndarray,
+                  k: np.ndarray, wi: np.ndarray, n: np.ndarray, front: np.ndarray, twosided: np.ndarray):
+    """The two branches of delta hits: ``(w_r, d_r, w_t, d_t)``, weights (n, 3) and unit
+    directions (n, 3) of the reflected and transmitted rays (weight zero where absent).
+
+    kind (n,) int: 0 dielectric, 1 thindielectric, 2 conductor; eta (n,); refl, trans,
+    eta_c, k (n, 3); wi (n, 3) unit, towards the viewer; n (n, 3) the shading normal on the
+    outside of the surface (the side the geometric normal points to); front (n,) whether the
+    ray arrived from that side; twosided (n,) (a one-sided conductor is black from behind).
+    """
+    cos_i = _dot(wi, n)
+    d_r = 2.0 * cos_i[:, None] * n - wi
+    w_r = np.zeros_like(refl)
+    w_t = np.zeros_like(refl)
+    d_t = -wi.copy()
+    # dielectric: Fresnel reflection, Snell refraction with radiance scaled by eta_ti^2
+    die = kind == 0
+    if die.any():
+        f, cos_t, _, eta_ti = fresnel_dielectric(cos_i[die], eta[die])
+        w_r[die] = f[:, None] * refl[die]
+        w_t[die] = ((1.0 - f) * eta_ti * eta_ti)[:, None] * trans[die]
+        wd, nd = wi[die], n[die]
+        t = -eta_ti[:, None] * (wd - cos_i[die][:, None] * nd) + cos_t[:, None] * nd
+        d_t[die] = t / np.maximum(np.linalg.norm(t, axis=1), 1e-300)[:, None]
+    thin = kind == 1
+    if thin.any():
+        r = thin_dielectric_reflectance(cos_i[thin], eta[thin])
+        w_r[thin] = r[:, None] * refl[thin]
+        w_t[thin] = (1.0 - r)[:, None] * trans[thin]
+    con = kind == 2
+    if con.any():
+        lit = front[con] | twosided[con]
+        f = fresnel_conductor(np.abs(cos_i[con]), eta_c[con], k[con])
+        w_r[con] = np.where(lit[:, None], f * refl[con], 0.0)
+    return w_r, d_r, w_t, d_t
+
+
+class _DeltaTable:
+    """Per-material delta parameters of a scene (rows for every material; ``is_delta`` marks them)."""
+
+    def __init__(self, scene):
+        mats = scene.materials
+        n = max(len(mats), 1)
+        self.is_delta = np.zeros(n, bool)
+        self.kind = np.zeros(n, np.int64)
+        self.eta = np.ones(n)
+        self.refl = np.zeros((n, 3))
+        self.trans = np.zeros((n, 3))
+        self.eta_c = np.zeros((n, 3))
+        self.k = np.zeros((n, 3))
+        self.twosided = np.zeros(n, bool)
+        codes = {"dielectric": 0, "thindielectric": 1, "conductor": 2}
+        for i, m in enumerate(mats):
+            self.twosided[i] = m.twosided
+            if m.delta is None:
+                continue
+            b = m.delta
+            self.is_delta[i] = True
+            self.kind[i], self.eta[i] = codes[b.kind], b.eta
+            self.refl[i], self.trans[i], self.eta_c[i], self.k[i] = b.reflectance, b.transmittance, b.eta_c, b.k
+
+
+def specular_chain(scene, tracer, cache, origin: np.ndarray, direction: np.ndarray, far: np.ndarray,
+                   pixel: np.ndarray, surface_fn, split_cap: int = SPLIT_CAP):
+    """Follow camera rays through the scene's delta surfaces; see the module docstring.
+
+    origin, direction (n, 3) float64 (unit directions), far (n,), pixel (n,) int64: the
+    camera rays.  ``surface_fn(prim, u, v, direction)`` gives the
+    :class:`aic_cl.surface.SurfaceHits` of hits.  Returns ``(receivers, emitted)``:
+    :class:`Receivers` (several per pixel where the chain splits; first-segment ones first,
+    in ray order) and (H * W, 3) float32 emission seen along the chains.
+    """
+    table = _DeltaTable(scene)
+    cam = scene.camera
+    emitted = np.zeros((cam.width * cam.height, 3))
+    md = scene.max_depth
+    last = MAX_SEGMENTS if md < 0 else max(1, min(md, MAX_SEGMENTS))
+    parts = []
+    o, d, f, pix = origin, direction, far, np.asarray(pixel, np.int64)
+    thr = np.ones((len(pix), 3))
+    env = scene.environment
+    for seg in range(1, last + 1):
+        if len(pix) == 0:
+            break
+        hits = tracer.intersect(o, d, f)
+        miss = np.flatnonzero(~hits.hit)
+        if env is not None and miss.size:
+            np.add.at(emitted, pix[miss], thr[miss] * env.eval(d[miss]))
+        idx = np.flatnonzero(hits.hit)
+        if idx.size == 0:
+            break
+        s = surface_fn(hits.prim[idx], hits.u[idx], hits.v[idx], d[idx])
+        np.add.at(emitted, pix[idx], thr[idx] * s.emission)
+        mat = scene.tri_material[hits.prim[idx]]
+        delta = table.is_delta[mat]
+        # Non-delta hits: shading points (their direct light within max_depth past the first segment)
+        keep = np.flatnonzero(~delta)
+        if seg > 1 and md >= 0 and seg + 1 > md:
+            keep = keep[:0]
+        if keep.size:
+            ki, t = idx[keep], thr[idx[keep]]
+            lobes = None
+            if cache.glossy:
+                lobes = Lobes(-d[ki], s.spec[keep] * t, s.exponent[keep])
+            parts.append(Receivers(position=s.position[keep], normal=s.ns[keep],
+                                   ray_origin=s.position[keep] + tracer.eps * s.ng[keep],
+                                   brdf=s.albedo[keep] / np.pi * t, pixel=pix[ki], glossy=lobes))
+        if seg == last:
+            break
+        di = np.flatnonzero(delta)
+        if di.size == 0:
+            break
+        hi, m = idx[di], mat[di]
+        ng_o, ns_o = s.ng[di], s.ns[di]  # oriented towards the ray's origin
+        front = np.einsum("ij,ij->i", cache.ng[hits.prim[hi]], d[hi]) < 0
+        sign = np.where(front, 1.0, -1.0)[:, None]
+        w_r, d_r, w_t, d_t = scatter_delta(table.kind[m], table.eta[m], table.refl[m], table.trans[m],
+                                           table.eta_c[m], table.k[m], -d[hi], ns_o * sign, front,
+                                           table.twosided[m])
+        w_r, w_t = w_r * thr[hi], w_t * thr[hi]
+        y_r, y_t = w_r @ LUMINANCE, w_t @ LUMINANCE
+        has_r, has_t = y_r > 0, y_t > 0
+        both = has_r & has_t
+        # Splitting up to the cap: a pixel whose rays would exceed it draws one branch per ray
+        n_pix = np.bincount(pix[hi], minlength=len(emitted))
+        n_next = n_pix + np.bincount(pix[hi], weights=both, minlength=len(emitted))
+        over = both & (n_next[pix[hi]] > split_cap)
+        if over.any():
+            dd = np.ascontiguousarray(d[hi][over], np.float32)
+            u = hash_uniform(pix[hi][over].astype(np.uint32), np.full(int(over.sum()), seg, np.uint32),
+                             dd[:, 0], dd[:, 1], dd[:, 2])
+            p_r = y_r[over] / (y_r[over] + y_t[over])
+            take_r = u < p_r
+            o_idx = np.flatnonzero(over)
+            w_r[o_idx] = np.where(take_r[:, None], w_r[o_idx] / p_r[:, None], 0.0)
+            w_t[o_idx] = np.where(take_r[:, None], 0.0, w_t[o_idx] / (1.0 - p_r)[:, None])
+            has_r[o_idx], has_t[o_idx] = take_r, ~take_r
+        # Russian roulette on faint branches (hash of pixel, segment, branch and direction)
+        dd = np.ascontiguousarray(d[hi], np.float32)
+        for b, (has, w, y) in enumerate(((has_r, w_r, y_r), (has_t, w_t, y_t))):
+            faint = np.flatnonzero(has & (y < ROULETTE))
+            if faint.size:
+                q = np.minimum(w[faint] @ LUMINANCE / ROULETTE, 1.0)
+                u = hash_uniform(pix[hi][faint].astype(np.uint32), np.full(faint.size, seg * 2 + b, np.uint32),
+                                 dd[faint, 0], dd[faint, 1], dd[faint, 2])
+                live = u < q
+                has[faint] = live
+                w[faint] = np.where(live[:, None], w[faint] / np.where(q > 0, q, 1.0)[:, None], 0.0)
+        pos = s.position[di]
+        new_o, new_d, new_w, new_p = [], [], [], []
+        for has, w, nd in ((has_r, w_r, d_r), (has_t, w_t, d_t)):
+            j = np.flatnonzero(has)
+            if not j.size:
+                continue
+            side = np.where(np.einsum("ij,ij->i", nd[j], ng_o[j]) >= 0, 1.0, -1.0)[:, None]
+            new_o.append(pos[j] + tracer.eps * side * ng_o[j])
+            new_d.append(nd[j] / np.linalg.norm(nd[j], axis=1)[:, None])
+            new_w.append(w[j])
+            new_p.append(pix[hi][j])
+        if not new_o:
+            break
+        o, d, thr, pix = (np.concatenate(x) for x in (new_o, new_d, new_w, new_p))
+        f = None
+    if not parts:
+        empty = np.zeros((0, 3))
+        return Receivers(empty, empty, empty, empty, np.zeros(0), Lobes.zeros(0) if cache.glossy else None), \
+            emitted.astype(np.float32)
+    rec = parts[0] if len(parts) == 1 else _concat(parts, cache.glossy)
+    return rec, emitted.astype(np.float32)
+
+
+def _concat(parts, glossy: bool) -> Receivers:
+    cat = {k: np.concatenate([getattr(p, k) for p in parts]) for k in ("position", "normal", "ray_origin", "brdf",
+                                                                     "pixel")}
+    lobes = None
+    if glossy:
+        lobes = Lobes(*(np.concatenate([getattr(p.glossy, k) for p in parts]) for k in ("w", "spec", "exponent")))
+    return Receivers(glossy=lobes, **cat)

@@ -1,0 +1,193 @@
+"""The specular camera chain (aic_cl.specular): Mitsuba 3's Fresnel formulas, a mirror, glass
+panes and slabs, several shading points per pixel in the film and in every method."""
+
+import numpy as np
+import pytest
+
+import aic_cl
+from aic_cl import specular
+from aic_cl.driver import film_stage
+from aic_cl.frame import prepare_frame
+from aic_cl.settings import RenderSettings
+from aic_cl.specular import fresnel_conductor, fresnel_dielectric, scatter_delta, thin_dielectric_reflectance
+from aic_cl.surface import shading_points, SurfaceCache
+from aic_cl.embree import Tracer
+
+from _specular_scenes import AL_ETA, AL_K, glass_room, mirror_scenes, pane_scene
+from _stats import assert_mean_matches_reference
+
+# {{{ Fresnel
+
+
+def test_dielectric_fresnel_known_values():
+    eta = 1.5
+    f, cos_t, eta_it, eta_ti = fresnel_dielectric(np.array([1.0, -1.0]), eta)
+    np.testing.assert_allclose(f, ((eta - 1) / (eta + 1)) ** 2, rtol=1e-12)
+    np.testing.assert_allclose(cos_t, [-1.0, 1.0])
+    np.testing.assert_allclose(eta_it, [1.5, 1 / 1.5]) and np.testing.assert_allclose(eta_ti, [1 / 1.5, 1.5])
+    # Brewster's angle: the p polarisation vanishes, F = rs^2 / 2
+    tb = np.arctan(eta)
+    ci, ct = np.cos(tb), np.sqrt(1 - np.sin(tb) ** 2 / eta ** 2)
+    rs = (ci - eta * ct) / (ci + eta * ct)
+    np.testing.assert_allclose(fresnel_dielectric(np.array([ci]), eta)[0], 0.5 * rs * rs, rtol=1e-12)
+    # reciprocity: F from outside at theta_i equals F from inside at theta_t
+    c = np.linspace(0.05, 1, 20)
+    f_out, c_t, _, _ = fresnel_dielectric(c, eta)
+    np.testing.assert_allclose(fresnel_dielectric(c_t, eta)[0], f_out, rtol=1e-10)
+
+
+def test_total_internal_reflection_and_index_matching():
+    crit = np.sqrt(1 - 1 / 1.5 ** 2)  # cos of the critical angle from inside
+    f, cos_t, _, _ = fresnel_dielectric(-np.array([crit * 0.99, 1e-4, 0.0]), 1.5)
+    assert np.all(f == 1.0) and np.all(cos_t[:2] == 0.0)  # exactly grazing (cos 0) reflects all too
+    assert fresnel_dielectric(-np.array([crit * 1.01]), 1.5)[0][0] < 1.0
+    f1 = fresnel_dielectric(np.linspace(-1, 1, 9), 1.0)[0]
+    assert np.all(f1 == 0.0)  # eta = 1: no interface, even at grazing incidence
+    assert np.all(thin_dielectric_reflectance(np.linspace(-1, 1, 9), 1.0) == 0.0)
+
+
+def test_conductor_fresnel_matches_dielectric_for_a_real_index_and_mirrors():
+    c = np.linspace(0, 1, 33)
+    eta = np.full(3, 1.7)
+    np.testing.assert_allclose(fresnel_conductor(c, eta, np.zeros(3)), np.repeat(fresnel_dielectric(c, 1.7)[0][:, None],
+                                                                                3, axis=1), atol=1e-12)
+    assert np.all(fresnel_conductor(c, np.zeros(3), np.ones(3)) == 1.0)  # Mitsuba's material "none"
+    al = fresnel_conductor(np.array([1.0]), AL_ETA, AL_K)[0]
+    np.testing.assert_allclose(al, ((AL_ETA - 1) ** 2 + AL_K ** 2) / ((AL_ETA + 1) ** 2 + AL_K ** 2), rtol=1e-12)
+    graze = fresnel_conductor(np.array([1e-7]), AL_ETA, AL_K)[0]
+    assert np.all(np.abs(graze - 1) < 1e-5)  # every conductor mirrors at grazing incidence
+    assert np.all(fresnel_conductor(c, AL_ETA, AL_K).min(axis=0) < al)  # after a dip (the principal angle)
+
+
+def test_thin_dielectric_sums_the_slab_series():
+    c = np.linspace(0.01, 1, 17)
+    f = fresnel_dielectric(c, 1.5)[0]
+    series_r = f + sum((1 - f) ** 2 * f ** (2 * n + 1) for n in range(200))
+    np.testing.assert_allclose(thin_dielectric_reflectance(c, 1.5), series_r, rtol=1e-10)
+
+
+def test_scatter_delta_conserves_energy_and_refracts_by_snell():
+    rng = np.random.default_rng(3)
+    n = 500
+    wi = rng.normal(size=(n, 3))
+    wi /= np.linalg.norm(wi, axis=1)[:, None]
+    nrm = np.tile([0.0, 0.0, 1.0], (n, 1))
+    ones, zeros = np.ones((n, 3)), np.zeros((n, 3))
+    kind = np.zeros(n, np.int64)
+    eta = np.full(n, 1.33)
+    w_r, d_r, w_t, d_t = scatter_delta(kind, eta, ones, ones, zeros, zeros, wi, nrm, wi[:, 2] > 0, np.ones(n, bool))
+    eta_ti = np.where(wi[:, 2] > 0, 1 / 1.33, 1.33)
+    # energy: R + T / eta_ti^2 = 1 (the radiance scale undone); Snell: sin_t = eta_ti sin_i
+    np.testing.assert_allclose(w_r[:, 0] + w_t[:, 0] / eta_ti ** 2, 1.0, rtol=1e-12)
+    sin_i = np.linalg.norm(wi[:, :2], axis=1)
+    ok = w_t[:, 0] > 0
+    np.testing.assert_allclose(np.linalg.norm(d_t[ok, :2], axis=1), (eta_ti * sin_i)[ok], rtol=1e-9, atol=1e-12)
+    assert np.all(np.sign(d_t[ok, 2]) == -np.sign(wi[ok, 2]))  # refracted rays cross the surface
+    np.testing.assert_allclose(d_r[:, 2], wi[:, 2]) and np.testing.assert_allclose(d_r[:, :2], -wi[:, :2])
+    # a one-sided conductor is black from behind
+    w_c = scatter_delta(np.full(n, 2), eta, ones, ones, np.tile(AL_ETA, (n, 1)), np.tile(AL_K, (n, 1)), wi, nrm,
+                        wi[:, 2] > 0, np.zeros(n, bool))[0]
+    assert np.all(w_c[wi[:, 2] <= 0] == 0) and np.all(w_c[wi[:, 2] > 0] > 0.8)
+
+# }}}
+# {{{ shading points behind specular surfaces
+
+
+def _frame_points(scene):
+    tracer = Tracer(scene.positions, scene.triangles, threads=1)
+    try:
+        return shading_points(scene, tracer, SurfaceCache(scene))
+    finally:
+        tracer.close()
+
+
+def _cos_pixels(scene):
+    cam = scene.camera
+    py, px = np.mgrid[0:cam.height, 0:cam.width]
+    return np.abs(cam.ray_directions(px.ravel() + 0.5, py.ravel() + 0.5)[:, 2])
+
+
+def test_a_mirror_shows_the_wall_times_the_conductor_fresnel():
+    """The floor seen in an aluminium mirror equals the floor seen from the mirrored camera
+    (flipped left to right) times the complex Fresnel of each pixel's incidence angle."""
+    mirror, direct = mirror_scenes(res=16)
+    a = aic_cl.render(mirror, vpls=64, clamp_mode="none")
+    b = aic_cl.render(direct, vpls=64, clamp_mode="none")
+    f = fresnel_conductor(_cos_pixels(mirror), AL_ETA, AL_K).reshape(16, 16, 3)
+    expect = f * b.image[:, ::-1]
+    assert expect.min() > 0.005 and expect.max() > 0.5
+    np.testing.assert_allclose(a.image, expect, rtol=1e-3)
+    assert a.stats["features"]["specular_chain"] and not b.stats["features"]["specular_chain"]
+
+
+@pytest.mark.parametrize("thickness", [0.0, 0.05])
+@pytest.mark.parametrize("eta", [1.5, 1.0])
+def test_a_glass_pane_splits_into_fresnel_reflection_and_transmission(monkeypatch, thickness, eta):
+    """A thin pane (thindielectric) and a real slab (dielectric, two faces) between the camera
+    and a floor: the pixel's shading points carry T' x albedo / pi in all, its emission is
+    R' x the sky, with R' = 2F / (1 + F) the slab's series (for the slab, every ray of the
+    series is followed: roulette off).  eta = 1 leaves the floor as it is seen without glass."""
+    monkeypatch.setattr(specular, "ROULETTE", 0.0)
+    kind = "thindielectric" if thickness == 0 else "dielectric"
+    scene = pane_scene(kind=kind, eta=eta, thickness=thickness, sky=0.5)
+    rec, emitted = _frame_points(scene)
+    r = thin_dielectric_reflectance(_cos_pixels(scene), eta)
+    weight = np.zeros(64)
+    np.add.at(weight, rec.pixel, rec.brdf[:, 0].astype(np.float64) / (0.6 / np.pi))
+    np.testing.assert_allclose(weight, 1 - r, rtol=1e-5, atol=1e-7)
+    np.testing.assert_allclose(emitted[:, 1], 0.5 * r, rtol=1e-5, atol=1e-7)
+    if thickness and eta != 1.0:
+        assert np.bincount(rec.pixel).min() >= 2  # the slab's inner reflections: several per pixel
+    if eta == 1.0:
+        plain, _ = _frame_points(scene.replace(triangles=scene.triangles[:2], tri_material=scene.tri_material[:2],
+                                               tri_emission=scene.tri_emission[:2]))
+        assert np.bincount(rec.pixel).max() == 1
+        # the continued ray starts eps off the pane along its normal: a lateral shift below eps
+        np.testing.assert_allclose(rec.position, plain.position, atol=1e-5 * 150)
+
+
+def test_roulette_keeps_the_slab_unbiased():
+    """With roulette on (faint branches drawn per ray), the slab's transmitted weight still
+    averages to the series' T' over the pixels."""
+    scene = pane_scene(kind="dielectric", eta=1.5, thickness=0.05, res=32)
+    rec, emitted = _frame_points(scene)
+    weight = np.zeros(32 * 32)
+    np.add.at(weight, rec.pixel, rec.brdf[:, 0].astype(np.float64) / (0.6 / np.pi))
+    t = 1 - thin_dielectric_reflectance(_cos_pixels(scene), 1.5)
+    assert np.abs(weight - t).max() < 3 * specular.ROULETTE  # a survivor carries ROULETTE, twice at most
+    assert abs(weight.mean() - t.mean()) < 2e-4
+
+
+def test_max_depth_bounds_the_chain():
+    """A floor seen through a slab is 3 segments away: at max_depth 3 its direct light would
+    be a path of 4, so it has no shading points (Mitsuba's image is black there); at 4 it has."""
+    for depth, expect in ((3, 0), (4, 64)):
+        rec, _ = _frame_points(pane_scene(kind="dielectric", thickness=0.05, max_depth=depth))
+        assert len(np.unique(rec.pixel)) == expect
+
+
+def test_film_adds_every_shading_point_of_a_pixel():
+    frame = prepare_frame(glass_room(res=16), RenderSettings(vpls=50, quiet=True))
+    try:
+        counts = np.bincount(frame.receivers.pixel, minlength=256)
+        assert counts.max() >= 2
+        emitted = frame.emitted.copy()
+        img = film_stage(frame, np.ones((len(frame.receivers), 3), np.float32)).reshape(-1, 3)
+    finally:
+        frame.close()
+    np.testing.assert_allclose(img[:, 0], emitted[:, 0] + counts, rtol=1e-6)
+
+
+@pytest.mark.parametrize("method", ["uniform", "ic", "aic"])
+def test_sampled_methods_are_unbiased_behind_glass(method):
+    """A glass box in the occluded room, several shading points per pixel: the mean of 16
+    renders matches the reference within 4.5 standard errors per 4x4 block, the image mean
+    within 3 (as test_methods)."""
+    scene = glass_room(res=16)
+    ref = aic_cl.render(scene, vpls=300)
+    assert ref.stats["features"]["specular_chain"]
+    imgs = np.stack([aic_cl.render(scene, method=method, vpls=300, cache_points=24, spp=16, seed=s).image
+                     for s in range(16)])
+    assert_mean_matches_reference(imgs, ref.image)
+
+# }}}
