@@ -30,7 +30,7 @@ def box_outside(lo, hi):
     return np.array(faces)
 
 
-def mirror_scenes(res=16, material=None):
+def mirror_scenes(res=16, material=None, floor_half=4.0):
     """(mirror scene, direct scene): a diffuse floor z = 0 under a point light, seen by a camera
     at z = 3 looking up into a horizontal mirror at z = 4 (an aluminium conductor, black for
     light paths), and the same floor seen directly from the mirror image of that camera
@@ -38,7 +38,7 @@ def mirror_scenes(res=16, material=None):
     the conductor's Fresnel at each pixel's incidence."""
     mirror = material or Material("mirror", reflectance=np.zeros(3), delta=DeltaBsdf("conductor", eta_c=AL_ETA, k=AL_K))
     light = PointLight(position=(0.0, 0.0, 1.0), intensity=(2.0, 3.0, 4.0))
-    floor = quad((0, 0, 0), (4, 0, 0), (0, 4, 0))
+    floor = quad((0, 0, 0), (floor_half, 0, 0), (0, floor_half, 0))
     up = Camera(lookat((0, 0, 3.0), (0, 0, 4), (0, 1, 0)), fov_x=60.0, width=res, height=res)
     m = make_scene(np.concatenate([floor, quad((0, 0, 4), (0, 40, 0), (40, 0, 0))]), [WALL, mirror], [0, 0, 1, 1],
                    point_lights=[light], camera=up, max_depth=3)

@@ -12,6 +12,7 @@ import aic_cl
 from aic_cl.scene import Camera, Material, PointLight
 
 from _scenes import closed_box, lookat, make_scene, occluded_scene, quad
+from _specular_scenes import camera_in_glass, glass_room, mirror_scenes
 
 METHODS = ["reference", "uniform", "ic", "aic"]
 GREY = Material("grey", reflectance=np.full(3, 0.7), twosided=True)
@@ -100,8 +101,35 @@ def camera_inside_geometry():
     return make_scene(tris, room.materials, mat, tri_emission=em, camera=cam, max_depth=3)
 
 
+def glass_box():
+    """A glass box in the occluded room: several shading points per pixel behind it."""
+    return glass_room(res=16)
+
+
+def index_matched_glass():
+    """Glass of eta = 1 (no reflection, straight transmission, still opaque to light paths)."""
+    return glass_room(res=16, eta=1.0)
+
+
+def grazing_mirror():
+    """An aluminium mirror seen at grazing incidence (Fresnel near 1), the floor behind it lit
+    by a point light."""
+    from aic_cl.scene import Camera
+    scene, _ = mirror_scenes(res=16, floor_half=30.0)
+    cam = Camera(lookat((0, -8.0, 3.97), (0, 0, 3.6), (0, 0, 1)), fov_x=40.0, width=16, height=16, near=1e-4)
+    return scene.replace(camera=cam)
+
+
+def masked_leaf():
+    """A half-transparent cut-out leaf lit from above, VPLs landing on it and on the floor
+    seen through it."""
+    from test_mask import checker, masked_scene
+    return masked_scene(checker(), res=16)
+
+
 CASES = {f.__name__: f for f in (light_on_surface, light_in_crease, grazing_light, occluded_cache_points, thin_wall,
-                                 degenerate_triangles, camera_inside_geometry)}
+                                 degenerate_triangles, camera_inside_geometry, glass_box, camera_in_glass,
+                                 index_matched_glass, grazing_mirror, masked_leaf)}
 
 
 def _render(scene, method, **kw):
@@ -137,12 +165,31 @@ def test_fully_occluded_cache_points_exist_and_are_flagged():
     assert (f_rows & 1).sum() >= 3
 
 
+def test_total_internal_reflection_and_index_matching_in_the_chain():
+    """Inside a glass box part of the view is totally reflected: those rays never leave and
+    end black at the chain's last segment, the rest see the room through the faces; glass of
+    eta = 1 gives one shading point per pixel, where the room's surfaces are."""
+    from aic_cl.frame import prepare_frame
+    from aic_cl.settings import RenderSettings
+    inside = _render(camera_in_glass(), "reference").image
+    assert inside.max() > 0 and (inside.max(axis=2) == 0).sum() > 10
+    frame = prepare_frame(index_matched_glass(), RenderSettings(vpls=50, quiet=True))
+    try:
+        assert np.bincount(frame.receivers.pixel).max() == 1
+        b = frame.receivers.brdf[:, 0]  # the grey surfaces' and the light's own, through glass of weight 1
+        assert np.all(np.isclose(b, 0.7 / np.pi, rtol=1e-6) | (b == 0)) and (b > 0).sum() > 100
+        assert np.all(frame.emitted == 0)
+    finally:
+        frame.close()
+
+
 def test_camera_inside_a_closed_box_sees_black():
     img = _render(camera_inside_geometry(), "reference").image
     assert img.max() == 0
 
 
-@pytest.mark.parametrize("case", ["light_in_crease", "occluded_cache_points", "thin_wall", "degenerate_triangles"])
+@pytest.mark.parametrize("case", ["light_in_crease", "occluded_cache_points", "thin_wall", "degenerate_triangles",
+                                  "camera_in_glass", "masked_leaf"])
 @pytest.mark.parametrize("method", ["ic", "aic"])
 def test_hard_cases_stay_unbiased(case, method):
     """Mean of 12 renders at 8 spp against the reference: the image mean within 4 standard
@@ -178,9 +225,10 @@ def test_images_do_not_depend_on_the_scene_scale(scale, method):
     assert abs(a.mean() - b.mean()) <= 0.01 * a.mean()
 
 
+@pytest.mark.parametrize("case", ["occluded_cache_points", "glass_box", "masked_leaf"])
 @pytest.mark.parametrize("method", METHODS)
-def test_result_does_not_depend_on_tiling(method):
-    scene = occluded_cache_points()
+def test_result_does_not_depend_on_tiling(method, case):
+    scene = CASES[case]()
     a = _render(scene, method, seed=3).image
     b = _render(scene, method, seed=3, tile_entries=97).image
     assert np.array_equal(a, b)
