@@ -59,6 +59,17 @@ def test_point_lights_and_another_seed(client):
         assert np.array_equal(a.image, b.image) and a.image.max() > 0
 
 
+@pytest.mark.parametrize("case", ["masked_leaf", "glass_box"])
+def test_masks_and_glass_render_the_local_bits(client, case):
+    """The workers' tracers pass the same cut-outs (the mask travels with the scattered
+    inputs), and several shading points per pixel assemble as locally."""
+    from test_hard_cases import CASES
+    scene = CASES[case]()
+    a = aic_cl.render(scene, "aic", vpls=64, spp=10, cache_points=12, seed=2)
+    b = aic_cl.render(scene, "aic", vpls=64, spp=10, cache_points=12, seed=2, client=client)
+    assert np.array_equal(a.image, b.image) and a.image.max() > 0
+
+
 def test_time_budget_runs_rounds(cornell, client):
     r = aic_cl.render(cornell, "ic", vpls=100, cache_points=20, time_budget=1.0, client=client)
     assert r.stats["spp"] >= 1 and r.stats["passes"] == r.stats["distributed"]["rounds"]
