@@ -107,6 +107,9 @@ def open_frame(scene: Scene, settings: RenderSettings, instruments: Instruments 
         scene = scene.replace(camera=scene.camera.with_resolution(s.width, s.height))
     clamp = Clamp(s.clamp_mode, s.clamp or 0.0)
     feats = scene_features(scene, clamp)
+    if feats.specular_chain:
+        from .specular import warn_caustics
+        warn_caustics(scene)
     surfaces = SurfaceCache(scene)
     if feats.vpl_stage:
         light_table(scene, surfaces)  # fails early on lights without power

@@ -30,13 +30,34 @@ Fresnel formulas (written after Mitsuba 3's ``fresnel``, ``fresnel_conductor`` a
 
 from __future__ import annotations
 
+import logging
+
 import numpy as np
 
 from .mask import hash_uniform
 from .points import LUMINANCE, Lobes, Receivers
 
-__all__ = ["fresnel_dielectric", "fresnel_conductor", "thin_dielectric_reflectance", "scatter_delta",
+__all__ = ["warn_caustics", "fresnel_dielectric", "fresnel_conductor", "thin_dielectric_reflectance", "scatter_delta",
            "specular_chain", "SPLIT_CAP", "MAX_SEGMENTS"]
+
+_log = logging.getLogger(__name__)
+
+#: the render-time warning of a scene with glass (docs/DESIGN.md, "Surfaces the method does not model")
+CAUSTICS_WARNING = ("the scene has {n} dielectric material(s) ({names}): camera rays follow them, but VPLs "
+                    "cannot carry light that reaches a diffuse surface through them (caustics), and they block "
+                    "shadow rays: surfaces lit through glass are darker than in Mitsuba")
+
+
+def warn_caustics(scene) -> str | None:
+    """Log (once per call: once per render) and return the caustics warning when ``scene``
+    has a dielectric or thin dielectric; None otherwise."""
+    names = sorted({m.name for m in scene.materials if m.delta is not None and m.delta.kind != "conductor"})
+    if not names:
+        return None
+    msg = CAUSTICS_WARNING.format(n=len(names), names=", ".join(names[:4]) + (", ..." if len(names) > 4 else ""))
+    _log.warning("%s", msg)
+    return msg
+
 
 #: most rays in flight per pixel along the chain (deterministic splitting up to it)
 SPLIT_CAP = 8

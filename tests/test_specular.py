@@ -191,3 +191,12 @@ def test_sampled_methods_are_unbiased_behind_glass(method):
     assert_mean_matches_reference(imgs, ref.image)
 
 # }}}
+
+
+def test_glass_warns_once_per_render_that_caustics_are_missing(caplog):
+    with caplog.at_level("WARNING", logger="aic_cl.specular"):
+        aic_cl.render(glass_room(res=8), vpls=20)
+        mirror, _ = mirror_scenes(res=8)
+        aic_cl.render(mirror, vpls=20)
+    msgs = [r.getMessage() for r in caplog.records if r.name == "aic_cl.specular"]
+    assert len(msgs) == 1 and "caustics" in msgs[0] and "glass" in msgs[0]

@@ -50,11 +50,20 @@ conductor, roughconductor              warns      once per type: Phong lobe only
                                                   default none: 1); exponent as plastic
 ward, roughdiffuse, principled         warns      once per type: diffuse with its diffuse_reflectance
 (base_color), modifiedphong, irawan               (default 0.5); specular part dropped
-dielectric, thindielectric,            warns      once per type: opaque black (light reaching it is
-roughdielectric, null, ...                        absorbed; it casts shadows); docs/DESIGN.md
+conductor (smooth)                     supported  also a delta mirror for camera rays: complex Fresnel
+                                                  of eta/k (presets none, Ag, Al, Au, Cu by RGB index)
+dielectric, thindielectric             warns      once per type: camera rays reflect and refract with
+                                                  Mitsuba's Fresnel (int_ior/ext_ior, named indices);
+                                                  black for light paths, blocks shadow rays (no
+                                                  caustics); docs/DESIGN.md
+roughdielectric, null, ...             warns      once per type: opaque black (light reaching it is
+                                                  absorbed; it casts shadows); docs/DESIGN.md
 kd + ks above 1 (glossy)               warns      ks scaled down to 1 - kd (energy conservation)
-mask, bumpmap, normalmap, coating,     warns      the nested bsdf is used; the wrapper's effect dropped
-blendbsdf, mixturebsdf
+mask                                   supported  opacity (value or texture, default 0.5) on the nested
+                                                  bsdf: stochastic cut-outs for every ray
+bumpmap, normalmap                     supported  nested texture (``map``, ``normalmap`` or unnamed) and
+                                                  ``scale``: perturbed shading normals
+coating, blendbsdf, mixturebsdf        warns      the nested bsdf is used; the wrapper's effect dropped
 unknown bsdf types                     warns      diffuse 0.5
 reflectance outside [0, 1]             warns      clamped (energy conservation)
 NaN in any colour / number             error

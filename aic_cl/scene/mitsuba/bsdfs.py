@@ -1,8 +1,10 @@
 """BSDF plugins mapped to the renderer's materials: diffuse, or diffuse + a normalised Phong lobe.
 
-``twosided`` and the wrappers (``mask``, ``bumpmap``, ...) use their nested bsdf; the glossy
-types become a Phong lobe (table in :mod:`aic_cl.scene.mitsuba`); the rest are diffuse or
-opaque black, with a warning per type.
+``twosided`` and the other wrappers (``coating``, ``blendbsdf``, ...) use their nested bsdf;
+``mask``, ``bumpmap`` and ``normalmap`` attach their operation to it, and smooth
+dielectrics and conductors a delta BSDF (``_wrapper``, ``_delta``); the glossy types become
+a Phong lobe (table in :mod:`aic_cl.scene.mitsuba`); the rest are diffuse or opaque black,
+with a warning per type.
 """
 
 from __future__ import annotations
