@@ -10,7 +10,7 @@ the floor around it (within 2.5 radii of its centre), and the whole image; pixel
 the light, directly or along aic_cl's specular chain (dilated by one pixel), are left out.  Mitsuba uses a box pixel filter; aic_cl samples pixel
 centres (the sphere's silhouette pixels differ by anti-aliasing only).
 
-    python scripts/bench/caustics_share.py --res 64 --spp 1024 --vpls 4096 --max-depth 6
+    python scripts/bench/bench_caustics.py --res 64 --spp 1024 --vpls 4096 --max-depth 6
 """
 
 from __future__ import annotations
@@ -33,7 +33,8 @@ SPHERE = {"glass": '<bsdf type="dielectric"><float name="int_ior" value="1.5"/><
 
 
 def scene_text(kind: str, res: int, max_depth: int) -> str:
-    xml = open(default_scene_path()).read()
+    with open(default_scene_path(), encoding="utf-8") as fh:
+        xml = fh.read()
     shape = (f'<shape type="sphere"><point name="center" x="{CENTRE[0]}" y="{CENTRE[1]}" z="{CENTRE[2]}"/>'
              f'<float name="radius" value="{RADIUS}"/>{SPHERE[kind]}</shape>\n</scene>')
     xml = xml.replace("</scene>", shape)
@@ -104,6 +105,14 @@ def main(argv=None):
             a = ours.reshape(-1, 3)[sel].mean(axis=0)
             b = ref.reshape(-1, 3)[sel].mean(axis=0)
             print(f"| {kind} | {label} | {int(sel.sum())} | {', '.join(f'{x:.3f}' for x in a / b)} |")
+
+
+def test_smoke(capsys):
+    import pytest
+    pytest.importorskip("mitsuba")
+    from _bench import smoke
+    smoke(main, ["--res", "16", "--spp", "16", "--vpls", "64", "--max-depth", "3", "--kinds", "glass"], capsys,
+          "| glass | seen through / in the sphere |", "| glass | whole image |")
 
 
 if __name__ == "__main__":
