@@ -14,9 +14,10 @@ Shadow rays run between two such offset points and stop ``eps`` short of the tar
 Cut-out masks (a :class:`aic_cl.mask.SurfaceMask`, only for scenes that have one): embreex
 has no filter callbacks, so a closest hit on a masked triangle that the mask makes
 transparent is re-traced from ``eps`` past it along the same ray, until an opaque hit, a
-miss or ``MASK_LAYERS`` layers; an occlusion query's blocked rays are re-traced as closest
-hits through the same loop.  The extra rays are counted in ``rays["mask"]``.  Without a
-mask, none of this runs.
+miss or ``MASK_LAYERS`` layers.  Occlusion queries use two more BVHs: the unmasked
+triangles answer first, and only the rays they leave free walk the masked triangles'
+layers (closest hits on that small BVH, each tested with the mask).  The extra rays are
+counted in ``rays["mask"]``.  Without a mask, none of this runs.
 """
 
 from __future__ import annotations
@@ -99,6 +100,10 @@ class Tracer:
         self.mask = mask
         if mask is not None:
             self.rays["mask"] = 0
+            masked = np.asarray(mask.masked, bool)
+            self._opaque = self._sub_scene(pos, tri[~masked])
+            self._masked_ids = np.flatnonzero(masked).astype(np.int32)
+            self._masked = self._sub_scene(pos, tri[masked])
 
     def __repr__(self):
         m = "" if self.mask is None else f", {self.mask!r}"
@@ -159,10 +164,11 @@ class Tracer:
         out = np.empty(n, bool)
 
         def run(s):
+            if self.mask is not None:
+                out[s] = self._occluded_through_masks(o[s], d[s], far[s])
+                return
             # embreex answers -1 where the ray is free, 0 where something blocks it
             out[s] = self._scene.run(o[s], d[s], dists=far[s], query="OCCLUDED") != -1
-            if self.mask is not None:
-                out[s] = self._blocked_through_masks(o[s], d[s], far[s], out[s])
 
         t0 = time.perf_counter()
         if n:
@@ -194,9 +200,10 @@ class Tracer:
             ok = dist > eps
             d /= np.where(ok, dist, np.float32(1))[:, None]
             far = np.where(ok, dist - eps, np.float32(0))
-            hit = self._scene.run(a[s], d, dists=far, query="OCCLUDED") != -1
             if self.mask is not None:
-                hit = self._blocked_through_masks(a[s], d, far, hit & ok)
+                hit = self._occluded_through_masks(a[s], d, far)
+            else:
+                hit = self._scene.run(a[s], d, dists=far, query="OCCLUDED") != -1
             vis[s] = ~hit | ~ok
 
         t0 = time.perf_counter()
@@ -244,20 +251,45 @@ class Tracer:
             todo = todo[mask.masked[prim[todo]]]
         # rays still passing layers after MASK_LAYERS stop at their last hit
 
-    def _blocked_through_masks(self, o, d, far, blocked):
-        """(n,) bool: ``blocked`` (what an occlusion query answered) with the rays whose
-        blockers are all transparent set free (those rays re-traced as closest hits)."""
-        idx = np.flatnonzero(blocked)
-        if idx.size == 0:
+    @staticmethod
+    def _sub_scene(pos, tri):
+        """A BVH of the triangles ``tri`` (None when there are none)."""
+        if len(tri) == 0:
+            return None
+        sc = rtcore_scene.EmbreeScene()
+        TriangleMesh(sc, pos, np.ascontiguousarray(tri, np.int32))
+        return sc
+
+    def _occluded_through_masks(self, o, d, far):
+        """(n,) bool: whether an unmasked triangle, or a masked one that its mask makes
+        opaque for this ray, lies on ``o + t d`` for 0 < t < far."""
+        n = len(o)
+        blocked = np.zeros(n, bool)
+        if self._opaque is not None:
+            blocked = self._opaque.run(o, d, dists=far, query="OCCLUDED") != -1
+        if self._masked is None:
             return blocked
+        idx = np.flatnonzero(~blocked & (far > 0))
         oi, di, fi = _buf(o[idx]), _buf(d[idx]), _buf(far[idx])
-        r = self._scene.run(oi, di, dists=fi, output=1)
-        self._count_mask(idx.size)
-        prim = np.where(r["geomID"] >= 0, r["primID"], -1).astype(np.int32)
-        u, v, t = (np.array(r[k], np.float32) for k in ("u", "v", "tfar"))
-        self._through_masks(oi, di, fi, prim, u, v, t)
-        out = blocked.copy()
-        out[idx] = prim >= 0
-        return out
+        mask, eps = self.mask, np.float32(self.eps)
+        for _ in range(MASK_LAYERS):
+            if idx.size == 0:
+                return blocked
+            r = self._masked.run(oi, di, dists=fi, output=1)
+            self._count_mask(idx.size)
+            hit = (r["geomID"] >= 0) & (fi > 0)
+            h = np.flatnonzero(hit)
+            prim = self._masked_ids[r["primID"][h]]
+            through = mask.transparent(prim, np.asarray(r["u"])[h], np.asarray(r["v"])[h], di[h])
+            blocked[idx[h[~through]]] = True
+            go = h[through]
+            length = np.sqrt(np.einsum("ij,ij->i", di[go], di[go]))
+            start = (np.asarray(r["tfar"])[go] + eps / np.maximum(length, np.float32(1e-30))).astype(np.float32)
+            idx = idx[go]
+            oi = _buf(oi[go] + start[:, None] * di[go])
+            di = _buf(di[go])
+            fi = _buf(fi[go] - start)
+        blocked[idx] = True  # still passing layers after MASK_LAYERS: taken as blocked
+        return blocked
 
     # }}}
