@@ -155,5 +155,5 @@ def scene_features(scene: Scene, clamp: Clamp, force: tuple[str, ...] | None = N
         kernel=kernel,
         mask=any(m.mask is not None for m in scene.materials),
         bump=any(m.normals is not None for m in scene.materials),
-        specular_chain=any(m.delta is not None for m in scene.materials),
+        specular_chain=any(m.delta_bsdf is not None for m in scene.materials),
     )

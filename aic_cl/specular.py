@@ -30,6 +30,7 @@ Fresnel formulas (written after Mitsuba 3's ``fresnel``, ``fresnel_conductor`` a
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 
 import numpy as np
@@ -51,7 +52,7 @@ CAUSTICS_WARNING = ("the scene has {n} dielectric material(s) ({names}): camera 
 def warn_caustics(scene) -> str | None:
     """Log (once per call: once per render) and return the caustics warning when ``scene``
     has a dielectric or thin dielectric; None otherwise."""
-    names = sorted({m.name for m in scene.materials if m.delta is not None and m.delta.kind != "conductor"})
+    names = sorted({m.name for m in scene.materials if m.delta_bsdf is not None and m.delta_bsdf.kind != "conductor"})
     if not names:
         return None
     msg = CAUSTICS_WARNING.format(n=len(names), names=", ".join(names[:4]) + (", ..." if len(names) > 4 else ""))
@@ -183,21 +184,23 @@ class _DeltaTable:
         codes = {"dielectric": 0, "thindielectric": 1, "conductor": 2}
         for i, m in enumerate(mats):
             self.twosided[i] = m.twosided
-            if m.delta is None:
+            if m.delta_bsdf is None:
                 continue
-            b = m.delta
+            b = m.delta_bsdf
             self.is_delta[i] = True
             self.kind[i], self.eta[i] = codes[b.kind], b.eta
             self.refl[i], self.trans[i], self.eta_c[i], self.k[i] = b.reflectance, b.transmittance, b.eta_c, b.k
 
 
 def specular_chain(scene, tracer, cache, origin: np.ndarray, direction: np.ndarray, far: np.ndarray,
-                   pixel: np.ndarray, surface_fn, split_cap: int = SPLIT_CAP):
+                   pixel: np.ndarray, surface_fn, lobes_fn=None, split_cap: int = SPLIT_CAP):
     """Follow camera rays through the scene's delta surfaces; see the module docstring.
 
     origin, direction (n, 3) float64 (unit directions), far (n,), pixel (n,) int64: the
     camera rays.  ``surface_fn(prim, u, v, direction)`` gives the
-    :class:`aic_cl.surface.SurfaceHits` of hits.  Returns ``(receivers, emitted)``:
+    :class:`aic_cl.surface.SurfaceHits` of hits, ``lobes_fn(w, hits, keep, scale)`` the
+    :class:`Lobes` of the shading points ``keep`` of ``hits`` seen from ``w`` with their
+    weight times ``scale`` (glossy scenes).  Returns ``(receivers, emitted)``:
     :class:`Receivers` (several per pixel where the chain splits; first-segment ones first,
     in ray order) and (H * W, 3) float32 emission seen along the chains.
     """
@@ -232,7 +235,7 @@ def specular_chain(scene, tracer, cache, origin: np.ndarray, direction: np.ndarr
             ki, t = idx[keep], thr[idx[keep]]
             lobes = None
             if cache.glossy:
-                lobes = Lobes(-d[ki], s.spec[keep] * t, s.exponent[keep])
+                lobes = lobes_fn(-d[ki], s, keep, t)
             parts.append(Receivers(position=s.position[keep], normal=s.ns[keep],
                                    ray_origin=s.position[keep] + tracer.eps * s.ng[keep],
                                    brdf=s.albedo[keep] / np.pi * t, pixel=pix[ki], glossy=lobes))
@@ -304,6 +307,11 @@ def _concat(parts, glossy: bool) -> Receivers:
     cat = {k: np.concatenate([getattr(p, k) for p in parts]) for k in ("position", "normal", "ray_origin", "brdf",
                                                                      "pixel")}
     lobes = None
-    if glossy:
-        lobes = Lobes(*(np.concatenate([getattr(p.glossy, k) for p in parts]) for k in ("w", "spec", "exponent")))
+    if glossy:  # per-point arrays joined, shared ones (a material table) kept
+        first = parts[0].glossy
+        n0 = len(first)
+        lobes = type(first)(**{f.name: np.concatenate([getattr(p.glossy, f.name) for p in parts])
+                               if isinstance(getattr(first, f.name), np.ndarray) and len(getattr(first, f.name)) == n0
+                               and all(len(getattr(p.glossy, f.name)) == len(p.glossy) for p in parts)
+                               else getattr(first, f.name) for f in dataclasses.fields(first)})
     return Receivers(glossy=lobes, **cat)

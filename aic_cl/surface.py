@@ -17,7 +17,7 @@ import numpy as np
 from .points import Lobes, Receivers
 from .scene import Scene
 
-__all__ = ["SurfaceCache", "SurfaceHits", "surface_at", "shading_points", "camera_rays"]
+__all__ = ["SurfaceCache", "SurfaceHits", "surface_at", "shading_points", "camera_rays", "receiver_lobes"]
 
 
 class SurfaceCache:
@@ -41,7 +41,7 @@ class SurfaceCache:
         #: the scene has a material with a Phong lobe: hits then carry their lobes
         self.glossy = any(m.glossy for m in scene.materials)
         #: the scene has a delta surface: camera rays follow the specular chain
-        self.delta = any(m.delta is not None for m in scene.materials)
+        self.chain = any(m.delta_bsdf is not None for m in scene.materials)
         #: bump / normal maps: (material index, NormalPerturbation) of the materials that have one
         self.bumped = [(i, m.normals) for i, m in enumerate(scene.materials) if m.normals is not None]
         self.is_bumped = np.array([m.normals is not None for m in scene.materials] or [False])
@@ -71,6 +71,11 @@ class SurfaceHits:
 
     def __repr__(self):
         return f"SurfaceHits(n={len(self.position)})"
+
+    def take(self, idx) -> "SurfaceHits":
+        """The hits ``idx`` (an index array or mask)."""
+        return SurfaceHits(**{f.name: None if getattr(self, f.name) is None else getattr(self, f.name)[idx]
+                              for f in dataclasses.fields(self)})
 
 
 def surface_at(cache: SurfaceCache, prim: np.ndarray, u: np.ndarray, v: np.ndarray,
@@ -219,6 +224,14 @@ def _surface_chunks(tracer, cache: SurfaceCache, prim, u, v, direction) -> Surfa
     return SurfaceHits(**cat)
 
 
+def receiver_lobes(cache: SurfaceCache, w: np.ndarray, s: SurfaceHits, scale: np.ndarray | None = None) -> Lobes:
+    """The :class:`Lobes` of receivers at the hits ``s`` seen from directions ``w`` (n, 3)
+    (towards the viewer), their weight times ``scale`` (n, 3) where given (a specular
+    chain's throughput)."""
+    spec = s.spec if scale is None else s.spec * scale
+    return Lobes(w, spec, s.exponent)
+
+
 def camera_rays(scene: Scene):
     """The camera's rays, one per pixel through its centre: ``(origin, direction, far)``,
     (H * W, 3) float64 origins on the near clip plane, unit directions, (H * W,) lengths to
@@ -251,13 +264,16 @@ def shading_points(scene: Scene, tracer, cache: SurfaceCache | None = None, rays
     """
     cache = cache or SurfaceCache(scene)
     o_near, d, far = camera_rays(scene) if rays is None else rays
-    if cache.delta:
+    if cache.chain:
         from .specular import specular_chain
 
         def surface_fn(prim, u, v, direction):
             return _surface_chunks(tracer, cache, prim, u, v, direction)
 
-        return specular_chain(scene, tracer, cache, o_near, d, far, np.arange(len(d)), surface_fn)
+        def lobes_fn(w, s, keep, scale):
+            return receiver_lobes(cache, w, s.take(keep), scale)
+
+        return specular_chain(scene, tracer, cache, o_near, d, far, np.arange(len(d)), surface_fn, lobes_fn)
     hits = tracer.intersect(o_near, d, far)
     emitted = np.zeros((d.shape[0], 3), np.float32)
     if scene.environment is not None:  # rays that leave the scene see the environment
@@ -269,7 +285,7 @@ def shading_points(scene: Scene, tracer, cache: SurfaceCache | None = None, rays
                          Lobes.zeros(0) if cache.glossy else None), emitted
     s = _surface_chunks(tracer, cache, hits.prim[idx], hits.u[idx], hits.v[idx], d[idx])
     emitted[idx] = s.emission
-    lobes = Lobes(-d[idx], s.spec, s.exponent) if cache.glossy else None
+    lobes = receiver_lobes(cache, -d[idx], s) if cache.glossy else None
     rec = Receivers(
         position=s.position,
         normal=s.ns,

@@ -30,20 +30,21 @@ def box_outside(lo, hi):
     return np.array(faces)
 
 
-def mirror_scenes(res=16, material=None, floor_half=4.0):
+def mirror_scenes(res=16, material=None, floor_half=4.0, floor=WALL):
     """(mirror scene, direct scene): a diffuse floor z = 0 under a point light, seen by a camera
     at z = 3 looking up into a horizontal mirror at z = 4 (an aluminium conductor, black for
     light paths), and the same floor seen directly from the mirror image of that camera
     (z = 5, looking down).  The mirror image is the direct one flipped left to right, times
     the conductor's Fresnel at each pixel's incidence."""
-    mirror = material or Material("mirror", reflectance=np.zeros(3), delta=DeltaBsdf("conductor", eta_c=AL_ETA, k=AL_K))
+    mirror = material or Material("mirror", reflectance=np.zeros(3), delta_bsdf=DeltaBsdf("conductor", eta_c=AL_ETA, k=AL_K))
     light = PointLight(position=(0.0, 0.0, 1.0), intensity=(2.0, 3.0, 4.0))
+    wall = floor
     floor = quad((0, 0, 0), (floor_half, 0, 0), (0, floor_half, 0))
     up = Camera(lookat((0, 0, 3.0), (0, 0, 4), (0, 1, 0)), fov_x=60.0, width=res, height=res)
-    m = make_scene(np.concatenate([floor, quad((0, 0, 4), (0, 40, 0), (40, 0, 0))]), [WALL, mirror], [0, 0, 1, 1],
+    m = make_scene(np.concatenate([floor, quad((0, 0, 4), (0, 40, 0), (40, 0, 0))]), [wall, mirror], [0, 0, 1, 1],
                    point_lights=[light], camera=up, max_depth=3)
     down = Camera(lookat((0, 0, 5.0), (0, 0, 0), (0, 1, 0)), fov_x=60.0, width=res, height=res)
-    d = make_scene(floor, [WALL], [0, 0], point_lights=[light], camera=down, max_depth=3)
+    d = make_scene(floor, [wall], [0, 0], point_lights=[light], camera=down, max_depth=3)
     return m, d
 
 
@@ -51,7 +52,7 @@ def pane_scene(kind="thindielectric", eta=1.5, thickness=0.0, res=8, sky=0.5, ma
     """A camera at z = 3 looking down at a diffuse floor z = 0 (point light at z = 1) through a
     glass pane at z = 2 that covers the view: a single quad (``thickness`` 0) or a slab of
     that thickness (top and bottom faces, front sides outwards); a constant sky above."""
-    glass = Material("glass", reflectance=np.zeros(3), delta=DeltaBsdf(kind, eta=eta))
+    glass = Material("glass", reflectance=np.zeros(3), delta_bsdf=DeltaBsdf(kind, eta=eta))
     top = quad((0, 0, 2.0), (50, 0, 0), (0, 50, 0))
     tris = top if thickness == 0 else np.concatenate([top, quad((0, 0, 2.0 - thickness), (0, 50, 0), (50, 0, 0))])
     tris = np.concatenate([quad((0, 0, 0), (50, 0, 0), (0, 50, 0)), tris])
@@ -65,7 +66,7 @@ def glass_room(res=16, max_depth=-1, kind="dielectric", eta=1.5):
     """occluded_scene with a glass box standing on the floor in front of the camera: pixels
     on it have shading points through refraction and reflection (several per pixel)."""
     base = occluded_scene(res=res, max_depth=max_depth)
-    glass = Material("glass", reflectance=np.zeros(3), delta=DeltaBsdf(kind, eta=eta))
+    glass = Material("glass", reflectance=np.zeros(3), delta_bsdf=DeltaBsdf(kind, eta=eta))
     box = box_outside((-0.2, -0.9, 0.0), (0.6, -0.3, 0.7))
     tris = np.concatenate([base.positions[base.triangles].astype(np.float64), box])
     mat = np.concatenate([base.tri_material, np.full(len(box), 2, np.int32)])
@@ -78,7 +79,7 @@ def camera_in_glass(res=16):
     """The camera inside a glass box in a lit room: rays beyond the critical angle are totally
     reflected inside the box."""
     base = occluded_scene(res=res, max_depth=-1)
-    glass = Material("glass", reflectance=np.zeros(3), delta=DeltaBsdf("dielectric", eta=1.5))
+    glass = Material("glass", reflectance=np.zeros(3), delta_bsdf=DeltaBsdf("dielectric", eta=1.5))
     o = base.camera.origin
     box = box_outside(o - 0.3, o + 0.3)
     tris = np.concatenate([base.positions[base.triangles].astype(np.float64), box])

@@ -113,7 +113,7 @@ def test_dielectrics_load_with_a_warning_and_camera_rays_follow_them(tmp_path):
     scene = aic_cl.load_scene(str(p))
     assert any("'dielectric'" in w and "camera rays follow it" in w and "caustics" in w for w in scene.warnings)
     assert any("'thindielectric'" in w for w in scene.warnings)
-    assert {m.delta.kind for m in scene.materials if m.delta is not None} == {"dielectric", "thindielectric"}
+    assert {m.delta_bsdf.kind for m in scene.materials if m.delta_bsdf is not None} == {"dielectric", "thindielectric"}
     for method in ("reference", "ic"):
         res = aic_cl.render(scene, method=method, vpls=100, cache_points=8, spp=2)
         assert np.all(np.isfinite(res.image)) and res.image.max() > 0

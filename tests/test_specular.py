@@ -107,17 +107,22 @@ def _cos_pixels(scene):
     return np.abs(cam.ray_directions(px.ravel() + 0.5, py.ravel() + 0.5)[:, 2])
 
 
-def test_a_mirror_shows_the_wall_times_the_conductor_fresnel():
+@pytest.mark.parametrize("glossy", [False, True])
+def test_a_mirror_shows_the_wall_times_the_conductor_fresnel(glossy):
     """The floor seen in an aluminium mirror equals the floor seen from the mirrored camera
-    (flipped left to right) times the complex Fresnel of each pixel's incidence angle."""
-    mirror, direct = mirror_scenes(res=16)
+    (flipped left to right) times the complex Fresnel of each pixel's incidence angle; for a
+    glossy floor its lobe towards the mirror carries the Fresnel too."""
+    from aic_cl.scene import Material
+    floor = Material("glossy", reflectance=np.full(3, 0.3), kind="phong", specular=np.full(3, 0.5), exponent=20.0)
+    mirror, direct = mirror_scenes(res=16, **({"floor": floor} if glossy else {}))
     a = aic_cl.render(mirror, vpls=64, clamp_mode="none")
     b = aic_cl.render(direct, vpls=64, clamp_mode="none")
     f = fresnel_conductor(_cos_pixels(mirror), AL_ETA, AL_K).reshape(16, 16, 3)
     expect = f * b.image[:, ::-1]
-    assert expect.min() > 0.005 and expect.max() > 0.5
+    assert expect.min() > 0.002 and expect.max() > 0.5
     np.testing.assert_allclose(a.image, expect, rtol=1e-3)
     assert a.stats["features"]["specular_chain"] and not b.stats["features"]["specular_chain"]
+    assert a.stats["features"]["glossy"] == glossy
 
 
 @pytest.mark.parametrize("thickness", [0.0, 0.05])

@@ -110,7 +110,7 @@ class Material:
     # a cut-out mask, a bump or normal map, a delta BSDF the camera chain follows
     mask: "Opacity | None" = None
     normals: "NormalPerturbation | None" = None
-    delta: "DeltaBsdf | None" = None
+    delta_bsdf: "DeltaBsdf | None" = None
 
     def __post_init__(self):
         r = np.asarray(self.reflectance, dtype=np.float32).reshape(3)
@@ -135,7 +135,7 @@ class Material:
         refl = self.texture if self.texture is not None else np.round(self.reflectance, 4).tolist()
         extra = (f", specular={np.round(self.specular, 4).tolist()}, exponent={self.exponent:g}"
                  if self.kind == "phong" else "")
-        ops = "".join(f", {k}={getattr(self, k)!r}" for k in ("mask", "normals", "delta") if getattr(self, k) is not None)
+        ops = "".join(f", {k}={getattr(self, k)!r}" for k in ("mask", "normals", "delta_bsdf") if getattr(self, k) is not None)
         return f"Material({self.name!r}, {self.kind}, reflectance={refl}{extra}, twosided={self.twosided}{ops})"
 
 

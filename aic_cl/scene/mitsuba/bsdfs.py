@@ -53,7 +53,7 @@ class _Bsdf:
     # surface operations (aic_cl/scene/surface_ops.py; _wrapper, _delta below)
     mask: Opacity | None = None
     normals: NormalPerturbation | None = None
-    delta: DeltaBsdf | None = None
+    delta_bsdf: DeltaBsdf | None = None
 
     def with_(self, **kw) -> "_Bsdf":
         return dataclasses.replace(self, **kw)
@@ -180,7 +180,7 @@ def _bsdf(ps: Parser, el) -> _Bsdf:
                     f"{np.round(c, 4).tolist()} (energy conservation)")
             refl = c
     if glossy is None:
-        return _Bsdf(refl, tex, False, name, delta=delta)
+        return _Bsdf(refl, tex, False, name, delta_bsdf=delta)
     ks, n = glossy
     kd_max = np.asarray(refl, np.float64)
     if np.any(kd_max + ks > 1.0 + 1e-6):
@@ -189,7 +189,7 @@ def _bsdf(ps: Parser, el) -> _Bsdf:
                 f"{np.round(ks, 4).tolist()} exceeds 1; specular scaled to {np.round(scaled, 4).tolist()} "
                 "(energy conservation)")
         ks = scaled
-    return _Bsdf(refl, tex, False, name, kind="phong", specular=ks, exponent=n, delta=delta)
+    return _Bsdf(refl, tex, False, name, kind="phong", specular=ks, exponent=n, delta_bsdf=delta)
 
 
 def _glossy(ps: Parser, el, t, p):
@@ -254,7 +254,7 @@ def material_index(ps: Parser, b: _Bsdf, key) -> int:
     return ps.builder.material(
         key, lambda: Material(name=b.name, reflectance=b.reflectance, texture=b.texture, twosided=b.twosided,
                               kind=b.kind, specular=b.specular if b.specular is not None else np.zeros(3),
-                              exponent=b.exponent, mask=b.mask, normals=b.normals, delta=b.delta)
+                              exponent=b.exponent, mask=b.mask, normals=b.normals, delta_bsdf=b.delta_bsdf)
     )
 
 
