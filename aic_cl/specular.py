@@ -4,7 +4,9 @@ Camera rays that hit a smooth ``dielectric``, ``thindielectric`` or ``conductor`
 (:class:`aic_cl.scene.surface_ops.DeltaBsdf`) are reflected and refracted with Mitsuba 3's
 Fresnel weights, up to the integrator's ``max_depth``, until they reach a non-delta
 surface, which becomes a shading point whose BRDF (and Phong lobe weight) is multiplied by
-the chain's RGB throughput.  Emitters and the environment seen along the chain add
+the chain's RGB throughput.  Smooth ``plastic`` is both: its coating reflects the ray
+(dielectric Fresnel x ``specular_reflectance``) and the hit is a shading point of its
+diffuse base, whose specular lobe is dropped (the chain carries the coating's reflection).  Emitters and the environment seen along the chain add
 throughput x radiance to the pixel's ``emitted``.
 
 Deterministic splitting: at a dielectric both branches are followed, so one pixel can
@@ -52,7 +54,8 @@ CAUSTICS_WARNING = ("the scene has {n} dielectric material(s) ({names}): camera 
 def warn_caustics(scene) -> str | None:
     """Log (once per call: once per render) and return the caustics warning when ``scene``
     has a dielectric or thin dielectric; None otherwise."""
-    names = sorted({m.name for m in scene.materials if m.delta_bsdf is not None and m.delta_bsdf.kind != "conductor"})
+    names = sorted({m.name for m in scene.materials if m.delta_bsdf is not None
+                    and m.delta_bsdf.kind in ("dielectric", "thindielectric")})
     if not names:
         return None
     msg = CAUSTICS_WARNING.format(n=len(names), names=", ".join(names[:4]) + (", ..." if len(names) > 4 else ""))
@@ -135,7 +138,7 @@ def scatter_delta(kind: np.ndarray, eta: np.ndarray, refl: np.ndarray, trans: np
     """The two branches of delta hits: ``(w_r, d_r, w_t, d_t)``, weights (n, 3) and unit
     directions (n, 3) of the reflected and transmitted rays (weight zero where absent).
 
-    kind (n,) int: 0 dielectric, 1 thindielectric, 2 conductor; eta (n,); refl, trans,
+    kind (n,) int: 0 dielectric, 1 thindielectric, 2 conductor, 3 coat; eta (n,); refl, trans,
     eta_c, k (n, 3); wi (n, 3) unit, towards the viewer; n (n, 3) the shading normal on the
     outside of the surface (the side the geometric normal points to); front (n,) whether the
     ray arrived from that side; twosided (n,) (a one-sided conductor is black from behind).
@@ -164,6 +167,11 @@ def scatter_delta(kind: np.ndarray, eta: np.ndarray, refl: np.ndarray, trans: np
         lit = front[con] | twosided[con]
         f = fresnel_conductor(np.abs(cos_i[con]), eta_c[con], k[con])
         w_r[con] = np.where(lit[:, None], f * refl[con], 0.0)
+    coat = kind == 3
+    if coat.any():  # plastic's coating: Fresnel reflection; the base is shaded separately
+        lit = front[coat] | twosided[coat]
+        f = fresnel_dielectric(np.abs(cos_i[coat]), eta[coat])[0]
+        w_r[coat] = np.where(lit[:, None], f[:, None] * refl[coat], 0.0)
     return w_r, d_r, w_t, d_t
 
 
@@ -181,7 +189,9 @@ class _DeltaTable:
         self.eta_c = np.zeros((n, 3))
         self.k = np.zeros((n, 3))
         self.twosided = np.zeros(n, bool)
-        codes = {"dielectric": 0, "thindielectric": 1, "conductor": 2}
+        #: delta surfaces that are also shading points (a coating over a diffuse base)
+        self.shaded = np.zeros(n, bool)
+        codes = {"dielectric": 0, "thindielectric": 1, "conductor": 2, "coat": 3}
         for i, m in enumerate(mats):
             self.twosided[i] = m.twosided
             if m.delta_bsdf is None:
@@ -189,6 +199,7 @@ class _DeltaTable:
             b = m.delta_bsdf
             self.is_delta[i] = True
             self.kind[i], self.eta[i] = codes[b.kind], b.eta
+            self.shaded[i] = b.kind == "coat"
             self.refl[i], self.trans[i], self.eta_c[i], self.k[i] = b.reflectance, b.transmittance, b.eta_c, b.k
 
 
@@ -227,15 +238,16 @@ def specular_chain(scene, tracer, cache, origin: np.ndarray, direction: np.ndarr
         np.add.at(emitted, pix[idx], thr[idx] * s.emission)
         mat = scene.tri_material[hits.prim[idx]]
         delta = table.is_delta[mat]
-        # Non-delta hits: shading points (their direct light within max_depth past the first segment)
-        keep = np.flatnonzero(~delta)
+        # Non-delta hits and coatings' bases: shading points (their direct light within
+        # max_depth past the first segment)
+        keep = np.flatnonzero(~delta | table.shaded[mat])
         if seg > 1 and md >= 0 and seg + 1 > md:
             keep = keep[:0]
         if keep.size:
             ki, t = idx[keep], thr[idx[keep]]
             lobes = None
-            if cache.glossy:
-                lobes = lobes_fn(-d[ki], s, keep, t)
+            if cache.glossy:  # a coating's lobe is its delta reflection, followed here instead
+                lobes = lobes_fn(-d[ki], s, keep, np.where(table.shaded[mat[keep]][:, None], 0.0, t))
             parts.append(Receivers(position=s.position[keep], normal=s.ns[keep],
                                    ray_origin=s.position[keep] + tracer.eps * s.ng[keep],
                                    brdf=s.albedo[keep] / np.pi * t, pixel=pix[ki], glossy=lobes))

@@ -205,3 +205,63 @@ def test_glass_warns_once_per_render_that_caustics_are_missing(caplog):
         aic_cl.render(mirror, vpls=20)
     msgs = [r.getMessage() for r in caplog.records if r.name == "aic_cl.specular"]
     assert len(msgs) == 1 and "caustics" in msgs[0] and "glass" in msgs[0]
+
+
+def test_smooth_plastic_reflects_the_sky_and_shades_its_base():
+    """A smooth plastic floor under a sky seen from above: each pixel has one shading point
+    (the base: its diffuse BRDF, no lobe) and the coating's Fresnel x specular_reflectance
+    times the sky in its emission."""
+    from aic_cl.scene import EnvironmentLight, Material, PointLight
+    from aic_cl.scene.surface_ops import DeltaBsdf
+    from _scenes import Camera, lookat, make_scene, quad
+    plastic = Material("plastic", reflectance=np.full(3, 0.4), kind="phong", specular=np.full(3, 0.08),
+                       exponent=1000.0, delta_bsdf=DeltaBsdf("coat", eta=1.5, reflectance=(1.0, 0.5, 0.25)))
+    cam = Camera(lookat((0, 0, 3.0), (0, 0, 0), (0, 1, 0)), fov_x=60.0, width=8, height=8)
+    scene = make_scene(quad((0, 0, 0), (50, 0, 0), (0, 50, 0)), [plastic], [0, 0],
+                       point_lights=[PointLight((0, 0, 1.0), (1, 1, 1))], camera=cam, max_depth=-1)
+    scene = scene.replace(environment=EnvironmentLight(radiance=np.full(3, 2.0)))
+    rec, emitted = _frame_points(scene)
+    assert np.array_equal(rec.pixel, np.arange(64))
+    np.testing.assert_allclose(rec.brdf, 0.4 / np.pi, rtol=1e-6)
+    assert np.all(rec.glossy.spec == 0)
+    f = fresnel_dielectric(_cos_pixels(scene), 1.5)[0]
+    np.testing.assert_allclose(emitted, 2.0 * f[:, None] * [1.0, 0.5, 0.25], rtol=1e-5)
+    assert aic_cl.render(scene, vpls=16).stats["features"]["specular_chain"]
+
+
+DELTA_XML = """<scene version="3.0.0">
+  <sensor type="perspective"><transform name="to_world"><lookat origin="0, 0, 3" target="0, 0, 0" up="0, 1, 0"/>
+    </transform><film type="hdrfilm"><integer name="width" value="4"/><integer name="height" value="4"/></film></sensor>
+  <bsdf type="dielectric" id="glass"><string name="int_ior" value="bk7"/><string name="ext_ior" value="air"/>
+    <rgb name="specular_transmittance" value="0, 0, 0"/></bsdf>
+  <bsdf type="thindielectric" id="pane"><float name="intIOR" value="1.33"/><float name="extIOR" value="1"/></bsdf>
+  <bsdf type="twosided" id="chrome"><bsdf type="conductor"><rgb name="eta" value="4.37, 2.92, 1.65"/>
+    <rgb name="k" value="5.21, 4.23, 3.75"/></bsdf></bsdf>
+  <bsdf type="conductor" id="gold"><string name="material" value="Au"/></bsdf>
+  <bsdf type="conductor" id="mirror"/>
+  <bsdf type="roughconductor" id="brushed"/>
+  <bsdf type="plastic" id="coat"><float name="int_ior" value="1.6"/></bsdf>
+  <shape type="rectangle"><ref id="glass"/></shape><shape type="rectangle"><ref id="pane"/></shape>
+  <shape type="rectangle"><ref id="chrome"/></shape><shape type="rectangle"><ref id="gold"/></shape>
+  <shape type="rectangle"><ref id="mirror"/></shape><shape type="rectangle"><ref id="brushed"/></shape>
+  <shape type="rectangle"><ref id="coat"/></shape>
+  <shape type="rectangle"><transform name="to_world"><translate z="2"/><rotate x="1" angle="180"/></transform>
+    <emitter type="area"><rgb name="radiance" value="1"/></emitter></shape>
+</scene>"""
+
+
+def test_mitsuba_delta_bsdfs_load(tmp_path):
+    p = tmp_path / "d.xml"
+    p.write_text(DELTA_XML)
+    scene = aic_cl.load_scene(str(p))
+    d = {m.name: m.delta_bsdf for m in scene.materials}
+    assert d["glass"].kind == "dielectric" and d["glass"].eta == pytest.approx(1.5046 / 1.000277)
+    assert np.all(d["glass"].transmittance == 0) and np.all(d["glass"].reflectance == 1)
+    assert d["pane"].kind == "thindielectric" and d["pane"].eta == pytest.approx(1.33)
+    assert d["chrome"].kind == "conductor" and np.allclose(d["chrome"].eta_c, [4.37, 2.92, 1.65])
+    assert next(m for m in scene.materials if m.name == "chrome").twosided
+    assert np.allclose(d["gold"].eta_c, [0.143119, 0.374957, 1.44248])
+    assert np.all(d["mirror"].eta_c == 0) and np.all(d["mirror"].k == 1)
+    assert d["brushed"] is None  # rough: a lobe, not followed by camera rays
+    assert d["coat"].kind == "coat" and d["coat"].eta == pytest.approx(1.6 / 1.000277)
+    assert all(np.all(m.reflectance == 0) for m in scene.materials if m.name in ("glass", "pane"))

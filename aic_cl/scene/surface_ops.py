@@ -5,8 +5,9 @@ delta (perfectly specular) BSDF.  Each is None on a material that lacks it.
   ``1 - opacity``; ``opacity`` is a constant or the luminance of a texture at the hit's uv.
 * :class:`NormalPerturbation` (``bumpmap``, ``normalmap``): the shading normal at a hit, from
   a height field's uv gradient times ``scale`` or from a tangent-space normal texture.
-* :class:`DeltaBsdf` (``dielectric``, ``thindielectric``, smooth ``conductor``): camera rays
-  that reach it are reflected and refracted (:mod:`aic_cl.specular`).
+* :class:`DeltaBsdf` (``dielectric``, ``thindielectric``, smooth ``conductor``, smooth
+  ``plastic``'s coating): camera rays that reach it are reflected and refracted
+  (:mod:`aic_cl.specular`).
 """
 
 from __future__ import annotations
@@ -19,8 +20,9 @@ from .types import Texture
 
 __all__ = ["Opacity", "NormalPerturbation", "DeltaBsdf", "DELTA_KINDS"]
 
-#: the delta BSDFs the camera chain follows
-DELTA_KINDS = ("dielectric", "thindielectric", "conductor")
+#: the delta BSDFs the camera chain follows ("coat": smooth plastic's coating, over a base
+#: that is a shading point of its own)
+DELTA_KINDS = ("dielectric", "thindielectric", "conductor", "coat")
 
 _LUM = np.array([0.2126, 0.7152, 0.0722])
 
@@ -70,7 +72,9 @@ class DeltaBsdf:
     ``kind``: ``"dielectric"`` (``eta`` = int_ior / ext_ior, reflection and refraction),
     ``"thindielectric"`` (a thin slab of relative index ``eta``: reflection and straight
     transmission, with the slab's inter-reflections), ``"conductor"`` (reflection only, the
-    complex Fresnel of ``eta_c + i k``, both (3,)).  ``reflectance`` / ``transmittance``
+    complex Fresnel of ``eta_c + i k``, both (3,)), ``"coat"`` (smooth plastic: the dielectric
+    Fresnel reflection of ``eta``; the hit is also a shading point of the material's
+    diffuse base, without its specular lobe).  ``reflectance`` / ``transmittance``
     (3,) are Mitsuba's ``specular_reflectance`` / ``specular_transmittance`` factors.
     """
 

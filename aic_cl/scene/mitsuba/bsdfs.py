@@ -37,7 +37,7 @@ BLACK_LIKE = {"conductor", "roughconductor", "dielectric", "roughdielectric", "t
 #: wrappers simulated as Mitsuba defines them (_wrapper); the other WRAPPERS use their nested bsdf
 SIMULATED_WRAPPERS = {"mask", "bumpmap", "normalmap"}
 #: smooth delta BSDFs the camera chain follows (_delta)
-DELTA_TYPES = {"dielectric", "thindielectric", "conductor"}
+DELTA_TYPES = {"dielectric", "thindielectric", "conductor", "plastic"}
 WRAPPERS = {"mask", "bumpmap", "normalmap", "coating", "roughcoating", "bump", "blendbsdf", "mixturebsdf"}
 
 
@@ -292,7 +292,8 @@ def _ior(ps: Parser, el, p, name: str, default: float) -> float:
 
 
 def _delta(ps: Parser, el, t: str, p) -> DeltaBsdf:
-    """The :class:`DeltaBsdf` of a smooth ``dielectric``, ``thindielectric`` or ``conductor``."""
+    """The :class:`DeltaBsdf` of a smooth ``dielectric``, ``thindielectric``, ``conductor`` or
+    ``plastic`` (its coating)."""
     def factor(key):
         c = colour(ps, el, p, key, np.ones(3), emitter=False, allow_texture=True)
         if isinstance(c, Texture):
@@ -315,6 +316,9 @@ def _delta(ps: Parser, el, t: str, p) -> DeltaBsdf:
                 eta, k = (1 + r) / (1 - r), np.zeros(3)
         ext = _ior(ps, el, p, "ext_eta", 1.0)
         return DeltaBsdf("conductor", reflectance=factor("specular_reflectance"), eta_c=eta / ext, k=k / ext)
+    if t == "plastic":  # the smooth coating's delta reflection (its base is the material's diffuse part)
+        eta = _ior(ps, el, p, "int_ior", 1.49) / _ior(ps, el, p, "ext_ior", 1.000277)
+        return DeltaBsdf("coat", eta=eta, reflectance=factor("specular_reflectance"))
     eta = _ior(ps, el, p, "int_ior", 1.5046) / _ior(ps, el, p, "ext_ior", 1.000277)
     ps.warn(f"bsdf type '{t}' is approximated: camera rays follow it (Fresnel-weighted reflection and "
             f"{'refraction' if t == 'dielectric' else 'transmission'}); light paths end at it and it blocks "
