@@ -265,3 +265,18 @@ def test_mitsuba_delta_bsdfs_load(tmp_path):
     assert d["brushed"] is None  # rough: a lobe, not followed by camera rays
     assert d["coat"].kind == "coat" and d["coat"].eta == pytest.approx(1.6 / 1.000277)
     assert all(np.all(m.reflectance == 0) for m in scene.materials if m.name in ("glass", "pane"))
+
+
+@pytest.mark.parametrize("old, new, message", [
+    ('<string name="int_ior" value="bk7"/>', '<string name="int_ior" value="glassy"/>',
+     r"int_ior 'glassy' is neither a number nor one of Mitsuba's named indices \(acetone"),
+    ('<string name="int_ior" value="bk7"/>', '<float name="int_ior" value="-1"/>', "int_ior must be positive"),
+    ('<bsdf type="conductor" id="mirror"/>', '<bsdf type="mask" id="mirror"/>', "mask without a nested bsdf"),
+    ('<bsdf type="conductor" id="mirror"/>', '<bsdf type="bumpmap" id="mirror"/>', "bumpmap without a nested bsdf"),
+])
+def test_bad_delta_and_wrapper_input_is_one_scene_error(tmp_path, old, new, message):
+    from aic_cl.errors import SceneError
+    p = tmp_path / "bad.xml"
+    p.write_text(DELTA_XML.replace(old, new))
+    with pytest.raises(SceneError, match=message):
+        aic_cl.load_scene(str(p))

@@ -285,6 +285,11 @@ def _ior(ps: Parser, el, p, name: str, default: float) -> float:
     raw = ps.value_of(q).strip()
     if raw.lower() in IOR_PRESETS:
         return IOR_PRESETS[raw.lower()]
+    try:
+        float(raw)
+    except ValueError:
+        ps.fail(q, f"{name} {raw!r} is neither a number nor one of Mitsuba's named indices "
+                   f"({', '.join(sorted(IOR_PRESETS))})")
     v = ps.get_float(p, name, default)
     if not (v > 0):
         ps.fail(q, f"{name} must be positive, got {v}")
