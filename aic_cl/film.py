@@ -1,4 +1,5 @@
-"""Images in and out: OpenImageIO for EXR/PNG, sRGB previews, the JSON sidecar.
+"""Images in and out: OpenImageIO for EXR/PNG, sRGB previews, the JSON sidecar; the pixel
+filters and the film that splats filtered samples into pixels.
 
 Images are read through :mod:`aic_cl.imageio`.  Every file is first written under a
 temporary name in the same folder and then renamed, so an interrupted or failed write
@@ -18,8 +19,103 @@ import OpenImageIO as oiio
 from .errors import AicError
 from .imageio import read_linear
 
-__all__ = ["write_image", "read_image", "srgb_encode", "write_outputs", "output_paths", "atomic_path",
+__all__ = ["PixelFilter", "pixel_filter", "Film", "PIXEL_FILTERS", "write_image", "read_image", "srgb_encode", "write_outputs", "output_paths", "atomic_path",
            "cache_points_picture", "write_srgb_png"]
+
+#: pixel filters, Mitsuba 3's ``rfilter`` plugins, and their default parameter (the tent's
+#: radius, the gaussian's standard deviation; the box has none, its radius is half a pixel)
+PIXEL_FILTERS = {"box": None, "tent": 1.0, "gaussian": 0.5}
+
+
+class PixelFilter:
+    """A separable pixel (reconstruction) filter as Mitsuba 3 defines it (``src/rfilters``).
+
+    ``box``: 1 for |x| < 0.5, else 0 (radius 0.5); ``tent``: max(0, 1 - |x| / r), radius r
+    (default 1); ``gaussian``: max(0, exp(-x^2 / (2 s^2)) - exp(-(4 s)^2 / (2 s^2))), radius
+    4 s (default s = 0.5).  x is in pixels; a sample at film position (u, v) weighs
+    ``eval(x_c - u) * eval(y_c - v)`` in the pixel whose centre is (x_c, y_c).
+    """
+
+    def __init__(self, name: str = "gaussian", param: float | None = None):
+        if name not in PIXEL_FILTERS:
+            raise ValueError(f"pixel filter {name!r} is not one of {', '.join(PIXEL_FILTERS)}")
+        if name == "box":
+            param = None
+        elif param is None:
+            param = PIXEL_FILTERS[name]
+        elif not (np.isfinite(param) and param > 0):
+            raise ValueError(f"pixel filter {name}: parameter {param!r} must be positive")
+        self.name, self.param = name, None if param is None else float(param)
+        self.radius = 0.5 if name == "box" else (self.param if name == "tent" else 4.0 * self.param)
+
+    def __repr__(self):
+        return f"PixelFilter({self.name!r}, radius={self.radius:g})"
+
+    def eval(self, x: np.ndarray) -> np.ndarray:
+        """The 1-D filter at offsets ``x`` (pixels), float64."""
+        x = np.abs(np.asarray(x, np.float64))
+        if self.name == "box":
+            return (x < 0.5).astype(np.float64)
+        if self.name == "tent":
+            return np.maximum(0.0, 1.0 - x / self.radius)
+        a = -1.0 / (2.0 * self.param ** 2)
+        return np.maximum(0.0, np.exp(a * x * x) - np.exp(a * self.radius ** 2))
+
+
+def pixel_filter(setting: str, camera) -> PixelFilter | None:
+    """The filter a render uses: None for ``"centre"`` (one ray through each pixel centre),
+    the camera's ``rfilter`` for ``"scene"``, else the named filter with its default parameter."""
+    if setting == "centre":
+        return None
+    if setting == "scene":
+        return PixelFilter(camera.rfilter, camera.rfilter_param)
+    return PixelFilter(setting)
+
+
+class Film:
+    """Mitsuba's film: every sample splats into the pixels its filter covers, and a pixel is
+    the weighted sum of its samples over the sum of their weights.
+
+    ``splat(pos, values)``: samples at film positions ``pos`` (n, 2) (x right, y down, in
+    pixels; pixel (i, j) covers [i, i + 1) x [j, j + 1)) with RGB ``values`` (n, 3).
+    ``image()``: the (H, W, 3) float32 image (0 where no weight fell).  Sums are float64.
+    """
+
+    def __init__(self, width: int, height: int, filt: PixelFilter):
+        self.width, self.height, self.filter = int(width), int(height), filt
+        self.value = np.zeros((self.height * self.width, 3), np.float64)
+        self.weight = np.zeros(self.height * self.width, np.float64)
+
+    def __repr__(self):
+        return f"Film({self.width}x{self.height}, {self.filter!r})"
+
+    def splat(self, pos: np.ndarray, values: np.ndarray) -> None:
+        pos = np.asarray(pos, np.float64)
+        values = np.asarray(values, np.float64)
+        r = self.filter.radius
+        # every pixel centre within the radius: offsets of the first one and a span per axis
+        span = int(np.ceil(2 * r)) + 1
+        x0 = np.floor(pos[:, 0] - r - 0.5).astype(np.int64) + 1
+        y0 = np.floor(pos[:, 1] - r - 0.5).astype(np.int64) + 1
+        for dy in range(span):
+            y = y0 + dy
+            wy = self.filter.eval(y + 0.5 - pos[:, 1])
+            oky = (y >= 0) & (y < self.height) & (wy > 0)
+            for dx in range(span):
+                x = x0 + dx
+                w = wy * self.filter.eval(x + 0.5 - pos[:, 0])
+                ok = oky & (x >= 0) & (x < self.width) & (w > 0)
+                pix, wk = (y * self.width + x)[ok], w[ok]
+                size = self.weight.size
+                self.weight += np.bincount(pix, wk, minlength=size)
+                for c in range(3):
+                    self.value[:, c] += np.bincount(pix, values[ok, c] * wk, minlength=size)
+
+    def image(self) -> np.ndarray:
+        w = self.weight
+        out = self.value / np.where(w > 0, w, 1.0)[:, None]
+        return out.reshape(self.height, self.width, 3).astype(np.float32)
+
 
 #: colours of the cache-point picture: initial cache points, inserted cache points (sRGB)
 INITIAL_COLOUR = (1.0, 0.15, 0.1)

@@ -313,6 +313,10 @@ class Camera:
     height: int
     near: float = 1e-2
     far: float = 1e4
+    #: the film's reconstruction filter (Mitsuba's ``rfilter``: box, tent, gaussian, its default)
+    #: and its parameter (tent radius, gaussian stddev; None: Mitsuba's default)
+    rfilter: str = "gaussian"
+    rfilter_param: float | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "to_world", np.asarray(self.to_world, np.float64).reshape(4, 4))

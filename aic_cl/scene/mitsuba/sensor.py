@@ -47,6 +47,7 @@ def sensor(ps: Parser, el) -> Camera:
     elif t != "perspective":
         ps.fail(el, f"sensor type '{t}' is not supported (perspective, thinlens)")
     width, height = 768, 576
+    rfilter, rfilter_param = "gaussian", None  # Mitsuba's default filter
     for c in el:
         if c.tag == "film":
             fp = ps.props(c)
@@ -54,6 +55,19 @@ def sensor(ps: Parser, el) -> Camera:
             height = ps.get_int(fp, "height", height)
             if width < 1 or height < 1:
                 ps.fail(c, f"film size {width}x{height} must be positive")
+            for rf in c.iter("rfilter"):
+                rfilter = ps.attr(rf, "type")
+                rp = ps.props(rf)
+                if rfilter == "tent":
+                    rfilter_param = ps.get_float(rp, "radius", 1.0)
+                elif rfilter == "gaussian":
+                    rfilter_param = ps.get_float(rp, "stddev", 0.5)
+                elif rfilter != "box":
+                    ps.warn(f"{ps.where(rf)}: rfilter '{rfilter}' is not simulated; the gaussian filter is used",
+                            key=("rfilter", rfilter))
+                    rfilter = "gaussian"
+                if rfilter_param is not None and not rfilter_param > 0:
+                    ps.fail(rf, f"rfilter {rfilter}: its parameter must be positive, not {rfilter_param}")
             for k in fp:
                 if k.startswith("crop_"):
                     ps.warn(f"{ps.where(c)}: film crop is not simulated; the full film is rendered",
@@ -99,7 +113,8 @@ def sensor(ps: Parser, el) -> Camera:
     for k in ("principal_point_offset_x", "principal_point_offset_y"):
         if ps.get_float(p, k, 0.0) != 0.0:
             ps.warn(f"{ps.where(el)}: {k} is not simulated; ignored")
-    return Camera(to_world=m, fov_x=fov_x, width=width, height=height, near=near, far=far)
+    return Camera(to_world=m, fov_x=fov_x, width=width, height=height, near=near, far=far, rfilter=rfilter,
+                  rfilter_param=rfilter_param)
 
 
 def integrator(ps: Parser, el) -> int:
