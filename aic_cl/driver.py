@@ -23,10 +23,13 @@ import numpy as np
 
 from . import __version__
 from .executor import LocalExecutor
-from .frame import Frame, prepare_frame
+from .errors import SettingsError
+from .film import pixel_filter
+from .frame import Frame, open_frame, prepare_frame
 from .instruments import Instruments
 from .methods import get_method
 from .passes import render_passes
+from .progressive import render_progressive
 from .points import VPLs
 from .scene import Scene
 from .settings import RenderSettings
@@ -74,6 +77,11 @@ def render(scene: Scene, method: str = "reference", settings: RenderSettings | N
     """
     settings = (settings or RenderSettings()).replace(**overrides)
     meth = get_method(method)
+    if settings.progressive:
+        if executor is not None and not isinstance(executor, LocalExecutor):
+            raise SettingsError("consistent renders and pixel filters other than 'centre' run on this machine "
+                                "(no --workers / --scheduler / client)")
+        return _render_progressive(scene, meth, settings, instruments)
     executor = executor if executor is not None else LocalExecutor()
     frame = prepare_frame(scene, settings, instruments)  # BVH, shading points, VPLs
     cache, run = None, None
@@ -95,6 +103,32 @@ def render(scene: Scene, method: str = "reference", settings: RenderSettings | N
         frame.close()
         executor.release(frame)
     return RenderResult(image=image, stats=_stats(frame, meth, cache, run, executor, rays), vpls=frame.vpls,
+                        cache_points=None if cache is None else cache.cache_points)
+
+
+def _render_progressive(scene: Scene, meth, settings: RenderSettings, instruments) -> RenderResult:
+    """The progressive loop of :mod:`aic_cl.progressive` (new camera rays every pass, new VPL
+    sets in consistent renders), on this machine."""
+    executor = LocalExecutor()
+    frame = open_frame(scene, settings, instruments)
+    try:
+        image, cache, run = render_progressive(frame, meth, executor)
+        rays = dict(frame.tracer.rays)
+    finally:
+        frame.close()
+    stats = _stats(frame, meth, cache, None, executor, rays)
+    s = frame.settings
+    stats.update(passes=run.passes, spp=run.spp, interrupted=run.interrupted, pixel_filter=s.pixel_filter,
+                 camera_seed=s.camera_seed, consistent=s.consistent, vpl_sets=run.vpl_sets, vpl_paths=run.vpl_paths,
+                 set_passes=s.set_passes, pass_spp=s.pass_spp if meth.sampled else 0, clamp_fade=s.clamp_fade,
+                 clamp_values=run.clamps)
+    if meth.sampled:
+        stats["max_sample_weight"] = run.max_sample_weight
+    if s.pixel_filter != "centre":
+        f = pixel_filter(s.pixel_filter, frame.scene.camera)
+        stats["pixel_filter_radius"] = f.radius
+        stats["pixel_filter"] = f.name
+    return RenderResult(image=image, stats=stats, vpls=frame.vpls,
                         cache_points=None if cache is None else cache.cache_points)
 
 

@@ -30,7 +30,7 @@ from .surface import SurfaceCache, shading_points
 from .tiles import TileWork, visible_pairs
 from .vpl import light_table, trace_vpls
 
-__all__ = ["Frame", "open_frame", "shading_point_stage", "vpl_stage", "prepare_frame"]
+__all__ = ["Frame", "open_frame", "shading_point_stage", "vpl_stage", "vpl_set_seed", "set_clamp", "prepare_frame"]
 
 
 @dataclass
@@ -118,20 +118,36 @@ def open_frame(scene: Scene, settings: RenderSettings, instruments: Instruments 
                  t_start=t_start, surfaces=surfaces)
 
 
-def shading_point_stage(frame: Frame) -> None:
-    """One camera ray per pixel centre: ``frame.receivers`` and ``frame.emitted``."""
+def shading_point_stage(frame: Frame, film_pos: np.ndarray | None = None) -> None:
+    """One camera ray per pixel, through its centre or its film position ``film_pos`` (H W, 2)
+    (:func:`aic_cl.surface.camera_samples`): ``frame.receivers`` and ``frame.emitted``."""
     with frame.stage("shading_points"):
-        frame.receivers, frame.emitted = shading_points(frame.scene, frame.tracer, frame.surfaces)
+        frame.receivers, frame.emitted = shading_points(frame.scene, frame.tracer, frame.surfaces, film_pos)
 
 
-def vpl_stage(frame: Frame) -> None:
-    """Light paths to ``frame.settings.vpls`` VPLs (``--vpl-seed``), their device form and
-    shadow-ray builder; nothing when ``max_depth`` is 0 or 1 (no light paths)."""
+def vpl_set_seed(vpl_seed: int, index: int) -> int:
+    """The light-path seed of a consistent render's VPL set ``index``: ``vpl_seed`` itself for
+    the first, then streams of the same key with the set's index in the high word."""
+    return int(vpl_seed) | (int(index) << 64)
+
+
+def set_clamp(frame: Frame, clamp: Clamp) -> None:
+    """Use the geometry-term bound ``clamp`` from now on: the frame's clamp and kernel
+    features (the bound is a build flag); the next :func:`vpl_stage` uploads for it."""
+    frame.clamp = clamp
+    frame.features = scene_features(frame.scene, clamp)
+
+
+def vpl_stage(frame: Frame, index: int = 0) -> None:
+    """Light paths to ``frame.settings.vpls`` VPLs (``--vpl-seed``; the ``index``-th set of a
+    consistent render, :func:`vpl_set_seed`), their device form and shadow-ray builder;
+    nothing when ``max_depth`` is 0 or 1 (no light paths)."""
     if not frame.features.vpl_stage:
         return
     s = frame.settings
     with frame.stage("vpls"):
-        frame.vpls = trace_vpls(frame.scene, frame.tracer, s.vpls, seed=s.vpl_seed, cache=frame.surfaces)
+        frame.vpls = trace_vpls(frame.scene, frame.tracer, s.vpls, seed=vpl_set_seed(s.vpl_seed, index),
+                                cache=frame.surfaces)
         frame.device_vpls = DeviceVPLs(frame.queue, frame.vpls, frame.clamp, frame.features.kernel)
         frame.rays = RayBuilder.for_vpls(frame.queue, frame.vpls, frame.tracer.eps, frame.features.kernel)
 

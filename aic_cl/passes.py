@@ -21,9 +21,9 @@ import numpy as np
 
 from .points import LUMINANCE
 from .sample import sample_order
-from .tiles import pass_plan
+from .tiles import PASS_SAMPLES, pass_plan
 
-__all__ = ["PassesRun", "render_passes"]
+__all__ = ["PassesRun", "render_passes", "render_samples"]
 
 
 @dataclass(frozen=True)
@@ -97,3 +97,31 @@ def render_passes(frame, mix, executor) -> PassesRun:
         back[order] = out
         out = back
     return PassesRun(radiance=out, spp=done, passes=passes, interrupted=stop.is_set(), max_sample_weight=weight)
+
+
+def render_samples(frame, mix, executor, first: int, count: int) -> tuple[np.ndarray, float]:
+    """Samples ``first .. first + count - 1`` of every receiver of ``mix`` (one camera pass of
+    a progressive render, :mod:`aic_cl.progressive`): their mean estimate (n, 3) float32 in
+    the frame's receiver order, and the largest sample weight (as :class:`PassesRun`'s)."""
+    n = len(frame.receivers)
+    if not n:
+        return np.zeros((0, 3), np.float32), 0.0
+    order = sample_order(mix)
+    receivers = frame.receivers if order is None else frame.receivers.take(order)
+    mix = mix if order is None else mix.take(order)
+    run_round = executor.sampled_rounds(frame, mix, receivers)
+    total = np.zeros((n, 3), np.float64)
+    peak = np.zeros(n, np.float32)
+    for b in range(first, first + count, PASS_SAMPLES):
+        sums, round_peak = run_round([(b, min(PASS_SAMPLES, first + count - b))])
+        total += sums
+        np.maximum(peak, round_peak, out=peak)
+    out = (total / count).astype(np.float32)
+    mean_y = out.astype(np.float64) @ LUMINANCE
+    lit = mean_y > 0
+    weight = float((peak[lit] / mean_y[lit]).max()) if lit.any() else 0.0
+    if order is not None:
+        back = np.empty_like(out)
+        back[order] = out
+        out = back
+    return out, weight

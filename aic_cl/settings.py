@@ -26,6 +26,10 @@ DEFAULT_RMIN_FRACTION = 0.03
 #: largest image side and VPL count accepted (beyond them memory and time are absurd here)
 MAX_SIDE = 1 << 14
 MAX_VPLS = 1 << 22
+#: ``pixel_filter`` values (see :class:`RenderSettings`)
+PIXEL_FILTER_SETTINGS = ("centre", "scene", "box", "tent", "gaussian")
+#: the bound's fading exponent of consistent renders (r_min halves every 16-fold of VPL sets)
+DEFAULT_CLAMP_FADE = 0.25
 #: the most cache points a receiver may interpolate (``neighbours``, the kernels' AIC_M)
 MAX_NEIGHBOURS = 16
 
@@ -92,6 +96,20 @@ class RenderSettings:
         interpolation (in [0, 2])
     min_insert : aic: insertion stops when a round adds fewer cache points (None: 1 % of the budget)
     d_max : aic: Clarberg weights' search range in scene units (None: see aic_cl.cache.weights)
+    pixel_filter : ``"centre"`` (one camera ray through each pixel centre, the same every
+        pass), ``"scene"`` (rays jittered within the pixel every pass, splatted with the
+        scene film's ``rfilter``), or ``"box"`` / ``"tent"`` / ``"gaussian"`` (jittered, that
+        filter with Mitsuba's default parameter); None: ``"scene"`` when ``consistent``,
+        else ``"centre"``
+    camera_seed : decides the camera rays' jitter (with the pass index), shared by every method
+    consistent : draw a new VPL set every ``set_passes`` camera passes and average, so the
+        image converges to the scene's solution rather than to one VPL set's reference
+    set_passes : camera passes per VPL set (``consistent``)
+    pass_spp : VPL samples per pixel of each camera pass of a sampled method (when the camera
+        rays change per pass: a pixel filter or ``consistent``)
+    clamp_fade : the bound's fading exponent b (``consistent`` only): VPL set j uses
+        r_min (j + 1)^-b (g_max (j + 1)^2b), rounded to quarter octaves; None: 0.25 when
+        ``consistent`` with a bound, else 0 (a fixed bound)
     tile_entries : receivers x VPLs evaluated per tile (bounds memory)
     threads : Embree threads (None: every core)
     quiet : no progress bars
@@ -115,6 +133,12 @@ class RenderSettings:
     delta: float = 0.25
     min_insert: int | None = None
     d_max: float | None = None
+    pixel_filter: str | None = None
+    camera_seed: int = 0
+    consistent: bool = False
+    set_passes: int = 1
+    pass_spp: int = 4
+    clamp_fade: float | None = None
     tile_entries: int = 1 << 20
     threads: int | None = None
     quiet: bool = True
@@ -129,6 +153,20 @@ class RenderSettings:
             if v is not None:
                 object.__setattr__(self, name, _positive_int(name, v, upper))
         object.__setattr__(self, "tile_entries", _positive_int("tile_entries", self.tile_entries))
+        object.__setattr__(self, "set_passes", _positive_int("set_passes", self.set_passes))
+        object.__setattr__(self, "pass_spp", _positive_int("pass_spp", self.pass_spp))
+        if self.pixel_filter is not None and self.pixel_filter not in PIXEL_FILTER_SETTINGS:
+            raise SettingsError(f"setting pixel_filter={self.pixel_filter!r} is not one of "
+                                f"{', '.join(PIXEL_FILTER_SETTINGS)}")
+        if not isinstance(self.consistent, bool):
+            raise SettingsError(f"setting consistent={self.consistent!r} must be True or False")
+        if self.clamp_fade is not None:
+            if not (isinstance(self.clamp_fade, (int, float)) and math.isfinite(self.clamp_fade)
+                    and 0 <= self.clamp_fade < 0.5):
+                raise SettingsError(f"setting clamp_fade={self.clamp_fade!r} must lie in [0, 0.5) (at 0.5 and "
+                                    "beyond the variance of the average no longer falls)")
+            if self.clamp_fade > 0 and not self.consistent:
+                raise SettingsError("setting clamp_fade needs consistent=True: a fixed VPL set has one bound")
         object.__setattr__(self, "neighbours", _positive_int("neighbours", self.neighbours, MAX_NEIGHBOURS))
         if not (isinstance(self.initial_fraction, (int, float)) and 0 < self.initial_fraction <= 1):
             raise SettingsError(f"setting initial_fraction={self.initial_fraction!r} must lie in (0, 1]")
@@ -153,7 +191,7 @@ class RenderSettings:
         if self.alpha[3] <= 0:
             raise SettingsError("the conservative technique C cannot be switched off: "
                                 "it is what keeps every VPL drawable (unbiasedness)")
-        for name in ("seed", "vpl_seed"):
+        for name in ("seed", "vpl_seed", "camera_seed"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 0:
                 raise SettingsError(f"setting {name}={v!r} must be a non-negative whole number")
@@ -169,6 +207,12 @@ class RenderSettings:
         if self.clamp_mode == "gmax" and self.clamp is None:
             raise SettingsError("setting clamp_mode=gmax needs clamp=G_MAX (there is no scale-free default)")
 
+    @property
+    def progressive(self) -> bool:
+        """Whether the camera rays or the VPL set change from pass to pass (resolved settings:
+        a pixel filter other than ``"centre"``, or ``consistent``)."""
+        return self.consistent or self.pixel_filter not in (None, "centre")
+
     def replace(self, **changes) -> "RenderSettings":
         return dataclasses.replace(self, **changes)
 
@@ -183,8 +227,12 @@ class RenderSettings:
         clamp = self.clamp
         if clamp is None and self.clamp_mode == "rmin":
             clamp = DEFAULT_RMIN_FRACTION * scene.extent
+        pixel_filter = self.pixel_filter or ("scene" if self.consistent else "centre")
+        fade = self.clamp_fade
+        if fade is None:
+            fade = DEFAULT_CLAMP_FADE if self.consistent and self.clamp_mode != "none" else 0.0
         out = self.replace(width=width, height=height, vpls=vpls, cache_points=cache_points, spp=spp, clamp=clamp,
-                           threads=self.threads or os.cpu_count() or 1)
+                           threads=self.threads or os.cpu_count() or 1, pixel_filter=pixel_filter, clamp_fade=fade)
         if width > MAX_SIDE or height > MAX_SIDE:
             raise SettingsError(f"film size {width}x{height} from the scene exceeds {MAX_SIDE} pixels a side")
         if not 1 <= vpls <= MAX_VPLS:

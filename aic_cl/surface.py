@@ -3,8 +3,10 @@
 :class:`SurfaceCache` holds per-triangle data derived once from a :class:`Scene`
 (unit geometric normals, areas, material tables).  :func:`surface_at` turns Embree hits
 into positions, oriented normals, albedo (textures looked up here, on the host, so no
-kernel ever needs them) and emitted radiance.  :func:`shading_points` traces one camera
-ray per pixel through its centre.
+kernel ever needs them) and emitted radiance.  :func:`camera_samples` gives the film
+position of each pixel's camera ray in a pass (its centre, or jittered within the pixel
+as a function of the seed and the pass index alone); :func:`shading_points` traces those
+rays.
 """
 
 from __future__ import annotations
@@ -17,7 +19,10 @@ import numpy as np
 from .points import Lobes, Receivers
 from .scene import Scene
 
-__all__ = ["SurfaceCache", "SurfaceHits", "surface_at", "shading_points"]
+__all__ = ["SurfaceCache", "SurfaceHits", "surface_at", "camera_samples", "shading_points"]
+
+#: the Philox key word that tells camera jitter apart from every other stream ('CAMJ')
+_CAMERA_STREAM = 0x43414D4A
 
 
 class SurfaceCache:
@@ -133,8 +138,22 @@ def _surface_chunks(tracer, cache: SurfaceCache, prim, u, v, direction) -> Surfa
     return SurfaceHits(**cat)
 
 
-def shading_points(scene: Scene, tracer, cache: SurfaceCache | None = None):
-    """Shading points of the scene's camera, one ray per pixel through its centre.
+def camera_samples(camera, pass_index: int = 0, seed: int = 0, jitter: bool = False) -> np.ndarray:
+    """Film positions (H W, 2) float64 of one camera ray per pixel (row-major; x right, y
+    down, pixel (i, j) covering [i, i + 1) x [j, j + 1)): the pixel centres, or with
+    ``jitter`` uniform within each pixel, drawn from a Philox stream keyed by ``seed`` and
+    ``pass_index`` alone (the same rays for every method and every render of that pass)."""
+    py, px = np.mgrid[0:camera.height, 0:camera.width]
+    pos = np.stack([px.ravel(), py.ravel()], axis=1).astype(np.float64)
+    if not jitter:
+        return pos + 0.5
+    rng = np.random.Generator(np.random.Philox(key=[int(seed), (int(pass_index) << 32) | _CAMERA_STREAM]))
+    return pos + rng.random(pos.shape)
+
+
+def shading_points(scene: Scene, tracer, cache: SurfaceCache | None = None, film_pos: np.ndarray | None = None):
+    """Shading points of the scene's camera, one ray per pixel through its film position
+    ``film_pos`` (H W, 2) (:func:`camera_samples`; default: the pixel centres).
 
     Returns
     -------
@@ -144,8 +163,9 @@ def shading_points(scene: Scene, tracer, cache: SurfaceCache | None = None):
     """
     cache = cache or SurfaceCache(scene)
     cam = scene.camera
-    py, px = np.mgrid[0:cam.height, 0:cam.width]
-    d = cam.ray_directions(px.ravel() + 0.5, py.ravel() + 0.5)
+    if film_pos is None:
+        film_pos = camera_samples(cam)
+    d = cam.ray_directions(film_pos[:, 0], film_pos[:, 1])
     o = np.broadcast_to(cam.origin, d.shape)
     # Start rays at the near clip plane: t is measured along unit directions
     cos_axis = d @ cam.to_world[:3, 2] / np.linalg.norm(cam.to_world[:3, 2])

@@ -44,3 +44,9 @@ class SampledMethod:
 
     def cache(self, frame) -> Cache:  # pragma: no cover - interface
         raise NotImplementedError
+
+    def remix(self, frame, cache: Cache) -> Cache:
+        """``cache`` for the frame's new receivers (a progressive render's next camera pass,
+        same VPL set): the same distributions, each receiver's mixture looked up anew.  The
+        default builds the cache again."""
+        return self.cache(frame)

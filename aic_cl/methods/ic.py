@@ -89,11 +89,15 @@ class ImportanceCaching(SampledMethod):
         return table
 
     def cache(self, frame) -> Cache:
-        s = frame.settings
         placed = self.place(frame)  # times its own stages
         cache_points = placed.cache_points
         table = self.tables(frame, cache_points, fu=placed.fu)
-        stats = dict(placed.stats)
+        return self.lookup(frame, cache_points, table, dict(placed.stats))
+
+    def lookup(self, frame, cache_points: CachePoints, table: CdfTable, stats: dict) -> Cache:
+        """The cache for the frame's receivers: each one's M nearest cache points of
+        ``cache_points`` and their weights, over the distributions ``table``."""
+        s = frame.settings
         with frame.stage("lookup"):
             rec, dist = nearest_cache_points(frame.receivers, cache_points.receivers, s.neighbours, frame.scene.extent)
             w = self.interpolation_weights(frame, cache_points, rec, dist, stats)
@@ -104,3 +108,7 @@ class ImportanceCaching(SampledMethod):
                       fractions=np.asarray(s.technique_fractions, np.float32),
                       alpha=np.asarray(s.alpha, np.float32), balance=(s.mis == "balance"))
         return Cache(mix, cache_points, stats)
+
+    def remix(self, frame, cache: Cache) -> Cache:
+        """The same cache points and table; the frame's new receivers look up their nearest."""
+        return self.lookup(frame, cache.cache_points, cache.mixture.table, dict(cache.stats))

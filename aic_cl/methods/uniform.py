@@ -31,7 +31,14 @@ class UniformMethod(SampledMethod):
             v = frame.vpls
             w = v.power().astype(np.float32) if self.by_power else np.ones(len(v), np.float32)
             table = build_cdfs(frame.queue, w.reshape(1, -1))
-        n = len(frame.receivers)
+        return self._for_receivers(table, len(frame.receivers))
+
+    @staticmethod
+    def _for_receivers(table, n: int) -> Cache:
         return Cache(Mixture(table=table, techniques=1, rec=np.zeros((n, 1), np.int32),
                              weight=np.ones((n, 1), np.float32), fractions=np.ones(1, np.float32),
                              alpha=np.ones(1, np.float32)))
+
+    def remix(self, frame, cache: Cache) -> Cache:
+        """One distribution for every receiver: the same table, new receivers."""
+        return self._for_receivers(cache.mixture.table, len(frame.receivers))
