@@ -72,12 +72,33 @@ def build_parser() -> argparse.ArgumentParser:
                    help="bound of the geometry term (default rmin)")
     p.add_argument("--clamp", type=float, default=None,
                    help="r_min in scene units (rmin; default 0.03 x scene diagonal) or g_max (gmax)")
+    _progressive_args(p)
     p.add_argument("--tile-entries", type=int, default=1 << 20, help="receiver x VPL pairs per tile (memory bound)")
     p.add_argument("--threads", type=int, default=None, help="Embree threads (default: every core)")
     _cluster_args(p, "image tiles")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bars or summary")
     p.add_argument("--version", action="version", version=f"aic_cl {__version__}")
     return p
+
+
+def _progressive_args(p):
+    g = p.add_argument_group("progressive rendering (docs/DESIGN.md, \"Progressive renders\")")
+    g.add_argument("--consistent", action="store_true",
+                   help="a new VPL set every --set-passes passes, averaged: converges to the scene's solution")
+    g.add_argument("--pixel-filter", choices=("centre", "scene", "box", "tent", "gaussian"), default=None,
+                   help="centre: one ray through each pixel centre (default without --consistent); scene: "
+                        "jittered rays filtered with the film's rfilter (default with --consistent); or that filter")
+    g.add_argument("--camera-seed", type=int, default=0, help="seed of the camera rays' jitter (default 0)")
+    g.add_argument("--set-passes", type=int, default=1, metavar="K", help="--consistent: passes per VPL set (default 1)")
+    g.add_argument("--pass-spp", type=int, default=4, metavar="S",
+                   help="VPL samples per pixel of each camera pass of a sampled method (default 4)")
+    g.add_argument("--clamp-fade", type=float, default=None, metavar="B",
+                   help="--consistent: VPL set j bounds G with r_min (j+1)^-B (default 0.25; 0: fixed)")
+
+
+def _progressive_settings(args) -> dict:
+    return dict(consistent=args.consistent, pixel_filter=args.pixel_filter, camera_seed=args.camera_seed,
+                set_passes=args.set_passes, pass_spp=args.pass_spp, clamp_fade=args.clamp_fade)
 
 
 def _cluster_args(p, what: str):
@@ -151,7 +172,7 @@ def render_main(argv: list[str] | None = None) -> int:
             width=args.width, height=args.height, vpls=args.vpls, vpl_seed=args.vpl_seed, seed=args.seed,
             cache_points=args.cache_points, spp=args.spp, time_budget=args.time_budget,
             clamp_mode=args.clamp_mode, clamp=args.clamp, tile_entries=args.tile_entries,
-            threads=args.threads, quiet=args.quiet, mis=args.mis,
+            threads=args.threads, quiet=args.quiet, mis=args.mis, **_progressive_settings(args),
             **{k: v for k, v in (("delta", args.delta), ("initial_fraction", args.initial_fraction),
                                  ("d_max", args.d_max)) if v is not None},
         )
@@ -190,6 +211,8 @@ def render_main(argv: list[str] | None = None) -> int:
         st = result.stats
         stages = ", ".join(f"{k} {v:.2f}s" for k, v in st["stages"].items())
         spp = f", {st['spp']} spp" + (" (interrupted)" if st.get("interrupted") else "") if st["method"] != "reference" else ""
+        if "vpl_sets" in st:  # a progressive render
+            spp += f", {st['passes']} passes ({st['pixel_filter']}), {st['vpl_sets']} VPL set(s)"
         print(f"{paths['exr']}: {st['width']}x{st['height']}, {st['method']}, {st['vpls']} VPLs{spp}, "
               f"{st['time_s']:.2f}s ({stages}); {sum(st['rays'].values()):,} rays")
     return 0

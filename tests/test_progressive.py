@@ -151,3 +151,19 @@ def test_progressive_renders_refuse_another_executor():
     from aic_cl import driver
     with pytest.raises(SettingsError, match="this machine"):
         driver.render(closed_box(res=4), "reference", executor=Remote(), consistent=True)
+
+
+def test_cli_consistent_render_writes_its_passes_and_sets(tmp_path, capsys):
+    import json
+
+    from aic_cl.cli import render_main
+    out = str(tmp_path / "cb.exr")
+    assert render_main([aic_cl.bundled_scene(), "-o", out, "--width", "16", "--height", "16", "--vpls", "64",
+                        "--method", "uniform", "--consistent", "--spp", "8", "--pass-spp", "2", "--set-passes", "2",
+                        "-q"]) == 0
+    with open(str(tmp_path / "cb.json")) as fh:
+        st = json.load(fh)
+    assert (st["consistent"], st["passes"], st["vpl_sets"], st["pixel_filter"]) == (True, 4, 2, "tent")
+    assert st["vpl_paths"] > 0 and len(st["clamp_values"]) == 2 and "vpls" in st["stages"] and "film" in st["stages"]
+    assert render_main([aic_cl.bundled_scene(), "-o", out, "--clamp-fade", "0.3", "-q"]) == 2
+    assert "clamp_fade needs consistent" in capsys.readouterr().err
