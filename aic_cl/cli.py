@@ -248,6 +248,9 @@ def build_compare_parser() -> argparse.ArgumentParser:
                    help="bound of the geometry term (default rmin)")
     p.add_argument("--clamp", type=float, default=None, help="r_min (rmin) or g_max (gmax)")
     p.add_argument("--mis", choices=("alpha-max", "balance"), default="alpha-max", help="MIS heuristic")
+    p.add_argument("--consistent", action="store_true",
+                   help="timed renders draw a new VPL set every pass and jitter their pixels (the reference stays "
+                        "one VPL set's; compare against --ground-truth)")
     p.add_argument("--baseline", default="ic", help="denominator of the ratios (default ic; the first method if absent)")
     p.add_argument("--ground-truth", metavar="FILE.exr", default=None,
                    help="an external ground truth of the same size (e.g. converged path tracing): errors against it "
@@ -292,6 +295,7 @@ def compare_main(argv: list[str] | None = None) -> int:
             sweep_cache_points=args.sweep_cache_points, sweep_spp=args.sweep_spp, sweep_delta=args.sweep_delta,
             crop_budget=args.crop_budget, crops=args.crops, baseline=args.baseline, cache_dir=args.cache_dir,
             threads=args.threads, quiet=args.quiet, scheduler=args.scheduler, workers=args.workers,
+            consistent=args.consistent,
             command=" ".join(["aic-compare"] + [shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv)]))
         plan = prepare(config)  # every check, before any work or any file
         if args.scheduler is not None or args.workers is not None:

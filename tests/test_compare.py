@@ -342,3 +342,20 @@ def test_largest_sample_weight_is_reported(report):
     for r in res["runs"]:
         assert r["max_sample_weight"] >= 1.0
     assert "Largest sample weight" in report["md"]
+
+
+def test_consistent_comparison_keeps_the_fixed_set_reference(tmp_path, capsys):
+    """--consistent: the timed renders draw VPL sets per pass, the reference stays one set's
+    (the same cached reference the fixed-set comparison reads)."""
+    out = str(tmp_path / "cons")
+    code, _, err = _run(capsys, [SCENE, "--out", out, "--methods", "uniform,ic", "--budgets", "0.6", "--seeds", "2",
+                                 "--no-sweep", "--consistent"] + COMMON)
+    assert code == 0, err
+    with open(os.path.join(out, "results.json")) as fh:
+        results = json.load(fh)
+    assert results["settings"]["consistent"] is True
+    ref_stats = results["reference"]
+    assert ref_stats["key"]
+    refs = [f for f in os.listdir(os.path.join(out, "cache")) if f.endswith(".json")]
+    with open(os.path.join(out, "cache", refs[0])) as fh:
+        assert "vpl_sets" not in json.load(fh)["stats"]  # the fixed path rendered it

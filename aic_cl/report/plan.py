@@ -61,6 +61,7 @@ class CompareConfig:
     command: str | None = None               # the command line, for the report
     scheduler: str | None = None             # Dask scheduler address: renders run as its tasks
     workers: int | None = None               # or a local Dask cluster of this many worker processes
+    consistent: bool = False                 # timed renders draw a new VPL set per pass (the reference stays fixed-set)
 
 
 @dataclass
@@ -252,7 +253,9 @@ def prepare(config: CompareConfig, log=None) -> Plan:
         raise SceneError(f"scene file {scene_path!r} not found")
     settings = RenderSettings(width=c.width, height=c.height, vpls=c.vpls, vpl_seed=c.vpl_seed,
                               cache_points=c.cache_points, clamp_mode=c.clamp_mode, clamp=c.clamp, mis=c.mis,
-                              threads=c.threads, quiet=True)
+                              threads=c.threads, quiet=True, consistent=bool(c.consistent))
+    if c.consistent and (c.scheduler is not None or c.workers is not None):
+        raise SettingsError("--consistent renders run on this machine: no --scheduler / --workers")
     for cp in sweep_cp or ():
         settings.replace(cache_points=cp)
     for d in sweep_delta or ():

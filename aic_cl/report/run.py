@@ -60,7 +60,8 @@ def _reference(plan: Plan, client=None):
         except (OSError, ValueError, KeyError, AicError):
             pass  # unreadable or stale: render it again
     _log(plan, f"rendering the reference ({plan.resolved.width}x{plan.resolved.height}, {plan.resolved.vpls} VPLs)")
-    r = render(plan.scene, method="reference", settings=plan.settings.replace(seed=0), client=client)
+    # the reference is one VPL set's at pixel centres, also when the timed renders are consistent
+    r = render(plan.scene, method="reference", settings=plan.settings.replace(seed=0, consistent=False), client=client)
     REFERENCE_RENDERS += 1
     os.makedirs(plan.cache_dir, exist_ok=True)
     write_outputs(exr, r.image, {"key": plan.key, "stats": r.stats})
@@ -292,6 +293,7 @@ def _run_comparison(plan: Plan, t_all: float, client) -> dict:
                      "cache_points": res.cache_points, "vpl_seed": res.vpl_seed, "seeds": seeds,
                      "budgets": list(plan.budgets), "methods": list(plan.methods), "baseline": plan.baseline,
                      "clamp": {"mode": res.clamp_mode, "value": res.clamp}, "mis": res.mis, "delta": res.delta,
+                     "consistent": res.consistent,
                      "initial_fraction": res.initial_fraction, "crop_budget": plan.crop_budget,
                      "sweep_budget": plan.sweep_budget if c.sweep else None, "threads": res.threads,
                      "relmse_eps": RELMSE_EPS, "device": ref_stats.get("device"), "version": __version__},
