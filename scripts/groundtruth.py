@@ -1,0 +1,117 @@
+#!/usr/bin/env python
+"""Render a Mitsuba 3 path-traced ground truth of a scene, for ``aic-compare --ground-truth``.
+
+    python scripts/groundtruth.py scenes/sponza/scene.xml -o sponza-truth.exr --width 256 --height 192 \\
+        --max-depth 5 --spp 8192
+
+Mitsuba loads the same scene file (``$`` parameters as ``--set name=value``; ``resx``,
+``resy`` and ``max_depth`` from ``--width``, ``--height``, ``--max-depth``) and renders it
+with the file's integrator and film (its ``rfilter``) in rounds of ``--chunk`` samples per
+pixel with independent seeds, until ``--spp`` samples or ``--time-budget`` seconds.  The
+EXR is the mean of the rounds; the JSON beside it gives the spp, the time, the variant and
+the standard error of the image mean estimated from the spread of the rounds.
+
+Mitsuba is optional (``pip install mitsuba``); the ``llvm_ad_rgb`` variant is used when it
+loads (``DRJIT_LIBLLVM_PATH`` is set to Debian's libLLVM-19 when unset), else ``scalar_rgb``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import json
+import os
+import sys
+import time
+
+import numpy as np
+
+LLVM_CANDIDATES = ("/usr/lib/x86_64-linux-gnu/libLLVM-19.so*", "/usr/lib/*-linux-gnu/libLLVM-19.so*",
+                   "/usr/lib/llvm-19/lib/libLLVM*.so*")
+
+
+def setup_mitsuba(variant: str | None = None):
+    """Import mitsuba and set ``variant`` (default: llvm_ad_rgb if it loads, else scalar_rgb)."""
+    if not os.environ.get("DRJIT_LIBLLVM_PATH"):
+        for pattern in LLVM_CANDIDATES:
+            found = sorted(p for p in glob.glob(pattern) if os.path.isfile(p))
+            if found:
+                os.environ["DRJIT_LIBLLVM_PATH"] = found[0]
+                break
+    import mitsuba as mi
+    for name in [variant] if variant else ["llvm_ad_rgb", "scalar_rgb"]:
+        try:
+            mi.set_variant(name)
+            return mi, name
+        except Exception:  # noqa: BLE001 - a variant that does not load: try the next
+            continue
+    raise SystemExit(f"groundtruth: no Mitsuba variant of {variant or 'llvm_ad_rgb, scalar_rgb'} loads")
+
+
+def render_truth(scene_path: str, width: int | None, height: int | None, max_depth: int | None, spp: int | None,
+                 time_budget: float | None, chunk: int = 64, params: dict | None = None, variant: str | None = None,
+                 seed: int = 0):
+    """The mean of rounds of ``chunk`` spp; returns ``(image (H, W, 3) float32, info dict)``."""
+    mi, name = setup_mitsuba(variant)
+    kw = dict(params or {})
+    for key, value in (("resx", width), ("resy", height), ("max_depth", max_depth)):
+        if value is not None:
+            kw[key] = value
+    scene = mi.load_file(scene_path, **kw)
+    t0 = time.perf_counter()
+    acc, means, rounds = None, [], 0
+    while True:
+        img = np.array(mi.render(scene, spp=chunk, seed=seed * 1_000_003 + rounds), np.float64)[..., :3]
+        acc = img if acc is None else acc + img
+        means.append(img.mean())
+        rounds += 1
+        elapsed = time.perf_counter() - t0
+        if spp is not None and rounds * chunk >= spp:
+            break
+        if time_budget is not None and elapsed * (rounds + 1) / rounds > time_budget:
+            break
+    image = (acc / rounds).astype(np.float32)
+    se = float(np.std(means, ddof=1) / np.sqrt(rounds)) if rounds > 1 else float("nan")
+    info = {"scene": os.path.abspath(scene_path), "variant": name, "spp": rounds * chunk, "rounds": rounds,
+            "time_s": time.perf_counter() - t0, "mean": float(image.mean()), "mean_standard_error": se,
+            "params": {k: str(v) for k, v in kw.items()}}
+    return image, info
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="groundtruth", description=__doc__.split("\n\n")[0])
+    p.add_argument("scene")
+    p.add_argument("-o", "--output", required=True, metavar="OUT.exr")
+    p.add_argument("--width", type=int)
+    p.add_argument("--height", type=int)
+    p.add_argument("--max-depth", type=int)
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--spp", type=int)
+    g.add_argument("--time-budget", type=float, metavar="SECONDS")
+    p.add_argument("--chunk", type=int, default=64, help="spp per round (default 64)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--variant", default=None)
+    p.add_argument("--set", dest="params", action="append", default=[], metavar="NAME=VALUE")
+    args = p.parse_args(argv)
+    if not args.output.endswith(".exr"):
+        print("groundtruth: error: the output name must end in .exr", file=sys.stderr)
+        return 2
+    if not os.path.isfile(args.scene):
+        print(f"groundtruth: error: scene file {args.scene!r} not found", file=sys.stderr)
+        return 2
+    params = dict(kv.split("=", 1) for kv in args.params)
+    spp = args.spp if args.spp or args.time_budget else 4096
+    image, info = render_truth(args.scene, args.width, args.height, args.max_depth, spp, args.time_budget,
+                               args.chunk, params, args.variant, args.seed)
+    import aic_cl
+    aic_cl.write_image(args.output, image)
+    with open(os.path.splitext(args.output)[0] + ".json", "w", encoding="utf-8") as fh:
+        json.dump(info, fh, indent=2, sort_keys=True)
+        fh.write("\n")
+    print(f"{args.output}: {info['spp']} spp, {info['time_s']:.1f} s, mean {info['mean']:.4f} "
+          f"(standard error {info['mean_standard_error']:.2g}), {info['variant']}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
