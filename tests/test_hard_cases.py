@@ -193,3 +193,40 @@ def test_hundred_thousand_vpls():
     ic = aic_cl.render(scene, method="ic", vpls=100_000, cache_points=8, spp=16)
     assert np.isfinite(ic.image).all() and ic.image.min() >= 0
     assert 0.5 < ic.image.mean() / ref.image.mean() < 1.5
+
+
+# {{{ progressive renders: jittered pixels, a new VPL set every pass, the fading bound
+
+PROGRESSIVE = dict(consistent=True, pixel_filter="gaussian", clamp_fade=0.45)
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+@pytest.mark.parametrize("method", METHODS)
+def test_progressive_images_are_finite_and_non_negative(case, method):
+    """Every hard case rendered with jittered gaussian-filtered pixels and a VPL set per pass
+    (two passes: two sets, two bounds)."""
+    r = _render(CASES[case](), method, spp=2 if method == "reference" else 8, pass_spp=4, **PROGRESSIVE)
+    img = r.image
+    assert r.stats["vpl_sets"] == 2 or CASES[case]().max_depth < 2
+    assert np.isfinite(img).all() and img.min() >= 0, f"{case}/{method}"
+    if case != "camera_inside_geometry":
+        assert img.mean() > 0, f"{case}/{method}: black image"
+
+
+@pytest.mark.parametrize("case", ["light_in_crease", "occluded_cache_points", "grazing_light"])
+def test_progressive_hard_cases_stay_unbiased(case):
+    """ic with a VPL set per pass (2 passes of 4 samples) against the reference of the same
+    sets and camera rays: VPLs on the receiver's crease, zero-mass cache rows, grazing light;
+    same tolerances as the fixed-set test above."""
+    scene = CASES[case]()
+    ref = _render(scene, "reference", spp=2, **PROGRESSIVE).image
+    imgs = np.stack([_render(scene, "ic", spp=8, pass_spp=4, seed=s, **PROGRESSIVE).image for s in range(12)])
+    means = imgs.mean(axis=(1, 2, 3))
+    assert abs(means.mean() - ref.mean()) <= 4 * means.std(ddof=1) / np.sqrt(len(imgs)) + 1e-7 * ref.mean()
+    blocks = imgs.reshape(12, 4, 4, 4, 4, 3).mean(axis=(2, 4))
+    ref_b = ref.reshape(4, 4, 4, 4, 3).mean(axis=(1, 3))
+    se = blocks.std(axis=0, ddof=1) / np.sqrt(len(imgs))
+    lit = se > 1e-6 * max(ref.max(), 1e-30)
+    assert np.all(np.abs(blocks.mean(axis=0) - ref_b)[lit] <= 5 * se[lit] + 1e-6 * ref_b[lit])
+
+# }}}
