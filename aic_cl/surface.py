@@ -3,8 +3,10 @@
 :class:`SurfaceCache` holds per-triangle data derived once from a :class:`Scene`
 (unit geometric normals, areas, material tables).  :func:`surface_at` turns Embree hits
 into positions, oriented normals, albedo (textures looked up here, on the host, so no
-kernel ever needs them) and emitted radiance.  :func:`shading_points` traces one camera
-ray per pixel through its centre.
+kernel ever needs them) and emitted radiance.  :func:`camera_samples` gives the film
+position of each pixel's camera ray in a pass (its centre, or jittered within the pixel
+as a function of the seed and the pass index alone); :func:`shading_points` traces those
+rays.
 """
 
 from __future__ import annotations
@@ -17,7 +19,11 @@ import numpy as np
 from .points import Lobes, Receivers
 from .scene import Scene
 
-__all__ = ["SurfaceCache", "SurfaceHits", "surface_at", "shading_points", "camera_rays", "receiver_lobes"]
+__all__ = ["SurfaceCache", "SurfaceHits", "surface_at", "camera_samples", "camera_rays", "shading_points",
+           "receiver_lobes"]
+
+#: the Philox key word that tells camera jitter apart from every other stream ('CAMJ')
+_CAMERA_STREAM = 0x43414D4A
 
 
 class SurfaceCache:
@@ -232,13 +238,28 @@ def receiver_lobes(cache: SurfaceCache, w: np.ndarray, s: SurfaceHits, scale: np
     return Lobes(w, spec, s.exponent)
 
 
-def camera_rays(scene: Scene):
-    """The camera's rays, one per pixel through its centre: ``(origin, direction, far)``,
+def camera_samples(camera, pass_index: int = 0, seed: int = 0, jitter: bool = False) -> np.ndarray:
+    """Film positions (H W, 2) float64 of one camera ray per pixel (row-major; x right, y
+    down, pixel (i, j) covering [i, i + 1) x [j, j + 1)): the pixel centres, or with
+    ``jitter`` uniform within each pixel, drawn from a Philox stream keyed by ``seed`` and
+    ``pass_index`` alone (the same rays for every method and every render of that pass)."""
+    py, px = np.mgrid[0:camera.height, 0:camera.width]
+    pos = np.stack([px.ravel(), py.ravel()], axis=1).astype(np.float64)
+    if not jitter:
+        return pos + 0.5
+    rng = np.random.Generator(np.random.Philox(key=[int(seed), (int(pass_index) << 32) | _CAMERA_STREAM]))
+    return pos + rng.random(pos.shape)
+
+
+def camera_rays(scene: Scene, film_pos: np.ndarray | None = None):
+    """The camera's rays, one per pixel through its film position ``film_pos`` (H W, 2)
+    (:func:`camera_samples`; default: the pixel centres): ``(origin, direction, far)``,
     (H * W, 3) float64 origins on the near clip plane, unit directions, (H * W,) lengths to
     the far plane (t along the unit directions); pixel index = row-major ray index."""
     cam = scene.camera
-    py, px = np.mgrid[0:cam.height, 0:cam.width]
-    d = cam.ray_directions(px.ravel() + 0.5, py.ravel() + 0.5)
+    if film_pos is None:
+        film_pos = camera_samples(cam)
+    d = cam.ray_directions(film_pos[:, 0], film_pos[:, 1])
     o = np.broadcast_to(cam.origin, d.shape)
     # Start rays at the near clip plane: t is measured along unit directions
     cos_axis = d @ cam.to_world[:3, 2] / np.linalg.norm(cam.to_world[:3, 2])
@@ -248,10 +269,13 @@ def camera_rays(scene: Scene):
     return o_near, d, far
 
 
-def shading_points(scene: Scene, tracer, cache: SurfaceCache | None = None, rays=None):
-    """Shading points of the scene's camera, one ray per pixel through its centre.
+def shading_points(scene: Scene, tracer, cache: SurfaceCache | None = None, film_pos: np.ndarray | None = None,
+                   rays=None):
+    """Shading points of the scene's camera, one ray per pixel through its film position
+    ``film_pos`` (H W, 2) (:func:`camera_samples`; default: the pixel centres).
 
-    ``rays``: the camera rays ``(origin, direction, far)`` (default :func:`camera_rays`).
+    ``rays``: the camera rays ``(origin, direction, far)`` in place of ``film_pos``'s
+    (default :func:`camera_rays`).
     A scene with delta surfaces (feature ``specular_chain``) follows the rays through them
     (:func:`aic_cl.specular.specular_chain`): a pixel may then have several shading
     points, or none.
@@ -263,7 +287,7 @@ def shading_points(scene: Scene, tracer, cache: SurfaceCache | None = None, rays
         environment where the ray leaves the scene; zero elsewhere)
     """
     cache = cache or SurfaceCache(scene)
-    o_near, d, far = camera_rays(scene) if rays is None else rays
+    o_near, d, far = camera_rays(scene, film_pos) if rays is None else rays
     if cache.chain:
         from .specular import specular_chain
 
