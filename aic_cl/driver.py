@@ -63,12 +63,7 @@ def film_stage(frame: Frame, radiance: np.ndarray) -> np.ndarray:
     pixel may have several)."""
     s = frame.settings
     with frame.stage("film"):
-        pixels = frame.emitted if frame.scene.max_depth != 0 else np.zeros_like(frame.emitted)
-        if frame.features.specular_chain:
-            np.add.at(pixels, frame.receivers.pixel, np.asarray(radiance, np.float32))
-        else:  # one receiver per pixel at most
-            pixels[frame.receivers.pixel] += radiance
-        return pixels.reshape(s.height, s.width, 3).astype(np.float32)
+        return frame.pixel_values(radiance).reshape(s.height, s.width, 3).astype(np.float32)
 
 
 def render(scene: Scene, method: str = "reference", settings: RenderSettings | None = None, executor=None,

@@ -85,6 +85,17 @@ class Frame:
                 w.upload_mixture(mix)
         return w
 
+    def pixel_values(self, radiance: np.ndarray) -> np.ndarray:
+        """(H W, 3): the emission the camera sees (none at ``max_depth`` 0) plus ``radiance``
+        (one row per receiver) added at each receiver's pixel; behind a specular chain a
+        pixel may have several receivers."""
+        pixels = self.emitted.copy() if self.scene.max_depth != 0 else np.zeros_like(self.emitted)
+        if self.features.specular_chain:
+            np.add.at(pixels, self.receivers.pixel, np.asarray(radiance, np.float32))
+        else:  # one receiver per pixel at most
+            pixels[self.receivers.pixel] += radiance
+        return pixels
+
     def progress(self, iterable, **kw):
         """A progress bar over ``iterable`` unless the settings say quiet."""
         if self.settings.quiet:

@@ -121,9 +121,7 @@ def render_progressive(frame: Frame, meth, executor) -> tuple[np.ndarray, object
             else:
                 radiance = executor.reference(frame)
             with frame.stage("film"):
-                pixels = frame.emitted if frame.scene.max_depth != 0 else np.zeros_like(frame.emitted)
-                pixels[frame.receivers.pixel] += radiance
-                film.splat(pos, pixels)
+                film.splat(pos, frame.pixel_values(radiance))
             run.passes += 1
             run.spp += count
             last = time.perf_counter() - t0
