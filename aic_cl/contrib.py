@@ -7,10 +7,11 @@ The unoccluded contribution of VPL j at receiver i, towards the viewer, is
 with the bounded geometry term G of ``cl/geometry.h`` (bound: :class:`aic_cl.points.Clamp`).
 The full contribution is C_ij * V_ij with V from Embree shadow rays.  Spot VPLs multiply G
 by their falloff; VPLs at infinity (directional, environment) have ``G = max(0, n_i . m_j)``.
-In a glossy build (``AIC_GLOSSY``) W and f gain their Phong lobes, evaluated along the
-pair's unit direction d_ij (receiver to VPL; a VPL at infinity's normal m_j):
+In a glossy build (``AIC_GLOSSY``) W and f become the points' BSDFs (:mod:`aic_cl.bsdf`,
+``cl/bsdf.h``), evaluated along the pair's unit direction d_ij (receiver to VPL; a VPL at
+infinity's normal m_j):
 
-    C_ij = (W_j + S_j lobe_j(-d_ij)) * G_ij * (f_i + ks_i lobe_i(d_ij))
+    C_ij = (W_j T_j(-d_ij) + S_j lobe_j(-d_ij)) * G_ij * (f_i T_i(d_ij) + ks_i lobe_i(d_ij))
 
 Emission VPLs have S_j = 0; a glossy receiver evaluates its lobe towards every kind of VPL.
 
@@ -29,6 +30,7 @@ import pyopencl as cl
 import pyopencl.array as cla
 
 from . import opencl
+from .bsdf import bsdf_eval, lobe_bound
 from .opencl import columns
 from .points import LUMINANCE, Clamp, Lobes, Receivers, VPLs
 
@@ -56,10 +58,11 @@ def lobes_for(pts, glossy: bool) -> Lobes | None:
 
 
 def _lobe_args(lobes: Lobes | None) -> list:
-    """``GLOSSY_POINT_ARGS`` / ``GLOSSY_VPL_ARGS`` (cl/args.h): lobe w and spec columns, exponent."""
+    """``GLOSSY_POINT_ARGS`` / ``GLOSSY_VPL_ARGS`` (cl/args.h): lobe w and spec columns, the
+    material rows and the material table."""
     if lobes is None:
         return []
-    return [*columns(lobes.w), *columns(lobes.spec), lobes.exponent]
+    return [*columns(lobes.w), *columns(lobes.spec), lobes.material, lobes.table.reshape(-1)]
 
 
 def point_args(pts: Receivers, glossy: bool) -> list:
@@ -208,13 +211,13 @@ def vpl_dir_np(p, vpls: VPLs) -> np.ndarray:
     return dhat
 
 
-def _phong_np(w, n, v, e):
-    """(e + 2) / (2 pi) max(0, reflect(w, n) . v)^e for w, n (k, 3) against v (..., k, 3)."""
-    w, n = np.asarray(w, np.float64), np.asarray(n, np.float64)
-    r = 2.0 * np.einsum("kc,kc->k", w, n)[:, None] * n - w
-    c = np.maximum(np.einsum("...kc,kc->...k", v, r), 0.0)
-    e = np.asarray(e, np.float64)
-    return (e + 2.0) / (2.0 * np.pi) * np.power(c, e)
+def _brdf_np(lobes: Lobes, base, n, v):
+    """f(w, v) (..., k, 3) of points with ``lobes``, diffuse parts ``base`` (k, 3) and normals
+    ``n`` (k, 3) towards directions ``v`` (..., k, 3): :func:`aic_cl.bsdf.bsdf_eval`."""
+    shape = np.broadcast_shapes(v.shape[:-1], (len(lobes),))
+    bc = lambda a: np.broadcast_to(np.asarray(a, np.float64), shape + (3,))
+    return bsdf_eval(lobes.table, np.broadcast_to(lobes.material, shape), bc(n), bc(lobes.w), v, bc(base),
+                     bc(lobes.spec))
 
 
 def contrib_rgb_np(pts: Receivers, vpls: VPLs, clamp: Clamp) -> np.ndarray:
@@ -225,12 +228,9 @@ def contrib_rgb_np(pts: Receivers, vpls: VPLs, clamp: Clamp) -> np.ndarray:
     if pts.glossy is not None or vpls.glossy is not None:
         dhat = vpl_dir_np(pts.position, vpls)
         if vpls.glossy is not None:
-            lv = vpls.glossy
-            w = w + lv.spec.astype(np.float64)[None] * _phong_np(lv.w, vpls.normal, -dhat, lv.exponent)[..., None]
+            w = _brdf_np(vpls.glossy, vpls.weight, vpls.normal, -dhat)
         if pts.glossy is not None:
-            lr = pts.glossy
-            lobe = _phong_np(lr.w, pts.normal, np.swapaxes(dhat, 0, 1), lr.exponent).T  # (n, m)
-            f = f + lr.spec.astype(np.float64)[:, None] * lobe[..., None]
+            f = np.swapaxes(_brdf_np(pts.glossy, pts.brdf, pts.normal, np.swapaxes(dhat, 0, 1)), 0, 1)
     return np.where(g[..., None] > 0, g[..., None] * w * f, 0.0)
 
 
@@ -275,18 +275,11 @@ def contrib_bound_lum_np(pts: Receivers, radius: np.ndarray, vpls: VPLs, clamp: 
     w = np.broadcast_to(vpls.weight.astype(np.float64)[None], g.shape + (3,))
     f = np.broadcast_to(pts.brdf.astype(np.float64)[:, None], g.shape + (3,))
     if vpls.glossy is not None:
-        lv = vpls.glossy
-        e = lv.exponent.astype(np.float64)
-        mv = vpls.normal.astype(np.float64)
-        axis = 2.0 * np.einsum("jc,jc->j", lv.w, mv)[:, None] * mv - lv.w
-        c = _widened_cos(-np.einsum("jc,ijc->ij", axis, d) / safe, alpha)
-        lobe = (e + 2) / (2 * np.pi) * np.where(dist > r, np.power(np.maximum(c, 0.0), e), 1.0)
-        if vpls.has_directional:
-            lobe[:, vpls.directional] = 0.0  # VPLs at infinity are emission VPLs: never glossy
-        w = w + lv.spec.astype(np.float64)[None] * lobe[..., None]
+        fmax, tmax = lobe_bound(vpls.glossy.table, vpls.glossy.material)
+        w = w * tmax[None, :, None] + vpls.glossy.spec.astype(np.float64)[None] * fmax[None, :, None]
     if pts.glossy is not None:
-        lr = pts.glossy
-        f = f + (lr.spec.astype(np.float64) * ((lr.exponent.astype(np.float64) + 2) / (2 * np.pi))[:, None])[:, None]
+        fmax, tmax = lobe_bound(pts.glossy.table, pts.glossy.material)
+        f = f * tmax[:, None, None] + (pts.glossy.spec.astype(np.float64) * fmax[:, None])[:, None]
     return g * ((w * f) @ LUMINANCE)
 
 # }}}

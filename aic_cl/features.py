@@ -124,7 +124,7 @@ def scene_features(scene: Scene, clamp: Clamp, force: tuple[str, ...] | None = N
               "omni_vpls": point or spot_on or "omni_vpls" in force,  # spot VPLs are omni VPLs with a falloff
               "spot_vpls": spot_on, "directional_vpls": directional or "directional_vpls" in force}
     return Features(
-        materials=tuple(sorted({"phong" if m.glossy else "diffuse" for m in scene.materials})),
+        materials=tuple(sorted({m.kind if m.glossy else "diffuse" for m in scene.materials})),
         textures=any(m.texture is not None for m in scene.materials),
         area_lights=bool(scene.emissive_mask.any()),
         point_lights=point,

@@ -186,43 +186,51 @@ class VPLs:
 
 @dataclass(frozen=True, repr=False)
 class Lobes:
-    """Normalised Phong lobes at a point set (receivers or VPLs), see docs/DESIGN.md.
+    """The BSDF lobes of a point set (receivers or VPLs), see :mod:`aic_cl.bsdf` and docs/DESIGN.md.
 
-    w : (n, 3) float32 unit direction whose mirror image about the point's normal is the
-        lobe's axis (receivers: towards the viewer; VPLs: towards the light's previous vertex)
-    spec : (n, 3) float32 lobe weight (receivers: ks; VPLs: path flux x ks / paths); 0
-        for diffuse points
-    exponent : (n,) float32 Phong exponent (0 for diffuse points)
+    w : (n, 3) float32 the point's own unit direction (receivers: towards the viewer;
+        VPLs: towards the light's previous vertex)
+    spec : (n, 3) float32 lobe weight (receivers: the specular colour; VPLs: path flux x it /
+        paths); 0 for diffuse points
+    material : (n,) int32 row of ``table`` (-1: diffuse, no lobe and no coating)
+    table : (M, :data:`aic_cl.bsdf.ROW`) float32 the scene's material table
     """
 
     w: np.ndarray
     spec: np.ndarray
-    exponent: np.ndarray
+    material: np.ndarray
+    table: np.ndarray = None
 
     def __post_init__(self):
+        from .bsdf import ROW
         object.__setattr__(self, "w", _f32(self.w, (3,)))
         object.__setattr__(self, "spec", _f32(self.spec, (3,)))
-        object.__setattr__(self, "exponent", np.ascontiguousarray(self.exponent, dtype=np.float32).reshape(-1))
+        object.__setattr__(self, "material", np.ascontiguousarray(self.material, dtype=np.int32).reshape(-1))
+        table = np.zeros((1, ROW), np.float32) if self.table is None else self.table
+        table = np.ascontiguousarray(table, dtype=np.float32).reshape(-1, ROW)
+        object.__setattr__(self, "table", table)
+        if self.material.size and self.material.max() >= len(table):
+            raise ValueError(f"material rows up to {int(self.material.max())} for a table of {len(table)}")
 
     def __len__(self) -> int:
         return int(self.w.shape[0])
 
     def __repr__(self) -> str:
-        return f"Lobes(n={len(self)}, glossy={int(self.spec.any(axis=1).sum())})"
+        return f"Lobes(n={len(self)}, glossy={int(self.spec.any(axis=1).sum())}, materials={len(self.table)})"
 
     def take(self, idx) -> "Lobes":
-        return Lobes(self.w[idx], self.spec[idx], self.exponent[idx])
+        return Lobes(self.w[idx], self.spec[idx], self.material[idx], self.table)
 
     @classmethod
     def zeros(cls, n: int) -> "Lobes":
-        """Lobes of ``n`` diffuse points (no specular weight)."""
+        """Lobes of ``n`` diffuse points (no specular weight, no material row)."""
         w = np.zeros((n, 3), np.float32)
         w[:, 2] = 1.0
-        return cls(w, np.zeros((n, 3), np.float32), np.zeros(n, np.float32))
+        return cls(w, np.zeros((n, 3), np.float32), np.full(n, -1, np.int32))
 
 
 def _check_lobes(lobes, n):
-    if lobes is not None and (len(lobes) != n or lobes.exponent.shape != (n,)):
+    if lobes is not None and (len(lobes) != n or lobes.material.shape != (n,)):
         raise ValueError(f"glossy lobes of {len(lobes)} points for a set of {n}")
 
 

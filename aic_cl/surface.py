@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .bsdf import diffuse_albedo, material_table
 from .points import Lobes, Receivers
 from .scene import Scene
 
@@ -38,11 +39,16 @@ class SurfaceCache:
         self.twosided = np.array([m.twosided for m in scene.materials] or [False])
         self.is_textured = np.array([m.texture is not None for m in scene.materials] or [False])
         self.textured = np.flatnonzero(self.is_textured)  # their indices, ascending
-        #: the scene has a material with a Phong lobe: hits then carry their lobes
+        #: the scene has a non-diffuse material: hits then carry their lobes
         self.glossy = any(m.glossy for m in scene.materials)
         if self.glossy:
             self.spec = np.stack([m.specular for m in scene.materials]).astype(np.float64)
-            self.exponent = np.array([m.exponent for m in scene.materials], np.float64)
+            #: the material table (aic_cl.bsdf.material_table) and each material's row (-1: diffuse)
+            self.table, self.row = material_table(scene.materials)
+            #: materials whose diffuse part depends on the direction (coatings, conductors)
+            self.coated = np.flatnonzero([m.kind not in ("diffuse", "phong") for m in scene.materials])
+            #: materials with a delta reflection (plastic's coat, the smooth conductor)
+            self.is_delta = np.array([m.delta for m in scene.materials])
 
 
 @dataclass(frozen=True, repr=False)
@@ -52,8 +58,10 @@ class SurfaceHits:
     position (n, 3) float64; ng, ns (n, 3) unit geometric / shading normals on the side
     the ray came from; albedo (n, 3) (zero on the back of one-sided materials);
     emission (n, 3) radiance towards the ray origin (zero from an emitter's back);
-    spec (n, 3), exponent (n,): the Phong lobe (ks zero where albedo is), None when the
-    scene has no glossy material.
+    spec (n, 3), material (n,): the specular colour (zero where albedo is) and the row of
+    the material table (:mod:`aic_cl.bsdf`, -1 for diffuse materials), None when the scene
+    has no glossy material.  For coated materials albedo is the effective diffuse albedo
+    towards the ray's origin (:func:`aic_cl.bsdf.diffuse_albedo`), zero for conductors.
     """
 
     position: np.ndarray
@@ -62,7 +70,7 @@ class SurfaceHits:
     albedo: np.ndarray
     emission: np.ndarray
     spec: np.ndarray | None = None
-    exponent: np.ndarray | None = None
+    material: np.ndarray | None = None
 
     def __repr__(self):
         return f"SurfaceHits(n={len(self.position)})"
@@ -106,12 +114,19 @@ def surface_at(cache: SurfaceCache, prim: np.ndarray, u: np.ndarray, v: np.ndarr
     black = ~(front | cache.twosided[mat])
     albedo[black] = 0.0
     emission = np.where(front[:, None], scene.tri_emission[prim], 0.0)
-    spec = exponent = None
+    spec = row = None
     if cache.glossy:
         spec = cache.spec[mat].copy()
         spec[black] = 0.0
-        exponent = cache.exponent[mat]
-    return SurfaceHits(pos, ng * sign, ns * sign, albedo, emission, spec, exponent)
+        row = cache.row[mat]
+        if cache.coated.size:
+            cos_own = -np.einsum("ij,ij->i", ns * sign, np.asarray(direction, np.float64))
+            for mi in cache.coated:
+                sel = np.flatnonzero(mat == mi)
+                if sel.size:
+                    albedo[sel] = diffuse_albedo(scene.materials[mi], albedo[sel], cos_own[sel],
+                                                 cache.table[cache.row[mi]])
+    return SurfaceHits(pos, ng * sign, ns * sign, albedo, emission, spec, row)
 
 
 def _surface_chunks(tracer, cache: SurfaceCache, prim, u, v, direction) -> SurfaceHits:
@@ -163,7 +178,7 @@ def shading_points(scene: Scene, tracer, cache: SurfaceCache | None = None):
                          Lobes.zeros(0) if cache.glossy else None), emitted
     s = _surface_chunks(tracer, cache, hits.prim[idx], hits.u[idx], hits.v[idx], d[idx])
     emitted[idx] = s.emission
-    lobes = Lobes(-d[idx], s.spec, s.exponent) if cache.glossy else None
+    lobes = Lobes(-d[idx], s.spec, s.material, cache.table) if cache.glossy else None
     rec = Receivers(
         position=s.position,
         normal=s.ns,

@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import bsdf
 from .contrib import LUMINANCE, spot_falloff_np
 from .envmap import EnvSampler
 from .errors import SceneError
@@ -134,6 +135,43 @@ def sample_glossy(rng, ns, wi, kd, ks, exponent):
     ok = (cos > 0) & (pdf > 0)
     f = glossy_brdf(d, ns, wi, kd, ks, exponent)
     thr = np.where(ok[:, None], f * (np.where(ok, cos, 0.0) / np.where(ok, pdf, 1.0))[:, None], 0.0)
+    return d, thr
+
+def _continue_glossy(rng, table, mat, ns, wi, alb, ks):
+    """The next direction (k, 3) and throughput factor (k, 3) of light paths at glossy-scene
+    hits: rows with a delta reflection (plastic's coat, the smooth conductor) reflect
+    specularly or (plastic) enter the diffuse base; the others sample their BSDF by
+    one-sample MIS (:func:`aic_cl.bsdf.sample_bsdf`).
+
+    Plastic: the coat is chosen with probability ``ps = F s / (F s + (1 - F)(1 - s))``
+    (Mitsuba's choice, ``F`` the Fresnel reflectance at the arrival angle, ``s = Y(ks) /
+    (Y(albedo) + Y(ks))``), weight ``F ks / ps``; else a cosine direction with weight
+    ``albedo T(cos_o) / (1 - ps)`` (albedo already holds the arrival side's transmittance).
+    The smooth conductor reflects with weight ``F ks``."""
+    d, thr = bsdf.sample_bsdf(rng, table, mat, ns, wi, alb / np.pi, ks)
+    kind = np.where(mat >= 0, table[np.maximum(mat, 0), bsdf.DELTA], bsdf.DELTA_NONE)
+    dl = np.flatnonzero(kind != bsdf.DELTA_NONE)
+    if dl.size:
+        cos_i = np.einsum("ij,ij->i", wi[dl], ns[dl])
+        fr = bsdf.delta_reflectance(table, mat[dl], cos_i)
+        mirror = 2 * cos_i[:, None] * ns[dl] - wi[dl]
+        yd, ys = alb[dl] @ LUMINANCE, ks[dl] @ LUMINANCE
+        sw = np.where(yd + ys > 0, ys / np.where(yd + ys > 0, yd + ys, 1.0), 0.0)
+        f1 = fr[:, 0]
+        coat = kind[dl] == bsdf.DELTA_COAT
+        a, b = f1 * sw, (1 - f1) * (1 - sw)
+        ps = np.where(coat, np.where(a + b > 0, a / np.where(a + b > 0, a + b, 1.0), 0.0), 1.0)
+        spec = rng.random(dl.size) < ps
+        dd = _cosine_hemisphere(rng, ns[dl])
+        cos_o = np.einsum("ij,ij->i", dd, ns[dl])
+        t_o = np.ones(dl.size)
+        for r in np.unique(mat[dl][coat]):
+            sel = coat & (mat[dl] == r)
+            t_o[sel] = bsdf.coat_transmittance(table[r], cos_o[sel])
+        w_spec = fr * ks[dl] / np.where(ps > 0, ps, 1.0)[:, None]
+        w_diff = alb[dl] * (t_o / np.where(ps < 1, 1 - ps, 1.0))[:, None]
+        d[dl] = np.where(spec[:, None], mirror, dd)
+        thr[dl] = np.where(spec[:, None], w_spec, np.where((cos_o > 0)[:, None], w_diff, 0.0))
     return d, thr
 
 # }}}
@@ -303,7 +341,7 @@ def trace_vpls(scene: Scene, tracer, count: int, seed: int = 0, cache: SurfaceCa
         omni = (group == 1) | (group == 2)
         # emission VPLs are never glossy (zero lobes)
         chunks.append((pid, np.zeros(b, np.int8), pos, nrm, target, w, omni, spot, group >= 3)
-                      + ((nrm, np.zeros((b, 3)), np.zeros(b)) if glossy else ()))
+                      + ((nrm, np.zeros((b, 3)), np.full(b, -1, np.int32)) if glossy else ()))
         n_have += b
 
         # Bounces
@@ -317,27 +355,37 @@ def trace_vpls(scene: Scene, tracer, count: int, seed: int = 0, cache: SurfaceCa
             if alive.size == 0:
                 break
             s = surface_at(cache, hits.prim[keep], hits.u[keep], hits.v[keep], d)
-            lit = np.any(s.albedo > 0, axis=1)
             if glossy:
-                lit |= np.any(s.spec > 0, axis=1)
+                # every hit that reflects continues (a delta reflection stores no VPL); those
+                # with a diffuse part or a lobe store one
+                lobe_on = cache.table[np.maximum(s.material, 0), bsdf.LOBE] != bsdf.LOBE_NONE
+                spec_in = np.where(((s.material >= 0) & lobe_on)[:, None], s.spec, 0.0)
+                lit = np.any(s.albedo > 0, axis=1) | np.any(s.spec > 0, axis=1)
+                store = (np.any(s.albedo > 0, axis=1) | np.any(spec_in > 0, axis=1))[lit]
+                spec_in = spec_in[lit]
+            else:
+                lit = np.any(s.albedo > 0, axis=1)
             alive, d, beta, s_pos, s_ns, s_ng, alb = (alive[lit], d[lit], beta[lit], s.position[lit],
                                                       s.ns[lit], s.ng[lit], s.albedo[lit])
             if alive.size == 0:
                 break
             wv = beta * alb / np.pi
-            lobe = ()
             if glossy:
-                # A glossy VPL keeps its lobe (weight beta ks, axis from the arrival direction)
-                ks, ex, wi = s.spec[lit], s.exponent[lit], -d
-                lobe = (wi, beta * ks, ex)
-            chunks.append((pid[alive], np.full(alive.size, depth, np.int8), s_pos, s_ns, s_pos + eps * s_ng, wv,
-                           np.zeros(alive.size, bool), np.zeros((alive.size, 4)), np.zeros(alive.size, bool)) + lobe)
-            n_have += alive.size
+                # A glossy VPL keeps its lobe (weight beta ks, its own direction the arrival direction)
+                ks, mat, wi = s.spec[lit], s.material[lit], -d
+                st = np.flatnonzero(store)
+                chunks.append((pid[alive[st]], np.full(st.size, depth, np.int8), s_pos[st], s_ns[st],
+                               s_pos[st] + eps * s_ng[st], wv[st], np.zeros(st.size, bool), np.zeros((st.size, 4)),
+                               np.zeros(st.size, bool), wi[st], beta[st] * spec_in[st], mat[st]))
+                n_have += st.size
+            else:
+                chunks.append((pid[alive], np.full(alive.size, depth, np.int8), s_pos, s_ns, s_pos + eps * s_ng, wv,
+                               np.zeros(alive.size, bool), np.zeros((alive.size, 4)), np.zeros(alive.size, bool)))
+                n_have += alive.size
             if depth == depth_cap:
                 break
             if glossy:
-                # Continue: one-sample MIS over the diffuse and Phong lobes; throughput *= f cos / pdf
-                d, thr = sample_glossy(rng, s_ns, wi, alb, ks, ex)
+                d, thr = _continue_glossy(rng, cache.table, mat, s_ns, wi, alb, ks)
                 above = (np.einsum("ij,ij->i", d, s_ng) > 0) & np.any(thr > 0, axis=1)
                 beta = beta * thr
                 refl = alb + ks
@@ -362,7 +410,7 @@ def trace_vpls(scene: Scene, tracer, count: int, seed: int = 0, cache: SurfaceCa
     order = np.lexsort((dep, pid))[:count]
     cols = [np.concatenate([c[i] for c in chunks])[order] for i in range(2, len(chunks[0]))]
     paths = int(pid[order].max()) + 1
-    lobes = Lobes(cols[7], cols[8] / paths, cols[9]) if glossy else None
+    lobes = Lobes(cols[7], cols[8] / paths, cols[9], cache.table) if glossy else None
     return VPLs(position=cols[0], normal=cols[1], ray_target=cols[2], weight=cols[3] / paths,
                 omni=cols[4], depth=dep[order], paths=paths, spot=cols[5], directional=cols[6], radius=radius,
                 glossy=lobes)

@@ -11,20 +11,22 @@
 #ifndef AIC_ARGS_H
 #define AIC_ARGS_H
 
-// Glossy builds (AIC_GLOSSY): the Phong lobes of receivers (p*) and VPLs (v*), cl/geometry.h:
+// Glossy builds (AIC_GLOSSY): the BSDF lobes of receivers (p*) and VPLs (v*), cl/bsdf.h:
 // w (the receiver's direction to the viewer, the VPL's to the light's previous vertex),
-// spec (ks, S) and the exponent e
+// spec (the specular colour; VPLs: flux x it), the material row and the material table
 #ifdef AIC_GLOSSY
 #define GLOSSY_POINT_ARGS                                                      \
     , __global const float *restrict pwx, __global const float *restrict pwy,  \
     __global const float *restrict pwz,                                        \
     __global const float *restrict psr, __global const float *restrict psg,    \
-    __global const float *restrict psb, __global const float *restrict pe
+    __global const float *restrict psb, __global const int *restrict pmat,     \
+    __global const float *restrict ptab
 #define GLOSSY_VPL_ARGS                                                        \
     , __global const float *restrict vwx, __global const float *restrict vwy,  \
     __global const float *restrict vwz,                                        \
     __global const float *restrict vsr, __global const float *restrict vsg,    \
-    __global const float *restrict vsb, __global const float *restrict ve
+    __global const float *restrict vsb, __global const int *restrict vmat,     \
+    __global const float *restrict vtab
 #else
 #define GLOSSY_POINT_ARGS
 #define GLOSSY_VPL_ARGS

@@ -40,8 +40,9 @@ __kernel void contrib_lum(POINT_ARGS, VPL_ARGS, __global float *restrict out)
 }
 
 #ifdef AIC_GLOSSY
-// The glossy form: the receiver's lobe part is summed apart,
-//   out[i] = f_i * sum_j vis g W'_j + ks_i * sum_j vis g W'_j lobe_i(d_ij)
+// The glossy form: out[i] = sum_j vis g W'_j F_i (both direction-dependent).  A receiver
+// without a material row (diffuse) has F_i = f_i: its sum is f_i * sum_j vis g W'_j, in the
+// diffuse kernel's order, so a diffuse scene renders bitwise as in the diffuse build.
 __kernel void contrib_visible_sum(POINT_ARGS, VPL_ARGS,
                                   __global const uchar *restrict vis,
                                   __global float *restrict out)
@@ -55,8 +56,7 @@ __kernel void contrib_visible_sum(POINT_ARGS, VPL_ARGS,
     // Accumulate in double: a row sums up to 1e5 terms spanning many magnitudes
     double sr = 0.0, sg = 0.0, sb = 0.0;
     double tr = 0.0, tg = 0.0, tb = 0.0;
-    const float3 wo = (float3)(pwx[i], pwy[i], pwz[i]);
-    const int lobe_i = psr[i] > 0.0f || psg[i] > 0.0f || psb[i] > 0.0f;
+    const int plain = pmat[i] < 0;
     for (int j = 0; j < nv; ++j) {
         if (!row[j])
             continue;
@@ -66,17 +66,20 @@ __kernel void contrib_visible_sum(POINT_ARGS, VPL_ARGS,
             continue;
         float3 dhat = vpl_dir(p, (float3)(qx[j], qy[j], qz[j]), (float3)(mx[j], my[j], mz[j]), VPL_OMNI(j));
         float3 wv = VPL_WEIGHT(j, dhat);
-        float lobe = lobe_i ? phong_lobe(wo, n, dhat, pe[i]) : 0.0f;
-        sr += (double)(g * wv.x);
-        sg += (double)(g * wv.y);
-        sb += (double)(g * wv.z);
-        tr += (double)(g * wv.x * lobe);
-        tg += (double)(g * wv.y * lobe);
-        tb += (double)(g * wv.z * lobe);
+        if (plain) {
+            sr += (double)(g * wv.x);
+            sg += (double)(g * wv.y);
+            sb += (double)(g * wv.z);
+        } else {
+            float3 fv = RECEIVER_BRDF(i, n, dhat);
+            tr += (double)(g * wv.x * fv.x);
+            tg += (double)(g * wv.y * fv.y);
+            tb += (double)(g * wv.z * fv.z);
+        }
     }
-    out[3 * i + 0] = (float)(sr * fr[i] + tr * psr[i]);
-    out[3 * i + 1] = (float)(sg * fg[i] + tg * psg[i]);
-    out[3 * i + 2] = (float)(sb * fb[i] + tb * psb[i]);
+    out[3 * i + 0] = (float)(sr * fr[i] + tr);
+    out[3 * i + 1] = (float)(sg * fg[i] + tg);
+    out[3 * i + 2] = (float)(sb * fb[i] + tb);
 }
 #else
 __kernel void contrib_visible_sum(POINT_ARGS, VPL_ARGS,
@@ -119,9 +122,9 @@ __kernel void contrib_visible_sum(POINT_ARGS, VPL_ARGS,
 // (radians) of n_i.  Both cosines are bounded by widening their angle by the sphere's
 // half-angle (and the receiver's by the normal cone), the distance by dist - rad.
 //   out[i * nv + j] = Y(W_j * f_i) * Gbound(i, j)
-// With AIC_GLOSSY the factors are bounded too: the receiver's lobe by its maximum
-// (e + 2) / (2 pi) (its normal and view direction vary over the region), the VPL's lobe
-// by widening the angle between its axis and the direction to p_i by the half-angle.
+// With AIC_GLOSSY the factors are bounded too, each by its maximum over all directions
+// (cl/bsdf.h: base TMAX + spec FMAX of its material row): the receiver's normal and view
+// direction vary over the region, and a VPL's lobe may be sharper than the region.
 #define AIC_BOUND_CONE 0.7853982f  // aic_cl.contrib.BOUND_CONE
 // PoCL's cos and sin of AIC_BOUND_CONE, bit for bit (tests/test_contrib.py checks them
 // against the builtins): literals, so that no call keeps the kernel from vectorising
@@ -158,7 +161,7 @@ __kernel void contrib_bound_lum(POINT_ARGS, VPL_ARGS, __global const float *rest
 #ifdef AIC_GLOSSY
     if (vomni[j] == AIC_VPL_DIRECTIONAL) {
         // emission VPLs are never glossy; the receiver's lobe is bounded by its maximum
-        float3 fd = (float3)(fr[i], fg[i], fb[i]) + (float3)(psr[i], psg[i], psb[i]) * ((pe[i] + 2.0f) * (0.5f * M_1_PI_F));
+        float3 fd = RECEIVER_BRDF_BOUND(i);
         out[(size_t)i * nv + j] = g_dir * luminance(wr[j] * fd.x, wg[j] * fd.y, wb[j] * fd.z);
         return;
     }
@@ -197,19 +200,8 @@ __kernel void contrib_bound_lum(POINT_ARGS, VPL_ARGS, __global const float *rest
     g = vomni[j] == AIC_VPL_DIRECTIONAL ? g_dir : g;
 #endif
 #ifdef AIC_GLOSSY
-    const float inv2pi = 0.5f * M_1_PI_F;
-    float lobe_r = (pe[i] + 2.0f) * inv2pi;
-    float lobe_v = (ve[j] + 2.0f) * inv2pi;
-    const int glossy_j = vsr[j] > 0.0f || vsg[j] > 0.0f || vsb[j] > 0.0f;
-    if (glossy_j && dist > r) {
-        float3 m = (float3)(mx[j], my[j], mz[j]), wi = (float3)(vwx[j], vwy[j], vwz[j]);
-        float3 axis = 2.0f * aic_dot3(wi, m) * m - wi;
-        const float sin_a = r / dist, cos_a = aic_sqrt(aic_fmax(1.0f - sin_a * sin_a, 0.0f));
-        float c = widened_cos(-aic_dot3(axis, (float3)(dx, dy, dz)) / dist, cos_a, sin_a);
-        lobe_v *= pow(aic_fmax(c, 0.0f), ve[j]);
-    }
-    float3 wv = (float3)(wr[j], wg[j], wb[j]) + (float3)(vsr[j], vsg[j], vsb[j]) * lobe_v;
-    float3 fv = (float3)(fr[i], fg[i], fb[i]) + (float3)(psr[i], psg[i], psb[i]) * lobe_r;
+    float3 wv = VPL_WEIGHT_BOUND(j);
+    float3 fv = RECEIVER_BRDF_BOUND(i);
     out[(size_t)i * nv + j] = g * luminance(wv.x * fv.x, wv.y * fv.y, wv.z * fv.z);
 #else
     out[(size_t)i * nv + j] = g * luminance(wr[j] * fr[i], wg[j] * fg[i], wb[j] * fb[i]);

@@ -16,7 +16,7 @@
 //   AIC_CLAMP_RMIN=r_min^2 : the squared distance in the 1/r^2 factor is at least r_min^2
 //   AIC_CLAMP_GMAX=g_max   : G is at most g_max
 //   neither                : unbounded
-// Glossy points (AIC_GLOSSY, only for scenes with Phong materials): see the block at the end.
+// Glossy points (AIC_GLOSSY, only for scenes with non-diffuse materials): see the block at the end.
 #ifndef AIC_GEOMETRY_H
 #define AIC_GEOMETRY_H
 
@@ -130,38 +130,29 @@ inline float3 vpl_dir(float3 p, float3 q, float3 m, int kind)
 }
 // }}}
 #ifdef AIC_GLOSSY
-// Normalised Phong lobes (docs/DESIGN.md, "Materials").  A receiver's BRDF towards a VPL
-// in unit direction dhat, and the radiant intensity per unit cosine a VPL sends towards
-// the receiver (direction -dhat), are
-//   F_i = f_i + ks_i * lobe(wo_i, n_i, dhat, e_i)      (wo_i: towards the viewer)
-//   W'_j = W_j + S_j * lobe(wi_j, m_j, -dhat, e_j)     (wi_j: towards the light's previous vertex)
-//   lobe(w, n, v, e) = (e + 2) / (2 pi) max(0, reflect(w, n) . v)^e,  reflect(w, n) = 2 (w.n) n - w
-// Diffuse points have ks = S = 0 and e = 0, so F_i = f_i and W'_j = W_j exactly (the lobe
-// is finite: at most (e + 2) / (2 pi)); a general build renders a diffuse scene as the
-// diffuse build does.
-inline float phong_lobe(float3 w, float3 n, float3 v, float e)
-{
-    float3 r = 2.0f * dot(w, n) * n - w;
-    // pow(x, 0) = 1 for every x, also pow(0, 0)
-    return (e + 2.0f) * (0.5f * M_1_PI_F) * pow(fmax(dot(r, v), 0.0f), e);
-}
-
-// base + spec * lobe(w, n, v, e), the lobe evaluated only where spec is not zero
-inline float3 with_lobe(float3 base, float3 spec, float3 w, float3 n, float3 v, float e)
-{
-    if (!(spec.x > 0.0f || spec.y > 0.0f || spec.z > 0.0f))
-        return base;
-    return base + spec * phong_lobe(w, n, v, e);
-}
+#include "bsdf.h"
+// BSDF lobes (cl/bsdf.h, docs/DESIGN.md "Materials").  A receiver's BRDF towards a VPL in
+// unit direction dhat, and the radiant intensity per unit cosine a VPL sends towards the
+// receiver (direction -dhat), are
+//   F_i  = f_i(wo_i, dhat)       = fr_i T_i(n_i . dhat)   + ks_i lobe_i(wo_i, dhat)
+//   W'_j = W_j f_j(wi_j, -dhat)  = W_j T_j(-m_j . dhat)   + S_j lobe_j(wi_j, -dhat)
+// (wo_i: towards the viewer, wi_j: towards the light's previous vertex).  Diffuse points
+// have material row -1, so F_i = f_i and W'_j = W_j exactly; a general build renders a
+// diffuse scene as the diffuse build does.
 
 // F_i and W'_j for a unit direction dhat from receiver i (normal n) to VPL j, for kernels
 // with the arguments POINT_ARGS and VPL_ARGS (cl/args.h)
-#define RECEIVER_BRDF(i, n, dhat)                                              \
-    with_lobe((float3)(fr[i], fg[i], fb[i]), (float3)(psr[i], psg[i], psb[i]), \
-              (float3)(pwx[i], pwy[i], pwz[i]), (n), (dhat), pe[i])
-#define VPL_WEIGHT(j, dhat)                                                    \
-    with_lobe((float3)(wr[j], wg[j], wb[j]), (float3)(vsr[j], vsg[j], vsb[j]), \
-              (float3)(vwx[j], vwy[j], vwz[j]), (float3)(mx[j], my[j], mz[j]), -(dhat), ve[j])
+#define RECEIVER_BRDF(i, n, dhat)                                                              \
+    bsdf_f(ptab, pmat[i], (float3)(fr[i], fg[i], fb[i]), (float3)(psr[i], psg[i], psb[i]),     \
+           (float3)(pwx[i], pwy[i], pwz[i]), (n), (dhat))
+#define VPL_WEIGHT(j, dhat)                                                                    \
+    bsdf_f(vtab, vmat[j], (float3)(wr[j], wg[j], wb[j]), (float3)(vsr[j], vsg[j], vsb[j]),     \
+           (float3)(vwx[j], vwy[j], vwz[j]), (float3)(mx[j], my[j], mz[j]), -(dhat))
+// Their bounds over every direction (the bound kernel)
+#define RECEIVER_BRDF_BOUND(i) \
+    bsdf_f_bound(ptab, pmat[i], (float3)(fr[i], fg[i], fb[i]), (float3)(psr[i], psg[i], psb[i]))
+#define VPL_WEIGHT_BOUND(j) \
+    bsdf_f_bound(vtab, vmat[j], (float3)(wr[j], wg[j], wb[j]), (float3)(vsr[j], vsg[j], vsb[j]))
 #endif
 
 #endif

@@ -7,7 +7,7 @@ import pytest
 from pyopencl.tools import pytest_generate_tests_for_pyopencl
 
 import aic_cl
-from aic_cl import contrib
+from aic_cl import bsdf, contrib
 from aic_cl.embree import Tracer
 from aic_cl.points import Clamp, Lobes, Receivers, VPLs
 from aic_cl.scene import Material
@@ -26,9 +26,23 @@ def _unit(a):
 
 
 def _lobes(rng, n, scale=1.0):
-    """Random lobes: a third of the points diffuse (spec 0), exponents in [0, 200]."""
+    """Random Phong lobes: a third of the points diffuse (spec 0), exponents in [0, 200]
+    (one material row each)."""
     spec = rng.random((n, 3)) * scale * (rng.random((n, 1)) > 1 / 3)
-    return Lobes(_unit(rng.standard_normal((n, 3))), spec, rng.uniform(0, 200, n) * (spec[:, 0] > 0))
+    return _phong_lobes(_unit(rng.standard_normal((n, 3))), spec, rng.uniform(0, 200, n) * (spec[:, 0] > 0))
+
+
+def _phong_lobes(w, spec, exponent):
+    """Lobes of Phong materials of the given exponents (rows 0 .. n - 1; -1 where spec is 0)."""
+    table, _ = bsdf.material_table([Material("p", kind="phong", specular=np.ones(3), exponent=e) for e in exponent]
+                                   or [Material("d")])
+    mat = np.where(np.asarray(spec).any(axis=1), np.arange(len(spec)), -1)
+    return Lobes(w, spec, mat, table)
+
+
+def _exponent(lobes):
+    """Each point's Phong exponent (0 for diffuse points)."""
+    return np.where(lobes.material >= 0, lobes.table[np.maximum(lobes.material, 0), bsdf.PARAM], 0.0)
 
 
 def _glossy_sets(n, m, omni_fraction, seed):
@@ -38,7 +52,7 @@ def _glossy_sets(n, m, omni_fraction, seed):
     omni = rng.random(m) < omni_fraction
     w = rng.random((m, 3)) * 10 ** rng.uniform(-3, 3, (m, 1))
     lv = _lobes(rng, m, 10.0)
-    lv = Lobes(lv.w, lv.spec * ~omni[:, None], lv.exponent * ~omni)  # point lights have no lobe
+    lv = Lobes(lv.w, lv.spec * ~omni[:, None], np.where(omni, -1, lv.material), lv.table)  # point lights have no lobe
     vpls = VPLs(rng.random((m, 3)), _unit(rng.standard_normal((m, 3))), rng.random((m, 3)), w, omni, np.zeros(m),
                 glossy=lv)
     return pts, vpls
@@ -51,8 +65,8 @@ def _magnitude(pts, vpls, clamp):
     g = {"rmin": lambda: 1 / np.maximum(r2, clamp.value ** 2), "gmax": lambda: np.minimum(1 / r2, clamp.value),
          "none": lambda: 1 / r2}[clamp.mode]()
     lv, lr = vpls.glossy, pts.glossy
-    w = vpls.weight + lv.spec * ((lv.exponent + 2) / (2 * np.pi))[:, None]
-    f = pts.brdf + lr.spec * ((lr.exponent + 2) / (2 * np.pi))[:, None]
+    w = vpls.weight + lv.spec * ((_exponent(lv) + 2) / (2 * np.pi))[:, None]
+    f = pts.brdf + lr.spec * ((_exponent(lr) + 2) / (2 * np.pi))[:, None]
     return g * np.einsum("jc,ic,c->ij", w.astype(np.float64), f.astype(np.float64), contrib.LUMINANCE)
 
 
@@ -68,7 +82,7 @@ def test_glossy_kernels_match_twins(ctx_factory, n, m, clamp):
     # float32 rounding: 1e-5 of the magnitude (cosines as in test_contrib), plus the lobe's
     # cos^e, whose absolute error is about e x 1e-7 of its maximum: 1e-6 (e_i + e_j) more
     mag = _magnitude(pts, vpls, clamp)
-    tol = (1e-5 + 1e-6 * (pts.glossy.exponent[:, None] + vpls.glossy.exponent[None])) * mag + 1e-37
+    tol = (1e-5 + 1e-6 * (_exponent(pts.glossy)[:, None] + _exponent(vpls.glossy)[None])) * mag + 1e-37
     lum = contrib.contrib_lum(queue, pts, dv)
     np.testing.assert_array_less(np.abs(lum - contrib.contrib_lum_np(pts, vpls, clamp)), tol)
     assert (lum > 0).mean() > 0.1
@@ -90,7 +104,7 @@ def _visible_sum_and_bound_match_twins(queue, pts, vpls, dv, clamp, tol, agree):
     radius = np.random.default_rng(n).uniform(0, 0.2, n)
     b = contrib.contrib_bound_lum(queue, pts, radius, dv)
     b_np = contrib.contrib_bound_lum_np(pts, radius, vpls, clamp)
-    close = np.abs(b - b_np) <= (1e-4 + 1e-6 * vpls.glossy.exponent[None]) * np.maximum(b, b_np) + 1e-30
+    close = np.abs(b - b_np) <= (1e-4 + 1e-6 * _exponent(vpls.glossy)[None]) * np.maximum(b, b_np) + 1e-30
     assert close.mean() > agree and np.all(np.isfinite(b)) and b.min() >= 0
 
 
@@ -108,7 +122,7 @@ def _kinds_sets(n, m, seed):
     spot = np.where((kind == KIND_SPOT)[:, None],
                     np.stack([np.cos(cut), np.cos(beam), cut, 1 / (cut - beam)], axis=1), 0.0)
     lv = vpls.glossy
-    lv = Lobes(lv.w, lv.spec * ~emit[:, None], lv.exponent * ~emit)  # emission VPLs have no lobe
+    lv = Lobes(lv.w, lv.spec * ~emit[:, None], np.where(emit, -1, lv.material), lv.table)  # emission VPLs have no lobe
     v = VPLs(vpls.position, vpls.normal, vpls.ray_target, vpls.weight, (kind == KIND_OMNI) | (kind == KIND_SPOT),
              np.zeros(m), spot=spot, directional=kind == KIND_DIRECTIONAL, radius=2.0, glossy=lv)
     assert set(np.unique(v.kind)) == set(range(min(m, 4)))
@@ -128,7 +142,7 @@ def test_glossy_receivers_under_every_light_kind_match_twins(ctx_factory, n, m, 
     dr = vpls.directional
     mag[:, dr] = _magnitude(pts, vpls, Clamp("gmax", 1.0))[:, dr]  # G <= 1 at infinity
     # spot falloff: acos in float32 near the ramp, 1e-4 of the magnitude
-    tol = (1e-4 + 1e-6 * (pts.glossy.exponent[:, None] + vpls.glossy.exponent[None])) * mag + 1e-37
+    tol = (1e-4 + 1e-6 * (_exponent(pts.glossy)[:, None] + _exponent(vpls.glossy)[None])) * mag + 1e-37
     lum = contrib.contrib_lum(queue, pts, dv)
     lum_np = contrib.contrib_lum_np(pts, vpls, clamp)
     np.testing.assert_array_less(np.abs(lum - lum_np), tol)
@@ -182,7 +196,7 @@ def test_glossy_bound_holds_over_the_region():
     clamp = Clamp("rmin", 0.02)
     ks, e = np.array([[0.3, 0.2, 0.4]]), np.array([30.0])
     centre = Receivers([[0, 0, 0]], [[0, 0, 1]], np.zeros((1, 3)), [[0.2, 0.3, 0.1]], [0],
-                       glossy=Lobes([[0, 0, 1]], ks, e))
+                       glossy=_phong_lobes([[0, 0, 1]], ks, e))
     radius = np.array([0.25])
     _, vpls = _glossy_sets(1, 2000, 0.2, seed=9)
     vpls = VPLs(vpls.position * 4 - 2, vpls.normal, vpls.ray_target, vpls.weight, vpls.omni, vpls.depth,
@@ -192,7 +206,7 @@ def test_glossy_bound_holds_over_the_region():
     offs, nrm = region_points(rng, radius[0], k, contrib.BOUND_CONE)
     wo = _unit(rng.standard_normal((k, 3)))
     pts = Receivers(offs, nrm, offs, np.tile(centre.brdf, (k, 1)), np.arange(k),
-                    glossy=Lobes(wo, np.tile(ks, (k, 1)), np.full(k, e[0])))
+                    glossy=Lobes(wo, np.tile(ks, (k, 1)), np.zeros(k, np.int32), centre.glossy.table))
     actual = contrib.contrib_lum_np(pts, vpls, clamp)
     assert np.all(actual <= bound[None] * (1 + 1e-9))
     assert (actual.max(axis=0) > 0.05 * bound).mean() > 0.05  # and it is not hopelessly loose everywhere

@@ -238,7 +238,10 @@ def test_camel_and_snake_case_identical():
     assert [m.twosided for m in a.materials] == [m.twosided for m in b.materials]
     # roughplastic with diffuse_reflectance / diffuseReflectance
     assert any(np.allclose(m.reflectance, [0.2, 0.3, 0.4]) for m in b.materials)
-    assert len(a.warnings) == len(b.warnings) == 1 and "roughplastic" in a.warnings[0]
+    # roughplastic is simulated as Mitsuba defines it: no warning, the same parameters
+    assert len(a.warnings) == len(b.warnings) == 0
+    assert [repr(m) for m in a.materials] == [repr(m) for m in b.materials]
+    assert any(m.kind == "roughplastic" for m in b.materials)
 
 
 def test_flip_normals_flips_winding_and_normals(tmp_path):
@@ -311,7 +314,9 @@ def test_bsdf_types_warn_once_and_clamp(tmp_path, caplog):
     plastic = [w for w in s.warnings if "'plastic'" in w]
     assert len(plastic) == 1
     assert sum("'plastic'" in rec.getMessage() for rec in caplog.records) == 1
-    assert any("conductor" in w and "approximated" in w for w in s.warnings)
+    assert any("'conductor'" in w and "delta lobe" in w for w in s.warnings)
+    kinds = {m.name: m.kind for m in s.materials}
+    assert kinds["p1"] == kinds["p2"] == "plastic" and kinds["metal"] == "conductor"
     assert any("clamped" in w for w in s.warnings)
     assert not any(m.twosided for m in s.materials)
 
@@ -490,7 +495,8 @@ def test_veach_and_staircase_load():
     assert v.max_depth == 10 and v.emissive_mask.sum() == 5 * shapes.sphere().face_count
     st = load_scene(shared("staircase2/scene.xml"))
     assert st.triangle_count > 30000 and any(m.texture is not None for m in st.materials)
-    assert sum("not simulated" in w or "approximated" in w for w in st.warnings) >= 3
+    assert any("'dielectric' is not simulated" in w for w in st.warnings)
+    assert {m.kind for m in st.materials} == {"diffuse", "roughplastic", "roughconductor"}
     assert any(m.glossy for m in st.materials) and any(m.glossy for m in v.materials)
 
 

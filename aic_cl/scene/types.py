@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 __all__ = ["Texture", "Material", "PointLight", "SpotLight", "DirectionalLight", "EnvironmentLight", "Camera", "Scene",
-           "MAX_PHONG_EXPONENT"]
+           "MAX_PHONG_EXPONENT", "MATERIAL_KINDS"]
 
 
 def _array_repr(a) -> str:
@@ -83,18 +83,27 @@ class Texture:
 MAX_PHONG_EXPONENT = 1000.0
 
 
+#: material kinds (docs/DESIGN.md, "Materials"; the models in :mod:`aic_cl.bsdf`)
+MATERIAL_KINDS = ("diffuse", "phong", "plastic", "roughplastic", "conductor", "roughconductor")
+
+
 @dataclass(frozen=True, repr=False)
 class Material:
-    """A BSDF of the project's material model (docs/DESIGN.md, "Materials").
+    """A BSDF of the project's material model (docs/DESIGN.md, "Materials"; :mod:`aic_cl.bsdf`).
 
-    ``kind`` is ``"diffuse"`` (Lambertian ``reflectance`` / pi) or ``"phong"``: the
-    diffuse part plus an energy-conserving normalised Phong lobe
+    ``kind`` is one of :data:`MATERIAL_KINDS`:
 
-        f(wi, wo) = kd / pi + ks (n + 2) / (2 pi) max(0, cos alpha)^n,
+    * ``"diffuse"``: Lambertian ``reflectance`` / pi (or a ``texture``);
+    * ``"phong"``: the diffuse part plus an energy-conserving normalised Phong lobe
+      ``ks (n + 2) / (2 pi) max(0, cos alpha)^n``, ``ks`` = ``specular`` (3,), ``n`` =
+      ``exponent``, ``kd + ks`` at most 1 per channel (the loader scales ``ks`` down);
+    * ``"plastic"`` / ``"roughplastic"``: Mitsuba 3's coated diffuse base of colour
+      ``reflectance`` under a dielectric interface of relative ior ``eta`` (``nonlinear``),
+      with a delta (plastic) or microfacet (roughplastic: ``distribution``, ``alpha``)
+      reflection of colour ``specular``;
+    * ``"conductor"`` / ``"roughconductor"``: a delta or microfacet reflection with the
+      conductor Fresnel of the complex ior ``cond_eta + i cond_k`` (3,) times ``specular``.
 
-    alpha the angle between wi and the mirror direction of wo about the shading normal,
-    ``kd`` = ``reflectance`` (3,) (or a ``texture``), ``ks`` = ``specular`` (3,), ``n`` =
-    ``exponent``.  ``kd + ks`` is at most 1 per channel (the loader scales ``ks`` down).
     ``twosided`` False means the back side (against the geometric normal) is black,
     as Mitsuba's one-sided BSDFs.
     """
@@ -106,6 +115,12 @@ class Material:
     kind: str = "diffuse"
     specular: np.ndarray = field(default_factory=lambda: np.zeros(3, np.float32))
     exponent: float = 0.0
+    alpha: float = 0.1
+    distribution: str = "beckmann"
+    eta: float = 1.49 / 1.000277
+    nonlinear: bool = False
+    cond_eta: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    cond_k: np.ndarray = field(default_factory=lambda: np.ones(3))
 
     def __post_init__(self):
         r = np.asarray(self.reflectance, dtype=np.float32).reshape(3)
@@ -113,23 +128,51 @@ class Material:
         ks = np.asarray(self.specular, dtype=np.float32).reshape(3)
         object.__setattr__(self, "specular", ks)
         object.__setattr__(self, "exponent", float(self.exponent))
-        if self.kind not in ("diffuse", "phong"):
-            raise ValueError(f"material {self.name!r}: unsupported kind {self.kind!r} (diffuse, phong)")
+        object.__setattr__(self, "alpha", float(self.alpha))
+        object.__setattr__(self, "eta", float(self.eta))
+        object.__setattr__(self, "cond_eta", np.asarray(self.cond_eta, np.float64).reshape(3))
+        object.__setattr__(self, "cond_k", np.asarray(self.cond_k, np.float64).reshape(3))
+        if self.kind not in MATERIAL_KINDS:
+            raise ValueError(f"material {self.name!r}: unsupported kind {self.kind!r} ({', '.join(MATERIAL_KINDS)})")
         if self.kind == "diffuse" and (ks.any() or self.exponent):
             raise ValueError(f"material {self.name!r}: a diffuse material has no specular lobe")
         if self.kind == "phong" and not (np.all(ks >= 0) and 0 <= self.exponent <= MAX_PHONG_EXPONENT):
             raise ValueError(f"material {self.name!r}: specular {ks.tolist()} must be >= 0 and exponent "
                              f"{self.exponent} in [0, {MAX_PHONG_EXPONENT}]")
+        if self.kind.startswith("rough") and not (self.alpha > 0 and np.isfinite(self.alpha)):
+            raise ValueError(f"material {self.name!r}: roughness alpha {self.alpha} must be positive")
+        if self.distribution not in ("beckmann", "ggx"):
+            raise ValueError(f"material {self.name!r}: distribution {self.distribution!r} (beckmann, ggx)")
+        if self.kind.endswith("plastic") and not (self.eta > 0 and self.eta != 1):
+            raise ValueError(f"material {self.name!r}: the coating's relative ior {self.eta} must be positive "
+                             "and not 1")
 
     @property
     def glossy(self) -> bool:
-        """True when the material has a specular lobe with some weight."""
-        return self.kind == "phong" and bool(self.specular.any())
+        """True when the material is more than diffuse: a lobe with some weight (phong), a
+        coating or a conductor (its row of the material table, :func:`aic_cl.bsdf.material_table`)."""
+        if self.kind == "phong":
+            return bool(self.specular.any())
+        return self.kind != "diffuse"
+
+    @property
+    def delta(self) -> bool:
+        """True for the kinds with a delta reflection (plastic's coat, the smooth conductor)."""
+        return self.kind in ("plastic", "conductor")
 
     def __repr__(self) -> str:
         refl = self.texture if self.texture is not None else np.round(self.reflectance, 4).tolist()
-        extra = (f", specular={np.round(self.specular, 4).tolist()}, exponent={self.exponent:g}"
-                 if self.kind == "phong" else "")
+        extra = ""
+        if self.kind == "phong":
+            extra = f", specular={np.round(self.specular, 4).tolist()}, exponent={self.exponent:g}"
+        elif self.kind != "diffuse":
+            extra = f", specular={np.round(self.specular, 4).tolist()}"
+            if self.kind.startswith("rough"):
+                extra += f", {self.distribution} alpha={self.alpha:g}"
+            if self.kind.endswith("plastic"):
+                extra += f", eta={self.eta:.4g}" + (", nonlinear" if self.nonlinear else "")
+            else:
+                extra += f", eta={np.round(self.cond_eta, 4).tolist()}, k={np.round(self.cond_k, 4).tolist()}"
         return f"Material({self.name!r}, {self.kind}, reflectance={refl}{extra}, twosided={self.twosided})"
 
 

@@ -1,8 +1,9 @@
-"""BSDF plugins mapped to the renderer's materials: diffuse, or diffuse + a normalised Phong lobe.
+"""BSDF plugins mapped to the renderer's materials (:class:`aic_cl.scene.types.Material`).
 
-``twosided`` and the wrappers (``mask``, ``bumpmap``, ...) use their nested bsdf; the glossy
-types become a Phong lobe (table in :mod:`aic_cl.scene.mitsuba`); the rest are diffuse or
-opaque black, with a warning per type.
+``diffuse``, ``phong``, ``plastic``, ``roughplastic``, ``conductor`` and ``roughconductor``
+keep Mitsuba 3's parameters (the models in :mod:`aic_cl.bsdf`); ``twosided`` and the
+wrappers (``mask``, ``bumpmap``, ...) use their nested bsdf; the rest are diffuse or opaque
+black, with a warning per type (table in :mod:`aic_cl.scene.mitsuba`).
 """
 
 from __future__ import annotations
@@ -23,7 +24,46 @@ __all__ = ["bsdf", "nested_bsdfs", "material_index", "alpha_to_exponent", "fresn
            "conductor_f0"]
 
 PLASTIC_LIKE = {"ward", "roughdiffuse", "modifiedphong", "irawan"}
-GLOSSY = {"phong", "plastic", "roughplastic", "conductor", "roughconductor"}
+GLOSSY = {"phong"}
+#: plugins evaluated as Mitsuba 3 defines them (aic_cl.bsdf)
+MITSUBA_MODELS = {"plastic", "roughplastic", "conductor", "roughconductor"}
+#: Mitsuba 3's named indices of refraction (include/mitsuba/render/ior.h)
+IOR_NAMES = {"vacuum": 1.0, "helium": 1.000036, "hydrogen": 1.000132, "air": 1.000277, "carbon dioxide": 1.00045,
+             "water": 1.3330, "acetone": 1.36, "ethanol": 1.361, "carbon tetrachloride": 1.461, "glycerol": 1.4729,
+             "benzene": 1.501, "silicone oil": 1.52045, "bromine": 1.661, "water ice": 1.31, "fused quartz": 1.458,
+             "pyrex": 1.470, "acrylic glass": 1.49, "polypropylene": 1.49, "bk7": 1.5046, "sodium chloride": 1.544,
+             "amber": 1.55, "pet": 1.5750, "diamond": 2.419}
+#: complex ior (eta, k) in linear RGB of Mitsuba 3's conductor presets, as its scalar_rgb
+#: variant reports them (``mi.traverse(bsdf)['eta.value']``, ``['k.value']``; "none": a perfect mirror)
+CONDUCTOR_PRESETS = {
+    "none": ((0.0, 0.0, 0.0), (1.0, 1.0, 1.0)),
+    "Ag": ((0.155276, 0.116728, 0.138388), (4.828354, 3.122222, 2.146901)),
+    "Al": ((1.657501, 0.880405, 0.521244), (9.223811, 6.269502, 4.837004)),
+    "Au": ((0.143036, 0.375307, 1.442045), (3.982997, 2.385556, 1.603359)),
+    "Cu": ((0.201005, 0.923750, 1.102215), (3.913262, 2.453045, 2.142090)),
+    "Cr": ((4.369668, 2.916505, 1.654905), (5.206547, 4.231306, 3.754699)),
+    "Hg": ((2.398939, 1.440028, 0.909570), (6.327587, 4.371925, 3.421764)),
+    "W": ((4.370817, 3.300246, 2.998407), (3.500641, 2.604874, 2.273233)),
+    "Li": ((0.265791, 0.195618, 0.220949), (3.540155, 2.311123, 1.668607)),
+    "K": ((0.064043, 0.046410, 0.038185), (2.104200, 1.348940, 0.913126)),
+    "Be": ((4.185012, 3.185029, 2.784061), (3.835466, 3.010122, 2.868994)),
+    "Ir": ((3.086300, 2.082191, 1.617915), (5.592153, 4.067088, 3.267312)),
+    "a-C": ((2.944046, 2.227136, 1.968162), (0.887465, 0.799299, 0.815290)),
+    "Cu2O": ((3.551773, 2.949870, 2.751875), (0.114207, 0.193897, 0.606134)),
+    "CuO": ((3.247541, 2.447805, 2.210220), (0.521090, 0.570031, 0.722179)),
+    "d-C": ((2.708720, 2.318826, 2.228898), (0.0, 0.0, 0.0)),
+    "HgTe": ((4.779040, 3.231196, 2.659901), (1.631613, 1.580810, 1.729287)),
+    "Ta": ((2.062721, 2.392939, 2.627929), (2.408360, 1.741486, 1.947028)),
+    "TiN": ((1.648450, 1.150516, 1.379823), (3.368328, 1.943498, 1.102068)),
+    "TiC": ((3.700528, 2.837422, 2.582287), (3.265635, 2.351589, 2.172791)),
+    "VN": ((2.865602, 2.119189, 1.940091), (3.032243, 2.056116, 1.616306)),
+    "Mo": ((4.483974, 3.525131, 2.776310), (4.111437, 3.420827, 3.150607)),
+    "Na_palik": ((0.060269, 0.056141, 0.061988), (3.179273, 2.112490, 1.579041)),
+    "Nb": ((3.420074, 2.790093, 2.395629), (3.441395, 2.737666, 2.579746)),
+    "Rh": ((2.585793, 1.860216, 1.554263), (6.782260, 4.702987, 3.976073)),
+    "Se": ((4.058311, 2.842935, 2.820853), (0.754050, 0.638444, 0.521808)),
+    "SnTe": ((4.524250, 1.981645, 1.281591), (0.0, 0.0, 0.0)),
+}
 #: normal-incidence reflectance (linear RGB) of Mitsuba's conductor presets, approximated
 #: by Real-Time Rendering (4th ed.) table 9.2 values; presets not listed warn and use Al
 CONDUCTOR_F0 = {"none": (1.0, 1.0, 1.0), "Au": (1.0, 0.71, 0.29), "Ag": (0.95, 0.93, 0.88),
@@ -41,8 +81,9 @@ class _Bsdf:
     twosided: bool
     name: str
     kind: str = "diffuse"
-    specular: np.ndarray | None = None  # (3,) for kind "phong"
+    specular: np.ndarray | None = None  # (3,) for kind "phong" and the Mitsuba models
     exponent: float = 0.0
+    params: dict = dataclasses.field(default_factory=dict)  # Material keywords of the Mitsuba models
 
     def with_(self, **kw) -> "_Bsdf":
         return dataclasses.replace(self, **kw)
@@ -133,6 +174,8 @@ def _bsdf(ps: Parser, el) -> _Bsdf:
         refl = colour(ps, el, p, "reflectance", np.full(3, 0.5), emitter=False, allow_texture=True)
     elif t in GLOSSY:
         refl, glossy = _glossy(ps, el, t, p)
+    elif t in MITSUBA_MODELS:
+        return _mitsuba_model(ps, el, t, p, name)
     elif t in PLASTIC_LIKE or t == "principled" or t == "principledthin":
         key = "base_color" if t.startswith("principled") else "diffuse_reflectance"
         if t == "roughdiffuse":
@@ -176,8 +219,8 @@ def _bsdf(ps: Parser, el) -> _Bsdf:
 
 
 def _glossy(ps: Parser, el, t, p):
-    """(diffuse reflectance or Texture, (specular (3,), exponent)) of a bsdf mapped to the
-    diffuse + normalised Phong model (table in the module docstring)."""
+    """(diffuse reflectance or Texture, (specular (3,), exponent)) of ``phong``: diffuse +
+    normalised Phong lobe."""
     def spec_colour(default):
         ks = colour(ps, el, p, "specular_reflectance", np.full(3, default), emitter=False, allow_texture=True)
         if isinstance(ks, Texture):
@@ -198,44 +241,103 @@ def _glossy(ps: Parser, el, t, p):
                     key=("phongmax",))
             n = MAX_PHONG_EXPONENT
         return kd, (ks, float(n))
-    rough = t.startswith("rough")
-    alpha = ps.get_float(p, "alpha", 0.1) if rough else 0.01
-    if not (alpha > 0):
-        ps.fail(p.get("alpha", el), f"roughness alpha must be positive, got {alpha}")
-    n = alpha_to_exponent(alpha)
-    if t.endswith("plastic"):
-        kd = colour(ps, el, p, "diffuse_reflectance", np.full(3, 0.5), emitter=False, allow_texture=True)
-        eta = ps.get_float(p, "int_ior", 1.49) / ps.get_float(p, "ext_ior", 1.000277)
-        if not (eta > 0):
-            ps.fail(el, f"int_ior / ext_ior must be positive, got {eta}")
-        f = mean_fresnel(eta)
-        ps.warn(f"bsdf type '{t}' is approximated: diffuse_reflectance + a normalised Phong lobe of weight "
-                f"specular_reflectance x mean Fresnel {f:.4f} and exponent {n:g} (alpha {alpha:g}) "
-                f"(first: {ps.where(el)})", key=("bsdf", t))
-        return kd, (spec_colour(1.0) * f, n)
-    # conductor / roughconductor: a lobe only
-    if "eta" in p or "k" in p:
-        eta = np.asarray(colour(ps, el, p, "eta", np.zeros(3), emitter=False, allow_texture=False), np.float64)
-        k = np.asarray(colour(ps, el, p, "k", np.ones(3), emitter=False, allow_texture=False), np.float64)
-        f0 = conductor_f0(eta, k)
-        what = "normal-incidence Fresnel of eta/k"
-    else:
-        preset = ps.get_str(p, "material", "none")
-        if preset not in CONDUCTOR_F0:
-            ps.warn(f"{ps.where(el)}: conductor material '{preset}' is not in the preset table; using Al",
-                    key=("conductor", preset))
-            preset = "Al"
-        f0 = np.array(CONDUCTOR_F0[preset])
-        what = f"preset '{preset}'"
-    ps.warn(f"bsdf type '{t}' is approximated: a normalised Phong lobe (no diffuse part) of weight "
-            f"specular_reflectance x {what} and exponent {n:g} (alpha {alpha:g}) (first: {ps.where(el)})",
-            key=("bsdf", t))
-    return np.zeros(3), (spec_colour(1.0) * np.clip(f0, 0.0, 1.0), n)
+    raise AssertionError(f"_glossy: {t}")  # pragma: no cover (GLOSSY is phong alone)
 
 
 def material_index(ps: Parser, b: _Bsdf, key) -> int:
     return ps.builder.material(
         key, lambda: Material(name=b.name, reflectance=b.reflectance, texture=b.texture, twosided=b.twosided,
                               kind=b.kind, specular=b.specular if b.specular is not None else np.zeros(3),
-                              exponent=b.exponent)
+                              exponent=b.exponent, **b.params)
     )
+
+
+# {{{ plastic, roughplastic, conductor, roughconductor: Mitsuba 3's models (aic_cl.bsdf)
+
+def _ior(ps: Parser, el, p, name, default: str) -> float:
+    """An index of refraction given as a number or one of Mitsuba's names."""
+    node = p.get(name)
+    if node is None:
+        return IOR_NAMES[default]
+    s = ps.value_of(node).strip()
+    if s.lower() in IOR_NAMES:
+        return IOR_NAMES[s.lower()]
+    try:
+        v = float(s)
+    except ValueError:
+        ps.fail(node, f"{name} {s!r} is neither a number nor a known ior name ({', '.join(sorted(IOR_NAMES))})")
+    if not (v > 0):
+        ps.fail(node, f"{name} must be positive, got {v}")
+    return v
+
+
+def _roughness(ps: Parser, el, p) -> dict:
+    """``distribution`` and ``alpha`` (``alpha_u`` / ``alpha_v``: their geometric mean, with a warning)."""
+    dist = ps.get_str(p, "distribution", "beckmann").strip().lower()
+    if dist not in ("beckmann", "ggx"):
+        ps.fail(p["distribution"], f"microfacet distribution {dist!r} is not simulated (beckmann, ggx)")
+    if "alpha_u" in p or "alpha_v" in p:
+        au, av = ps.get_float(p, "alpha_u", 0.1), ps.get_float(p, "alpha_v", 0.1)
+        if not (au > 0 and av > 0):
+            ps.fail(el, f"roughness alpha_u {au}, alpha_v {av} must be positive")
+        alpha = float(np.sqrt(au * av))
+        if au != av:
+            ps.warn(f"{ps.where(el)}: anisotropic roughness alpha_u {au:g}, alpha_v {av:g} is simulated as "
+                    f"isotropic alpha {alpha:g}", key=("aniso",))
+    else:
+        alpha = ps.get_float(p, "alpha", 0.1)
+    if not (alpha > 0 and np.isfinite(alpha)):
+        ps.fail(p.get("alpha", el), f"roughness alpha must be positive, got {alpha}")
+    return {"distribution": dist, "alpha": float(alpha)}
+
+
+def _specular_colour(ps: Parser, el, p) -> np.ndarray:
+    ks = colour(ps, el, p, "specular_reflectance", np.ones(3), emitter=False, allow_texture=True)
+    if isinstance(ks, Texture):
+        mean = ks.image.reshape(-1, 3).mean(axis=0).astype(np.float64)
+        ps.warn(f"{ps.where(el)}: textured specular_reflectance is not simulated; using its mean "
+                f"{np.round(mean, 4).tolist()}", key=("spectex",))
+        ks = mean
+    return np.clip(np.asarray(ks, np.float64), 0.0, None)
+
+
+def _mitsuba_model(ps: Parser, el, t, p, name) -> _Bsdf:
+    """A plastic / conductor plugin with its Mitsuba 3 parameters (defaults as Mitsuba's)."""
+    params = _roughness(ps, el, p) if t.startswith("rough") else {}
+    ks = _specular_colour(ps, el, p)
+    tex = None
+    if t.endswith("plastic"):
+        eta = _ior(ps, el, p, "int_ior", "polypropylene") / _ior(ps, el, p, "ext_ior", "air")
+        if eta == 1:
+            ps.fail(el, "int_ior and ext_ior must differ")
+        params.update(eta=float(eta), nonlinear=bool(ps.get_bool(p, "nonlinear", False)))
+        refl = colour(ps, el, p, "diffuse_reflectance", np.full(3, 0.5), emitter=False, allow_texture=True)
+        if isinstance(refl, Texture):
+            tex = refl
+            img = tex.image
+            if img.size and (img.min() < 0 or img.max() > 1):
+                ps.warn(f"{ps.where(el)}: texture values outside [0, 1] clamped (energy conservation)")
+                tex = Texture(np.clip(img, 0, 1).astype(np.float32), tex.filename, tex.filter)
+            refl = tex.image.reshape(-1, 3).mean(axis=0).astype(np.float64)
+        refl = np.clip(np.asarray(refl, np.float64), 0.0, 1.0)
+    else:
+        if "eta" in p or "k" in p:
+            if "material" in p:
+                ps.fail(el, "give either a conductor 'material' preset or 'eta' and 'k', not both")
+            ceta = np.asarray(colour(ps, el, p, "eta", np.zeros(3), emitter=False, allow_texture=False), np.float64)
+            ck = np.asarray(colour(ps, el, p, "k", np.ones(3), emitter=False, allow_texture=False), np.float64)
+        else:
+            preset = ps.get_str(p, "material", "none")
+            if preset not in CONDUCTOR_PRESETS:
+                ps.warn(f"{ps.where(el)}: conductor material '{preset}' is not among Mitsuba 3's presets "
+                        f"simulated here; using Al", key=("conductor", preset))
+                preset = "Al"
+            ceta, ck = (np.array(v) for v in CONDUCTOR_PRESETS[preset])
+        params.update(cond_eta=ceta, cond_k=ck)
+        refl = np.zeros(3)
+    if t in ("plastic", "conductor"):
+        ps.warn(f"bsdf type '{t}': its mirror reflection (a delta lobe) is followed by light paths but not "
+                f"seen by VPL gathers (first: {ps.where(el)})", key=("bsdf", t))
+    return _Bsdf(refl, tex, False, name, kind=t, specular=ks, params=params)
+
+# }}}

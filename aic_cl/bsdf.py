@@ -1,0 +1,463 @@
+"""The BSDF models of the renderer's materials, as Mitsuba 3 defines them (host side, float64).
+
+Every non-diffuse material becomes one row of a small per-scene *material table*
+(:func:`material_table`, float32 ``(M, ROW)``) that the kernels read (``cl/bsdf.h``) and the
+light tracer samples (:func:`sample_bsdf`).  A point (receiver or VPL) stores only
+
+* ``base`` (3,): its diffuse BRDF part towards its *own* direction (receivers: the viewer,
+  VPLs: the light's previous vertex), i.e. ``albedo_eff / pi`` with the coating's
+  transmittance on that side already applied (:func:`diffuse_albedo`);
+* ``spec`` (3,): the specular colour (``specular_reflectance``; VPLs: path flux x it);
+* ``w`` (3,): that own direction; ``material``: its row of the table (-1: diffuse).
+
+The BRDF towards the other direction ``v`` (unit, the same hemisphere test as Mitsuba's
+``cos_theta_o > 0``) is then
+
+    f(w, v) = base * T(cos_v) + spec * lobe(w, v)                (1/sr; no cosine)
+
+* diffuse (row -1) and ``phong``: ``T = 1``; ``phong``'s lobe is the normalised Phong lobe
+  ``(e + 2) / (2 pi) max(0, reflect(w, n) . v)^e``;
+* ``plastic`` (smooth): ``albedo_eff = diff / (1 - fdr_int [x diff if nonlinear]) / eta^2
+  x (1 - F(cos_w))`` and ``T(c) = 1 - F(c, eta)`` (Mitsuba's ``plastic``); its coat
+  reflection is a delta lobe (``lobe = 0`` here; light paths follow it, see :mod:`aic_cl.vpl`);
+* ``roughplastic``: the same with Mitsuba's tabulated external transmittance (64 entries in
+  cos, linear interpolation) and internal reflectance in place of ``1 - F`` and ``fdr_int``,
+  and the microfacet lobe with the dielectric Fresnel ``F(w.h, eta)``;
+* ``roughconductor``: no diffuse part; the microfacet lobe with the conductor Fresnel of the
+  complex ior ``eta + i k`` per RGB channel;
+* ``conductor`` (smooth): no diffuse part and a delta lobe only.
+
+The microfacet lobe is ``D(h) G1(w, h) G1(v, h) F / (4 cos_w cos_v)`` with
+``h = normalize(w + v)``, Mitsuba's GGX or Beckmann ``D`` and its Smith ``G1`` (Beckmann's
+rational approximation).  Isotropic: an anisotropic ``alpha_u, alpha_v`` is simulated with
+``sqrt(alpha_u alpha_v)`` (the loader warns).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["ROW", "TRANSMITTANCE_RES", "LOBE_NONE", "LOBE_PHONG", "LOBE_GGX", "LOBE_BECKMANN", "material_table",
+           "material_row", "fresnel_dielectric", "fresnel_conductor", "fresnel_diffuse_reflectance",
+           "microfacet_d", "smith_g1", "rough_reflectance", "rough_transmittance", "coat_transmittance", "diffuse_albedo", "bsdf_eval",
+           "lobe_eval", "sample_bsdf", "bsdf_pdf", "lobe_bound"]
+
+#: floats per material table row (cl/bsdf.h: AIC_MAT_ROW)
+ROW = 80
+#: entries of roughplastic's external transmittance table (Mitsuba's MI_ROUGH_TRANSMITTANCE_RES)
+TRANSMITTANCE_RES = 64
+# row layout (cl/bsdf.h spells the same offsets)
+LOBE, PARAM, FRESNEL, ETA, CETA, CK, COAT, FMAX, TMAX, FDR, DELTA, TABLE = 0, 1, 2, 3, 4, 7, 10, 11, 12, 13, 14, 16
+LOBE_NONE, LOBE_PHONG, LOBE_GGX, LOBE_BECKMANN = 0, 1, 2, 3
+FRESNEL_ONE, FRESNEL_DIELECTRIC, FRESNEL_CONDUCTOR = 0, 1, 2
+COAT_NONE, COAT_SMOOTH, COAT_TABLE = 0, 1, 2
+#: the delta reflection of a row: none, a dielectric coat (plastic), a conductor
+DELTA_NONE, DELTA_COAT, DELTA_CONDUCTOR = 0, 1, 2
+
+
+# {{{ Fresnel and microfacet terms (Mitsuba 3: include/mitsuba/render/fresnel.h, microfacet.h)
+
+def fresnel_dielectric(cos_i, eta):
+    """Unpolarised Fresnel reflectance of a dielectric interface of relative ior ``eta``
+    (``cos_i`` < 0: from inside), Mitsuba's ``fresnel``; 1 under total internal reflection."""
+    cos_i = np.asarray(cos_i, np.float64)
+    eta = np.asarray(eta, np.float64)
+    outside = cos_i >= 0
+    eta_it = np.where(outside, eta, 1 / eta)
+    eta_ti = 1 / eta_it
+    ct2 = 1 - (1 - cos_i * cos_i) * eta_ti * eta_ti
+    ci = np.abs(cos_i)
+    ct = np.sqrt(np.maximum(ct2, 0.0))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        a_s = (ci - eta_it * ct) / (ci + eta_it * ct)
+        a_p = (ct - eta_it * ci) / (ct + eta_it * ci)
+        r = 0.5 * (a_s * a_s + a_p * a_p)
+    r = np.where(ci == 0, 1.0, r)
+    r = np.where(eta == 1, 0.0, r)
+    return np.where(ct2 <= 0, 1.0, r)
+
+
+def fresnel_conductor(cos_i, eta, k):
+    """Unpolarised Fresnel reflectance of a conductor of complex ior ``eta + i k`` (broadcast),
+    Mitsuba's ``fresnel_conductor``."""
+    c = np.asarray(cos_i, np.float64)
+    eta, k = np.asarray(eta, np.float64), np.asarray(k, np.float64)
+    c2 = c * c
+    s2 = 1 - c2
+    s4 = s2 * s2
+    t1 = eta * eta - k * k - s2
+    a2b2 = np.sqrt(np.maximum(t1 * t1 + 4 * k * k * eta * eta, 0.0))
+    a = np.sqrt(np.maximum(0.5 * (a2b2 + t1), 0.0))
+    term1, term2 = a2b2 + c2, 2 * c * a
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rs = (term1 - term2) / (term1 + term2)
+        term3, term4 = a2b2 * c2 + s4, term2 * s2
+        rp = rs * (term3 - term4) / (term3 + term4)
+    return np.nan_to_num(0.5 * (rs + rp), nan=1.0)
+
+
+def fresnel_diffuse_reflectance(eta: float) -> float:
+    """Mitsuba's fit of the diffuse (hemispherically averaged) Fresnel reflectance."""
+    inv = 1.0 / eta
+    if eta < 1:
+        return 0.0636 * inv + eta * (eta * -1.4399 + 0.7099) + 0.6681
+    c = (0.919317, -3.4793, 6.75335, -7.80989, 4.98554, -1.36881)
+    return float(sum(ci * inv ** i for i, ci in enumerate(c)))
+
+
+def microfacet_d(cos_h, alpha, beckmann):
+    """Isotropic microfacet distribution D at the half-vector's cosine ``cos_h``."""
+    c = np.asarray(cos_h, np.float64)
+    a2 = np.asarray(alpha, np.float64) ** 2
+    c2 = c * c
+    s2 = np.maximum(1 - c2, 0.0)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        dbk = np.exp(-s2 / np.where(c2 > 0, c2, 1.0) / a2) / (np.pi * a2 * c2 * c2)
+        t = s2 / a2 + c2
+        dggx = 1 / (np.pi * a2 * t * t)
+    d = np.where(beckmann, dbk, dggx)
+    return np.where((c > 0) & (d * c > 1e-20) & np.isfinite(d), d, 0.0)
+
+
+def smith_g1(cos_v, cos_vh, alpha, beckmann):
+    """Smith's G1 of a direction with cosine ``cos_v`` to the normal and ``cos_vh`` to the
+    microfacet normal (Mitsuba's, Beckmann by its rational approximation)."""
+    c = np.asarray(cos_v, np.float64)
+    a = np.asarray(alpha, np.float64)
+    s2 = np.maximum(1 - c * c, 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tan2a2 = a * a * s2 / (c * c)
+        x = 1 / np.sqrt(tan2a2)
+        gb = np.where(x >= 1.6, 1.0, (3.535 * x + 2.181 * x * x) / (1 + 2.276 * x + 2.577 * x * x))
+        gg = 2 / (1 + np.sqrt(1 + tan2a2))
+    g = np.where(beckmann, gb, gg)
+    g = np.where(s2 == 0, 1.0, g)
+    return np.where((np.asarray(cos_vh) * c > 0) & np.isfinite(g), g, 0.0)
+
+
+def _lobe_max(alpha: float, beckmann: bool) -> float:
+    """An upper bound of D G1 G1 / (4 cos_w cos_v) over all direction pairs (F <= 1)."""
+    a = float(alpha)
+    if beckmann:
+        dmax = 1 / (np.pi * a * a) if 2 * a * a <= 1 else 4 * math.exp(1 / (a * a) - 2) / np.pi
+        gmax = 3.535 * math.sqrt(1 + 2.56 * a * a) / a  # G1 / cos
+    else:
+        t = min(1.0, 1 / (a * a))
+        dmax = 1 / (np.pi * a * a * t * t)
+        gmax = 2 / min(a, 1.0)
+    return float(dmax * gmax * gmax / 4)
+
+
+def rough_reflectance(mu, alpha, beckmann, eta, n=96, transmit=False):
+    """Directional albedo of a rough dielectric interface's reflection at ``cos = mu``:
+    the integral over visible normals of F(wi.m) G1(wo, m) (Mitsuba's ``eval_reflectance``),
+    by Gauss-Legendre quadrature in the distribution's own variable (``u`` with
+    tan^2 = alpha^2 u / (1 - u) for GGX, -alpha^2 log(1 - u) for Beckmann) and in phi."""
+    mu = np.maximum(np.atleast_1d(np.asarray(mu, np.float64)), 1e-6)
+    x, wts = np.polynomial.legendre.leggauss(n)
+    u = 0.5 * (x + 1)
+    wu = 0.5 * wts
+    phi = np.pi * (x + 1)
+    wp = np.pi * wts
+    a2 = alpha * alpha
+    tan2 = -a2 * np.log1p(-u) if beckmann else a2 * u / (1 - u)
+    cm = 1 / np.sqrt(1 + tan2)
+    sm = np.sqrt(np.maximum(1 - cm * cm, 0))
+    m = np.stack([sm[:, None] * np.cos(phi)[None], sm[:, None] * np.sin(phi)[None],
+                  np.broadcast_to(cm[:, None], (n, n))], axis=-1)  # (u, phi, 3)
+    wq = wu[:, None] * wp[None] / (2 * np.pi)  # the measure D cos_m d(omega) is du dphi / (2 pi)
+    out = np.empty(mu.shape)
+    for i, c in enumerate(mu):
+        wi = np.array([math.sqrt(max(1 - c * c, 0)), 0.0, c])
+        wim = m @ wi
+        f = fresnel_dielectric(wim, eta)
+        if transmit:
+            # refraction into the layer through m (Mitsuba's refract, eta_ti = 1 / eta from outside)
+            eta_ti = 1 / eta
+            ct2 = 1 - (1 - wim * wim) * eta_ti * eta_ti
+            ct = -np.sqrt(np.maximum(ct2, 0))
+            wo = m * (wim * eta_ti + ct)[..., None] - wi * eta_ti
+            keep, weight = wo[..., 2] * c < 0, 1 - f
+        else:
+            wo = 2 * wim[..., None] * m - wi
+            keep, weight = wo[..., 2] > 0, f
+        g = smith_g1(c, wim, alpha, beckmann) * smith_g1(wo[..., 2], np.einsum("...k,...k->...", wo, m), alpha,
+                                                          beckmann)
+        val = np.where(keep & (wim > 0), weight * g * wim / (c * m[..., 2]), 0.0)
+        out[i] = float((val * wq).sum())
+    return out
+
+
+def rough_transmittance(mu, alpha, beckmann, eta, n=96):
+    """Directional transmittance into a rough dielectric interface at ``cos = mu``: the
+    integral over visible normals of (1 - F(wi.m)) G1(wt, m), wt the refracted direction
+    (Mitsuba's ``eval_transmittance``); quadrature as :func:`rough_reflectance`."""
+    return rough_reflectance(mu, alpha, beckmann, eta, n, transmit=True)
+
+def delta_reflectance(table, mat, cos_i) -> np.ndarray:
+    """The delta reflection's reflectance (k, 3) at ``cos_i`` (k,) of rows ``mat`` (k,):
+    the dielectric Fresnel of a plastic coat, the conductor Fresnel, 0 for other rows
+    (without the specular colour)."""
+    table = np.asarray(table, np.float64)
+    idx = np.maximum(mat, 0)
+    kind = np.where(mat >= 0, table[idx, DELTA], DELTA_NONE)
+    c = np.clip(cos_i, 0, 1)
+    fd = fresnel_dielectric(c, np.where(kind == DELTA_COAT, table[idx, ETA], 1.5))[:, None]
+    fc = fresnel_conductor(c[:, None], table[idx, CETA:CETA + 3], table[idx, CK:CK + 3])
+    return np.where((kind == DELTA_COAT)[:, None], fd, np.where((kind == DELTA_CONDUCTOR)[:, None], fc, 0.0))
+
+
+def material_row(m) -> np.ndarray:
+    """The table row (ROW,) float64 of a :class:`aic_cl.scene.types.Material` (see the module docstring)."""
+    row = np.zeros(ROW)
+    row[TMAX] = 1.0
+    kind = m.kind
+    if kind == "phong":
+        row[LOBE], row[PARAM] = LOBE_PHONG, m.exponent
+        row[FMAX] = (m.exponent + 2) / (2 * np.pi)
+        return row
+    beck = m.distribution == "beckmann"
+    if kind.startswith("rough"):
+        row[LOBE], row[PARAM] = (LOBE_BECKMANN if beck else LOBE_GGX), m.alpha
+        row[FMAX] = _lobe_max(m.alpha, beck)
+    if kind.endswith("plastic"):
+        row[FRESNEL], row[ETA] = FRESNEL_DIELECTRIC, m.eta
+        row[FDR] = internal_reflectance(m)
+        if kind == "plastic":
+            row[COAT], row[DELTA] = COAT_SMOOTH, DELTA_COAT
+            row[TMAX] = 1 - float(fresnel_dielectric(1.0, m.eta))
+        else:
+            row[COAT] = COAT_TABLE
+            mu = np.maximum(1e-6, np.linspace(0, 1, TRANSMITTANCE_RES))
+            t = rough_transmittance(mu, m.alpha, beck, m.eta)
+            row[TABLE:TABLE + TRANSMITTANCE_RES] = t
+            row[TMAX] = float(t.max())
+    elif kind.endswith("conductor"):
+        row[FRESNEL] = FRESNEL_CONDUCTOR
+        if kind == "conductor":
+            row[DELTA] = DELTA_CONDUCTOR
+        row[CETA:CETA + 3], row[CK:CK + 3] = m.cond_eta, m.cond_k
+    return row
+
+
+def material_table(materials) -> tuple[np.ndarray, np.ndarray]:
+    """``(table, index)``: the table (M, ROW) float32 of the non-diffuse ``materials`` (at
+    least one row, zeros when none) and each material's row (-1 for diffuse ones), int32."""
+    rows, index = [], []
+    for m in materials:
+        if m.kind == "diffuse":
+            index.append(-1)
+        else:
+            index.append(len(rows))
+            rows.append(material_row(m))
+    table = np.stack(rows) if rows else np.zeros((1, ROW))
+    return table.astype(np.float32), np.array(index, np.int32)
+
+
+def internal_reflectance(m) -> float:
+    """The coating's internal reflectance: ``fdr_int`` (plastic) or the mean of the rough
+    reflectance from inside over the transmittance grid (roughplastic), as Mitsuba."""
+    if m.kind == "plastic":
+        return fresnel_diffuse_reflectance(1 / m.eta)
+    mu = np.maximum(1e-6, np.linspace(0, 1, TRANSMITTANCE_RES))
+    return float(np.mean(rough_reflectance(mu, m.alpha, m.distribution == "beckmann", 1 / m.eta) * mu) * 2)
+
+
+def coat_transmittance(row, cos) -> np.ndarray:
+    """T(cos) of a table row (1 for uncoated rows), float64, any shape of ``cos``; 0 below."""
+    c = np.asarray(cos, np.float64)
+    coat = int(row[COAT])
+    if coat == COAT_NONE:
+        return np.ones_like(c)
+    if coat == COAT_SMOOTH:
+        return np.where(c > 0, 1 - fresnel_dielectric(np.maximum(c, 0), row[ETA]), 0.0)
+    x = np.clip(c, 0, 1) * (TRANSMITTANCE_RES - 1)
+    i = np.minimum(x.astype(np.int64), TRANSMITTANCE_RES - 2)
+    w1 = x - i
+    tab = np.asarray(row[TABLE:TABLE + TRANSMITTANCE_RES], np.float64)
+    return np.where(c > 0, (1 - w1) * tab[i] + w1 * tab[i + 1], 0.0)
+
+
+def diffuse_albedo(m, albedo, cos_own, table_row=None) -> np.ndarray:
+    """The effective diffuse albedo ``pi x base`` (n, 3) of material ``m`` at points of
+    (textured) ``albedo`` (n, 3) whose own direction has cosine ``cos_own`` (n,): the albedo
+    itself (diffuse, phong), scaled by the coating (plastic, roughplastic), zero (conductors)."""
+    albedo = np.asarray(albedo, np.float64)
+    if m.kind in ("diffuse", "phong"):
+        return albedo
+    if m.kind.endswith("conductor"):
+        return np.zeros_like(albedo)
+    row = material_row(m) if table_row is None else np.asarray(table_row, np.float64)
+    fdr = row[FDR]
+    d = albedo / (1 - (albedo * fdr if m.nonlinear else fdr))
+    return d / (m.eta * m.eta) * coat_transmittance(row, cos_own)[:, None]
+
+
+def lobe_eval(table, mat, n, w, v) -> np.ndarray:
+    """The specular lobe (..., 3) of rows ``mat`` (...,) at unit normals ``n``, own directions
+    ``w`` and other directions ``v`` (..., 3), without the specular colour."""
+    table = np.asarray(table, np.float64)
+    mat = np.asarray(mat)
+    idx = np.maximum(mat, 0)
+    lobe = np.where(mat >= 0, table[idx, LOBE], LOBE_NONE)
+    par = table[idx, PARAM]
+    cw = np.einsum("...k,...k->...", w, n)
+    cv = np.einsum("...k,...k->...", v, n)
+    r = 2 * cw[..., None] * n - w
+    cr = np.maximum(np.einsum("...k,...k->...", r, v), 0.0)
+    phong = (par + 2) / (2 * np.pi) * np.power(cr, np.where(lobe == LOBE_PHONG, par, 0.0))
+    h = w + v
+    hl = np.linalg.norm(h, axis=-1, keepdims=True)
+    h = h / np.where(hl > 0, hl, 1.0)
+    ch = np.einsum("...k,...k->...", h, n)
+    wh = np.einsum("...k,...k->...", w, h)
+    vh = np.einsum("...k,...k->...", v, h)
+    beck = lobe == LOBE_BECKMANN
+    alpha = np.where(lobe >= LOBE_GGX, par, 1.0)
+    d = microfacet_d(ch, alpha, beck)
+    g = smith_g1(cw, wh, alpha, beck) * smith_g1(cv, vh, alpha, beck)
+    ok = (cw > 0) & (cv > 0) & (hl[..., 0] > 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        micro = np.where(ok, d * g / (4 * np.where(ok, cw * cv, 1.0)), 0.0)
+    fres = table[idx, FRESNEL]
+    fd = fresnel_dielectric(wh, np.where(fres == FRESNEL_DIELECTRIC, table[idx, ETA], 1.5))[..., None]
+    fc = fresnel_conductor(wh[..., None], table[idx, CETA:CETA + 3], table[idx, CK:CK + 3])
+    f = np.where((fres == FRESNEL_DIELECTRIC)[..., None], fd,
+                 np.where((fres == FRESNEL_CONDUCTOR)[..., None], fc, 1.0))
+    out = np.where((lobe == LOBE_PHONG)[..., None], phong[..., None],
+                   np.where((lobe >= LOBE_GGX)[..., None], micro[..., None] * f, 0.0))
+    return np.broadcast_to(out, np.broadcast_shapes(out.shape, cw.shape + (3,)))
+
+
+def _transmittance(table, mat, cos):
+    table = np.asarray(table, np.float64)
+    mat = np.asarray(mat)
+    out = np.ones(np.broadcast_shapes(mat.shape, np.shape(cos)))
+    cos = np.broadcast_to(cos, out.shape)
+    matb = np.broadcast_to(mat, out.shape)
+    for r in np.unique(mat[mat >= 0]):
+        sel = matb == r
+        out[sel] = coat_transmittance(table[r], cos[sel])
+    return out
+
+
+def bsdf_eval(table, mat, n, w, v, base, spec) -> np.ndarray:
+    """f(w, v) (..., 3) = base T(cos_v) + spec lobe(w, v), the module docstring's model."""
+    cv = np.einsum("...k,...k->...", v, n)
+    t = _transmittance(table, mat, cv)
+    return np.asarray(base, np.float64) * t[..., None] + np.asarray(spec, np.float64) * lobe_eval(table, mat, n, w, v)
+
+
+def lobe_bound(table, mat) -> np.ndarray:
+    """(FMAX, TMAX) of rows ``mat``: bounds of the lobe and of T over all directions ((0, 1) for -1)."""
+    table = np.asarray(table, np.float64)
+    mat = np.asarray(mat)
+    row = table[np.maximum(mat, 0)]
+    return np.where(mat >= 0, row[..., FMAX], 0.0), np.where(mat >= 0, row[..., TMAX], 1.0)
+
+
+# {{{ sampling (light paths)
+
+def _frame(axis):
+    s = np.where(axis[:, 2] >= 0, 1.0, -1.0)
+    a = -1.0 / (s + axis[:, 2])
+    b = axis[:, 0] * axis[:, 1] * a
+    t = np.stack([1 + s * axis[:, 0] ** 2 * a, s * b, -s * axis[:, 0]], axis=1)
+    bt = np.stack([b, s + axis[:, 1] ** 2 * a, -axis[:, 1]], axis=1)
+    return t, bt
+
+
+def _to_world(local, normal):
+    t, bt = _frame(normal)
+    return local[:, :1] * t + local[:, 1:2] * bt + local[:, 2:3] * normal
+
+
+def _spec_prob(table, mat, cos_w, base, spec):
+    """Probability of sampling the specular lobe: Mitsuba's roughplastic choice
+    ``(1 - t_i) s / ((1 - t_i) s + t_i (1 - s))`` with s the specular sampling weight
+    ``Y(spec) / (Y(base) + Y(spec))``; 1 for conductors, ``Y(spec) / (Y(base) + Y(spec))`` for Phong."""
+    lum = np.array([0.2126, 0.7152, 0.0722])
+    table = np.asarray(table, np.float64)
+    row = table[np.maximum(mat, 0)]
+    yd, ys = np.asarray(base) @ lum, np.asarray(spec) @ lum
+    tot = yd + ys
+    s = np.where(tot > 0, ys / np.where(tot > 0, tot, 1), 0.0)
+    coated = row[:, COAT] != COAT_NONE
+    t_i = _transmittance(table, mat, cos_w)
+    a, b = (1 - t_i) * s, t_i * (1 - s)
+    ps = np.where(coated, np.where(a + b > 0, a / np.where(a + b > 0, a + b, 1), 0.0), s)
+    return np.where((mat >= 0) & (row[:, LOBE] != LOBE_NONE), ps, 0.0)
+
+
+def bsdf_pdf(table, mat, n, w, v, base, spec) -> np.ndarray:
+    """Solid-angle pdf (n,) of :func:`sample_bsdf`'s direction ``v``."""
+    table = np.asarray(table, np.float64)
+    row = table[np.maximum(mat, 0)]
+    lobe = np.where(mat >= 0, row[:, LOBE], LOBE_NONE)
+    par = row[:, PARAM]
+    cw = np.einsum("ij,ij->i", w, n)
+    cv = np.einsum("ij,ij->i", v, n)
+    ps = _spec_prob(table, mat, cw, base, spec)
+    pdf_d = np.maximum(cv, 0) / np.pi
+    r = 2 * cw[:, None] * n - w
+    cr = np.maximum(np.einsum("ij,ij->i", r, v), 0.0)
+    e = np.where(lobe == LOBE_PHONG, par, 0.0)
+    pdf_phong = (e + 1) / (2 * np.pi) * np.power(cr, e)
+    h = w + v
+    hl = np.linalg.norm(h, axis=1, keepdims=True)
+    h = h / np.where(hl > 0, hl, 1.0)
+    ch = np.einsum("ij,ij->i", h, n)
+    vh = np.einsum("ij,ij->i", v, h)
+    alpha = np.where(lobe >= LOBE_GGX, par, 1.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        pdf_m = np.where((vh > 0) & (ch > 0), microfacet_d(ch, alpha, lobe == LOBE_BECKMANN) * ch
+                         / (4 * np.where(vh > 0, vh, 1)), 0.0)
+    pdf_s = np.where(lobe == LOBE_PHONG, pdf_phong, np.where(lobe >= LOBE_GGX, pdf_m, 0.0))
+    return np.where(cv > 0, (1 - ps) * pdf_d + ps * pdf_s, 0.0)
+
+
+def sample_bsdf(rng, table, mat, n, w, base, spec):
+    """Directions (k, 3) by one-sample MIS over the diffuse part (cosine about ``n``) and the
+    lobe (Phong about the mirror direction, or microfacet normals drawn from D cos_h and
+    reflected), the lobe chosen with :func:`_spec_prob`; and the weights f cos / pdf (k, 3)
+    with pdf the mixture's (:func:`bsdf_pdf`).  Directions below the surface weigh 0."""
+    k = len(n)
+    table = np.asarray(table, np.float64)
+    row = table[np.maximum(mat, 0)]
+    lobe = np.where(mat >= 0, row[:, LOBE], LOBE_NONE)
+    par = row[:, PARAM]
+    cw = np.einsum("ij,ij->i", w, n)
+    ps = _spec_prob(table, mat, cw, base, spec)
+    use_s = rng.random(k) < ps
+    u1, u2 = rng.random(k), rng.random(k)
+    # diffuse: cosine
+    rr, phi = np.sqrt(u1), 2 * np.pi * u2
+    dloc = np.stack([rr * np.cos(phi), rr * np.sin(phi), np.sqrt(np.maximum(0.0, 1 - u1))], axis=1)
+    # Phong: about the mirror direction
+    e = np.where(lobe == LOBE_PHONG, par, 0.0)
+    ca = np.power(u1, 1.0 / (e + 1.0))
+    sa = np.sqrt(np.maximum(0.0, 1 - ca * ca))
+    ploc = np.stack([sa * np.cos(phi), sa * np.sin(phi), ca], axis=1)
+    mirror = 2 * cw[:, None] * n - w
+    # microfacet: D(m) cos_m
+    a2 = np.where(lobe >= LOBE_GGX, par, 1.0) ** 2
+    with np.errstate(divide="ignore"):
+        tan2 = np.where(lobe == LOBE_BECKMANN, -a2 * np.log1p(-u1), a2 * u1 / np.maximum(1 - u1, 1e-300))
+    cm = 1 / np.sqrt(1 + tan2)
+    sm = np.sqrt(np.maximum(0.0, 1 - cm * cm))
+    m = _to_world(np.stack([sm * np.cos(phi), sm * np.sin(phi), cm], axis=1), n)
+    mref = 2 * np.einsum("ij,ij->i", w, m)[:, None] * m - w
+    d_d = _to_world(dloc, n)
+    d_p = _to_world(ploc, mirror / np.maximum(np.linalg.norm(mirror, axis=1, keepdims=True), 1e-300))
+    d_s = np.where((lobe == LOBE_PHONG)[:, None], d_p, mref)
+    d = np.where(use_s[:, None], d_s, d_d)
+    pdf = bsdf_pdf(table, mat, n, w, d, base, spec)
+    f = bsdf_eval(table, mat, n, w, d, base, spec)
+    cos = np.einsum("ij,ij->i", d, n)
+    ok = (cos > 0) & (pdf > 0)
+    thr = np.where(ok[:, None], f * (np.where(ok, cos, 0.0) / np.where(ok, pdf, 1.0))[:, None], 0.0)
+    return d, thr
+
+# }}}
