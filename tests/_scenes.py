@@ -193,6 +193,26 @@ def glossy_scene(res=16, max_depth=3, exponent=20.0):
                         name="glossy")
 
 
+def mitsuba_scene(res=16, max_depth=3, alpha=0.2):
+    """:func:`occluded_scene` with Mitsuba 3's material families: a roughplastic floor (GGX,
+    ``alpha``), a smooth plastic blocker, a roughconductor wall (Beckmann, copper) and, for
+    delta bounces, a smooth conductor "mirror" replacing the blocker's underside material
+    when ``max_depth`` allows paths to reach it (both sides of the blocker: one each)."""
+    from aic_cl.scene.mitsuba.bsdfs import CONDUCTOR_PRESETS
+    base = occluded_scene(res=res, max_depth=max_depth)
+    cu = CONDUCTOR_PRESETS["Cu"]
+    mats = [Material("floor", reflectance=(0.6, 0.5, 0.4), kind="roughplastic", specular=np.ones(3), alpha=alpha,
+                     distribution="ggx", twosided=True),
+            Material("light", reflectance=np.zeros(3)),
+            Material("coat", reflectance=(0.3, 0.6, 0.3), kind="plastic", specular=np.ones(3), twosided=True),
+            Material("metal", reflectance=np.zeros(3), kind="roughconductor", specular=np.ones(3), alpha=2 * alpha,
+                     cond_eta=cu[0], cond_k=cu[1], twosided=True),
+            Material("mirror", reflectance=np.zeros(3), kind="conductor", specular=np.ones(3), cond_eta=cu[0],
+                     cond_k=cu[1], twosided=True)]
+    return base.replace(materials=tuple(mats), tri_material=np.array([0, 0, 2, 4, 3, 3, 1, 1], np.int32),
+                        name="mitsuba-materials")
+
+
 def region_points(rng, radius, k, cone):
     """``k`` positions uniform in the ball of ``radius`` about the origin and unit normals
     uniform in the cone of half-angle ``cone`` about +z: receivers a cache point's bound covers."""

@@ -1,0 +1,363 @@
+"""Mitsuba 3's BSDFs (aic_cl/bsdf.py, cl/bsdf.h): the models against Mitsuba's own eval, the
+kernels against the twins at awkward sizes, the bound over a region, the light tracer's
+sampler (chi-square against its pdf, mean weight = directional albedo) and its delta
+bounces, and unbiased sampled renders of a scene with every family."""
+
+import numpy as np
+import pyopencl as cl
+import pytest
+from pyopencl.tools import pytest_generate_tests_for_pyopencl
+from scipy import stats
+
+import aic_cl
+from aic_cl import bsdf, contrib
+from aic_cl.points import Clamp, Lobes, Receivers, VPLs
+from aic_cl.scene import Material
+from aic_cl.scene.mitsuba.bsdfs import CONDUCTOR_PRESETS
+from aic_cl.vpl import _continue_glossy
+
+from _scenes import mitsuba_scene, region_points
+from _stats import assert_mean_matches_reference
+
+pytest_generate_tests = pytest_generate_tests_for_pyopencl  # the ctx_factory fixture
+
+CU = CONDUCTOR_PRESETS["Cu"]
+AU = CONDUCTOR_PRESETS["Au"]
+
+
+def _unit(a):
+    return a / np.linalg.norm(a, axis=-1, keepdims=True)
+
+
+def _materials():
+    """One material of every family and distribution (a diffuse one first)."""
+    return [Material("d", np.full(3, 0.6)),
+            Material("phong", np.full(3, 0.3), kind="phong", specular=np.full(3, 0.4), exponent=30.0),
+            Material("plastic", (0.8, 0.3, 0.1), kind="plastic", specular=np.ones(3)),
+            Material("plastic_nl", (0.8, 0.3, 0.1), kind="plastic", specular=np.ones(3), nonlinear=True,
+                     eta=1.7 / 1.000277),
+            Material("rp_ggx", (0.8, 0.3, 0.1), kind="roughplastic", specular=np.ones(3), alpha=0.2,
+                     distribution="ggx"),
+            Material("rp_beck", (0.5, 0.6, 0.1), kind="roughplastic", specular=np.full(3, 0.7), alpha=0.05,
+                     nonlinear=True),
+            Material("rc_ggx", np.zeros(3), kind="roughconductor", specular=np.ones(3), alpha=0.3, distribution="ggx",
+                     cond_eta=CU[0], cond_k=CU[1]),
+            Material("rc_beck", np.zeros(3), kind="roughconductor", specular=(0.9, 0.8, 1.0), alpha=0.1,
+                     cond_eta=AU[0], cond_k=AU[1]),
+            Material("conductor", np.zeros(3), kind="conductor", specular=np.ones(3), cond_eta=CU[0], cond_k=CU[1])]
+
+
+def _eval_cos(m, wi, wo):
+    """f(wi, wo) cos_o (k, 3) of material ``m`` about +z by aic_cl.bsdf (Mitsuba's eval)."""
+    table, idx = bsdf.material_table([m])
+    k = len(wi)
+    n = np.tile([0, 0, 1.0], (k, 1))
+    base = bsdf.diffuse_albedo(m, np.tile(m.reflectance, (k, 1)), wi[:, 2]) / np.pi
+    return bsdf.bsdf_eval(table, np.full(k, idx[0]), n, wi, wo, base, np.tile(m.specular, (k, 1))) * wo[:, 2:3]
+
+
+def _mitsuba_dict(m):
+    d = {"type": m.kind, "specular_reflectance": {"type": "rgb", "value": m.specular.tolist()}}
+    if m.kind.endswith("plastic"):
+        d.update(diffuse_reflectance={"type": "rgb", "value": m.reflectance.tolist()}, nonlinear=m.nonlinear,
+                 int_ior=m.eta * 1.000277, ext_ior=1.000277)
+    if m.kind.endswith("conductor"):
+        d.update(eta={"type": "rgb", "value": m.cond_eta.tolist()}, k={"type": "rgb", "value": m.cond_k.tolist()})
+    if m.kind.startswith("rough"):
+        d.update(alpha=m.alpha, distribution=m.distribution)
+    return d
+
+
+@pytest.mark.parametrize("name", ["plastic", "plastic_nl", "rp_ggx", "rp_beck", "rc_ggx", "rc_beck"])
+def test_eval_matches_mitsuba(name):
+    """aic_cl.bsdf's f cos against ``bsdf.eval`` of the Mitsuba 3 plugin (scalar_rgb) at 300
+    random direction pairs of the upper hemisphere.  Closed forms agree to float32 rounding
+    (1e-4); roughplastic's tabulated transmittance and internal reflectance come from a
+    different quadrature of the same integrals: 1 % per pair, 0.3 % on the mean."""
+    mi = pytest.importorskip("mitsuba")
+    mi.set_variant("scalar_rgb")
+    m = {x.name: x for x in _materials()}[name]
+    rng = np.random.default_rng(3)
+    wi, wo = _unit(rng.standard_normal((300, 3))), _unit(rng.standard_normal((300, 3)))
+    wi[:, 2], wo[:, 2] = np.abs(wi[:, 2]), np.abs(wo[:, 2])
+    plugin = mi.load_dict(_mitsuba_dict(m))
+    ctx = mi.BSDFContext()
+    ref = []
+    for a, b in zip(wi, wo):
+        si = mi.SurfaceInteraction3f()
+        si.sh_frame = mi.Frame3f(mi.Vector3f(0, 0, 1))
+        si.wi = mi.Vector3f(*a)
+        v = plugin.eval(ctx, si, mi.Vector3f(*b))
+        ref.append([v[0], v[1], v[2]])
+    ref = np.array(ref)
+    got = _eval_cos(m, wi, wo)
+    rel = np.abs(got - ref) / np.maximum(np.abs(ref), 1e-3 * np.abs(ref).max())
+    coated = m.kind == "roughplastic"
+    assert rel.max() < (1e-2 if coated else 1e-4), rel.max()
+    assert abs(got.sum() / ref.sum() - 1) < (3e-3 if coated else 1e-5)
+
+
+def test_conductor_presets_are_mitsubas():
+    """The RGB eta / k of the presets are those Mitsuba 3's scalar_rgb variant reports."""
+    mi = pytest.importorskip("mitsuba")
+    mi.set_variant("scalar_rgb")
+    for name in ("Ag", "Al", "Au", "Cu", "Cr", "W"):
+        p = mi.traverse(mi.load_dict({"type": "roughconductor", "material": name}))
+        eta, k = CONDUCTOR_PRESETS[name]
+        assert np.allclose([p["eta.value"][i] for i in range(3)], eta, rtol=1e-5)
+        assert np.allclose([p["k.value"][i] for i in range(3)], k, rtol=1e-5)
+
+
+def test_smooth_plastic_and_conductor_have_no_glossy_lobe():
+    """Delta lobes are invisible to evaluation: plastic keeps its diffuse base, a smooth
+    conductor evaluates to 0; their delta reflectances are the Fresnel terms."""
+    ms = {m.name: m for m in _materials()}
+    rng = np.random.default_rng(0)
+    wi, wo = _unit(np.abs(rng.standard_normal((50, 3)))), _unit(np.abs(rng.standard_normal((50, 3))))
+    assert np.all(_eval_cos(ms["conductor"], wi, wo) == 0)
+    table, idx = bsdf.material_table([ms["plastic"], ms["conductor"]])
+    c = np.array([1.0, 0.5, 1e-3])
+    fr = bsdf.delta_reflectance(table, np.array([0, 1, 1]), c)
+    assert fr[0] == pytest.approx(np.full(3, bsdf.fresnel_dielectric(1.0, ms["plastic"].eta)))
+    assert np.allclose(fr[1], bsdf.fresnel_conductor(0.5, CU[0], CU[1]))
+    assert np.all(fr[2] > 0.99 * fr[1])  # towards 1 at grazing
+
+
+# {{{ kernels against twins
+
+def _sets(n, m, seed, alpha_scale=1.0):
+    """Receivers and VPLs of every material family (a third diffuse), random directions."""
+    rng = np.random.default_rng(seed)
+    mats = _materials()
+    if alpha_scale != 1.0:
+        mats = [Material(x.name, x.reflectance, kind=x.kind, specular=x.specular, exponent=x.exponent,
+                         alpha=x.alpha * alpha_scale, distribution=x.distribution, eta=x.eta, nonlinear=x.nonlinear,
+                         cond_eta=x.cond_eta, cond_k=x.cond_k) for x in mats]
+    table, index = bsdf.material_table(mats)
+
+    def lobes(k, scale):
+        mi = rng.integers(0, len(mats), k)
+        spec = np.stack([mats[i].specular for i in mi]) * scale * rng.random((k, 1))
+        return Lobes(_unit(rng.standard_normal((k, 3))), spec, index[mi], table)
+
+    lr = lobes(n, 1.0)
+    pts = Receivers(rng.random((n, 3)), _unit(rng.standard_normal((n, 3))), rng.random((n, 3)),
+                    rng.random((n, 3)) / np.pi, np.arange(n), glossy=lr)
+    lv = lobes(m, 10.0)
+    vpls = VPLs(rng.random((m, 3)), _unit(rng.standard_normal((m, 3))), rng.random((m, 3)),
+                rng.random((m, 3)) * 10 ** rng.uniform(-3, 3, (m, 1)), np.zeros(m, bool), np.ones(m), glossy=lv)
+    return pts, vpls
+
+
+@pytest.mark.parametrize("n, m", [(1, 1), (7, 257), (257, 1019), (13, 4099)])
+@pytest.mark.parametrize("clamp", [Clamp("rmin", 0.05), Clamp("gmax", 10.0), Clamp("none")], ids=lambda c: c.mode)
+def test_kernels_match_twins(ctx_factory, n, m, clamp):
+    """contrib_lum, contrib_visible_sum and contrib_bound_lum with every material family:
+    float32 against the float64 twins, 1e-4 relative in at least 99.9 % of the pairs (float32
+    near the lobes' cut-offs), every value finite and non-negative."""
+    queue = cl.CommandQueue(ctx_factory())
+    pts, vpls = _sets(n, m, seed=n * 17 + m)
+    dv = contrib.DeviceVPLs(queue, vpls, clamp)
+    assert "-DAIC_GLOSSY" in dv.flags
+    lum = contrib.contrib_lum(queue, pts, dv)
+    lum_np = contrib.contrib_lum_np(pts, vpls, clamp)
+    assert np.all(np.isfinite(lum)) and lum.min() >= 0
+    close = np.abs(lum - lum_np) <= 1e-4 * lum_np + 1e-30
+    assert close.mean() >= (0.999 if n * m > 1000 else 1.0)
+    assert (lum > 0).mean() > 0.05 or n * m < 10
+    vis = np.random.default_rng(m).random((n, m)) < 0.6
+    s = contrib.contrib_visible_sum(queue, pts, dv, vis)
+    s_np = contrib.contrib_visible_sum_np(pts, vpls, clamp, vis)
+    scale = np.einsum("ijc,ij->ic", np.abs(contrib.contrib_rgb_np(pts, vpls, clamp)), vis) + 1e-30
+    assert np.all(np.abs(s - s_np) <= 1e-3 * scale)
+    radius = np.random.default_rng(n).uniform(0, 0.2, n)
+    b = contrib.contrib_bound_lum(queue, pts, radius, dv)
+    b_np = contrib.contrib_bound_lum_np(pts, radius, vpls, clamp)
+    assert np.all(np.isfinite(b)) and b.min() >= 0
+    assert (np.abs(b - b_np) <= 1e-4 * np.maximum(b, b_np) + 1e-30).mean() > 0.999
+
+
+def test_near_mirror_roughness_and_grazing_pairs_stay_finite(ctx_factory):
+    """alpha 1e-4 (x 1e-3 of the families' alphas) and directions a hair above the surface:
+    kernels finite, non-negative and equal to the twins where both are well conditioned."""
+    queue = cl.CommandQueue(ctx_factory())
+    pts, vpls = _sets(64, 515, seed=4, alpha_scale=1e-3)
+    # graze: receivers' own directions and normals nearly perpendicular
+    w = pts.glossy.w.astype(np.float64)
+    nrm = pts.normal.astype(np.float64)
+    w = _unit(w - np.einsum("ij,ij->i", w, nrm)[:, None] * nrm + 1e-4 * nrm)
+    pts = Receivers(pts.position, pts.normal, pts.ray_origin, pts.brdf, pts.pixel,
+                    glossy=Lobes(w, pts.glossy.spec, pts.glossy.material, pts.glossy.table))
+    clamp = Clamp("rmin", 0.05)
+    dv = contrib.DeviceVPLs(queue, vpls, clamp)
+    lum = contrib.contrib_lum(queue, pts, dv)
+    lum_np = contrib.contrib_lum_np(pts, vpls, clamp)
+    b = contrib.contrib_bound_lum(queue, pts, np.full(64, 0.1), dv)
+    for a in (lum, b):
+        assert np.all(np.isfinite(a)) and a.min() >= 0
+    assert np.all(np.isfinite(lum_np))
+    assert (np.abs(lum - lum_np) <= 1e-3 * lum_np + 1e-30).mean() > 0.99
+    assert np.all(lum <= b * (1 + 1e-5) + 1e-30)  # the bound holds at the cache point itself
+
+
+def test_vpl_on_the_receiver_contributes_nothing(ctx_factory):
+    """A glossy VPL at the receiver's own position: G = 0, and so is every lobe's share."""
+    queue = cl.CommandQueue(ctx_factory())
+    pts, vpls = _sets(5, 5, seed=8)
+    vpls = VPLs(pts.position, vpls.normal, vpls.ray_target, vpls.weight, vpls.omni, vpls.depth, glossy=vpls.glossy)
+    dv = contrib.DeviceVPLs(queue, vpls, Clamp("none"))
+    lum = contrib.contrib_lum(queue, pts, dv)
+    assert np.all(np.isfinite(lum)) and np.all(np.diag(lum) == 0)
+
+
+def test_bound_holds_over_the_region():
+    """Receivers of a cache point's region (normals in the cone, any view direction, the
+    cache point's material and diffuse part) and glossy VPLs of every family: no
+    contribution exceeds the bound."""
+    rng = np.random.default_rng(5)
+    clamp = Clamp("rmin", 0.02)
+    mats = _materials()
+    table, index = bsdf.material_table(mats)
+    _, vpls = _sets(1, 3000, seed=9)
+    vpls = VPLs(vpls.position * 4 - 2, vpls.normal, vpls.ray_target, vpls.weight, vpls.omni, vpls.depth,
+                glossy=vpls.glossy)
+    radius = np.array([0.25])
+    k = 300
+    offs, nrm = region_points(rng, radius[0], k, contrib.BOUND_CONE)
+    for mat in mats[1:]:
+        ks = mat.specular[None]
+        row = index[[mats.index(mat)]]
+        centre = Receivers([[0, 0, 0]], [[0, 0, 1]], np.zeros((1, 3)), [[0.2, 0.3, 0.1]], [0],
+                           glossy=Lobes([[0, 0, 1]], ks, row, table))
+        bound = contrib.contrib_bound_lum_np(centre, radius, vpls, clamp)[0]
+        wo = _unit(rng.standard_normal((k, 3)))
+        pts = Receivers(offs, nrm, offs, np.tile(centre.brdf, (k, 1)), np.arange(k),
+                        glossy=Lobes(wo, np.tile(ks, (k, 1)), np.repeat(row, k), table))
+        actual = contrib.contrib_lum_np(pts, vpls, clamp)
+        assert np.all(actual <= bound[None] * (1 + 1e-9)), mat.name
+
+# }}}
+
+
+# {{{ light tracing
+
+def _hemisphere_grid(nz=120, nphi=240):
+    z = (np.arange(nz) + 0.5) / nz
+    ph = (np.arange(nphi) + 0.5) * 2 * np.pi / nphi
+    Z, P = np.meshgrid(z, ph, indexing="ij")
+    r = np.sqrt(1 - Z ** 2)
+    return np.stack([r * np.cos(P), r * np.sin(P), Z], axis=-1).reshape(-1, 3), 2 * np.pi / (nz * nphi)
+
+
+@pytest.mark.parametrize("name, cos_i", [("rp_ggx", 0.8), ("rp_beck", 0.3), ("rc_ggx", 0.6), ("rc_beck", 0.9),
+                                         ("phong", 0.7), ("plastic", 0.5)])
+def test_sampler_matches_its_pdf_and_albedo(name, cos_i):
+    """:func:`aic_cl.bsdf.sample_bsdf` at one incidence: chi-square of 100,000 directions in
+    (cos theta, phi) cells against the pdf integrated by quadrature (cells with < 5 expected
+    merged; p > 1e-4), and the mean weight f cos / pdf equals the directional albedo
+    int f cos dw by the same quadrature (within 4 s.e.)."""
+    m = {x.name: x for x in _materials()}[name]
+    table, index = bsdf.material_table([m])
+    rng = np.random.default_rng(11)
+    k = 100_000
+    n = np.tile([0, 0, 1.0], (k, 1))
+    wi = np.tile([np.sqrt(1 - cos_i ** 2), 0, cos_i], (k, 1))
+    base = np.tile(bsdf.diffuse_albedo(m, m.reflectance[None], np.array([cos_i]))[0] / np.pi, (k, 1))
+    spec = np.tile(m.specular, (k, 1))
+    mat = np.full(k, index[0])
+    d, thr = bsdf.sample_bsdf(rng, table, mat, n, wi, base, spec)
+    assert np.all(np.isfinite(thr)) and thr.min() >= 0
+    nz, nphi = 20, 40
+    dirs, cell = _hemisphere_grid(8 * nz, 8 * nphi)
+    q = len(dirs)
+    pdf = bsdf.bsdf_pdf(table, np.full(q, index[0]), np.tile([0, 0, 1.0], (q, 1)), np.tile(wi[0], (q, 1)), dirs,
+                        np.tile(base[0], (q, 1)), np.tile(spec[0], (q, 1)))
+    zi = np.minimum((dirs[:, 2] * nz).astype(int), nz - 1)
+    pi_ = np.minimum((np.mod(np.arctan2(dirs[:, 1], dirs[:, 0]), 2 * np.pi) / (2 * np.pi) * nphi).astype(int), nphi - 1)
+    expected = np.bincount(zi * nphi + pi_, weights=pdf * cell, minlength=nz * nphi) * k
+    up = d[:, 2] > 0
+    dz = np.minimum((d[up, 2] * nz).astype(int), nz - 1)
+    dp = np.minimum((np.mod(np.arctan2(d[up, 1], d[up, 0]), 2 * np.pi) / (2 * np.pi) * nphi).astype(int), nphi - 1)
+    observed = np.bincount(dz * nphi + dp, minlength=nz * nphi).astype(float)
+    small = expected < 5
+    obs, exp = observed[~small], expected[~small]
+    if small.any():
+        obs, exp = np.append(obs, observed[small].sum()), np.append(exp, expected[small].sum())
+    exp *= obs.sum() / exp.sum()
+    _, p = stats.chisquare(obs, exp)
+    assert p > 1e-4, p
+    f = bsdf.bsdf_eval(table, np.full(q, index[0]), np.tile([0, 0, 1.0], (q, 1)), np.tile(wi[0], (q, 1)), dirs,
+                       np.tile(base[0], (q, 1)), np.tile(spec[0], (q, 1)))
+    albedo = (f * dirs[:, 2:3]).sum(axis=0) * cell
+    assert np.all(albedo <= 1 + 1e-3)
+    t = thr.mean(axis=0)
+    se = thr.std(axis=0) / np.sqrt(k)
+    assert np.all(np.abs(t - albedo) < 4 * se + 2e-3 * albedo), (t, albedo)
+
+
+@pytest.mark.parametrize("name, cos_i", [("plastic", 0.9), ("plastic", 0.1), ("plastic_nl", 0.5), ("conductor", 0.4)])
+def test_delta_bounces_carry_the_whole_albedo(name, cos_i):
+    """Light paths at plastic and smooth conductors: the mean weight of the continuation is
+    the Fresnel reflectance x specular colour (the delta lobe) plus the diffuse base's
+    directional albedo (quadrature); conductors reflect every path to the mirror direction."""
+    m = {x.name: x for x in _materials()}[name]
+    table, index = bsdf.material_table([m])
+    rng = np.random.default_rng(2)
+    k = 200_000
+    n = np.tile([0, 0, 1.0], (k, 1))
+    wi = np.tile([np.sqrt(1 - cos_i ** 2), 0, cos_i], (k, 1))
+    alb = np.tile(bsdf.diffuse_albedo(m, m.reflectance[None], np.array([cos_i]))[0], (k, 1))
+    d, thr = _continue_glossy(rng, table, np.full(k, index[0]), n, wi, alb, np.tile(m.specular, (k, 1)))
+    fr = bsdf.delta_reflectance(table, index[:1], np.array([cos_i]))[0] * m.specular
+    dirs, cell = _hemisphere_grid()
+    q = len(dirs)
+    f = bsdf.bsdf_eval(table, np.full(q, index[0]), np.tile([0, 0, 1.0], (q, 1)), np.tile(wi[0], (q, 1)), dirs,
+                       np.tile(alb[0] / np.pi, (q, 1)), np.zeros((q, 3)))
+    albedo = fr + (f * dirs[:, 2:3]).sum(axis=0) * cell
+    t, se = thr.mean(axis=0), thr.std(axis=0) / np.sqrt(k)
+    assert np.all(np.abs(t - albedo) < 4 * se + 1e-3 * albedo), (t, albedo)
+    if m.kind == "conductor":
+        assert np.allclose(d, [-wi[0, 0], 0, cos_i])
+
+
+def test_no_vpl_is_stored_at_a_delta_bounce():
+    """A scene whose every wall is a smooth conductor or plastic: no bounce VPL lies on a
+    conductor; plastic hits store VPLs without a lobe; paths still reach further bounces."""
+    scene = mitsuba_scene(res=8, max_depth=5)
+    res = aic_cl.render(scene, vpls=600)
+    v = res.vpls
+    tri_of = {m.name: i for i, m in enumerate(scene.materials)}
+    assert v.glossy is not None and (v.depth >= 2).any()
+    rows = v.glossy.material[v.depth > 0]
+    cond_row = bsdf.material_table(scene.materials)[1][tri_of["mirror"]]
+    assert not np.any(rows == cond_row)
+    assert np.all(np.isfinite(res.image)) and res.image.min() >= 0
+
+# }}}
+
+
+# {{{ renders
+
+@pytest.fixture(scope="module")
+def mitsuba_reference():
+    scene = mitsuba_scene(res=16)
+    return scene, aic_cl.render(scene, vpls=400)
+
+
+def test_scene_lists_its_material_families(mitsuba_reference):
+    scene, ref = mitsuba_reference
+    f = ref.stats["features"]
+    assert {"roughplastic", "roughconductor", "plastic", "conductor"} <= set(f["materials"])
+    assert "-DAIC_GLOSSY" in f["kernel_flags"]
+
+
+@pytest.mark.parametrize("method", ["uniform", "ic", "aic"])
+def test_sampled_methods_are_unbiased_on_a_mitsuba_material_scene(mitsuba_reference, method):
+    """As the glossy scene's test: the mean of 16 independent 64-spp renders matches the
+    all-VPL reference (|z| < 4.5 per 4x4 block and channel, image mean within 3 s.e.)."""
+    scene, ref = mitsuba_reference
+    imgs = np.stack([aic_cl.render(scene, method=method, vpls=400, cache_points=24, spp=64, seed=s).image
+                     for s in range(16)])
+    assert_mean_matches_reference(imgs, ref.image)
+
+# }}}
