@@ -100,8 +100,43 @@ def camera_inside_geometry():
     return make_scene(tris, room.materials, mat, tri_emission=em, camera=cam, max_depth=3)
 
 
+def _mitsuba_materials(alpha):
+    """Mitsuba 3's families at roughness ``alpha`` (x2 for the conductor): a roughplastic
+    floor, a smooth plastic, a roughconductor and a smooth conductor."""
+    from aic_cl.scene.mitsuba.bsdfs import CONDUCTOR_PRESETS
+    cu = CONDUCTOR_PRESETS["Cu"]
+    return [Material("rp", (0.6, 0.5, 0.4), kind="roughplastic", specular=np.ones(3), alpha=alpha, distribution="ggx",
+                     twosided=True),
+            Material("pl", (0.3, 0.6, 0.3), kind="plastic", specular=np.ones(3), twosided=True),
+            Material("rc", np.zeros(3), kind="roughconductor", specular=np.ones(3), alpha=2 * alpha, cond_eta=cu[0],
+                     cond_k=cu[1], twosided=True),
+            Material("mirror", np.zeros(3), kind="conductor", specular=np.ones(3), cond_eta=cu[0], cond_k=cu[1],
+                     twosided=True)]
+
+
+def near_mirror_microfacets():
+    """Roughplastic and roughconductor at alpha 1e-4 / 2e-4 seen at grazing angles, with a
+    smooth conductor and plastic beside them, lit by a point light lying on the rough
+    plastic floor (VPLs on the receivers) and one just above the conductor wall."""
+    floor = quad((0, 0, 0), (2, 0, 0), (0, 2, 0))
+    wall = quad((-1, 0, 1), (0, 0, 1), (0, 2, 0))
+    block = quad((0.5, 0.5, 0.3), (0.3, 0, 0), (0, 0.3, 0))
+    lights = [PointLight((0.3, 0.0, 0.0), (5, 5, 5)), PointLight((-0.999, 0.2, 0.8), (5, 5, 5))]
+    return make_scene(np.concatenate([floor, wall, block]), _mitsuba_materials(1e-4), [0, 0, 2, 2, 1, 3],
+                      point_lights=lights, camera=_cam((2.5, -2, 0.05), (0, 0, 0.02)), max_depth=4)
+
+
+def occluded_glossy_cache_points():
+    """:func:`occluded_cache_points` with Mitsuba's families on the floor and the wall: glossy
+    receivers under the umbra have zero-mass rows (direct light only)."""
+    base = occluded_cache_points()
+    mats = _mitsuba_materials(0.2) + [DARK]
+    return base.replace(materials=tuple(mats), tri_material=np.array([0, 0, 2, 1, 4, 4], np.int32))
+
+
 CASES = {f.__name__: f for f in (light_on_surface, light_in_crease, grazing_light, occluded_cache_points, thin_wall,
-                                 degenerate_triangles, camera_inside_geometry)}
+                                 degenerate_triangles, camera_inside_geometry, near_mirror_microfacets,
+                                 occluded_glossy_cache_points)}
 
 
 def _render(scene, method, **kw):
@@ -122,13 +157,14 @@ def test_images_are_finite_and_non_negative(case, method):
         assert img.mean() > 0, f"{case}/{method}: black image"
 
 
-def test_fully_occluded_cache_points_exist_and_are_flagged():
-    """The umbra case really has cache points that see no VPL: their F rows are zero-mass (flagged)."""
+@pytest.mark.parametrize("case", ["occluded_cache_points", "occluded_glossy_cache_points"])
+def test_fully_occluded_cache_points_exist_and_are_flagged(case):
+    """The umbra cases really have cache points that see no VPL: their F rows are zero-mass (flagged)."""
     from aic_cl.methods import get_method
     from aic_cl.frame import prepare_frame
     from aic_cl.settings import RenderSettings
 
-    job = prepare_frame(occluded_cache_points(), RenderSettings(vpls=300, cache_points=40, spp=1))
+    job = prepare_frame(CASES[case](), RenderSettings(vpls=300, cache_points=40, spp=1))
     try:
         mix = get_method("ic").cache(job).mixture
     finally:
@@ -142,7 +178,8 @@ def test_camera_inside_a_closed_box_sees_black():
     assert img.max() == 0
 
 
-@pytest.mark.parametrize("case", ["light_in_crease", "occluded_cache_points", "thin_wall", "degenerate_triangles"])
+@pytest.mark.parametrize("case", ["light_in_crease", "occluded_cache_points", "thin_wall", "degenerate_triangles",
+                                  "occluded_glossy_cache_points"])
 @pytest.mark.parametrize("method", ["ic", "aic"])
 def test_hard_cases_stay_unbiased(case, method):
     """Mean of 12 renders at 8 spp against the reference: the image mean within 4 standard
