@@ -30,11 +30,12 @@ import pyopencl as cl
 import pyopencl.array as cla
 
 from . import opencl
+from . import bsdf
 from .bsdf import bsdf_eval, lobe_bound
 from .opencl import columns
 from .points import LUMINANCE, Clamp, Lobes, Receivers, VPLs
 
-__all__ = ["DeviceVPLs", "kernel_features", "lobes_for", "point_args", "vpl_args", "contrib_rgb_np", "contrib_lum",
+__all__ = ["DeviceVPLs", "kernel_features", "needs_microfacet", "lobes_for", "point_args", "vpl_args", "contrib_rgb_np", "contrib_lum",
            "contrib_visible_sum", "contrib_bound_lum", "contrib_lum_np", "contrib_visible_sum_np",
            "contrib_bound_lum_np", "geometry_term_np", "vpl_term_np", "vpl_dir_np", "spot_falloff_np", "LUMINANCE"]
 
@@ -42,9 +43,20 @@ __all__ = ["DeviceVPLs", "kernel_features", "lobes_for", "point_args", "vpl_args
 def kernel_features(clamp: Clamp, vpls: VPLs) -> dict:
     """The kernel features a VPL set needs by itself: the clamp, ``omni_vpls`` when some VPL is
     a point or spot light, ``spot_vpls`` / ``directional_vpls`` for spot VPLs / VPLs at infinity,
-    ``glossy`` when it carries lobes (the driver passes the scene's instead)."""
-    return {**clamp.features, "glossy": vpls.glossy is not None, "omni_vpls": vpls.has_omni,
+    ``glossy`` when it carries lobes, ``microfacet`` when their material table has Mitsuba 3
+    models (the driver passes the scene's instead)."""
+    micro = vpls.glossy is not None and needs_microfacet(vpls.glossy)
+    return {**clamp.features, "glossy": vpls.glossy is not None, "microfacet": micro, "omni_vpls": vpls.has_omni,
             "spot_vpls": vpls.has_spot, "directional_vpls": vpls.has_directional}
+
+
+def needs_microfacet(lobes: Lobes | None) -> bool:
+    """True when ``lobes``' material table has a row beyond Phong (a coating, a microfacet
+    lobe or a conductor's Fresnel): kernels then need the ``microfacet`` feature."""
+    if lobes is None:
+        return False
+    t = lobes.table
+    return bool(np.any((t[:, bsdf.LOBE] >= bsdf.LOBE_GGX) | (t[:, bsdf.COAT] != 0) | (t[:, bsdf.FRESNEL] != 0)))
 
 
 def lobes_for(pts, glossy: bool) -> Lobes | None:
@@ -99,7 +111,8 @@ class DeviceVPLs:
         self.n = len(vpls)
         self.clamp = clamp
         feats = dict(features) if features is not None else kernel_features(clamp, vpls)
-        for need, name, what in ((vpls.has_omni, "omni_vpls", "point- and spot-light"),
+        for need, name, what in ((needs_microfacet(vpls.glossy), "microfacet", "Mitsuba-material"),
+                                 (vpls.has_omni, "omni_vpls", "point- and spot-light"),
                                  (vpls.has_spot, "spot_vpls", "spot-light"),
                                  (vpls.has_directional, "directional_vpls", "directional and environment")):
             if need and not feats.get(name):
@@ -113,8 +126,14 @@ class DeviceVPLs:
         return f"DeviceVPLs(n={self.n}, flags={' '.join(self.flags)})"
 
 
+def _check_build(pts: Receivers, dv: DeviceVPLs):
+    if needs_microfacet(pts.glossy) and not dv.features.get("microfacet"):
+        raise ValueError("receivers with Mitsuba-material lobes need a build with the 'microfacet' feature")
+
+
 def contrib_lum(queue: cl.CommandQueue, pts: Receivers, dv: DeviceVPLs) -> np.ndarray:
     """Unoccluded luminance contributions Y(C_ij), (len(pts), dv.n) float32."""
+    _check_build(pts, dv)
     n, m = len(pts), dv.n
     out = cla.empty(queue, (n, m), np.float32)
     opencl.run(queue, ("contrib", dv.flags), "contrib_lum", (m, n), *point_args(pts, dv.glossy), *dv.args, out)
@@ -123,6 +142,7 @@ def contrib_lum(queue: cl.CommandQueue, pts: Receivers, dv: DeviceVPLs) -> np.nd
 
 def contrib_visible_sum(queue: cl.CommandQueue, pts: Receivers, dv: DeviceVPLs, vis: np.ndarray) -> np.ndarray:
     """Sum over VPLs of C_ij * V_ij, (len(pts), 3) float32; ``vis`` is (len(pts), dv.n) uint8/bool."""
+    _check_build(pts, dv)
     n, m = len(pts), dv.n
     if vis.shape != (n, m):
         raise ValueError(f"visibility shape {vis.shape} != ({n}, {m})")
@@ -149,6 +169,7 @@ def contrib_bound_lum(queue: cl.CommandQueue, pts: Receivers, radius: np.ndarray
 
     The receiver normal may vary by up to ``BOUND_CONE`` in the region; visibility is ignored.
     """
+    _check_build(pts, dv)
     n, m = len(pts), dv.n
     out = cla.empty(queue, (n, m), np.float32)
     opencl.run(queue, ("contrib", dv.flags), "contrib_bound_lum", (m, n), *point_args(pts, dv.glossy), *dv.args,

@@ -12,7 +12,11 @@ feature           on when                                what it compiles in
 ================  =====================================  ============================================
 clamp_rmin /      the geometry-term bound (always one,   the bound of ``cl/geometry.h``
 clamp_gmax        or none for ``clamp_mode=none``)
-glossy            some material has a Phong lobe         lobes at receivers and VPLs (``AIC_GLOSSY``)
+glossy            some material is not diffuse           BSDF lobes at receivers and VPLs (``AIC_GLOSSY``,
+                                                         ``cl/bsdf.h``): Phong lobes
+microfacet        some material is a Mitsuba 3 model     coat transmittance, GGX / Beckmann lobes and
+                  (plastic, roughplastic, conductor,     conductor Fresnel (``AIC_MICROFACET``); implies
+                  roughconductor)                        ``glossy``
 omni_vpls         the scene has point or spot lights     VPLs without a cosine (``cl/geometry.h``)
 spot_vpls         the scene has spot lights              the spot falloff (``vpl_term``, the bound)
 directional_vpls  directional or environment lights     VPLs at infinity: ``G = max(0, n.m)`` and
@@ -21,7 +25,8 @@ directional_vpls  directional or environment lights     VPLs at infinity: ``G = 
 
 Glossy lobes and light kinds combine freely: emission VPLs (every light kind) carry no lobe,
 a glossy receiver evaluates its lobe towards every kind (towards the light's direction for
-VPLs at infinity, ``vpl_dir`` in ``cl/geometry.h``).  ``spot_vpls`` implies ``omni_vpls``.
+VPLs at infinity, ``vpl_dir`` in ``cl/geometry.h``).  ``spot_vpls`` implies ``omni_vpls``,
+``microfacet`` implies ``glossy``.
 
 Stages follow the same dict: no light tracing at ``max_depth`` 0 or 1 (``vpl_stage``), no
 lobes traced, stored or uploaded for a diffuse scene, textures looked up on the host only
@@ -47,7 +52,7 @@ from .scene import Scene
 __all__ = ["Features", "scene_features", "KERNEL_FEATURES", "FORCE_ENV"]
 
 #: kernel features a scene may call for (besides the clamp), in flag order
-KERNEL_FEATURES = ("glossy", "omni_vpls", "spot_vpls", "directional_vpls")
+KERNEL_FEATURES = ("glossy", "microfacet", "omni_vpls", "spot_vpls", "directional_vpls")
 #: environment variable that forces kernel features on (a general build)
 FORCE_ENV = "AIC_FORCE_FEATURES"
 
@@ -116,11 +121,12 @@ def scene_features(scene: Scene, clamp: Clamp, force: tuple[str, ...] | None = N
     """
     force = forced_features() if force is None else tuple(force)
     glossy = any(m.glossy for m in scene.materials)
+    microfacet = any(m.kind not in ("diffuse", "phong") for m in scene.materials) or "microfacet" in force
     point, spot = bool(scene.point_lights), bool(scene.spot_lights)
     env = scene.environment
     directional = bool(scene.directional_lights) or env is not None
     spot_on = spot or "spot_vpls" in force
-    kernel = {**clamp.features, "glossy": glossy or "glossy" in force,
+    kernel = {**clamp.features, "glossy": glossy or "glossy" in force or microfacet, "microfacet": microfacet,
               "omni_vpls": point or spot_on or "omni_vpls" in force,  # spot VPLs are omni VPLs with a falloff
               "spot_vpls": spot_on, "directional_vpls": directional or "directional_vpls" in force}
     return Features(

@@ -7,8 +7,9 @@ A build is a source stem of ``cl/`` and its ``-D`` flags.  The flags a render pa
 from three places, and this module spans each of them:
 
 * the VPL kernels (``contrib``, ``sample``, ``rays``): the scene's kernel features
-  (:data:`aic_cl.features.KERNEL_FEATURES`, ``spot_vpls`` implying ``omni_vpls``) and the
-  clamp (``rmin``, ``gmax`` or none): every combination, 36 in all;
+  (:data:`aic_cl.features.KERNEL_FEATURES`, ``spot_vpls`` implying ``omni_vpls``,
+  ``microfacet`` implying ``glossy``) and the
+  clamp (``rmin``, ``gmax`` or none): every combination, 54 in all;
 * the sampler (``sample``): the mixture's cache points per receiver ``AIC_M`` (1 ..
   :data:`aic_cl.settings.MAX_NEIGHBOURS`), its techniques ``AIC_T`` (1 for ``uniform``,
   4 for the cache methods) and the MIS heuristic: each mixture kind with every feature
@@ -42,14 +43,15 @@ STEMS = ("cdf", "contrib", "distributions", "rays", "rng", "sample", "weights")
 
 
 def vpl_feature_sets() -> list[dict]:
-    """Every kernel-feature dict a scene can produce (clamp included): 3 clamps x 2 x 3 x 2."""
-    assert KERNEL_FEATURES == ("glossy", "omni_vpls", "spot_vpls", "directional_vpls"), \
+    """Every kernel-feature dict a scene can produce (clamp included): 3 clamps x 3 lobe sets x 3 x 2."""
+    assert KERNEL_FEATURES == ("glossy", "microfacet", "omni_vpls", "spot_vpls", "directional_vpls"), \
         "a new kernel feature must join vpl_feature_sets"
     clamps = (Clamp("rmin", 0.1), Clamp("gmax", 5.0), Clamp("none"))
     lights = ((False, False), (True, False), (True, True))  # (omni, spot): spot implies omni
+    lobes = ((False, False), (True, False), (True, True))  # (glossy, microfacet): microfacet implies glossy
     out = []
-    for clamp, glossy, (omni, spot), directional in itertools.product(clamps, (False, True), lights, (False, True)):
-        out.append({**clamp.features, "glossy": glossy, "omni_vpls": omni, "spot_vpls": spot,
+    for clamp, (glossy, micro), (omni, spot), directional in itertools.product(clamps, lobes, lights, (False, True)):
+        out.append({**clamp.features, "glossy": glossy, "microfacet": micro, "omni_vpls": omni, "spot_vpls": spot,
                     "directional_vpls": directional})
     return out
 

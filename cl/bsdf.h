@@ -9,7 +9,9 @@
 // (roughplastic); lobe: the normalised Phong lobe, or the microfacet lobe
 //   D(h) G1(w, h) G1(v, h) Fr(w.h) / (4 cos_w cos_v),  h = normalize(w + v)
 // with GGX or Beckmann D, Smith G1 and the dielectric or conductor Fresnel Fr (per channel).
-// Row layout (floats, aic_cl/bsdf.py): the offsets below.
+// Row layout (floats, aic_cl/bsdf.py): the offsets below.  The coatings, microfacet lobes
+// and conductor Fresnel are compiled only with AIC_MICROFACET (scenes with Mitsuba 3's
+// plastic / conductor families); without it a row is a Phong lobe or nothing.
 #ifndef AIC_BSDF_H
 #define AIC_BSDF_H
 
@@ -28,6 +30,8 @@
 #define AIC_MAT_TABLE 16     // the transmittance table
 #define AIC_TRANSMITTANCE_RES 64
 
+#ifdef AIC_MICROFACET
+// {{{ Mitsuba 3 models (plastic, roughplastic, conductor, roughconductor)
 // Unpolarised Fresnel reflectance of a dielectric from outside (cos_i >= 0), Mitsuba's fresnel
 inline float fresnel_dielectric(float cos_i, float eta)
 {
@@ -106,6 +110,9 @@ inline float coat_transmittance(__global const float *r, float c)
     return (1.0f - w1) * r[AIC_MAT_TABLE + i] + w1 * r[AIC_MAT_TABLE + i + 1];
 }
 
+// }}}
+#endif
+
 // The lobe of row r (without the specular colour) for normal n, own direction w, other v
 inline float3 bsdf_lobe(__global const float *r, float3 n, float3 w, float3 v)
 {
@@ -116,6 +123,7 @@ inline float3 bsdf_lobe(__global const float *r, float3 n, float3 w, float3 v)
         // pow(x, 0) = 1 for every x, also pow(0, 0)
         return (float3)((par + 2.0f) * (0.5f * M_1_PI_F) * pow(fmax(dot(m, v), 0.0f), par));
     }
+#ifdef AIC_MICROFACET
     if (lobe < 2)
         return (float3)(0.0f);
     const float cw = dot(w, n), cv = dot(v, n);
@@ -137,6 +145,9 @@ inline float3 bsdf_lobe(__global const float *r, float3 n, float3 w, float3 v)
                              fresnel_conductor(wh, r[AIC_MAT_CETA + 1], r[AIC_MAT_CK + 1]),
                              fresnel_conductor(wh, r[AIC_MAT_CETA + 2], r[AIC_MAT_CK + 2]));
     return (float3)(mf);
+#else
+    return (float3)(0.0f);
+#endif
 }
 
 // f(w, v) = base T(cos_v) + spec lobe(w, v) of a point with row mat of tab; base itself for
@@ -146,7 +157,11 @@ inline float3 bsdf_f(__global const float *tab, int mat, float3 base, float3 spe
     if (mat < 0)
         return base;
     __global const float *r = tab + (size_t)mat * AIC_MAT_ROW;
+#ifdef AIC_MICROFACET
     float3 f = ((int)r[AIC_MAT_COAT] == 0) ? base : base * coat_transmittance(r, dot(v, n));
+#else
+    float3 f = base;
+#endif
     if (!(spec.x > 0.0f || spec.y > 0.0f || spec.z > 0.0f))
         return f;
     return f + spec * bsdf_lobe(r, n, w, v);

@@ -158,7 +158,7 @@ def test_kernels_match_twins(ctx_factory, n, m, clamp):
     queue = cl.CommandQueue(ctx_factory())
     pts, vpls = _sets(n, m, seed=n * 17 + m)
     dv = contrib.DeviceVPLs(queue, vpls, clamp)
-    assert "-DAIC_GLOSSY" in dv.flags
+    assert {"-DAIC_GLOSSY", "-DAIC_MICROFACET"} <= set(dv.flags)
     lum = contrib.contrib_lum(queue, pts, dv)
     lum_np = contrib.contrib_lum_np(pts, vpls, clamp)
     assert np.all(np.isfinite(lum)) and lum.min() >= 0
@@ -175,6 +175,19 @@ def test_kernels_match_twins(ctx_factory, n, m, clamp):
     b_np = contrib.contrib_bound_lum_np(pts, radius, vpls, clamp)
     assert np.all(np.isfinite(b)) and b.min() >= 0
     assert (np.abs(b - b_np) <= 1e-4 * np.maximum(b, b_np) + 1e-30).mean() > 0.999
+
+
+def test_phong_build_refuses_mitsuba_lobes(ctx_factory):
+    """Lobes of Mitsuba's families need the microfacet feature: a glossy-only build refuses
+    them (VPLs on upload, receivers at launch) rather than dropping their coat and lobe."""
+    queue = cl.CommandQueue(ctx_factory())
+    pts, vpls = _sets(3, 5, seed=1)
+    with pytest.raises(ValueError, match="microfacet"):
+        contrib.DeviceVPLs(queue, vpls, Clamp("none"), {"glossy": True})
+    plain = VPLs(vpls.position, vpls.normal, vpls.ray_target, vpls.weight, vpls.omni, vpls.depth)
+    dv = contrib.DeviceVPLs(queue, plain, Clamp("none"), {"glossy": True})
+    with pytest.raises(ValueError, match="microfacet"):
+        contrib.contrib_lum(queue, pts, dv)
 
 
 def test_near_mirror_roughness_and_grazing_pairs_stay_finite(ctx_factory):

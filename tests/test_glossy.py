@@ -340,6 +340,7 @@ def test_glossy_scene_builds_glossy_kernels_and_says_so(glossy_reference):
     scene, ref = glossy_reference
     f = ref.stats["features"]
     assert f["glossy"] and "phong" in f["materials"] and "-DAIC_GLOSSY" in f["kernel_flags"]
+    assert "-DAIC_MICROFACET" not in f["kernel_flags"]  # Phong alone: no Mitsuba models compiled
     assert ref.vpls.glossy is not None and (ref.vpls.glossy.spec.sum(axis=1) > 0).any()
     assert (ref.vpls.weight.sum(axis=1)[ref.vpls.depth > 0] == 0).any()  # lobe-only (metal) VPLs occur
     # the lobes matter: the image differs from the same scene made diffuse

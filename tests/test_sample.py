@@ -17,7 +17,7 @@ from aic_cl.sample import (DeviceMixture, DeviceReceivers, Mixture, accumulate, 
                            mixture_to_host, sample_vpls, sample_vpls_np)
 from aic_cl.settings import RenderSettings
 
-from _scenes import glossy_scene, ic_sampling, light_kinds_room, occluded_scene, random_envmap
+from _scenes import glossy_scene, ic_sampling, light_kinds_room, mitsuba_scene, occluded_scene, random_envmap
 
 
 @pytest.fixture(scope="module")
@@ -78,8 +78,9 @@ def test_sampling_kernel_matches_twin_at_awkward_sizes(wide, count, spp, i0, met
     np.testing.assert_allclose(est[same], est_np[same], rtol=1e-4, atol=1e-7 * np.abs(est_np).max())
 
 
-def test_glossy_sampling_kernel_matches_twin():
-    with ic_sampling(glossy_scene(res=12), vpls=300, cache_points=20, spp=1) as (job, mix, dr, dm):
+@pytest.mark.parametrize("make", [glossy_scene, mitsuba_scene], ids=["phong", "mitsuba"])
+def test_glossy_sampling_kernel_matches_twin(make):
+    with ic_sampling(make(res=12), vpls=300, cache_points=20, spp=1) as (job, mix, dr, dm):
         n = len(job.receivers)
         i0, cnt, spp = 1, min(67, n - 1), 7
         j, est = sample_vpls(job.queue, dr, job.device_vpls, dm, i0, cnt, spp, base=3, seed=9)

@@ -39,15 +39,18 @@ NaN / Inf vertex positions             error      names the shape and file
 ``twosided``                           supported  wraps one bsdf (a second, back-side bsdf warns)
 ``<bsdf type="phong">``                supported  diffuse_reflectance (0.5) + normalised Phong lobe with
                                                   specular_reflectance (0.2) and exponent (30)
-plastic, roughplastic                  warns      once per type: diffuse_reflectance (0.5) + Phong lobe
-                                                  of weight specular_reflectance (1) x the hemispherical
-                                                  mean Fresnel reflectance of int_ior/ext_ior (1.49 /
-                                                  1.000277: 0.09); exponent n = 2 / alpha^2 - 2 (alpha:
-                                                  plastic 0.01, roughplastic 0.1), at most 1000
-conductor, roughconductor              warns      once per type: Phong lobe only (no diffuse part) of
-                                                  weight specular_reflectance (1) x the normal-incidence
-                                                  Fresnel of eta/k (or a ``material`` preset, RGB table;
-                                                  default none: 1); exponent as plastic
+plastic, roughplastic                  supported  Mitsuba 3's coated diffuse model (``aic_cl.bsdf``):
+                                                  diffuse_reflectance (0.5), specular_reflectance (1),
+                                                  int_ior (polypropylene) / ext_ior (air), nonlinear;
+                                                  roughplastic: distribution (beckmann), alpha (0.1);
+                                                  plastic warns once: its mirror reflection is seen
+                                                  by light paths only
+conductor, roughconductor              supported  Mitsuba 3's model: eta / k or a ``material`` preset
+                                                  (default none: a perfect mirror), specular_reflectance;
+                                                  roughconductor: distribution, alpha or alpha_u /
+                                                  alpha_v (anisotropy warns: sqrt(alpha_u alpha_v));
+                                                  conductor warns once as plastic; unknown presets warn
+                                                  and use Al
 ward, roughdiffuse, principled         warns      once per type: diffuse with its diffuse_reflectance
 (base_color), modifiedphong, irawan               (default 0.5); specular part dropped
 dielectric, thindielectric,            warns      once per type: opaque black (light reaching it is

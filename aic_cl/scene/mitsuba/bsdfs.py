@@ -20,8 +20,7 @@ from .textures import colour
 if TYPE_CHECKING:
     from .parser import Parser
 
-__all__ = ["bsdf", "nested_bsdfs", "material_index", "alpha_to_exponent", "fresnel_dielectric", "mean_fresnel",
-           "conductor_f0"]
+__all__ = ["bsdf", "nested_bsdfs", "material_index", "CONDUCTOR_PRESETS", "IOR_NAMES"]
 
 PLASTIC_LIKE = {"ward", "roughdiffuse", "modifiedphong", "irawan"}
 GLOSSY = {"phong"}
@@ -64,12 +63,7 @@ CONDUCTOR_PRESETS = {
     "Se": ((4.058311, 2.842935, 2.820853), (0.754050, 0.638444, 0.521808)),
     "SnTe": ((4.524250, 1.981645, 1.281591), (0.0, 0.0, 0.0)),
 }
-#: normal-incidence reflectance (linear RGB) of Mitsuba's conductor presets, approximated
-#: by Real-Time Rendering (4th ed.) table 9.2 values; presets not listed warn and use Al
-CONDUCTOR_F0 = {"none": (1.0, 1.0, 1.0), "Au": (1.0, 0.71, 0.29), "Ag": (0.95, 0.93, 0.88),
-                "Al": (0.91, 0.92, 0.92), "Cu": (0.95, 0.64, 0.54), "Cr": (0.55, 0.56, 0.55),
-                "Fe": (0.56, 0.57, 0.58), "Ti": (0.54, 0.50, 0.45), "Ni": (0.66, 0.61, 0.53)}
-BLACK_LIKE = {"conductor", "roughconductor", "dielectric", "roughdielectric", "thindielectric", "null",
+BLACK_LIKE = {"dielectric", "roughdielectric", "thindielectric", "null",
               "polarizer", "retarder", "measured", "hair", "pplastic"}
 WRAPPERS = {"mask", "bumpmap", "normalmap", "coating", "roughcoating", "bump", "blendbsdf", "mixturebsdf"}
 
@@ -87,35 +81,6 @@ class _Bsdf:
 
     def with_(self, **kw) -> "_Bsdf":
         return dataclasses.replace(self, **kw)
-
-
-def alpha_to_exponent(alpha: float) -> float:
-    """Phong exponent matching a Beckmann roughness ``alpha``: n = 2 / alpha^2 - 2 (Walter et
-    al. 2007), clamped to [0, MAX_PHONG_EXPONENT]."""
-    a = max(float(alpha), 1e-6)
-    return float(min(max(2.0 / (a * a) - 2.0, 0.0), MAX_PHONG_EXPONENT))
-
-
-def fresnel_dielectric(cos_i: np.ndarray, eta: float) -> np.ndarray:
-    """Unpolarised Fresnel reflectance of a dielectric interface (relative ior ``eta``)."""
-    cos_i = np.clip(cos_i, 0.0, 1.0)
-    sin_t2 = (1.0 - cos_i ** 2) / (eta * eta)
-    cos_t = np.sqrt(np.maximum(0.0, 1.0 - sin_t2))
-    rs = (cos_i - eta * cos_t) / (cos_i + eta * cos_t)
-    rp = (eta * cos_i - cos_t) / (eta * cos_i + cos_t)
-    return np.where(sin_t2 >= 1.0, 1.0, 0.5 * (rs * rs + rp * rp))
-
-
-def mean_fresnel(eta: float) -> float:
-    """Hemispherical (cosine-weighted) mean of the dielectric Fresnel reflectance,
-    2 int_0^1 F(mu) mu dmu (midpoint rule, 4096 steps: error below 1e-6)."""
-    mu = (np.arange(4096) + 0.5) / 4096
-    return float(2.0 * np.mean(fresnel_dielectric(mu, eta) * mu))
-
-
-def conductor_f0(eta: np.ndarray, k: np.ndarray) -> np.ndarray:
-    """Normal-incidence Fresnel reflectance of a conductor: ((eta-1)^2 + k^2) / ((eta+1)^2 + k^2)."""
-    return ((eta - 1) ** 2 + k ** 2) / ((eta + 1) ** 2 + k ** 2)
 
 
 def bsdf(ps: Parser, el) -> _Bsdf:
