@@ -53,8 +53,10 @@ LOBE, PARAM, FRESNEL, ETA, CETA, CK, COAT, FMAX, TMAX, FDR, DELTA, TABLE = 0, 1,
 LOBE_NONE, LOBE_PHONG, LOBE_GGX, LOBE_BECKMANN = 0, 1, 2, 3
 FRESNEL_ONE, FRESNEL_DIELECTRIC, FRESNEL_CONDUCTOR = 0, 1, 2
 COAT_NONE, COAT_SMOOTH, COAT_TABLE = 0, 1, 2
-#: the delta reflection of a row: none, a dielectric coat (plastic), a conductor
-DELTA_NONE, DELTA_COAT, DELTA_CONDUCTOR = 0, 1, 2
+#: the delta lobe of a row: none, a dielectric coat (plastic), a conductor, glass, a thin glass sheet
+DELTA_NONE, DELTA_COAT, DELTA_CONDUCTOR, DELTA_DIELECTRIC, DELTA_THIN = 0, 1, 2, 3, 4
+#: dielectric rows keep their transmittance colour where conductors keep eta
+TRANS = CETA
 
 
 # {{{ Fresnel and microfacet terms (Mitsuba 3: include/mitsuba/render/fresnel.h, microfacet.h)
@@ -196,6 +198,32 @@ def rough_transmittance(mu, alpha, beckmann, eta, n=96):
     (Mitsuba's ``eval_transmittance``); quadrature as :func:`rough_reflectance`."""
     return rough_reflectance(mu, alpha, beckmann, eta, n, transmit=True)
 
+def sample_dielectric(rng, table, mat, ns, wi, front, spec):
+    """Light paths at glass (rows ``mat`` (k,) of kind dielectric / thin): reflect with the
+    probability of the Fresnel reflectance (weight ``spec``), else refract by Snell's law
+    (thin sheets: pass straight through) with weight the row's transmittance colour.  The
+    flux a path carries is not scaled by eta^2 (that factor belongs to radiance).
+    ``front`` (k,): the path arrives from the exterior (relative ior eta) or not (1 / eta);
+    ``ns`` is oriented to the arrival side.  Returns directions (k, 3), weights (k, 3) and
+    which paths passed through (k,)."""
+    table = np.asarray(table, np.float64)
+    idx = np.maximum(mat, 0)
+    thin = table[idx, DELTA] == DELTA_THIN
+    eta = np.where(front | thin, table[idx, ETA], 1 / table[idx, ETA])
+    cos_i = np.clip(np.einsum("ij,ij->i", wi, ns), 0, 1)
+    r = fresnel_dielectric(cos_i, eta)
+    r = np.where(thin, np.where(r < 1, 2 * r / (1 + r), 1.0), r)  # a sheet's inter-reflections, as Mitsuba
+    through = rng.random(len(mat)) >= r
+    mirror = 2 * cos_i[:, None] * ns - wi
+    eta_ti = 1 / eta
+    ct = np.sqrt(np.maximum(1 - (1 - cos_i * cos_i) * eta_ti * eta_ti, 0))
+    refr = -wi * eta_ti[:, None] + (cos_i * eta_ti - ct)[:, None] * ns
+    passed = np.where(thin[:, None], -wi, refr)
+    d = np.where(through[:, None], passed, mirror)
+    thr = np.where(through[:, None], table[idx, TRANS:TRANS + 3], spec)
+    return d, thr, through
+
+
 def delta_reflectance(table, mat, cos_i) -> np.ndarray:
     """The delta reflection's reflectance (k, 3) at ``cos_i`` (k,) of rows ``mat`` (k,):
     the dielectric Fresnel of a plastic coat, the conductor Fresnel, 0 for other rows
@@ -234,6 +262,9 @@ def material_row(m) -> np.ndarray:
             t = rough_transmittance(mu, m.alpha, beck, m.eta)
             row[TABLE:TABLE + TRANSMITTANCE_RES] = t
             row[TMAX] = float(t.max())
+    elif kind.endswith("dielectric"):
+        row[DELTA] = DELTA_DIELECTRIC if kind == "dielectric" else DELTA_THIN
+        row[ETA], row[TRANS:TRANS + 3] = m.eta, m.transmittance
     elif kind.endswith("conductor"):
         row[FRESNEL] = FRESNEL_CONDUCTOR
         if kind == "conductor":
@@ -287,7 +318,7 @@ def diffuse_albedo(m, albedo, cos_own, table_row=None) -> np.ndarray:
     albedo = np.asarray(albedo, np.float64)
     if m.kind in ("diffuse", "phong"):
         return albedo
-    if m.kind.endswith("conductor"):
+    if m.kind.endswith("conductor") or m.kind.endswith("dielectric"):
         return np.zeros_like(albedo)
     row = material_row(m) if table_row is None else np.asarray(table_row, np.float64)
     fdr = row[FDR]

@@ -53,6 +53,9 @@ __all__ = ["Features", "scene_features", "KERNEL_FEATURES", "FORCE_ENV"]
 
 #: kernel features a scene may call for (besides the clamp), in flag order
 KERNEL_FEATURES = ("glossy", "microfacet", "omni_vpls", "spot_vpls", "directional_vpls")
+#: material kinds whose evaluation needs the ``microfacet`` feature (glass is a delta lobe only:
+#: black in every gather, so ``glossy`` suffices)
+MICROFACET_KINDS = ("plastic", "roughplastic", "conductor", "roughconductor")
 #: environment variable that forces kernel features on (a general build)
 FORCE_ENV = "AIC_FORCE_FEATURES"
 
@@ -121,7 +124,7 @@ def scene_features(scene: Scene, clamp: Clamp, force: tuple[str, ...] | None = N
     """
     force = forced_features() if force is None else tuple(force)
     glossy = any(m.glossy for m in scene.materials)
-    microfacet = any(m.kind not in ("diffuse", "phong") for m in scene.materials) or "microfacet" in force
+    microfacet = any(m.kind in MICROFACET_KINDS for m in scene.materials) or "microfacet" in force
     point, spot = bool(scene.point_lights), bool(scene.spot_lights)
     env = scene.environment
     directional = bool(scene.directional_lights) or env is not None

@@ -61,7 +61,9 @@ class SurfaceHits:
     spec (n, 3), material (n,): the specular colour (zero where albedo is) and the row of
     the material table (:mod:`aic_cl.bsdf`, -1 for diffuse materials), None when the scene
     has no glossy material.  For coated materials albedo is the effective diffuse albedo
-    towards the ray's origin (:func:`aic_cl.bsdf.diffuse_albedo`), zero for conductors.
+    towards the ray's origin (:func:`aic_cl.bsdf.diffuse_albedo`), zero for conductors and
+    glass; front (n,): the ray arrived on the front side (the geometric normal's), glossy
+    scenes only.
     """
 
     position: np.ndarray
@@ -71,6 +73,7 @@ class SurfaceHits:
     emission: np.ndarray
     spec: np.ndarray | None = None
     material: np.ndarray | None = None
+    front: np.ndarray | None = None
 
     def __repr__(self):
         return f"SurfaceHits(n={len(self.position)})"
@@ -126,7 +129,7 @@ def surface_at(cache: SurfaceCache, prim: np.ndarray, u: np.ndarray, v: np.ndarr
                 if sel.size:
                     albedo[sel] = diffuse_albedo(scene.materials[mi], albedo[sel], cos_own[sel],
                                                  cache.table[cache.row[mi]])
-    return SurfaceHits(pos, ng * sign, ns * sign, albedo, emission, spec, row)
+    return SurfaceHits(pos, ng * sign, ns * sign, albedo, emission, spec, row, front if cache.glossy else None)
 
 
 def _surface_chunks(tracer, cache: SurfaceCache, prim, u, v, direction) -> SurfaceHits:

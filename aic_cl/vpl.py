@@ -137,7 +137,7 @@ def sample_glossy(rng, ns, wi, kd, ks, exponent):
     thr = np.where(ok[:, None], f * (np.where(ok, cos, 0.0) / np.where(ok, pdf, 1.0))[:, None], 0.0)
     return d, thr
 
-def _continue_glossy(rng, table, mat, ns, wi, alb, ks):
+def _continue_glossy(rng, table, mat, ns, wi, alb, ks, front=None):
     """The next direction (k, 3) and throughput factor (k, 3) of light paths at glossy-scene
     hits: rows with a delta reflection (plastic's coat, the smooth conductor) reflect
     specularly or (plastic) enter the diffuse base; the others sample their BSDF by
@@ -147,10 +147,17 @@ def _continue_glossy(rng, table, mat, ns, wi, alb, ks):
     (Mitsuba's choice, ``F`` the Fresnel reflectance at the arrival angle, ``s = Y(ks) /
     (Y(albedo) + Y(ks))``), weight ``F ks / ps``; else a cosine direction with weight
     ``albedo T(cos_o) / (1 - ps)`` (albedo already holds the arrival side's transmittance).
-    The smooth conductor reflects with weight ``F ks``."""
+    The smooth conductor reflects with weight ``F ks``; glass reflects or passes
+    (:func:`aic_cl.bsdf.sample_dielectric`; ``front``: the side of arrival).  Returns the
+    directions, the weights and which paths passed through glass (k,)."""
     d, thr = bsdf.sample_bsdf(rng, table, mat, ns, wi, alb / np.pi, ks)
     kind = np.where(mat >= 0, table[np.maximum(mat, 0), bsdf.DELTA], bsdf.DELTA_NONE)
-    dl = np.flatnonzero(kind != bsdf.DELTA_NONE)
+    through = np.zeros(len(mat), bool)
+    gl = np.flatnonzero(kind >= bsdf.DELTA_DIELECTRIC)
+    if gl.size:
+        fr = np.ones(gl.size, bool) if front is None else front[gl]
+        d[gl], thr[gl], through[gl] = bsdf.sample_dielectric(rng, table, mat[gl], ns[gl], wi[gl], fr, ks[gl])
+    dl = np.flatnonzero((kind != bsdf.DELTA_NONE) & (kind < bsdf.DELTA_DIELECTRIC))
     if dl.size:
         cos_i = np.einsum("ij,ij->i", wi[dl], ns[dl])
         fr = bsdf.delta_reflectance(table, mat[dl], cos_i)
@@ -172,7 +179,7 @@ def _continue_glossy(rng, table, mat, ns, wi, alb, ks):
         w_diff = alb[dl] * (t_o / np.where(ps < 1, 1 - ps, 1.0))[:, None]
         d[dl] = np.where(spec[:, None], mirror, dd)
         thr[dl] = np.where(spec[:, None], w_spec, np.where((cos_o > 0)[:, None], w_diff, 0.0))
-    return d, thr
+    return d, thr, through
 
 # }}}
 
@@ -360,7 +367,9 @@ def trace_vpls(scene: Scene, tracer, count: int, seed: int = 0, cache: SurfaceCa
                 # with a diffuse part or a lobe store one
                 lobe_on = cache.table[np.maximum(s.material, 0), bsdf.LOBE] != bsdf.LOBE_NONE
                 spec_in = np.where(((s.material >= 0) & lobe_on)[:, None], s.spec, 0.0)
-                lit = np.any(s.albedo > 0, axis=1) | np.any(s.spec > 0, axis=1)
+                glass = cache.table[np.maximum(s.material, 0), bsdf.DELTA] >= bsdf.DELTA_DIELECTRIC
+                glass &= s.material >= 0
+                lit = np.any(s.albedo > 0, axis=1) | np.any(s.spec > 0, axis=1) | glass
                 store = (np.any(s.albedo > 0, axis=1) | np.any(spec_in > 0, axis=1))[lit]
                 spec_in = spec_in[lit]
             else:
@@ -372,7 +381,7 @@ def trace_vpls(scene: Scene, tracer, count: int, seed: int = 0, cache: SurfaceCa
             wv = beta * alb / np.pi
             if glossy:
                 # A glossy VPL keeps its lobe (weight beta ks, its own direction the arrival direction)
-                ks, mat, wi = s.spec[lit], s.material[lit], -d
+                ks, mat, wi, front = s.spec[lit], s.material[lit], -d, s.front[lit]
                 st = np.flatnonzero(store)
                 chunks.append((pid[alive[st]], np.full(st.size, depth, np.int8), s_pos[st], s_ns[st],
                                s_pos[st] + eps * s_ng[st], wv[st], np.zeros(st.size, bool), np.zeros((st.size, 4)),
@@ -384,11 +393,14 @@ def trace_vpls(scene: Scene, tracer, count: int, seed: int = 0, cache: SurfaceCa
                 n_have += alive.size
             if depth == depth_cap:
                 break
+            side = np.ones(alive.size)
             if glossy:
-                d, thr = _continue_glossy(rng, cache.table, mat, s_ns, wi, alb, ks)
-                above = (np.einsum("ij,ij->i", d, s_ng) > 0) & np.any(thr > 0, axis=1)
+                d, thr, through = _continue_glossy(rng, cache.table, mat, s_ns, wi, alb, ks, front)
+                # paths through glass continue on its other side
+                side = np.where(through, -1.0, 1.0)
+                above = (np.einsum("ij,ij->i", d, s_ng) * side > 0) & np.any(thr > 0, axis=1)
                 beta = beta * thr
-                refl = alb + ks
+                refl = np.maximum(alb + ks, np.where(through[:, None], thr, 0.0))
             else:
                 # Continue: cosine about the shading normal; throughput *= rho
                 d = _cosine_hemisphere(rng, s_ns)
@@ -400,7 +412,7 @@ def trace_vpls(scene: Scene, tracer, count: int, seed: int = 0, cache: SurfaceCa
                 above &= rng.random(alive.size) < q
                 beta = beta / np.where(q > 0, q, 1.0)[:, None]
             alive, d, beta = alive[above], d[above], beta[above]
-            origin = s_pos[above] + eps * s_ng[above]
+            origin = s_pos[above] + eps * s_ng[above] * side[above, None]
         # Size the next batch from the VPLs per path seen so far
         per_path = n_have / paths_started
         batch = np.ceil((count - n_have) / per_path * 1.1) if n_have < count else 0

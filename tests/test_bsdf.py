@@ -320,7 +320,8 @@ def test_delta_bounces_carry_the_whole_albedo(name, cos_i):
     n = np.tile([0, 0, 1.0], (k, 1))
     wi = np.tile([np.sqrt(1 - cos_i ** 2), 0, cos_i], (k, 1))
     alb = np.tile(bsdf.diffuse_albedo(m, m.reflectance[None], np.array([cos_i]))[0], (k, 1))
-    d, thr = _continue_glossy(rng, table, np.full(k, index[0]), n, wi, alb, np.tile(m.specular, (k, 1)))
+    d, thr, through = _continue_glossy(rng, table, np.full(k, index[0]), n, wi, alb, np.tile(m.specular, (k, 1)))
+    assert not through.any()
     fr = bsdf.delta_reflectance(table, index[:1], np.array([cos_i]))[0] * m.specular
     dirs, cell = _hemisphere_grid()
     q = len(dirs)
@@ -331,6 +332,69 @@ def test_delta_bounces_carry_the_whole_albedo(name, cos_i):
     assert np.all(np.abs(t - albedo) < 4 * se + 1e-3 * albedo), (t, albedo)
     if m.kind == "conductor":
         assert np.allclose(d, [-wi[0, 0], 0, cos_i])
+
+
+@pytest.mark.parametrize("kind, front, cos_i", [("dielectric", True, 0.8), ("dielectric", True, 0.05),
+                                                ("dielectric", False, 0.9), ("dielectric", False, 0.5),
+                                                ("thindielectric", True, 0.3)])
+def test_glass_reflects_or_passes_by_fresnel(kind, front, cos_i):
+    """Light paths at glass: every path continues with weight 1 (white glass: no flux is
+    lost), the share reflected is the Fresnel reflectance (a thin sheet's 2R / (1 + R)) within
+    4 s.e., reflections are mirror directions, refractions obey Snell's law (from inside:
+    1 / eta, total internal reflection beyond the critical angle), sheets pass straight."""
+    eta = 1.5
+    m = Material("glass", np.zeros(3), kind=kind, specular=np.ones(3), eta=eta)
+    table, index = bsdf.material_table([m])
+    rng = np.random.default_rng(6)
+    k = 100_000
+    n = np.tile([0, 0, 1.0], (k, 1))
+    wi = np.tile([np.sqrt(1 - cos_i ** 2), 0, cos_i], (k, 1))
+    d, thr, through = _continue_glossy(rng, table, np.full(k, index[0]), n, wi, np.zeros((k, 3)),
+                                       np.ones((k, 3)), np.full(k, front))
+    assert np.all(thr == 1)
+    e = eta if front or kind == "thindielectric" else 1 / eta
+    r = float(bsdf.fresnel_dielectric(cos_i, e))
+    if kind == "thindielectric":
+        r = 2 * r / (1 + r)
+    share = 1 - through.mean()
+    assert abs(share - r) < 4 * np.sqrt(r * (1 - r) / k) + 1e-9, (share, r)
+    assert np.allclose(d[~through], [-wi[0, 0], 0, cos_i])
+    if through.any():
+        t = d[through]
+        if kind == "thindielectric":
+            assert np.allclose(t, -wi[0])
+        else:
+            sin_t = np.hypot(t[:, 0], t[:, 1])
+            assert np.allclose(sin_t, np.sqrt(1 - cos_i ** 2) / e) and np.all(t[:, 2] < 0)
+            assert np.allclose(np.linalg.norm(t, axis=1), 1)
+
+
+def test_light_passes_a_glass_pane_onto_the_floor():
+    """A thin glass pane between the light and the floor: bounce VPLs land on the floor under
+    it (paths pass the glass; several times as many as when the pane is black, whose
+    shadow only the wall's bounce light reaches), none lies on the glass itself."""
+    from _scenes import occluded_scene
+    base = occluded_scene(res=8, max_depth=4)
+    mats = (Material("floor", np.full(3, 0.7), twosided=True), Material("light", np.zeros(3)),
+            Material("pane", np.zeros(3), kind="thindielectric", specular=np.ones(3), twosided=True),
+            Material("wall", np.full(3, 0.7), twosided=True))
+    scene = base.replace(materials=mats, tri_material=np.array([0, 0, 2, 2, 3, 3, 1, 1], np.int32))
+    res = aic_cl.render(scene, vpls=2000)
+    v = res.vpls
+    pos = v.position[v.depth > 0]
+    # the blocker quad: z = 0.6, x in [0.3, 0.65], y in [0, 0.35]
+    on_pane = np.abs(pos[:, 2] - 0.6) < 1e-4
+    assert not on_pane.any()
+    def under(p):
+        return int(((np.abs(p[:, 2]) < 1e-4) & (p[:, 0] > 0.35) & (p[:, 0] < 0.6) & (p[:, 1] > 0.05)
+                    & (p[:, 1] < 0.3)).sum())
+
+    black = scene.replace(materials=mats[:2] + (Material("pane", np.zeros(3), twosided=True),) + mats[3:])
+    vb = aic_cl.render(black, vpls=2000).vpls
+    assert under(pos) > 3 * under(vb.position[vb.depth > 0]) + 5, (under(pos), under(vb.position[vb.depth > 0]))
+    assert "thindielectric" in res.stats["features"]["materials"]
+    assert "-DAIC_MICROFACET" not in res.stats["features"]["kernel_flags"]
+    assert np.all(np.isfinite(res.image)) and res.image.min() >= 0
 
 
 def test_no_vpl_is_stored_at_a_delta_bounce():

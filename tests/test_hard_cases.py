@@ -116,14 +116,19 @@ def _mitsuba_materials(alpha):
 
 def near_mirror_microfacets():
     """Roughplastic and roughconductor at alpha 1e-4 / 2e-4 seen at grazing angles, with a
-    smooth conductor and plastic beside them, lit by a point light lying on the rough
-    plastic floor (VPLs on the receivers) and one just above the conductor wall."""
+    smooth conductor and plastic beside them and two glass panes (a dielectric, a thin
+    sheet) that light paths pass, lit by a point light lying on the rough plastic floor
+    (VPLs on the receivers) and one just above the conductor wall."""
     floor = quad((0, 0, 0), (2, 0, 0), (0, 2, 0))
     wall = quad((-1, 0, 1), (0, 0, 1), (0, 2, 0))
     block = quad((0.5, 0.5, 0.3), (0.3, 0, 0), (0, 0.3, 0))
+    panes = [quad((0.2, 0.2, 0.15), (0.3, 0, 0), (0, 0.3, 0)), quad((1.0, 1.0, 0.2), (0.3, 0, 0), (0, 0, 0.3))]
+    glass = [Material("glass", np.zeros(3), kind="dielectric", specular=np.ones(3), eta=1.5),
+             Material("sheet", np.zeros(3), kind="thindielectric", specular=np.ones(3), eta=1.5, twosided=True)]
     lights = [PointLight((0.3, 0.0, 0.0), (5, 5, 5)), PointLight((-0.999, 0.2, 0.8), (5, 5, 5))]
-    return make_scene(np.concatenate([floor, wall, block]), _mitsuba_materials(1e-4), [0, 0, 2, 2, 1, 3],
-                      point_lights=lights, camera=_cam((2.5, -2, 0.05), (0, 0, 0.02)), max_depth=4)
+    return make_scene(np.concatenate([floor, wall, block] + panes), _mitsuba_materials(1e-4) + glass,
+                      [0, 0, 2, 2, 1, 3, 5, 5, 4, 4], point_lights=lights, camera=_cam((2.5, -2, 0.05), (0, 0, 0.02)),
+                      max_depth=4)
 
 
 def occluded_glossy_cache_points():

@@ -84,7 +84,8 @@ MAX_PHONG_EXPONENT = 1000.0
 
 
 #: material kinds (docs/DESIGN.md, "Materials"; the models in :mod:`aic_cl.bsdf`)
-MATERIAL_KINDS = ("diffuse", "phong", "plastic", "roughplastic", "conductor", "roughconductor")
+MATERIAL_KINDS = ("diffuse", "phong", "plastic", "roughplastic", "conductor", "roughconductor", "dielectric",
+                  "thindielectric")
 
 
 @dataclass(frozen=True, repr=False)
@@ -102,7 +103,11 @@ class Material:
       with a delta (plastic) or microfacet (roughplastic: ``distribution``, ``alpha``)
       reflection of colour ``specular``;
     * ``"conductor"`` / ``"roughconductor"``: a delta or microfacet reflection with the
-      conductor Fresnel of the complex ior ``cond_eta + i cond_k`` (3,) times ``specular``.
+      conductor Fresnel of the complex ior ``cond_eta + i cond_k`` (3,) times ``specular``;
+    * ``"dielectric"`` / ``"thindielectric"``: Mitsuba's smooth glass of relative ior ``eta``
+      (interior over exterior): delta reflection (``specular``) and refraction
+      (``transmittance``), Fresnel-weighted; the thin sheet transmits straight through.
+      No VPL gather sees them; light paths reflect or pass (:mod:`aic_cl.vpl`).
 
     ``twosided`` False means the back side (against the geometric normal) is black,
     as Mitsuba's one-sided BSDFs.
@@ -121,6 +126,7 @@ class Material:
     nonlinear: bool = False
     cond_eta: np.ndarray = field(default_factory=lambda: np.zeros(3))
     cond_k: np.ndarray = field(default_factory=lambda: np.ones(3))
+    transmittance: np.ndarray = field(default_factory=lambda: np.ones(3))
 
     def __post_init__(self):
         r = np.asarray(self.reflectance, dtype=np.float32).reshape(3)
@@ -132,6 +138,7 @@ class Material:
         object.__setattr__(self, "eta", float(self.eta))
         object.__setattr__(self, "cond_eta", np.asarray(self.cond_eta, np.float64).reshape(3))
         object.__setattr__(self, "cond_k", np.asarray(self.cond_k, np.float64).reshape(3))
+        object.__setattr__(self, "transmittance", np.asarray(self.transmittance, np.float64).reshape(3))
         if self.kind not in MATERIAL_KINDS:
             raise ValueError(f"material {self.name!r}: unsupported kind {self.kind!r} ({', '.join(MATERIAL_KINDS)})")
         if self.kind == "diffuse" and (ks.any() or self.exponent):
@@ -146,6 +153,8 @@ class Material:
         if self.kind.endswith("plastic") and not (self.eta > 0 and self.eta != 1):
             raise ValueError(f"material {self.name!r}: the coating's relative ior {self.eta} must be positive "
                              "and not 1")
+        if self.kind.endswith("dielectric") and not (self.eta > 0 and np.isfinite(self.eta)):
+            raise ValueError(f"material {self.name!r}: the relative ior {self.eta} must be positive")
 
     @property
     def glossy(self) -> bool:
@@ -157,8 +166,8 @@ class Material:
 
     @property
     def delta(self) -> bool:
-        """True for the kinds with a delta reflection (plastic's coat, the smooth conductor)."""
-        return self.kind in ("plastic", "conductor")
+        """True for the kinds with a delta lobe (plastic's coat, the smooth conductor, glass)."""
+        return self.kind in ("plastic", "conductor", "dielectric", "thindielectric")
 
     def __repr__(self) -> str:
         refl = self.texture if self.texture is not None else np.round(self.reflectance, 4).tolist()
@@ -171,6 +180,8 @@ class Material:
                 extra += f", {self.distribution} alpha={self.alpha:g}"
             if self.kind.endswith("plastic"):
                 extra += f", eta={self.eta:.4g}" + (", nonlinear" if self.nonlinear else "")
+            elif self.kind.endswith("dielectric"):
+                extra += f", transmittance={np.round(self.transmittance, 4).tolist()}, eta={self.eta:.4g}"
             else:
                 extra += f", eta={np.round(self.cond_eta, 4).tolist()}, k={np.round(self.cond_k, 4).tolist()}"
         return f"Material({self.name!r}, {self.kind}, reflectance={refl}{extra}, twosided={self.twosided})"
