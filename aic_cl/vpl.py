@@ -15,11 +15,15 @@ diffuse hit is a *bounce VPL* carrying the path's flux times the BRDF there, and
 path continues with a cosine-distributed direction about the shading normal.  After
 ``rr_depth`` bounces Russian roulette ends a path with probability 1 - min(0.95, max rho).
 
-In scenes with glossy (Phong) materials a bounce VPL also keeps its lobe (the arrival
-direction and flux x ks, see :class:`aic_cl.points.VPLs`) and the path continues by
-one-sample MIS over the lobes (:func:`sample_glossy`): throughput x f cos / pdf with pdf
-the lobe mixture, roulette on max(kd + ks).  Diffuse scenes take the diffuse code path
-and draw exactly the random numbers they always did.
+In scenes with non-diffuse materials (:mod:`aic_cl.bsdf`) a bounce VPL also keeps its
+lobe (the arrival direction, flux x the specular colour and its material row, see
+:class:`aic_cl.points.VPLs`) and the path continues by one-sample MIS over the diffuse
+part and the lobe (:func:`aic_cl.bsdf.sample_bsdf`): throughput x f cos / pdf with pdf the
+mixture's, roulette on max(albedo + specular).  Delta lobes store no VPL: smooth
+conductors reflect, plastic's coat reflects or lets the path into the diffuse base
+(whose VPL the hit stores), glass reflects or refracts (:func:`_continue_glossy`).
+Diffuse scenes take the diffuse code path and draw exactly the random numbers they
+always did.
 
 Depth follows Mitsuba's ``max_depth`` (the longest camera-to-light path, in segments):
 bounce VPLs of depth k light camera paths of length k + 2, so max_depth 2 gives only
