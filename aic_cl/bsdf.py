@@ -25,7 +25,9 @@ The BRDF towards the other direction ``v`` (unit, the same hemisphere test as Mi
   and the microfacet lobe with the dielectric Fresnel ``F(w.h, eta)``;
 * ``roughconductor``: no diffuse part; the microfacet lobe with the conductor Fresnel of the
   complex ior ``eta + i k`` per RGB channel;
-* ``conductor`` (smooth): no diffuse part and a delta lobe only.
+* ``conductor`` (smooth): no diffuse part and a delta lobe only;
+* ``dielectric``, ``thindielectric``: delta reflection and refraction only (black in every
+  evaluation; light paths follow them, :func:`sample_dielectric`).
 
 The microfacet lobe is ``D(h) G1(w, h) G1(v, h) F / (4 cos_w cos_v)`` with
 ``h = normalize(w + v)``, Mitsuba's GGX or Beckmann ``D`` and its Smith ``G1`` (Beckmann's
@@ -42,7 +44,8 @@ import numpy as np
 __all__ = ["ROW", "TRANSMITTANCE_RES", "LOBE_NONE", "LOBE_PHONG", "LOBE_GGX", "LOBE_BECKMANN", "material_table",
            "material_row", "fresnel_dielectric", "fresnel_conductor", "fresnel_diffuse_reflectance",
            "microfacet_d", "smith_g1", "rough_reflectance", "rough_transmittance", "coat_transmittance", "diffuse_albedo", "bsdf_eval",
-           "lobe_eval", "sample_bsdf", "bsdf_pdf", "lobe_bound"]
+           "lobe_eval", "sample_bsdf", "bsdf_pdf", "lobe_bound", "internal_reflectance", "delta_reflectance",
+           "sample_dielectric"]
 
 #: floats per material table row (cl/bsdf.h: AIC_MAT_ROW)
 ROW = 80

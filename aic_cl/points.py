@@ -36,8 +36,9 @@ class Receivers:
         surface is black from this side (one-sided material seen from the back).
     pixel : (n,) int64, flat pixel index (row-major) the point shades.
     glossy : :class:`Lobes` of the receivers (``w`` = unit direction to the viewer), or
-        None when the scene has no glossy material.  The BRDF towards the viewer is then
-        ``brdf + spec * (e + 2) / (2 pi) max(0, reflect(w, normal) . wi)^e``.
+        None when the scene has no glossy material.  The BRDF towards a direction ``wi`` is
+        then ``brdf * T(normal . wi) + spec * lobe(w, wi)`` (:mod:`aic_cl.bsdf`; ``brdf``
+        holds the coating's transmittance towards the viewer).
     """
 
     position: np.ndarray
@@ -90,10 +91,10 @@ class VPLs:
     radius : radius of the scene's bounding sphere (directional VPLs' power is W pi radius^2).
     glossy : :class:`Lobes` of the VPLs, or None when the scene has no glossy material.
         ``w`` is the unit direction the light path arrived from (towards its previous
-        vertex) and ``spec`` the path flux times ks per path count, *without* the lobe,
-        which the kernels evaluate towards each receiver: the VPL sends
-        ``weight + spec * (e + 2) / (2 pi) max(0, reflect(w, normal) . wo)^e`` towards
-        ``wo``.  Diffuse VPLs have ``spec`` 0, so their ``weight`` keeps its meaning.
+        vertex) and ``spec`` the path flux times the specular colour per path count,
+        *without* the lobe, which the kernels evaluate towards each receiver: the VPL sends
+        ``weight * T(normal . wo) + spec * lobe(w, wo)`` towards ``wo`` (:mod:`aic_cl.bsdf`).
+        Diffuse VPLs have material row -1, so their ``weight`` keeps its meaning.
         Emission VPLs (area-light points, point, spot, directional and environment lights)
         are never glossy.
     """
