@@ -438,3 +438,51 @@ def test_sampled_methods_are_unbiased_on_a_mitsuba_material_scene(mitsuba_refere
     assert_mean_matches_reference(imgs, ref.image)
 
 # }}}
+
+
+# {{{ the loader
+
+def _load(tmp_path, bsdf_xml):
+    from aic_cl import load_scene
+    p = tmp_path / "scene.xml"
+    p.write_text(f'<scene version="3.0.0">\n{bsdf_xml}\n<shape type="rectangle"><ref id="m"/></shape>\n'
+                 '<shape type="rectangle"><transform name="to_world"><translate z="2"/></transform>'
+                 '<emitter type="area"><rgb name="radiance" value="1"/></emitter></shape>\n</scene>\n')
+    return load_scene(str(p))
+
+
+def test_loader_keeps_mitsubas_parameters(tmp_path):
+    """Mitsuba 3's names, defaults and presets reach the materials: ior names, nonlinear,
+    distribution and alpha, conductor presets (default: a perfect mirror), anisotropy with
+    a warning."""
+    s = _load(tmp_path, '<bsdf type="roughplastic" id="m"><string name="int_ior" value="bk7"/>'
+                        '<boolean name="nonlinear" value="true"/><string name="distribution" value="ggx"/>'
+                        '<float name="alpha" value="0.3"/></bsdf>')
+    m = next(x for x in s.materials if x.name == "m")
+    assert (m.kind, m.distribution, m.alpha, m.nonlinear) == ("roughplastic", "ggx", 0.3, True)
+    assert m.eta == pytest.approx(1.5046 / 1.000277) and np.allclose(m.reflectance, 0.5)
+    s = _load(tmp_path, '<bsdf type="roughconductor" id="m"><float name="alpha_u" value="0.1"/>'
+                        '<float name="alpha_v" value="0.4"/><string name="material" value="Au"/></bsdf>')
+    m = next(x for x in s.materials if x.name == "m")
+    assert m.alpha == pytest.approx(0.2) and m.distribution == "beckmann"
+    assert np.allclose(m.cond_eta, AU[0]) and any("anisotropic" in w for w in s.warnings)
+    m = next(x for x in _load(tmp_path, '<bsdf type="conductor" id="m"/>').materials if x.name == "m")
+    assert m.kind == "conductor" and np.allclose(m.cond_eta, 0) and np.allclose(m.cond_k, 1)
+
+
+@pytest.mark.parametrize("xml, what", [
+    ('<bsdf type="roughplastic" id="m"><string name="distribution" value="phong"/></bsdf>', "distribution"),
+    ('<bsdf type="roughconductor" id="m"><float name="alpha" value="0"/></bsdf>', "alpha"),
+    ('<bsdf type="plastic" id="m"><string name="int_ior" value="unobtainium"/></bsdf>', "int_ior"),
+    ('<bsdf type="plastic" id="m"><float name="int_ior" value="1.2"/><float name="ext_ior" value="1.2"/></bsdf>',
+     "differ"),
+    ('<bsdf type="conductor" id="m"><string name="material" value="Au"/><rgb name="eta" value="1"/></bsdf>',
+     "not both"),
+])
+def test_loader_rejects_bad_parameters(tmp_path, xml, what):
+    """Bad BSDF parameters: one SceneError naming the parameter, before any work."""
+    from aic_cl.errors import SceneError
+    with pytest.raises(SceneError, match=what):
+        _load(tmp_path, xml)
+
+# }}}
