@@ -45,7 +45,7 @@ __all__ = ["ROW", "TRANSMITTANCE_RES", "LOBE_NONE", "LOBE_PHONG", "LOBE_GGX", "L
            "material_row", "fresnel_dielectric", "fresnel_conductor", "fresnel_diffuse_reflectance",
            "microfacet_d", "smith_g1", "rough_reflectance", "rough_transmittance", "coat_transmittance", "diffuse_albedo", "bsdf_eval",
            "lobe_eval", "sample_bsdf", "bsdf_pdf", "lobe_bound", "internal_reflectance", "delta_reflectance",
-           "sample_dielectric"]
+           "sample_dielectric", "glass_of", "needs_row"]
 
 #: floats per material table row (cl/bsdf.h: AIC_MAT_ROW)
 ROW = 80
@@ -58,8 +58,26 @@ FRESNEL_ONE, FRESNEL_DIELECTRIC, FRESNEL_CONDUCTOR = 0, 1, 2
 COAT_NONE, COAT_SMOOTH, COAT_TABLE = 0, 1, 2
 #: the delta lobe of a row: none, a dielectric coat (plastic), a conductor, glass, a thin glass sheet
 DELTA_NONE, DELTA_COAT, DELTA_CONDUCTOR, DELTA_DIELECTRIC, DELTA_THIN = 0, 1, 2, 3, 4
-#: dielectric rows keep their transmittance colour where conductors keep eta
-TRANS = CETA
+#: dielectric rows keep their transmittance and reflectance colours where conductors keep eta and k
+TRANS, REFL = CETA, CK
+GLASS_KINDS = ("dielectric", "thindielectric")
+
+
+def glass_of(m):
+    """``(kind, eta, reflectance, transmittance)`` of a material's glass, or None: its own
+    kind (``dielectric``, ``thindielectric``), or a delta BSDF of those kinds attached to
+    it (an attribute ``delta_bsdf`` with ``kind``, ``eta``, ``reflectance``, ``transmittance``)."""
+    if m.kind in GLASS_KINDS:
+        return m.kind, m.eta, m.specular, m.transmittance
+    d = getattr(m, "delta_bsdf", None)
+    if d is not None and getattr(d, "kind", None) in GLASS_KINDS:
+        return d.kind, float(d.eta), d.reflectance, d.transmittance
+    return None
+
+
+def needs_row(m) -> bool:
+    """True when a material has a row of the material table (it is not plain diffuse)."""
+    return m.kind != "diffuse" or glass_of(m) is not None
 
 
 # {{{ Fresnel and microfacet terms (Mitsuba 3: include/mitsuba/render/fresnel.h, microfacet.h)
@@ -201,10 +219,11 @@ def rough_transmittance(mu, alpha, beckmann, eta, n=96):
     (Mitsuba's ``eval_transmittance``); quadrature as :func:`rough_reflectance`."""
     return rough_reflectance(mu, alpha, beckmann, eta, n, transmit=True)
 
-def sample_dielectric(rng, table, mat, ns, wi, front, spec):
+def sample_dielectric(rng, table, mat, ns, wi, front):
     """Light paths at glass (rows ``mat`` (k,) of kind dielectric / thin): reflect with the
-    probability of the Fresnel reflectance (weight ``spec``), else refract by Snell's law
-    (thin sheets: pass straight through) with weight the row's transmittance colour.  The
+    probability of the Fresnel reflectance (weight the row's reflectance colour), else
+    refract by Snell's law (thin sheets: pass straight through) with weight the row's
+    transmittance colour.  The
     flux a path carries is not scaled by eta^2 (that factor belongs to radiance).
     ``front`` (k,): the path arrives from the exterior (relative ior eta) or not (1 / eta);
     ``ns`` is oriented to the arrival side.  Returns directions (k, 3), weights (k, 3) and
@@ -223,7 +242,7 @@ def sample_dielectric(rng, table, mat, ns, wi, front, spec):
     refr = -wi * eta_ti[:, None] + (cos_i * eta_ti - ct)[:, None] * ns
     passed = np.where(thin[:, None], -wi, refr)
     d = np.where(through[:, None], passed, mirror)
-    thr = np.where(through[:, None], table[idx, TRANS:TRANS + 3], spec)
+    thr = np.where(through[:, None], table[idx, TRANS:TRANS + 3], table[idx, REFL:REFL + 3])
     return d, thr, through
 
 
@@ -244,6 +263,12 @@ def material_row(m) -> np.ndarray:
     """The table row (ROW,) float64 of a :class:`aic_cl.scene.types.Material` (see the module docstring)."""
     row = np.zeros(ROW)
     row[TMAX] = 1.0
+    glass = glass_of(m)
+    if glass is not None:
+        kind, eta, refl, trans = glass
+        row[DELTA] = DELTA_DIELECTRIC if kind == "dielectric" else DELTA_THIN
+        row[ETA], row[TRANS:TRANS + 3], row[REFL:REFL + 3] = eta, trans, refl
+        return row
     kind = m.kind
     if kind == "phong":
         row[LOBE], row[PARAM] = LOBE_PHONG, m.exponent
@@ -265,9 +290,6 @@ def material_row(m) -> np.ndarray:
             t = rough_transmittance(mu, m.alpha, beck, m.eta)
             row[TABLE:TABLE + TRANSMITTANCE_RES] = t
             row[TMAX] = float(t.max())
-    elif kind.endswith("dielectric"):
-        row[DELTA] = DELTA_DIELECTRIC if kind == "dielectric" else DELTA_THIN
-        row[ETA], row[TRANS:TRANS + 3] = m.eta, m.transmittance
     elif kind.endswith("conductor"):
         row[FRESNEL] = FRESNEL_CONDUCTOR
         if kind == "conductor":
@@ -281,7 +303,7 @@ def material_table(materials) -> tuple[np.ndarray, np.ndarray]:
     least one row, zeros when none) and each material's row (-1 for diffuse ones), int32."""
     rows, index = [], []
     for m in materials:
-        if m.kind == "diffuse":
+        if not needs_row(m):
             index.append(-1)
         else:
             index.append(len(rows))

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .bsdf import diffuse_albedo, material_table
+from .bsdf import diffuse_albedo, glass_of, material_table
 from .points import Lobes, Receivers
 from .scene import Scene
 
@@ -39,8 +39,8 @@ class SurfaceCache:
         self.twosided = np.array([m.twosided for m in scene.materials] or [False])
         self.is_textured = np.array([m.texture is not None for m in scene.materials] or [False])
         self.textured = np.flatnonzero(self.is_textured)  # their indices, ascending
-        #: the scene has a non-diffuse material: hits then carry their lobes
-        self.glossy = any(m.glossy for m in scene.materials)
+        #: the scene has a non-diffuse material (glass included): hits then carry their lobes
+        self.glossy = any(m.glossy or glass_of(m) is not None for m in scene.materials)
         if self.glossy:
             self.spec = np.stack([m.specular for m in scene.materials]).astype(np.float64)
             #: the material table (aic_cl.bsdf.material_table) and each material's row (-1: diffuse)

@@ -160,7 +160,7 @@ def _continue_glossy(rng, table, mat, ns, wi, alb, ks, front=None):
     gl = np.flatnonzero(kind >= bsdf.DELTA_DIELECTRIC)
     if gl.size:
         fr = np.ones(gl.size, bool) if front is None else front[gl]
-        d[gl], thr[gl], through[gl] = bsdf.sample_dielectric(rng, table, mat[gl], ns[gl], wi[gl], fr, ks[gl])
+        d[gl], thr[gl], through[gl] = bsdf.sample_dielectric(rng, table, mat[gl], ns[gl], wi[gl], fr)
     dl = np.flatnonzero((kind != bsdf.DELTA_NONE) & (kind < bsdf.DELTA_DIELECTRIC))
     if dl.size:
         cos_i = np.einsum("ij,ij->i", wi[dl], ns[dl])

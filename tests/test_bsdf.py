@@ -369,6 +369,24 @@ def test_glass_reflects_or_passes_by_fresnel(kind, front, cos_i):
             assert np.allclose(np.linalg.norm(t, axis=1), 1)
 
 
+def test_glass_given_as_an_attached_delta_bsdf_gets_its_row():
+    """Glass may also come as a diffuse material carrying a ``delta_bsdf`` (kind, eta,
+    reflectance, transmittance): it gets a glass row with those colours."""
+    from types import SimpleNamespace
+    m = Material("g", np.zeros(3))
+    object.__setattr__(m, "delta_bsdf", SimpleNamespace(kind="thindielectric", eta=1.33, reflectance=np.full(3, 0.8),
+                                                       transmittance=np.array([0.9, 0.5, 0.2])))
+    table, index = bsdf.material_table([Material("d"), m])
+    assert index.tolist() == [-1, 0]
+    row = table[0]
+    assert row[bsdf.DELTA] == bsdf.DELTA_THIN and row[bsdf.ETA] == pytest.approx(1.33)
+    assert np.allclose(row[bsdf.TRANS:bsdf.TRANS + 3], [0.9, 0.5, 0.2]) and np.allclose(row[bsdf.REFL:bsdf.REFL + 3], 0.8)
+    d, thr, through = bsdf.sample_dielectric(np.random.default_rng(0), table, np.zeros(1000, np.int32),
+                                             np.tile([0, 0, 1.0], (1000, 1)), np.tile([0, 0, 1.0], (1000, 1)),
+                                             np.ones(1000, bool))
+    assert np.allclose(thr[through], [0.9, 0.5, 0.2]) and np.allclose(thr[~through], 0.8) and (~through).any()
+
+
 def test_light_passes_a_glass_pane_onto_the_floor():
     """A thin glass pane between the light and the floor: bounce VPLs land on the floor under
     it (paths pass the glass; several times as many as when the pane is black, whose
