@@ -7,10 +7,11 @@ The unoccluded contribution of VPL j at receiver i, towards the viewer, is
 with the bounded geometry term G of ``cl/geometry.h`` (bound: :class:`aic_cl.points.Clamp`).
 The full contribution is C_ij * V_ij with V from Embree shadow rays.  Spot VPLs multiply G
 by their falloff; VPLs at infinity (directional, environment) have ``G = max(0, n_i . m_j)``.
-In a glossy build (``AIC_GLOSSY``) W and f gain their Phong lobes, evaluated along the
-pair's unit direction d_ij (receiver to VPL; a VPL at infinity's normal m_j):
+In a glossy build (``AIC_GLOSSY``) W and f become the points' BSDFs (:mod:`aic_cl.bsdf`,
+``cl/bsdf.h``), evaluated along the pair's unit direction d_ij (receiver to VPL; a VPL at
+infinity's normal m_j):
 
-    C_ij = (W_j + S_j lobe_j(-d_ij)) * G_ij * (f_i + ks_i lobe_i(d_ij))
+    C_ij = (W_j T_j(-d_ij) + S_j lobe_j(-d_ij)) * G_ij * (f_i T_i(d_ij) + ks_i lobe_i(d_ij))
 
 Emission VPLs have S_j = 0; a glossy receiver evaluates its lobe towards every kind of VPL.
 
@@ -29,10 +30,12 @@ import pyopencl as cl
 import pyopencl.array as cla
 
 from . import opencl
+from . import bsdf
+from .bsdf import bsdf_eval, lobe_bound
 from .opencl import columns
 from .points import LUMINANCE, Clamp, Lobes, Receivers, VPLs
 
-__all__ = ["DeviceVPLs", "kernel_features", "lobes_for", "point_args", "vpl_args", "contrib_rgb_np", "contrib_lum",
+__all__ = ["DeviceVPLs", "kernel_features", "needs_microfacet", "lobes_for", "point_args", "vpl_args", "contrib_rgb_np", "contrib_lum",
            "contrib_visible_sum", "contrib_bound_lum", "contrib_lum_np", "contrib_visible_sum_np",
            "contrib_bound_lum_np", "geometry_term_np", "vpl_term_np", "vpl_dir_np", "spot_falloff_np", "LUMINANCE"]
 
@@ -40,9 +43,20 @@ __all__ = ["DeviceVPLs", "kernel_features", "lobes_for", "point_args", "vpl_args
 def kernel_features(clamp: Clamp, vpls: VPLs) -> dict:
     """The kernel features a VPL set needs by itself: the clamp, ``omni_vpls`` when some VPL is
     a point or spot light, ``spot_vpls`` / ``directional_vpls`` for spot VPLs / VPLs at infinity,
-    ``glossy`` when it carries lobes (the driver passes the scene's instead)."""
-    return {**clamp.features, "glossy": vpls.glossy is not None, "omni_vpls": vpls.has_omni,
+    ``glossy`` when it carries lobes, ``microfacet`` when their material table has Mitsuba 3
+    models (the driver passes the scene's instead)."""
+    micro = vpls.glossy is not None and needs_microfacet(vpls.glossy)
+    return {**clamp.features, "glossy": vpls.glossy is not None, "microfacet": micro, "omni_vpls": vpls.has_omni,
             "spot_vpls": vpls.has_spot, "directional_vpls": vpls.has_directional}
+
+
+def needs_microfacet(lobes: Lobes | None) -> bool:
+    """True when ``lobes``' material table has a row beyond Phong (a coating, a microfacet
+    lobe or a conductor's Fresnel): kernels then need the ``microfacet`` feature."""
+    if lobes is None:
+        return False
+    t = lobes.table
+    return bool(np.any((t[:, bsdf.LOBE] >= bsdf.LOBE_GGX) | (t[:, bsdf.COAT] != 0) | (t[:, bsdf.FRESNEL] != 0)))
 
 
 def lobes_for(pts, glossy: bool) -> Lobes | None:
@@ -56,10 +70,11 @@ def lobes_for(pts, glossy: bool) -> Lobes | None:
 
 
 def _lobe_args(lobes: Lobes | None) -> list:
-    """``GLOSSY_POINT_ARGS`` / ``GLOSSY_VPL_ARGS`` (cl/args.h): lobe w and spec columns, exponent."""
+    """``GLOSSY_POINT_ARGS`` / ``GLOSSY_VPL_ARGS`` (cl/args.h): lobe w and spec columns, the
+    material rows and the material table."""
     if lobes is None:
         return []
-    return [*columns(lobes.w), *columns(lobes.spec), lobes.exponent]
+    return [*columns(lobes.w), *columns(lobes.spec), lobes.material, lobes.table.reshape(-1)]
 
 
 def point_args(pts: Receivers, glossy: bool) -> list:
@@ -96,7 +111,8 @@ class DeviceVPLs:
         self.n = len(vpls)
         self.clamp = clamp
         feats = dict(features) if features is not None else kernel_features(clamp, vpls)
-        for need, name, what in ((vpls.has_omni, "omni_vpls", "point- and spot-light"),
+        for need, name, what in ((needs_microfacet(vpls.glossy), "microfacet", "Mitsuba-material"),
+                                 (vpls.has_omni, "omni_vpls", "point- and spot-light"),
                                  (vpls.has_spot, "spot_vpls", "spot-light"),
                                  (vpls.has_directional, "directional_vpls", "directional and environment")):
             if need and not feats.get(name):
@@ -110,8 +126,14 @@ class DeviceVPLs:
         return f"DeviceVPLs(n={self.n}, flags={' '.join(self.flags)})"
 
 
+def _check_build(pts: Receivers, dv: DeviceVPLs):
+    if needs_microfacet(pts.glossy) and not dv.features.get("microfacet"):
+        raise ValueError("receivers with Mitsuba-material lobes need a build with the 'microfacet' feature")
+
+
 def contrib_lum(queue: cl.CommandQueue, pts: Receivers, dv: DeviceVPLs) -> np.ndarray:
     """Unoccluded luminance contributions Y(C_ij), (len(pts), dv.n) float32."""
+    _check_build(pts, dv)
     n, m = len(pts), dv.n
     out = cla.empty(queue, (n, m), np.float32)
     opencl.run(queue, ("contrib", dv.flags), "contrib_lum", (m, n), *point_args(pts, dv.glossy), *dv.args, out)
@@ -120,6 +142,7 @@ def contrib_lum(queue: cl.CommandQueue, pts: Receivers, dv: DeviceVPLs) -> np.nd
 
 def contrib_visible_sum(queue: cl.CommandQueue, pts: Receivers, dv: DeviceVPLs, vis: np.ndarray) -> np.ndarray:
     """Sum over VPLs of C_ij * V_ij, (len(pts), 3) float32; ``vis`` is (len(pts), dv.n) uint8/bool."""
+    _check_build(pts, dv)
     n, m = len(pts), dv.n
     if vis.shape != (n, m):
         raise ValueError(f"visibility shape {vis.shape} != ({n}, {m})")
@@ -146,6 +169,7 @@ def contrib_bound_lum(queue: cl.CommandQueue, pts: Receivers, radius: np.ndarray
 
     The receiver normal may vary by up to ``BOUND_CONE`` in the region; visibility is ignored.
     """
+    _check_build(pts, dv)
     n, m = len(pts), dv.n
     out = cla.empty(queue, (n, m), np.float32)
     opencl.run(queue, ("contrib", dv.flags), "contrib_bound_lum", (m, n), *point_args(pts, dv.glossy), *dv.args,
@@ -208,13 +232,13 @@ def vpl_dir_np(p, vpls: VPLs) -> np.ndarray:
     return dhat
 
 
-def _phong_np(w, n, v, e):
-    """(e + 2) / (2 pi) max(0, reflect(w, n) . v)^e for w, n (k, 3) against v (..., k, 3)."""
-    w, n = np.asarray(w, np.float64), np.asarray(n, np.float64)
-    r = 2.0 * np.einsum("kc,kc->k", w, n)[:, None] * n - w
-    c = np.maximum(np.einsum("...kc,kc->...k", v, r), 0.0)
-    e = np.asarray(e, np.float64)
-    return (e + 2.0) / (2.0 * np.pi) * np.power(c, e)
+def _brdf_np(lobes: Lobes, base, n, v):
+    """f(w, v) (..., k, 3) of points with ``lobes``, diffuse parts ``base`` (k, 3) and normals
+    ``n`` (k, 3) towards directions ``v`` (..., k, 3): :func:`aic_cl.bsdf.bsdf_eval`."""
+    shape = np.broadcast_shapes(v.shape[:-1], (len(lobes),))
+    bc = lambda a: np.broadcast_to(np.asarray(a, np.float64), shape + (3,))
+    return bsdf_eval(lobes.table, np.broadcast_to(lobes.material, shape), bc(n), bc(lobes.w), v, bc(base),
+                     bc(lobes.spec))
 
 
 def contrib_rgb_np(pts: Receivers, vpls: VPLs, clamp: Clamp) -> np.ndarray:
@@ -225,12 +249,9 @@ def contrib_rgb_np(pts: Receivers, vpls: VPLs, clamp: Clamp) -> np.ndarray:
     if pts.glossy is not None or vpls.glossy is not None:
         dhat = vpl_dir_np(pts.position, vpls)
         if vpls.glossy is not None:
-            lv = vpls.glossy
-            w = w + lv.spec.astype(np.float64)[None] * _phong_np(lv.w, vpls.normal, -dhat, lv.exponent)[..., None]
+            w = _brdf_np(vpls.glossy, vpls.weight, vpls.normal, -dhat)
         if pts.glossy is not None:
-            lr = pts.glossy
-            lobe = _phong_np(lr.w, pts.normal, np.swapaxes(dhat, 0, 1), lr.exponent).T  # (n, m)
-            f = f + lr.spec.astype(np.float64)[:, None] * lobe[..., None]
+            f = np.swapaxes(_brdf_np(pts.glossy, pts.brdf, pts.normal, np.swapaxes(dhat, 0, 1)), 0, 1)
     return np.where(g[..., None] > 0, g[..., None] * w * f, 0.0)
 
 
@@ -275,18 +296,11 @@ def contrib_bound_lum_np(pts: Receivers, radius: np.ndarray, vpls: VPLs, clamp: 
     w = np.broadcast_to(vpls.weight.astype(np.float64)[None], g.shape + (3,))
     f = np.broadcast_to(pts.brdf.astype(np.float64)[:, None], g.shape + (3,))
     if vpls.glossy is not None:
-        lv = vpls.glossy
-        e = lv.exponent.astype(np.float64)
-        mv = vpls.normal.astype(np.float64)
-        axis = 2.0 * np.einsum("jc,jc->j", lv.w, mv)[:, None] * mv - lv.w
-        c = _widened_cos(-np.einsum("jc,ijc->ij", axis, d) / safe, alpha)
-        lobe = (e + 2) / (2 * np.pi) * np.where(dist > r, np.power(np.maximum(c, 0.0), e), 1.0)
-        if vpls.has_directional:
-            lobe[:, vpls.directional] = 0.0  # VPLs at infinity are emission VPLs: never glossy
-        w = w + lv.spec.astype(np.float64)[None] * lobe[..., None]
+        fmax, tmax = lobe_bound(vpls.glossy.table, vpls.glossy.material)
+        w = w * tmax[None, :, None] + vpls.glossy.spec.astype(np.float64)[None] * fmax[None, :, None]
     if pts.glossy is not None:
-        lr = pts.glossy
-        f = f + (lr.spec.astype(np.float64) * ((lr.exponent.astype(np.float64) + 2) / (2 * np.pi))[:, None])[:, None]
+        fmax, tmax = lobe_bound(pts.glossy.table, pts.glossy.material)
+        f = f * tmax[:, None, None] + (pts.glossy.spec.astype(np.float64) * fmax[:, None])[:, None]
     return g * ((w * f) @ LUMINANCE)
 
 # }}}

@@ -36,8 +36,9 @@ class Receivers:
         surface is black from this side (one-sided material seen from the back).
     pixel : (n,) int64, flat pixel index (row-major) the point shades.
     glossy : :class:`Lobes` of the receivers (``w`` = unit direction to the viewer), or
-        None when the scene has no glossy material.  The BRDF towards the viewer is then
-        ``brdf + spec * (e + 2) / (2 pi) max(0, reflect(w, normal) . wi)^e``.
+        None when the scene has no glossy material.  The BRDF towards a direction ``wi`` is
+        then ``brdf * T(normal . wi) + spec * lobe(w, wi)`` (:mod:`aic_cl.bsdf`; ``brdf``
+        holds the coating's transmittance towards the viewer).
     """
 
     position: np.ndarray
@@ -90,10 +91,10 @@ class VPLs:
     radius : radius of the scene's bounding sphere (directional VPLs' power is W pi radius^2).
     glossy : :class:`Lobes` of the VPLs, or None when the scene has no glossy material.
         ``w`` is the unit direction the light path arrived from (towards its previous
-        vertex) and ``spec`` the path flux times ks per path count, *without* the lobe,
-        which the kernels evaluate towards each receiver: the VPL sends
-        ``weight + spec * (e + 2) / (2 pi) max(0, reflect(w, normal) . wo)^e`` towards
-        ``wo``.  Diffuse VPLs have ``spec`` 0, so their ``weight`` keeps its meaning.
+        vertex) and ``spec`` the path flux times the specular colour per path count,
+        *without* the lobe, which the kernels evaluate towards each receiver: the VPL sends
+        ``weight * T(normal . wo) + spec * lobe(w, wo)`` towards ``wo`` (:mod:`aic_cl.bsdf`).
+        Diffuse VPLs have material row -1, so their ``weight`` keeps its meaning.
         Emission VPLs (area-light points, point, spot, directional and environment lights)
         are never glossy.
     """
@@ -186,43 +187,51 @@ class VPLs:
 
 @dataclass(frozen=True, repr=False)
 class Lobes:
-    """Normalised Phong lobes at a point set (receivers or VPLs), see docs/DESIGN.md.
+    """The BSDF lobes of a point set (receivers or VPLs), see :mod:`aic_cl.bsdf` and docs/DESIGN.md.
 
-    w : (n, 3) float32 unit direction whose mirror image about the point's normal is the
-        lobe's axis (receivers: towards the viewer; VPLs: towards the light's previous vertex)
-    spec : (n, 3) float32 lobe weight (receivers: ks; VPLs: path flux x ks / paths); 0
-        for diffuse points
-    exponent : (n,) float32 Phong exponent (0 for diffuse points)
+    w : (n, 3) float32 the point's own unit direction (receivers: towards the viewer;
+        VPLs: towards the light's previous vertex)
+    spec : (n, 3) float32 lobe weight (receivers: the specular colour; VPLs: path flux x it /
+        paths); 0 for diffuse points
+    material : (n,) int32 row of ``table`` (-1: diffuse, no lobe and no coating)
+    table : (M, :data:`aic_cl.bsdf.ROW`) float32 the scene's material table
     """
 
     w: np.ndarray
     spec: np.ndarray
-    exponent: np.ndarray
+    material: np.ndarray
+    table: np.ndarray = None
 
     def __post_init__(self):
+        from .bsdf import ROW
         object.__setattr__(self, "w", _f32(self.w, (3,)))
         object.__setattr__(self, "spec", _f32(self.spec, (3,)))
-        object.__setattr__(self, "exponent", np.ascontiguousarray(self.exponent, dtype=np.float32).reshape(-1))
+        object.__setattr__(self, "material", np.ascontiguousarray(self.material, dtype=np.int32).reshape(-1))
+        table = np.zeros((1, ROW), np.float32) if self.table is None else self.table
+        table = np.ascontiguousarray(table, dtype=np.float32).reshape(-1, ROW)
+        object.__setattr__(self, "table", table)
+        if self.material.size and self.material.max() >= len(table):
+            raise ValueError(f"material rows up to {int(self.material.max())} for a table of {len(table)}")
 
     def __len__(self) -> int:
         return int(self.w.shape[0])
 
     def __repr__(self) -> str:
-        return f"Lobes(n={len(self)}, glossy={int(self.spec.any(axis=1).sum())})"
+        return f"Lobes(n={len(self)}, glossy={int(self.spec.any(axis=1).sum())}, materials={len(self.table)})"
 
     def take(self, idx) -> "Lobes":
-        return Lobes(self.w[idx], self.spec[idx], self.exponent[idx])
+        return Lobes(self.w[idx], self.spec[idx], self.material[idx], self.table)
 
     @classmethod
     def zeros(cls, n: int) -> "Lobes":
-        """Lobes of ``n`` diffuse points (no specular weight)."""
+        """Lobes of ``n`` diffuse points (no specular weight, no material row)."""
         w = np.zeros((n, 3), np.float32)
         w[:, 2] = 1.0
-        return cls(w, np.zeros((n, 3), np.float32), np.zeros(n, np.float32))
+        return cls(w, np.zeros((n, 3), np.float32), np.full(n, -1, np.int32))
 
 
 def _check_lobes(lobes, n):
-    if lobes is not None and (len(lobes) != n or lobes.exponent.shape != (n,)):
+    if lobes is not None and (len(lobes) != n or lobes.material.shape != (n,)):
         raise ValueError(f"glossy lobes of {len(lobes)} points for a set of {n}")
 
 

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .bsdf import diffuse_albedo, glass_of, material_table
 from .points import Lobes, Receivers
 from .scene import Scene
 
@@ -44,8 +45,8 @@ class SurfaceCache:
         self.twosided = np.array([m.twosided for m in scene.materials] or [False])
         self.is_textured = np.array([m.texture is not None for m in scene.materials] or [False])
         self.textured = np.flatnonzero(self.is_textured)  # their indices, ascending
-        #: the scene has a material with a Phong lobe: hits then carry their lobes
-        self.glossy = any(m.glossy for m in scene.materials)
+        #: the scene has a non-diffuse material (glass included): hits then carry their lobes
+        self.glossy = any(m.glossy or glass_of(m) is not None for m in scene.materials)
         #: the scene has a delta surface: camera rays follow the specular chain
         self.chain = any(m.delta_bsdf is not None for m in scene.materials)
         #: bump / normal maps: (material index, NormalPerturbation) of the materials that have one
@@ -53,7 +54,12 @@ class SurfaceCache:
         self.is_bumped = np.array([m.normals is not None for m in scene.materials] or [False])
         if self.glossy:
             self.spec = np.stack([m.specular for m in scene.materials]).astype(np.float64)
-            self.exponent = np.array([m.exponent for m in scene.materials], np.float64)
+            #: the material table (aic_cl.bsdf.material_table) and each material's row (-1: diffuse)
+            self.table, self.row = material_table(scene.materials)
+            #: materials whose diffuse part depends on the direction (coatings, conductors)
+            self.coated = np.flatnonzero([m.kind not in ("diffuse", "phong") for m in scene.materials])
+            #: materials with a delta reflection (plastic's coat, the smooth conductor)
+            self.is_delta = np.array([m.delta for m in scene.materials])
 
 
 @dataclass(frozen=True, repr=False)
@@ -63,8 +69,12 @@ class SurfaceHits:
     position (n, 3) float64; ng, ns (n, 3) unit geometric / shading normals on the side
     the ray came from; albedo (n, 3) (zero on the back of one-sided materials);
     emission (n, 3) radiance towards the ray origin (zero from an emitter's back);
-    spec (n, 3), exponent (n,): the Phong lobe (ks zero where albedo is), None when the
-    scene has no glossy material.
+    spec (n, 3), material (n,): the specular colour (zero where albedo is) and the row of
+    the material table (:mod:`aic_cl.bsdf`, -1 for diffuse materials), None when the scene
+    has no glossy material.  For coated materials albedo is the effective diffuse albedo
+    towards the ray's origin (:func:`aic_cl.bsdf.diffuse_albedo`), zero for conductors and
+    glass; front (n,): the ray arrived on the front side (the geometric normal's), glossy
+    scenes only.
     """
 
     position: np.ndarray
@@ -73,7 +83,8 @@ class SurfaceHits:
     albedo: np.ndarray
     emission: np.ndarray
     spec: np.ndarray | None = None
-    exponent: np.ndarray | None = None
+    material: np.ndarray | None = None
+    front: np.ndarray | None = None
 
     def __repr__(self):
         return f"SurfaceHits(n={len(self.position)})"
@@ -124,12 +135,19 @@ def surface_at(cache: SurfaceCache, prim: np.ndarray, u: np.ndarray, v: np.ndarr
     black = ~(front | cache.twosided[mat])
     albedo[black] = 0.0
     emission = np.where(front[:, None], scene.tri_emission[prim], 0.0)
-    spec = exponent = None
+    spec = row = None
     if cache.glossy:
         spec = cache.spec[mat].copy()
         spec[black] = 0.0
-        exponent = cache.exponent[mat]
-    return SurfaceHits(pos, ng * sign, ns * sign, albedo, emission, spec, exponent)
+        row = cache.row[mat]
+        if cache.coated.size:
+            cos_own = -np.einsum("ij,ij->i", ns * sign, np.asarray(direction, np.float64))
+            for mi in cache.coated:
+                sel = np.flatnonzero(mat == mi)
+                if sel.size:
+                    albedo[sel] = diffuse_albedo(scene.materials[mi], albedo[sel], cos_own[sel],
+                                                 cache.table[cache.row[mi]])
+    return SurfaceHits(pos, ng * sign, ns * sign, albedo, emission, spec, row, front if cache.glossy else None)
 
 
 def _uv_frame(cache: SurfaceCache, prim: np.ndarray, u: np.ndarray, v: np.ndarray):
@@ -235,7 +253,7 @@ def receiver_lobes(cache: SurfaceCache, w: np.ndarray, s: SurfaceHits, scale: np
     (towards the viewer), their weight times ``scale`` (n, 3) where given (a specular
     chain's throughput)."""
     spec = s.spec if scale is None else s.spec * scale
-    return Lobes(w, spec, s.exponent)
+    return Lobes(w, spec, s.material, cache.table)
 
 
 def camera_samples(camera, pass_index: int = 0, seed: int = 0, jitter: bool = False) -> np.ndarray:

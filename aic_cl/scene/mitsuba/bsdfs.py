@@ -1,10 +1,12 @@
-"""BSDF plugins mapped to the renderer's materials: diffuse, or diffuse + a normalised Phong lobe.
+"""BSDF plugins mapped to the renderer's materials (:class:`aic_cl.scene.types.Material`).
 
-``twosided`` and the other wrappers (``coating``, ``blendbsdf``, ...) use their nested bsdf;
-``mask``, ``bumpmap`` and ``normalmap`` attach their operation to it, and smooth
-dielectrics and conductors a delta BSDF (``_wrapper``, ``_delta``); the glossy types become
-a Phong lobe (table in :mod:`aic_cl.scene.mitsuba`); the rest are diffuse or opaque black,
-with a warning per type.
+``diffuse``, ``phong``, ``plastic``, ``roughplastic``, ``conductor`` and ``roughconductor``
+keep Mitsuba 3's parameters (the models in :mod:`aic_cl.bsdf`); smooth dielectrics,
+conductors and plastic's coating also get a delta BSDF that the camera chain follows
+(``_delta``); ``mask``, ``bumpmap`` and ``normalmap`` attach their operation to their nested
+bsdf (``_wrapper``); ``twosided`` and the other wrappers (``coating``, ``blendbsdf``, ...)
+use their nested bsdf; the rest are diffuse or opaque black, with a warning per type (table
+in :mod:`aic_cl.scene.mitsuba`).
 """
 
 from __future__ import annotations
@@ -22,17 +24,50 @@ from .textures import colour, colour_el
 if TYPE_CHECKING:
     from .parser import Parser
 
-__all__ = ["bsdf", "nested_bsdfs", "material_index", "alpha_to_exponent", "fresnel_dielectric", "mean_fresnel",
-           "conductor_f0"]
+__all__ = ["bsdf", "nested_bsdfs", "material_index", "CONDUCTOR_PRESETS", "IOR_NAMES"]
 
 PLASTIC_LIKE = {"ward", "roughdiffuse", "modifiedphong", "irawan"}
-GLOSSY = {"phong", "plastic", "roughplastic", "conductor", "roughconductor"}
-#: normal-incidence reflectance (linear RGB) of Mitsuba's conductor presets, approximated
-#: by Real-Time Rendering (4th ed.) table 9.2 values; presets not listed warn and use Al
-CONDUCTOR_F0 = {"none": (1.0, 1.0, 1.0), "Au": (1.0, 0.71, 0.29), "Ag": (0.95, 0.93, 0.88),
-                "Al": (0.91, 0.92, 0.92), "Cu": (0.95, 0.64, 0.54), "Cr": (0.55, 0.56, 0.55),
-                "Fe": (0.56, 0.57, 0.58), "Ti": (0.54, 0.50, 0.45), "Ni": (0.66, 0.61, 0.53)}
-BLACK_LIKE = {"conductor", "roughconductor", "dielectric", "roughdielectric", "thindielectric", "null",
+GLOSSY = {"phong"}
+#: plugins evaluated as Mitsuba 3 defines them (aic_cl.bsdf)
+MITSUBA_MODELS = {"plastic", "roughplastic", "conductor", "roughconductor"}
+#: Mitsuba 3's named indices of refraction (include/mitsuba/render/ior.h)
+IOR_NAMES = {"vacuum": 1.0, "helium": 1.000036, "hydrogen": 1.000132, "air": 1.000277, "carbon dioxide": 1.00045,
+             "water": 1.3330, "acetone": 1.36, "ethanol": 1.361, "carbon tetrachloride": 1.461, "glycerol": 1.4729,
+             "benzene": 1.501, "silicone oil": 1.52045, "bromine": 1.661, "water ice": 1.31, "fused quartz": 1.458,
+             "pyrex": 1.470, "acrylic glass": 1.49, "polypropylene": 1.49, "bk7": 1.5046, "sodium chloride": 1.544,
+             "amber": 1.55, "pet": 1.5750, "diamond": 2.419}
+#: complex ior (eta, k) in linear RGB of Mitsuba 3's conductor presets, as its scalar_rgb
+#: variant reports them (``mi.traverse(bsdf)['eta.value']``, ``['k.value']``; "none": a perfect mirror)
+CONDUCTOR_PRESETS = {
+    "none": ((0.0, 0.0, 0.0), (1.0, 1.0, 1.0)),
+    "Ag": ((0.155276, 0.116728, 0.138388), (4.828354, 3.122222, 2.146901)),
+    "Al": ((1.657501, 0.880405, 0.521244), (9.223811, 6.269502, 4.837004)),
+    "Au": ((0.143036, 0.375307, 1.442045), (3.982997, 2.385556, 1.603359)),
+    "Cu": ((0.201005, 0.923750, 1.102215), (3.913262, 2.453045, 2.142090)),
+    "Cr": ((4.369668, 2.916505, 1.654905), (5.206547, 4.231306, 3.754699)),
+    "Hg": ((2.398939, 1.440028, 0.909570), (6.327587, 4.371925, 3.421764)),
+    "W": ((4.370817, 3.300246, 2.998407), (3.500641, 2.604874, 2.273233)),
+    "Li": ((0.265791, 0.195618, 0.220949), (3.540155, 2.311123, 1.668607)),
+    "K": ((0.064043, 0.046410, 0.038185), (2.104200, 1.348940, 0.913126)),
+    "Be": ((4.185012, 3.185029, 2.784061), (3.835466, 3.010122, 2.868994)),
+    "Ir": ((3.086300, 2.082191, 1.617915), (5.592153, 4.067088, 3.267312)),
+    "a-C": ((2.944046, 2.227136, 1.968162), (0.887465, 0.799299, 0.815290)),
+    "Cu2O": ((3.551773, 2.949870, 2.751875), (0.114207, 0.193897, 0.606134)),
+    "CuO": ((3.247541, 2.447805, 2.210220), (0.521090, 0.570031, 0.722179)),
+    "d-C": ((2.708720, 2.318826, 2.228898), (0.0, 0.0, 0.0)),
+    "HgTe": ((4.779040, 3.231196, 2.659901), (1.631613, 1.580810, 1.729287)),
+    "Ta": ((2.062721, 2.392939, 2.627929), (2.408360, 1.741486, 1.947028)),
+    "TiN": ((1.648450, 1.150516, 1.379823), (3.368328, 1.943498, 1.102068)),
+    "TiC": ((3.700528, 2.837422, 2.582287), (3.265635, 2.351589, 2.172791)),
+    "VN": ((2.865602, 2.119189, 1.940091), (3.032243, 2.056116, 1.616306)),
+    "Mo": ((4.483974, 3.525131, 2.776310), (4.111437, 3.420827, 3.150607)),
+    "Na_palik": ((0.060269, 0.056141, 0.061988), (3.179273, 2.112490, 1.579041)),
+    "Nb": ((3.420074, 2.790093, 2.395629), (3.441395, 2.737666, 2.579746)),
+    "Rh": ((2.585793, 1.860216, 1.554263), (6.782260, 4.702987, 3.976073)),
+    "Se": ((4.058311, 2.842935, 2.820853), (0.754050, 0.638444, 0.521808)),
+    "SnTe": ((4.524250, 1.981645, 1.281591), (0.0, 0.0, 0.0)),
+}
+BLACK_LIKE = {"dielectric", "roughdielectric", "thindielectric", "null",
               "polarizer", "retarder", "measured", "hair", "pplastic"}
 #: wrappers simulated as Mitsuba defines them (_wrapper); the other WRAPPERS use their nested bsdf
 SIMULATED_WRAPPERS = {"mask", "bumpmap", "normalmap"}
@@ -48,8 +83,9 @@ class _Bsdf:
     twosided: bool
     name: str
     kind: str = "diffuse"
-    specular: np.ndarray | None = None  # (3,) for kind "phong"
+    specular: np.ndarray | None = None  # (3,) for kind "phong" and the Mitsuba models
     exponent: float = 0.0
+    params: dict = dataclasses.field(default_factory=dict)  # Material keywords of the Mitsuba models
     # surface operations (aic_cl/scene/surface_ops.py; _wrapper, _delta below)
     mask: Opacity | None = None
     normals: NormalPerturbation | None = None
@@ -57,35 +93,6 @@ class _Bsdf:
 
     def with_(self, **kw) -> "_Bsdf":
         return dataclasses.replace(self, **kw)
-
-
-def alpha_to_exponent(alpha: float) -> float:
-    """Phong exponent matching a Beckmann roughness ``alpha``: n = 2 / alpha^2 - 2 (Walter et
-    al. 2007), clamped to [0, MAX_PHONG_EXPONENT]."""
-    a = max(float(alpha), 1e-6)
-    return float(min(max(2.0 / (a * a) - 2.0, 0.0), MAX_PHONG_EXPONENT))
-
-
-def fresnel_dielectric(cos_i: np.ndarray, eta: float) -> np.ndarray:
-    """Unpolarised Fresnel reflectance of a dielectric interface (relative ior ``eta``)."""
-    cos_i = np.clip(cos_i, 0.0, 1.0)
-    sin_t2 = (1.0 - cos_i ** 2) / (eta * eta)
-    cos_t = np.sqrt(np.maximum(0.0, 1.0 - sin_t2))
-    rs = (cos_i - eta * cos_t) / (cos_i + eta * cos_t)
-    rp = (eta * cos_i - cos_t) / (eta * cos_i + cos_t)
-    return np.where(sin_t2 >= 1.0, 1.0, 0.5 * (rs * rs + rp * rp))
-
-
-def mean_fresnel(eta: float) -> float:
-    """Hemispherical (cosine-weighted) mean of the dielectric Fresnel reflectance,
-    2 int_0^1 F(mu) mu dmu (midpoint rule, 4096 steps: error below 1e-6)."""
-    mu = (np.arange(4096) + 0.5) / 4096
-    return float(2.0 * np.mean(fresnel_dielectric(mu, eta) * mu))
-
-
-def conductor_f0(eta: np.ndarray, k: np.ndarray) -> np.ndarray:
-    """Normal-incidence Fresnel reflectance of a conductor: ((eta-1)^2 + k^2) / ((eta+1)^2 + k^2)."""
-    return ((eta - 1) ** 2 + k ** 2) / ((eta + 1) ** 2 + k ** 2)
 
 
 def bsdf(ps: Parser, el) -> _Bsdf:
@@ -146,6 +153,8 @@ def _bsdf(ps: Parser, el) -> _Bsdf:
         refl = colour(ps, el, p, "reflectance", np.full(3, 0.5), emitter=False, allow_texture=True)
     elif t in GLOSSY:
         refl, glossy = _glossy(ps, el, t, p)
+    elif t in MITSUBA_MODELS:
+        return _mitsuba_model(ps, el, t, p, name)
     elif t in PLASTIC_LIKE or t == "principled" or t == "principledthin":
         key = "base_color" if t.startswith("principled") else "diffuse_reflectance"
         if t == "roughdiffuse":
@@ -193,8 +202,8 @@ def _bsdf(ps: Parser, el) -> _Bsdf:
 
 
 def _glossy(ps: Parser, el, t, p):
-    """(diffuse reflectance or Texture, (specular (3,), exponent)) of a bsdf mapped to the
-    diffuse + normalised Phong model (table in the module docstring)."""
+    """(diffuse reflectance or Texture, (specular (3,), exponent)) of ``phong``: diffuse +
+    normalised Phong lobe."""
     def spec_colour(default):
         ks = colour(ps, el, p, "specular_reflectance", np.full(3, default), emitter=False, allow_texture=True)
         if isinstance(ks, Texture):
@@ -215,90 +224,119 @@ def _glossy(ps: Parser, el, t, p):
                     key=("phongmax",))
             n = MAX_PHONG_EXPONENT
         return kd, (ks, float(n))
-    rough = t.startswith("rough")
-    alpha = ps.get_float(p, "alpha", 0.1) if rough else 0.01
-    if not (alpha > 0):
-        ps.fail(p.get("alpha", el), f"roughness alpha must be positive, got {alpha}")
-    n = alpha_to_exponent(alpha)
-    if t.endswith("plastic"):
-        kd = colour(ps, el, p, "diffuse_reflectance", np.full(3, 0.5), emitter=False, allow_texture=True)
-        eta = ps.get_float(p, "int_ior", 1.49) / ps.get_float(p, "ext_ior", 1.000277)
-        if not (eta > 0):
-            ps.fail(el, f"int_ior / ext_ior must be positive, got {eta}")
-        f = mean_fresnel(eta)
-        ps.warn(f"bsdf type '{t}' is approximated: diffuse_reflectance + a normalised Phong lobe of weight "
-                f"specular_reflectance x mean Fresnel {f:.4f} and exponent {n:g} (alpha {alpha:g}) "
-                f"(first: {ps.where(el)})", key=("bsdf", t))
-        return kd, (spec_colour(1.0) * f, n)
-    # conductor / roughconductor: a lobe only
-    if "eta" in p or "k" in p:
-        eta = np.asarray(colour(ps, el, p, "eta", np.zeros(3), emitter=False, allow_texture=False), np.float64)
-        k = np.asarray(colour(ps, el, p, "k", np.ones(3), emitter=False, allow_texture=False), np.float64)
-        f0 = conductor_f0(eta, k)
-        what = "normal-incidence Fresnel of eta/k"
-    else:
-        preset = ps.get_str(p, "material", "none")
-        if preset not in CONDUCTOR_F0:
-            ps.warn(f"{ps.where(el)}: conductor material '{preset}' is not in the preset table; using Al",
-                    key=("conductor", preset))
-            preset = "Al"
-        f0 = np.array(CONDUCTOR_F0[preset])
-        what = f"preset '{preset}'"
-    ps.warn(f"bsdf type '{t}' is approximated: a normalised Phong lobe (no diffuse part) of weight "
-            f"specular_reflectance x {what} and exponent {n:g} (alpha {alpha:g}) (first: {ps.where(el)})",
-            key=("bsdf", t))
-    return np.zeros(3), (spec_colour(1.0) * np.clip(f0, 0.0, 1.0), n)
+    raise AssertionError(f"_glossy: {t}")  # pragma: no cover (GLOSSY is phong alone)
 
 
 def material_index(ps: Parser, b: _Bsdf, key) -> int:
     return ps.builder.material(
         key, lambda: Material(name=b.name, reflectance=b.reflectance, texture=b.texture, twosided=b.twosided,
                               kind=b.kind, specular=b.specular if b.specular is not None else np.zeros(3),
-                              exponent=b.exponent, mask=b.mask, normals=b.normals, delta_bsdf=b.delta_bsdf)
+                              exponent=b.exponent, mask=b.mask, normals=b.normals, delta_bsdf=b.delta_bsdf,
+                              **b.params)
     )
+
+
+# {{{ plastic, roughplastic, conductor, roughconductor: Mitsuba 3's models (aic_cl.bsdf)
+
+def _ior(ps: Parser, el, p, name, default: str) -> float:
+    """An index of refraction given as a number or one of Mitsuba's names."""
+    node = p.get(name)
+    if node is None:
+        return IOR_NAMES[default]
+    s = ps.value_of(node).strip()
+    if s.lower() in IOR_NAMES:
+        return IOR_NAMES[s.lower()]
+    try:
+        v = float(s)
+    except ValueError:
+        ps.fail(node, f"{name} {s!r} is neither a number nor a known ior name ({', '.join(sorted(IOR_NAMES))})")
+    if not (v > 0):
+        ps.fail(node, f"{name} must be positive, got {v}")
+    return v
+
+
+def _roughness(ps: Parser, el, p) -> dict:
+    """``distribution`` and ``alpha`` (``alpha_u`` / ``alpha_v``: their geometric mean, with a warning)."""
+    dist = ps.get_str(p, "distribution", "beckmann").strip().lower()
+    if dist not in ("beckmann", "ggx"):
+        ps.fail(p["distribution"], f"microfacet distribution {dist!r} is not simulated (beckmann, ggx)")
+    if "alpha_u" in p or "alpha_v" in p:
+        au, av = ps.get_float(p, "alpha_u", 0.1), ps.get_float(p, "alpha_v", 0.1)
+        if not (au > 0 and av > 0):
+            ps.fail(el, f"roughness alpha_u {au}, alpha_v {av} must be positive")
+        alpha = float(np.sqrt(au * av))
+        if au != av:
+            ps.warn(f"{ps.where(el)}: anisotropic roughness alpha_u {au:g}, alpha_v {av:g} is simulated as "
+                    f"isotropic alpha {alpha:g}", key=("aniso",))
+    else:
+        alpha = ps.get_float(p, "alpha", 0.1)
+    if not (alpha > 0 and np.isfinite(alpha)):
+        ps.fail(p.get("alpha", el), f"roughness alpha must be positive, got {alpha}")
+    return {"distribution": dist, "alpha": float(alpha)}
+
+
+def _specular_colour(ps: Parser, el, p) -> np.ndarray:
+    ks = colour(ps, el, p, "specular_reflectance", np.ones(3), emitter=False, allow_texture=True)
+    if isinstance(ks, Texture):
+        mean = ks.image.reshape(-1, 3).mean(axis=0).astype(np.float64)
+        ps.warn(f"{ps.where(el)}: textured specular_reflectance is not simulated; using its mean "
+                f"{np.round(mean, 4).tolist()}", key=("spectex",))
+        ks = mean
+    return np.clip(np.asarray(ks, np.float64), 0.0, None)
+
+
+def _mitsuba_model(ps: Parser, el, t, p, name) -> _Bsdf:
+    """A plastic / conductor plugin with its Mitsuba 3 parameters (defaults as Mitsuba's)."""
+    params = _roughness(ps, el, p) if t.startswith("rough") else {}
+    ks = _specular_colour(ps, el, p)
+    tex = None
+    if t.endswith("plastic"):
+        eta = _ior(ps, el, p, "int_ior", "polypropylene") / _ior(ps, el, p, "ext_ior", "air")
+        if eta == 1:
+            ps.fail(el, "int_ior and ext_ior must differ")
+        params.update(eta=float(eta), nonlinear=bool(ps.get_bool(p, "nonlinear", False)))
+        refl = colour(ps, el, p, "diffuse_reflectance", np.full(3, 0.5), emitter=False, allow_texture=True)
+        if isinstance(refl, Texture):
+            tex = refl
+            img = tex.image
+            if img.size and (img.min() < 0 or img.max() > 1):
+                ps.warn(f"{ps.where(el)}: texture values outside [0, 1] clamped (energy conservation)")
+                tex = Texture(np.clip(img, 0, 1).astype(np.float32), tex.filename, tex.filter)
+            refl = tex.image.reshape(-1, 3).mean(axis=0).astype(np.float64)
+        refl = np.clip(np.asarray(refl, np.float64), 0.0, 1.0)
+    else:
+        if "eta" in p or "k" in p:
+            if "material" in p:
+                ps.fail(el, "give either a conductor 'material' preset or 'eta' and 'k', not both")
+            ceta = np.asarray(colour(ps, el, p, "eta", np.zeros(3), emitter=False, allow_texture=False), np.float64)
+            ck = np.asarray(colour(ps, el, p, "k", np.ones(3), emitter=False, allow_texture=False), np.float64)
+        else:
+            preset = ps.get_str(p, "material", "none")
+            if preset not in CONDUCTOR_PRESETS:
+                ps.warn(f"{ps.where(el)}: conductor material '{preset}' is not among Mitsuba 3's presets "
+                        f"simulated here; using Al", key=("conductor", preset))
+                preset = "Al"
+            ceta, ck = (np.array(v) for v in CONDUCTOR_PRESETS[preset])
+        params.update(cond_eta=ceta, cond_k=ck)
+        refl = np.zeros(3)
+    delta = None
+    if t in ("plastic", "conductor"):  # smooth: the camera chain and light paths follow the mirror lobe
+        delta = _delta(ps, el, t, p, params)
+        ps.warn(f"bsdf type '{t}': its mirror reflection (a delta lobe) is followed by camera rays and light "
+                f"paths, but light reaching other surfaces by way of it (caustics) is missing "
+                f"(first: {ps.where(el)})", key=("bsdf", t))
+    return _Bsdf(refl, tex, False, name, kind=t, specular=ks, params=params, delta_bsdf=delta)
+
+
+# }}}
 
 
 # {{{ wrappers and delta BSDFs (masks, bump and normal maps, the camera chain's surfaces)
 
-#: Mitsuba's named indices of refraction (``int_ior`` / ``ext_ior`` given by name)
-IOR_PRESETS = {"vacuum": 1.0, "helium": 1.000036, "hydrogen": 1.000132, "air": 1.000277,
-               "carbon dioxide": 1.00045, "water": 1.3330, "acetone": 1.36, "ethanol": 1.361,
-               "carbon tetrachloride": 1.461, "glycerol": 1.4729, "benzene": 1.501, "silicone oil": 1.52045,
-               "bromine": 1.661, "water ice": 1.31, "fused quartz": 1.458, "pyrex": 1.470,
-               "acrylic glass": 1.49, "polypropylene": 1.49, "bk7": 1.5046, "sodium chloride": 1.544,
-               "amber": 1.55, "pet": 1.5750, "diamond": 2.419}
-#: complex index (eta, k) in linear RGB of Mitsuba's conductor presets that real scenes use
-#: (the RGB values of Mitsuba 0.5's spectral tables); other presets take an equivalent
-#: dielectric index from CONDUCTOR_F0
-CONDUCTOR_ETA_K = {"none": ((0.0, 0.0, 0.0), (1.0, 1.0, 1.0)),
-                   "Ag": ((0.155265, 0.116723, 0.138342), (4.82835, 3.12225, 2.14696)),
-                   "Al": ((1.65746, 0.880369, 0.521229), (9.22387, 6.26952, 4.837)),
-                   "Au": ((0.143119, 0.374957, 1.44248), (3.98316, 2.38572, 1.60322)),
-                   "Cu": ((0.200438, 0.924033, 1.10221), (3.91295, 2.45285, 2.14219))}
-
-
-def _ior(ps: Parser, el, p, name: str, default: float) -> float:
-    """An index of refraction given as a number or by Mitsuba's preset name."""
-    q = p.get(name)
-    if q is None:
-        return default
-    raw = ps.value_of(q).strip()
-    if raw.lower() in IOR_PRESETS:
-        return IOR_PRESETS[raw.lower()]
-    try:
-        float(raw)
-    except ValueError:
-        ps.fail(q, f"{name} {raw!r} is neither a number nor one of Mitsuba's named indices "
-                   f"({', '.join(sorted(IOR_PRESETS))})")
-    v = ps.get_float(p, name, default)
-    if not (v > 0):
-        ps.fail(q, f"{name} must be positive, got {v}")
-    return v
-
-
-def _delta(ps: Parser, el, t: str, p) -> DeltaBsdf:
+def _delta(ps: Parser, el, t: str, p, params: dict | None = None) -> DeltaBsdf:
     """The :class:`DeltaBsdf` of a smooth ``dielectric``, ``thindielectric``, ``conductor`` or
-    ``plastic`` (its coating)."""
+    ``plastic`` (its coating); ``params``: the conductor's ``cond_eta`` / ``cond_k`` as
+    :func:`_mitsuba_model` read them."""
     def factor(key):
         c = colour(ps, el, p, key, np.ones(3), emitter=False, allow_texture=True)
         if isinstance(c, Texture):
@@ -309,25 +347,16 @@ def _delta(ps: Parser, el, t: str, p) -> DeltaBsdf:
         return np.clip(np.asarray(c, np.float64), 0.0, None)
 
     if t == "conductor":
-        if "eta" in p or "k" in p:
-            eta = np.asarray(colour(ps, el, p, "eta", np.zeros(3), emitter=False, allow_texture=False), np.float64)
-            k = np.asarray(colour(ps, el, p, "k", np.ones(3), emitter=False, allow_texture=False), np.float64)
-        else:
-            preset = ps.get_str(p, "material", "none")
-            if preset in CONDUCTOR_ETA_K:
-                eta, k = (np.array(x, np.float64) for x in CONDUCTOR_ETA_K[preset])
-            else:  # a real index with the preset's normal-incidence reflectance
-                r = np.sqrt(np.clip(np.array(CONDUCTOR_F0.get(preset, CONDUCTOR_F0["Al"])), 0.0, 0.999))
-                eta, k = (1 + r) / (1 - r), np.zeros(3)
-        ext = _ior(ps, el, p, "ext_eta", 1.0)
+        eta, k = np.asarray(params["cond_eta"], np.float64), np.asarray(params["cond_k"], np.float64)
+        ext = _ior(ps, el, p, "ext_eta", "vacuum")
         return DeltaBsdf("conductor", reflectance=factor("specular_reflectance"), eta_c=eta / ext, k=k / ext)
     if t == "plastic":  # the smooth coating's delta reflection (its base is the material's diffuse part)
-        eta = _ior(ps, el, p, "int_ior", 1.49) / _ior(ps, el, p, "ext_ior", 1.000277)
+        eta = _ior(ps, el, p, "int_ior", "polypropylene") / _ior(ps, el, p, "ext_ior", "air")
         return DeltaBsdf("coat", eta=eta, reflectance=factor("specular_reflectance"))
-    eta = _ior(ps, el, p, "int_ior", 1.5046) / _ior(ps, el, p, "ext_ior", 1.000277)
-    ps.warn(f"bsdf type '{t}' is approximated: camera rays follow it (Fresnel-weighted reflection and "
-            f"{'refraction' if t == 'dielectric' else 'transmission'}); light paths end at it and it blocks "
-            f"shadow rays, so light through it onto other surfaces (caustics) is missing "
+    eta = _ior(ps, el, p, "int_ior", "bk7") / _ior(ps, el, p, "ext_ior", "air")
+    ps.warn(f"bsdf type '{t}' is approximated: camera rays and light paths follow it (Fresnel-weighted "
+            f"reflection and {'refraction' if t == 'dielectric' else 'transmission'}), but it blocks shadow "
+            f"rays, so light through it onto the surfaces seen (caustics) is missing "
             f"(first: {ps.where(el)})", key=("bsdf", t))
     return DeltaBsdf(t, eta=eta, reflectance=factor("specular_reflectance"),
                      transmittance=factor("specular_transmittance"))
