@@ -1,0 +1,68 @@
+<!--
+  bumpmap: a floor with bump-mapped ridges (a raw height bitmap, scale 0.1) under an area light.
+  A small open box (floor, back and side walls, ceiling) for the Mitsuba comparison in
+  tests/test_mitsuba_families.py; both renderers load this file as it is.
+  Parameters: resx, resy, max_depth (Mitsuba's meaning: 2 = direct light only), spp.
+-->
+<scene version="3.0.0">
+    <default name="resx" value="32"/>
+    <default name="resy" value="32"/>
+    <default name="max_depth" value="3"/>
+    <default name="spp" value="64"/>
+    <integrator type="path">
+        <integer name="max_depth" value="$max_depth"/>
+    </integrator>
+    <sensor type="perspective">
+        <float name="fov" value="50"/>
+        <transform name="to_world">
+            <lookat origin="0, 2.6, 3.2" target="0, 0.3, -0.3" up="0, 1, 0"/>
+        </transform>
+        <sampler type="independent">
+            <integer name="sample_count" value="$spp"/>
+        </sampler>
+        <film type="hdrfilm">
+            <integer name="width" value="$resx"/>
+            <integer name="height" value="$resy"/>
+            <rfilter type="box"/>
+        </film>
+    </sensor>
+    <bsdf type="diffuse" id="white"><rgb name="reflectance" value="0.6, 0.6, 0.6"/></bsdf>
+    <bsdf type="diffuse" id="red"><rgb name="reflectance" value="0.6, 0.15, 0.1"/></bsdf>
+    <bsdf type="diffuse" id="green"><rgb name="reflectance" value="0.15, 0.5, 0.15"/></bsdf>
+    <shape type="rectangle">
+        <transform name="to_world"><rotate x="1" angle="-90"/><scale value="1.5"/></transform>
+        <bsdf type="bumpmap">
+            <texture name="arbitrary" type="bitmap">
+                <string name="filename" value="textures/ridges_height.png"/>
+                <boolean name="raw" value="true"/>
+            </texture>
+            <float name="scale" value="0.1"/>
+            <ref id="white"/>
+        </bsdf>
+    </shape>
+    <shape type="rectangle">
+        <transform name="to_world"><scale value="1.5"/><translate y="1.5" z="-1.5"/></transform>
+        <ref id="white"/>
+    </shape>
+    <shape type="rectangle">
+        <transform name="to_world"><rotate y="1" angle="90"/><scale value="1.5"/><translate x="-1.5" y="1.5"/></transform>
+        <ref id="red"/>
+    </shape>
+    <shape type="rectangle">
+        <transform name="to_world"><rotate y="1" angle="-90"/><scale value="1.5"/><translate x="1.5" y="1.5"/></transform>
+        <ref id="green"/>
+    </shape>
+    <shape type="rectangle">
+        <transform name="to_world"><rotate x="1" angle="90"/><scale value="1.5"/><translate y="3"/></transform>
+        <ref id="white"/>
+    </shape>
+    <shape type="rectangle">
+        <transform name="to_world"><rotate x="1" angle="90"/><scale value="0.4"/><translate x="0.3" y="2.99" z="0.2"/></transform>
+        <bsdf type="diffuse"><rgb name="reflectance" value="0"/></bsdf>
+        <emitter type="area"><rgb name="radiance" value="12, 11, 9"/></emitter>
+    </shape>
+    <shape type="cube">
+        <transform name="to_world"><scale x="0.35" y="0.5" z="0.35"/><rotate y="1" angle="25"/><translate x="-0.6" y="0.5" z="-0.3"/></transform>
+        <ref id="white"/>
+    </shape>
+</scene>

@@ -1,0 +1,123 @@
+"""aic_cl's all-VPL reference against Mitsuba 3's path tracer, one small scene per material
+family and light kind (default run; skipped only where ``mitsuba`` is not installed).
+
+The scenes are ``tests/data/scenes/*.xml`` (an open box with a box and a sphere; each file
+says what it tests), rendered by both renderers from the same file at ``RES`` x ``RES``.
+Compared (``aic_cl.groundtruth.compare``) over the pixels that see no emitter (Mitsuba's
+max_depth 1 image, dilated by a pixel) and lie on no geometric edge (their 4 x 4 sub-pixel
+rays hit one plane): the mean per RGB channel, and the luminance of each 8 x 8 block.
+
+Tolerance, derived from both renderers' noise measured in the same run:
+
+* Mitsuba renders ``spp`` in 4 independent batches; the batches' spread gives each pixel's
+  variance of the mean, and the s.e. of a mean over K pixels is ``sqrt(sum var) / K``
+  (pixels are independent).  ``spp`` per scene below keeps that under ~0.3 %.
+* aic_cl renders ``SEEDS`` independent VPL sets (the seeds' images are averaged); the s.d.
+  of their relative means / sqrt(SEEDS), raised to its one-sided 90 % upper confidence
+  bound (x 1.76 for 6 seeds: a few samples can under-estimate an s.d. badly), is the VPL
+  noise.  Pixels of one VPL set are correlated, so only seeds measure it.
+* The window for ``d = aic / Mitsuba - 1`` is ``+- (3 sigma + 0.5 %)`` with ``sigma^2``
+  the sum of the two squared relative errors; the 0.5 % is the pixel-centre (aic_cl)
+  versus box-filtered pixel (Mitsuba) difference, measured at most 0.13 % on the Cornell
+  box.  Downwards only, it is widened by twice the light the VPL bound removes
+  (``clamp_mode="rmin"``, the default), measured on seed 0 against ``"none"``.
+* Blocks: the same with 4 sigma per block (16 blocks a scene; Mitsuba's block s.e. from the
+  per-pixel variances of luminance, the VPL noise from the seeds' block ratios).
+
+``test_tolerance_catches_3_percent`` scales aic_cl's images by 0.97 and 1.03 and asserts
+that the check fails for every scene the renderer handles today.
+
+Families the renderer does not model yet are ``xfail(strict=True)``: they fail today, and
+pass (XPASS, a failure under ``xfail_strict``) once the model lands, when the marker is
+removed.  Mitsuba's renders and aic_cl's are made once per session (``_RESULTS``).
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+
+pytest.importorskip("mitsuba")
+
+from aic_cl import groundtruth as gt  # noqa: E402
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+SCENES = os.path.join(HERE, "data", "scenes")
+RES = 32
+SEEDS = 6
+
+#: scene -> (aic_cl VPLs, Mitsuba spp, reason it fails today or None)
+CASES = {
+    "diffuse_area": (8192, 1024, None),
+    "point_spot": (8192, 512, None),
+    "plastic": (8192, 1024, "plastic's coating model (Fresnel-weighted diffuse base) not implemented"),
+    "roughplastic_ggx": (8192, 1024, "roughplastic's coating model (GGX) not implemented"),
+    "roughplastic_beckmann": (8192, 1024, "roughplastic's coating model (Beckmann) not implemented"),
+    "roughconductor": (8192, 2048, "roughconductor's microfacet model not implemented"),
+    "conductor": (8192, 1024, "smooth conductor seen by the camera: the specular camera chain not implemented"),
+    "dielectric": (8192, 1024, "dielectric seen by the camera: the specular camera chain not implemented"),
+    "mask": (8192, 1024, "mask (opacity cut-outs) not implemented"),
+    "bumpmap": (8192, 1024, "bumpmap (shading normals) not implemented"),
+}
+PASSING = [c for c, (_, _, why) in CASES.items() if why is None]
+
+_RESULTS: dict = {}
+
+
+def _params(depth=None):
+    p = {"resx": RES, "resy": RES}
+    if depth is not None:
+        p["max_depth"] = depth
+    return p
+
+
+def result(case: str) -> dict:
+    """Both renderers' images of one scene, rendered on first use in this session."""
+    if case in _RESULTS:
+        return _RESULTS[case]
+    vpls, spp, _ = CASES[case]
+    path = os.path.join(SCENES, case + ".xml")
+    mi, variant = gt.setup_mitsuba()
+    truth = gt.MitsubaTruth(mi, path, **_params())
+    mit, var, mit_s = truth.render(spp, batches=4, seed=1)
+    light = truth.light_mask()
+    keep = ~light & ~truth.edge_mask()
+    aic = np.stack([gt.aic_reference(path, vpls, s, "rmin", **_params())[0] for s in range(SEEDS)])
+    none0, _ = gt.aic_reference(path, vpls, 0, "none", **_params())
+    loss = 1 - gt.channel_means(aic[0], keep) / gt.channel_means(none0, keep)
+    _RESULTS[case] = r = {"mit": mit, "var": var, "keep": keep, "aic": aic, "loss": loss, "variant": variant,
+                          "mitsuba_s": mit_s}
+    return r
+
+
+def _report(c: dict) -> str:
+    pct = lambda v: " ".join(f"{100 * x:+.2f}" for x in v)  # noqa: E731
+    return (f"d {pct(c['diff'])} %, window [{pct(c['lo'])}] .. [{pct(c['hi'])}] %, sigma Mitsuba "
+            f"{pct(c['sigma_mitsuba'])} %, VPL {pct(c['sigma_vpl'])} %, clamp loss {pct(c['clamp_loss'])} %; "
+            + "; ".join(c["failures"]))
+
+
+def _check(case: str, scale: float = 1.0) -> dict:
+    r = result(case)
+    assert r["keep"].sum() > 0.6 * r["keep"].size, "too few pixels compared"
+    return gt.compare(scale * r["aic"], r["mit"], r["var"], r["keep"], r["loss"])
+
+
+@pytest.mark.parametrize("case", [c if why is None else pytest.param(c, marks=pytest.mark.xfail(strict=True, reason=why))
+                                  for c, (_, _, why) in CASES.items()])
+def test_reference_matches_mitsuba(case):
+    c = _check(case)
+    # the windows are tight enough to mean something: Mitsuba's noise alone is small
+    assert np.all(c["sigma_mitsuba"] < 0.004), _report(c)
+    assert not c["failures"], f"{case}: " + _report(c)
+
+
+@pytest.mark.parametrize("case", PASSING)
+def test_tolerance_catches_3_percent(case):
+    """aic_cl's images x0.97 and x1.03 fail the mean check (every channel) of a scene that passes."""
+    for scale in (0.97, 1.03):
+        c = _check(case, scale)
+        assert all(any(f.startswith(f"mean {ch}") for f in c["failures"]) for ch in "RGB"), \
+            f"{case}: x{scale} passes: " + _report(c)
