@@ -125,4 +125,11 @@ def envmap(ps: Parser, el, p):
     m = ps.get_transform(p, "to_world")
     if not abs(np.linalg.det(m[:3, :3])) > 0:
         ps.fail(el, "envmap to_world is singular")
+    rot = m[:3, :3]
+    if not np.allclose(rot.T @ rot, np.eye(3), atol=1e-4):
+        # Mitsuba 3 looks the map up at to_world^-1 w unnormalised (acos of its clamped y):
+        # with a scale or shear that is no longer a lat-long map of directions
+        ps.warn(f"{ps.where(el)}: envmap to_world has a scale or shear; Mitsuba 3 evaluates such a map at the "
+                "unnormalised to_world^-1 w, aic_cl at its direction (the two differ); use a rotation",
+                key=("envscale",))
     return EnvironmentLight(image=tex.image * np.float32(scale), to_world=m, filename=fpath)
