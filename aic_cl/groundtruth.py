@@ -38,7 +38,7 @@ import numpy as np
 
 from .contrib import LUMINANCE
 
-__all__ = ["setup_mitsuba", "find_llvm", "edit_xml", "stage_scene", "MitsubaTruth", "aic_reference",
+__all__ = ["setup_mitsuba", "find_llvm", "edit_xml", "stage_scene", "edge_mask", "MitsubaTruth", "aic_reference",
            "dilate", "channel_means", "mean_se", "block_sums", "block_ratios", "table_row", "cached_truth", "compare",
            "LUMINANCE"]
 
@@ -194,6 +194,50 @@ def dilate(mask: np.ndarray, r: int = 1) -> np.ndarray:
     return out
 
 
+def edge_mask(mi, scene, n: int = 4, cos_max: float = 0.95, rel_plane: float = 0.01) -> np.ndarray:
+    """Pixels on a geometric edge: their n x n sub-pixel camera rays do not all hit, or
+    hit with normals more than ``acos(cos_max)`` (18 degrees) from the first sub-ray's, or
+    off the first hit's tangent plane by more than ``rel_plane`` x its distance.  A
+    curved surface (a sphere's pixel spans a few degrees of normal) is not an edge; a
+    crease, a silhouette or a step between parallel planes is."""
+    sensor = scene.sensors()[0]
+    w, h = (int(x) for x in sensor.film().crop_size())
+    off = (np.arange(n) + 0.5) / n
+    ys, xs, oy, ox = np.meshgrid(np.arange(h), np.arange(w), off, off, indexing="ij")
+    fx = ((xs + ox) / w).ravel()
+    fy = ((ys + oy) / h).ravel()
+    if mi.variant().startswith("scalar"):
+        pos = np.zeros((fx.size, 3))
+        nrm = np.zeros((fx.size, 3))
+        dist = np.zeros(fx.size)
+        valid = np.zeros(fx.size, bool)
+        for i in range(fx.size):
+            ray, _ = sensor.sample_ray(0.0, 0.5, mi.Point2f(fx[i], fy[i]), mi.Point2f(0.5, 0.5))
+            si = scene.ray_intersect(ray)
+            valid[i] = bool(si.is_valid())
+            if valid[i]:
+                pos[i], nrm[i], dist[i] = np.array(si.p), np.array(si.n), float(si.t)
+    else:
+        ray, _ = sensor.sample_ray(0.0, 0.5, mi.Point2f(fx.astype(np.float32), fy.astype(np.float32)),
+                                   mi.Point2f(0.5, 0.5))
+        si = scene.ray_intersect(ray)
+        valid = np.asarray(si.is_valid(), bool)
+        pos = np.where(valid[:, None], np.asarray(si.p, np.float64).reshape(3, -1).T, 0.0)
+        nrm = np.where(valid[:, None], np.asarray(si.n, np.float64).reshape(3, -1).T, 0.0)
+        dist = np.where(valid, np.asarray(si.t, np.float64).ravel(), 0.0)
+    s = n * n
+    valid = valid.reshape(h, w, s)
+    pos = pos.reshape(h, w, s, 3)
+    nrm = nrm.reshape(h, w, s, 3)
+    tol = rel_plane * dist.reshape(h, w, s)[:, :, :1]
+    n0, p0 = nrm[:, :, :1], pos[:, :, :1]
+    same_normal = np.einsum("hwsk,hwsk->hws", nrm, np.broadcast_to(n0, nrm.shape)) > cos_max
+    same_plane = np.abs(np.einsum("hwsk,hwsk->hws", pos - p0, np.broadcast_to(n0, pos.shape))) <= tol
+    all_miss = ~valid.any(axis=-1)
+    one_surface = (valid.all(axis=-1) & (same_normal & same_plane).all(axis=-1)) | all_miss
+    return ~one_surface
+
+
 class MitsubaTruth:
     """Mitsuba renders of one scene file: ``path`` is loaded with ``params`` (its ``$name``
     parameters) plus ``spp`` / ``max_depth`` where the file declares them; the film should
@@ -253,50 +297,9 @@ class MitsubaTruth:
         img, _, _ = self.render(spp, batches=1, seed=7, **extra)
         return dilate(img.max(axis=-1) > 0)
 
-    def edge_mask(self, n: int = 4, scene=None, cos_max: float = 0.95, rel_plane: float = 0.01) -> np.ndarray:
-        """Pixels on a geometric edge: their n x n sub-pixel camera rays do not all hit, or
-        hit with normals more than ``acos(cos_max)`` (18 degrees) from the first sub-ray's, or
-        off the first hit's tangent plane by more than ``rel_plane`` x its distance.  A
-        curved surface (a sphere's pixel spans a few degrees of normal) is not an edge; a
-        crease, a silhouette or a step between parallel planes is."""
-        mi = self.mi
-        scene = scene if scene is not None else self.load()
-        sensor = scene.sensors()[0]
-        h, w = self._size(scene)
-        off = (np.arange(n) + 0.5) / n
-        ys, xs, oy, ox = np.meshgrid(np.arange(h), np.arange(w), off, off, indexing="ij")
-        fx = ((xs + ox) / w).ravel()
-        fy = ((ys + oy) / h).ravel()
-        if mi.variant().startswith("scalar"):
-            pos = np.zeros((fx.size, 3))
-            nrm = np.zeros((fx.size, 3))
-            dist = np.zeros(fx.size)
-            valid = np.zeros(fx.size, bool)
-            for i in range(fx.size):
-                ray, _ = sensor.sample_ray(0.0, 0.5, mi.Point2f(fx[i], fy[i]), mi.Point2f(0.5, 0.5))
-                si = scene.ray_intersect(ray)
-                valid[i] = bool(si.is_valid())
-                if valid[i]:
-                    pos[i], nrm[i], dist[i] = np.array(si.p), np.array(si.n), float(si.t)
-        else:
-            ray, _ = sensor.sample_ray(0.0, 0.5, mi.Point2f(fx.astype(np.float32), fy.astype(np.float32)),
-                                       mi.Point2f(0.5, 0.5))
-            si = scene.ray_intersect(ray)
-            valid = np.asarray(si.is_valid(), bool)
-            pos = np.where(valid[:, None], np.asarray(si.p, np.float64).reshape(3, -1).T, 0.0)
-            nrm = np.where(valid[:, None], np.asarray(si.n, np.float64).reshape(3, -1).T, 0.0)
-            dist = np.where(valid, np.asarray(si.t, np.float64).ravel(), 0.0)
-        s = n * n
-        valid = valid.reshape(h, w, s)
-        pos = pos.reshape(h, w, s, 3)
-        nrm = nrm.reshape(h, w, s, 3)
-        tol = rel_plane * dist.reshape(h, w, s)[:, :, :1]
-        n0, p0 = nrm[:, :, :1], pos[:, :, :1]
-        same_normal = np.einsum("hwsk,hwsk->hws", nrm, np.broadcast_to(n0, nrm.shape)) > cos_max
-        same_plane = np.abs(np.einsum("hwsk,hwsk->hws", pos - p0, np.broadcast_to(n0, pos.shape))) <= tol
-        all_miss = ~valid.any(axis=-1)
-        one_surface = (valid.all(axis=-1) & (same_normal & same_plane).all(axis=-1)) | all_miss
-        return ~one_surface
+    def edge_mask(self, n: int = 4, **kw) -> np.ndarray:
+        """:func:`edge_mask` of this scene."""
+        return edge_mask(self.mi, self.load(), n, **kw)
 
 
 def aic_reference(path: str, vpls: int, vpl_seed: int = 0, clamp_mode: str = "rmin", **params):

@@ -20,9 +20,9 @@ seeds; the spread over seeds is the VPL noise, and rmin / none on the same VPL s
 the energy lost to the bound.  ``indirect`` is the max_depth 3 image minus the max_depth 2
 image (one bounce of indirect light alone).
 
-Mitsuba is optional (``pip install mitsuba``).  The ``llvm_ad_rgb`` variant is used when
-it loads (it needs LLVM 17-19, e.g. Debian's ``libllvm19``; ``DRJIT_LIBLLVM_PATH`` is set
-to that library when unset), else ``scalar_rgb``.  ``tests/test_mitsuba_compare.py``
+Mitsuba comes with the ``test`` extra.  The ``llvm_ad_rgb`` variant is used where an LLVM
+17-19 library works (``aic_cl.groundtruth.setup_mitsuba`` probes it), else ``scalar_rgb``;
+the masks, filter and variant code are ``aic_cl.groundtruth``'s.  ``tests/test_mitsuba_compare.py``
 (marked slow) imports this file and runs the same comparison with a tolerance.
 
     python scripts/compare_mitsuba.py --res 128 --vpls 2:4096,3:16384,6:16384 --spp 1024 --seeds 4
@@ -33,13 +33,13 @@ to that library when unset), else ``scalar_rgb``.  ``tests/test_mitsuba_compare.
 from __future__ import annotations
 
 import argparse
-import glob
 import os
-import re
 import sys
 import time
 
 import numpy as np
+
+from aic_cl.groundtruth import dilate, edge_mask, edit_xml, setup_mitsuba  # noqa: F401 (re-exported)
 
 #: max_depth values rendered by both; "indirect" is derived (3 minus 2)
 DEPTHS = (2, 3, 6)
@@ -47,9 +47,6 @@ CASES = ("direct", "one_bounce", "indirect", "full")
 CASE_LABEL = {"direct": "direct (md 2)", "one_bounce": "one bounce (md 3)",
               "indirect": "indirect only (md 3 - md 2)", "full": "full GI (md 6)"}
 CHANNELS = "RGB"
-#: where Debian's libllvm19 puts the library drjit's LLVM backend loads
-LLVM_CANDIDATES = ("/usr/lib/x86_64-linux-gnu/libLLVM-19.so*", "/usr/lib/*-linux-gnu/libLLVM-19.so*",
-                   "/usr/lib/llvm-19/lib/libLLVM*.so*")
 #: camera rays per render call (res^2 * spp of one pass): bounds the LLVM variant's memory
 MAX_LANES = 1 << 22
 
@@ -65,41 +62,10 @@ def default_scene_path() -> str:
 
 # {{{ Mitsuba side
 
-def setup_mitsuba(variant: str | None = None):
-    """Import mitsuba and pick a variant: ``variant`` if given, else ``llvm_ad_rgb`` when it
-    loads, else ``scalar_rgb``.  Returns ``(mi, variant_name)``."""
-    if not os.environ.get("DRJIT_LIBLLVM_PATH"):
-        for pattern in LLVM_CANDIDATES:
-            found = sorted(p for p in glob.glob(pattern) if os.path.isfile(p))
-            if found:
-                os.environ["DRJIT_LIBLLVM_PATH"] = found[0]
-                break
-    import mitsuba as mi
-    tries = [variant] if variant else ["llvm_ad_rgb", "scalar_rgb"]
-    errors = []
-    for name in tries:
-        try:
-            mi.set_variant(name)
-            if name.startswith("llvm"):
-                # The backend is only really exercised by a first kernel: run a trivial one
-                import drjit as dr
-                dr.eval(mi.Float(np.arange(4, dtype=np.float32)) * 2)
-            return mi, name
-        except Exception as exc:  # no LLVM library, or one drjit refuses
-            errors.append(f"{name}: {exc}")
-    raise RuntimeError("no usable Mitsuba variant: " + "; ".join(errors))
-
-
 def box_filter_xml(path: str) -> str:
     """The scene file's text with its film's reconstruction filter replaced by a box."""
     with open(path, encoding="utf-8") as f:
-        text = f.read()
-    new, n = re.subn(r"<rfilter\b[^>]*?(/>|>.*?</rfilter>)", '<rfilter type="box"/>', text, flags=re.S)
-    if n == 0:  # no filter given: Mitsuba's default is a Gaussian, so add a box to the film
-        new, n = re.subn(r"(<film\b[^>]*>)", r'\1<rfilter type="box"/>', text, count=1)
-    if n == 0:
-        raise ValueError(f"{path}: no <film> to give a box filter")
-    return new
+        return edit_xml(f.read(), path)
 
 
 class MitsubaScenes:
@@ -141,59 +107,10 @@ class MitsubaScenes:
         return dilate(img.max(axis=-1) > 0)
 
     def edge_mask(self, n: int = 4) -> np.ndarray:
-        """Pixels whose n x n sub-pixel camera rays do not all hit one plane (or all miss)."""
-        mi = self.mi
-        scene = self.load(1, 1)
-        sensor = scene.sensors()[0]
-        res = self.res
-        off = (np.arange(n) + 0.5) / n
-        ys, xs, oy, ox = np.meshgrid(np.arange(res), np.arange(res), off, off, indexing="ij")
-        fx = ((xs + ox) / res).ravel()
-        fy = ((ys + oy) / res).ravel()
-        if mi.variant().startswith("scalar"):
-            pos = np.zeros((fx.size, 3))
-            nrm = np.zeros((fx.size, 3))
-            valid = np.zeros(fx.size, bool)
-            for i in range(fx.size):
-                ray, _ = sensor.sample_ray(0.0, 0.5, mi.Point2f(fx[i], fy[i]), mi.Point2f(0.5, 0.5))
-                si = scene.ray_intersect(ray)
-                valid[i] = bool(si.is_valid())
-                if valid[i]:
-                    pos[i], nrm[i] = np.array(si.p), np.array(si.n)
-        else:
-            ray, _ = sensor.sample_ray(0.0, 0.5, mi.Point2f(fx.astype(np.float32), fy.astype(np.float32)),
-                                       mi.Point2f(0.5, 0.5))
-            si = scene.ray_intersect(ray)
-            valid = np.asarray(si.is_valid(), bool)
-            pos = np.asarray(si.p, np.float64).reshape(3, -1).T
-            nrm = np.asarray(si.n, np.float64).reshape(3, -1).T
-            pos = np.where(valid[:, None], pos, 0.0)
-            nrm = np.where(valid[:, None], nrm, 0.0)
-        s = n * n
-        valid = valid.reshape(res, res, s)
-        pos = pos.reshape(res, res, s, 3)
-        nrm = nrm.reshape(res, res, s, 3)
-        lo, hi = pos[valid].min(axis=0), pos[valid].max(axis=0)
-        tol = 1e-4 * float(np.linalg.norm(hi - lo))
-        n0, p0 = nrm[:, :, :1], pos[:, :, :1]
-        same_normal = np.einsum("hwsk,hwsk->hws", nrm, np.broadcast_to(n0, nrm.shape)) > 0.999
-        same_plane = np.abs(np.einsum("hwsk,hwsk->hws", pos - p0, np.broadcast_to(n0, pos.shape))) < tol
-        all_miss = ~valid.any(axis=-1)
-        one_plane = (valid.all(axis=-1) & (same_normal & same_plane).all(axis=-1)) | all_miss
-        return ~one_plane
+        """Pixels on geometric edges (:func:`aic_cl.groundtruth.edge_mask`)."""
+        return edge_mask(self.mi, self.load(1, 1), n)
 
 # }}}
-
-
-def dilate(mask: np.ndarray, r: int = 1) -> np.ndarray:
-    """Binary dilation of a 2-D mask by a (2r+1)^2 square."""
-    out = mask.copy()
-    h, w = mask.shape
-    for dy in range(-r, r + 1):
-        for dx in range(-r, r + 1):
-            src = mask[max(0, -dy):h - max(0, dy), max(0, -dx):w - max(0, dx)]
-            out[max(0, dy):h - max(0, -dy), max(0, dx):w - max(0, -dx)] |= src
-    return out
 
 
 # {{{ aic_cl side

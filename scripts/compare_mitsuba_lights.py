@@ -9,19 +9,19 @@ over seeds (the VPL noise).  ``tests/test_mitsuba_lights.py`` (slow) imports thi
 
     python scripts/compare_mitsuba_lights.py --res 32 --spp 1024 --seeds 4
 
-(the defaults; a few minutes on two cores).  Mitsuba: ``pip install mitsuba``.
+(the defaults; a few minutes on two cores).  Mitsuba comes with the ``test`` extra (variant: ``aic_cl.groundtruth.setup_mitsuba``).
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import os
 import sys
 
 import numpy as np
 
-HERE = os.path.dirname(os.path.abspath(__file__))
+from aic_cl.groundtruth import setup_mitsuba  # noqa: F401 (re-exported for the tests)
+
 #: case -> (scene, max_depth, aic_cl VPLs)
 CASES = {"sky2": ("sky", 2, 8192), "sky3": ("sky", 3, 16384), "env2": ("env", 2, 8192)}
 
@@ -50,14 +50,6 @@ SKY = """<emitter type="directional"><vector name="direction" x="0.5" y="0.3" z=
 ENV = """<emitter type="envmap"><string name="filename" value="sky.exr"/>
     <transform name="to_world"><rotate x="1" angle="50"/><rotate z="1" angle="30"/></transform></emitter>"""
 
-
-
-def setup_mitsuba(variant=None):
-    """compare_mitsuba.setup_mitsuba: llvm_ad_rgb when it loads, else scalar_rgb."""
-    spec = importlib.util.spec_from_file_location("compare_mitsuba", os.path.join(HERE, "compare_mitsuba.py"))
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod.setup_mitsuba(variant)
 
 
 def sky_map(path):

@@ -33,7 +33,7 @@ import aic_cl  # noqa: E402
 from aic_cl import groundtruth as gt  # noqa: E402
 from aic_cl.scene import EnvironmentLight  # noqa: E402
 
-RES, SPP, VPLS, SEEDS = 32, 1024, 8192, 6
+RES, SPP, VPLS, SEEDS = 32, 1024, 16384, 6
 
 SCENE3 = """<scene version="3.0.0">
   <default name="resx" value="32"/>
@@ -76,7 +76,7 @@ def sky_map(path, turn: int = 0, mirror: bool = False):
     h, w = 16, 32
     t = (np.arange(h) / (h - 1))[:, None, None]
     u = (np.arange(w) / w)[None, :, None]
-    img = (np.array([0.15, 0.2, 0.35]) * (1.1 - t) * (0.6 + 0.5 * np.cos(2 * np.pi * (u - 0.2)))
+    img = (np.array([0.2, 0.22, 0.3]) * (1.1 - t) * (0.6 + 0.5 * np.cos(2 * np.pi * (u - 0.2)))
            + 0.02).astype(np.float32)
     img = np.broadcast_to(img, (h, w, 3)).copy()
     img[4:6, 9:12] = (40, 30, 18)   # the sun-like patch

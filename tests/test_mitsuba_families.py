@@ -48,10 +48,11 @@ SCENES = os.path.join(HERE, "data", "scenes")
 RES = 32
 SEEDS = 6
 
-#: scene -> (aic_cl VPLs, Mitsuba spp, reason it fails today or None)
+#: scene -> (aic_cl VPLs, Mitsuba spp, reason it fails today or None); point_spot has twice the
+#: VPL noise of an area light at equal VPLs, and more Mitsuba noise per sample
 CASES = {
     "diffuse_area": (8192, 1024, None),
-    "point_spot": (8192, 512, None),
+    "point_spot": (16384, 2048, None),
     "plastic": (8192, 1024, "plastic's coating model (Fresnel-weighted diffuse base) not implemented"),
     "roughplastic_ggx": (8192, 1024, "roughplastic's coating model (GGX) not implemented"),
     "roughplastic_beckmann": (8192, 1024, "roughplastic's coating model (Beckmann) not implemented"),
