@@ -18,6 +18,8 @@ camelCase names throughout), which Mitsuba 3 upgrades on loading.
   only, where the map's light lands) at 32 x 32, compared mean per channel and 8 x 8 block by
   block with the windows of ``aic_cl.groundtruth.compare`` (derived from Mitsuba's batch
   variance and aic_cl's spread over ``SEEDS`` VPL sets; see ``tests/test_mitsuba_families``).
+* ``test_envmap_one_bounce_matches_mitsuba``: the same at max_depth 3 (light paths that
+  start at the map: its sampling, the disc across the direction, one diffuse bounce).
 * ``test_wrong_orientation_fails``: the same map turned by a quarter turn of azimuth or
   mirrored in u, rendered by aic_cl, fails that comparison: the check sees where light lands.
 """
@@ -116,6 +118,15 @@ def truth(files):
     return out
 
 
+@pytest.fixture(scope="module")
+def truth3(files):
+    mi, _ = gt.setup_mitsuba()
+    t = gt.MitsubaTruth(mi, files["snake"], resx=RES, resy=RES, max_depth=3)
+    mit, var, _ = t.render(SPP, batches=4, seed=4)
+    keep = ~t.light_mask() & ~t.edge_mask()
+    return mit, var, keep
+
+
 def _aic(scene, clamp_mode="rmin", seeds=SEEDS):
     return np.stack([np.asarray(aic_cl.render(scene, vpls=VPLS, vpl_seed=s, clamp_mode=clamp_mode, quiet=True).image,
                                 np.float64) for s in range(seeds)])
@@ -158,6 +169,13 @@ def test_envmap_direct_light_matches_mitsuba(files, truth, form):
     c = _compare(scene, mit, var, keep)
     assert c["blocks"] >= 12
     assert not c["failures"], (form, c["diff"], c["failures"])
+
+
+def test_envmap_one_bounce_matches_mitsuba(files, truth3):
+    mit, var, keep = truth3
+    scene = aic_cl.load_scene(files["snake"], resx=RES, resy=RES, max_depth=3)
+    c = _compare(scene, mit, var, keep)
+    assert not c["failures"], (c["diff"], c["failures"])
 
 
 @pytest.mark.parametrize("wrong", ["quarter_turn", "mirrored"])
