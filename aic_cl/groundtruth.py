@@ -240,8 +240,8 @@ def edge_mask(mi, scene, n: int = 4, cos_max: float = 0.95, rel_plane: float = 0
 
 class MitsubaTruth:
     """Mitsuba renders of one scene file: ``path`` is loaded with ``params`` (its ``$name``
-    parameters) plus ``spp`` / ``max_depth`` where the file declares them; the film should
-    already have a box filter (:func:`edit_xml`)."""
+    parameters, e.g. ``resx``, ``max_depth``); each render call is given its samples per
+    pixel.  The film should already have a box filter (:func:`edit_xml`)."""
 
     def __init__(self, mi, path: str, **params):
         self.mi = mi
