@@ -195,3 +195,22 @@ def test_scaled_envmap_warns(files, tmp_path):
     path.write_text(text.replace('value="sky.exr"', f'value="{files["snake"][:-9]}sky.exr"'), encoding="utf-8")
     scene = aic_cl.load_scene(str(path), resx=RES, resy=RES)
     assert any("envmap" in w and "scale" in w for w in scene.warnings), scene.warnings
+
+
+if __name__ == "__main__":  # the figures of docs/RESULTS.md: python tests/test_mitsuba_envmap.py
+    import pathlib
+    import tempfile
+    folder = pathlib.Path(tempfile.mkdtemp())
+    sky_map(folder / "sky.exr")
+    mi, _ = gt.setup_mitsuba()
+    for name, text in (("snake", SCENE3), ("camel", SCENE05)):
+        path = folder / f"{name}.xml"
+        path.write_text(text, encoding="utf-8")
+        t = gt.MitsubaTruth(mi, str(path), resx=RES, resy=RES)
+        mit, var, _ = t.render(SPP, batches=4, seed=3)
+        keep = ~t.light_mask() & ~t.edge_mask()
+        c = _compare(aic_cl.load_scene(str(path), resx=RES, resy=RES), mit, var, keep)
+        pct = lambda v: " ".join(f"{100 * x:+.2f}" for x in v)  # noqa: E731
+        print(f"{name}: d {pct(c['diff'])} %, window +-{pct(c['hi'])} %, sigma Mitsuba {pct(c['sigma_mitsuba'])} %, "
+              f"VPL {pct(c['sigma_vpl'])} %, blocks {c['blocks']}: {c['block_ratio'].min():.3f} to "
+              f"{c['block_ratio'].max():.3f}; {c['failures']}")

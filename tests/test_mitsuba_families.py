@@ -122,3 +122,11 @@ def test_tolerance_catches_3_percent(case):
         c = _check(case, scale)
         assert all(any(f.startswith(f"mean {ch}") for f in c["failures"]) for ch in "RGB"), \
             f"{case}: x{scale} passes: " + _report(c)
+
+
+if __name__ == "__main__":  # the figures of docs/RESULTS.md: python tests/test_mitsuba_families.py [CASE ...]
+    import sys
+    for name in sys.argv[1:] or CASES:
+        c = _check(name)
+        print(f"{name}: {_report(c)}; x0.97 / x1.03 fail: {bool(_check(name, 0.97)['failures'])} / "
+              f"{bool(_check(name, 1.03)['failures'])}", flush=True)
