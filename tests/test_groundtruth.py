@@ -118,3 +118,15 @@ def test_compare_flags_one_wrong_block():
     assert len(c["failures"]) == 1 and "1 of 16 blocks" in c["failures"][0], c["failures"]
     with pytest.raises(ValueError, match="two VPL seeds"):
         gt.compare(aic[:1], mit, var, keep)
+
+
+def test_find_llvm_rules_out_a_library_that_fails(monkeypatch, tmp_path):
+    """A file that is no LLVM library is probed in a subprocess and ruled out: no variant
+    crash in this process, and no LLVM means the scalar variant."""
+    bogus = tmp_path / "libLLVM-19.so"
+    bogus.write_bytes(b"not a library")
+    monkeypatch.setattr(gt, "LLVM_GLOBS", ())
+    monkeypatch.setattr(gt, "_llvm_found", {})
+    monkeypatch.setenv("DRJIT_LIBLLVM_PATH", str(bogus))
+    assert gt.find_llvm() is None
+    assert gt._llvm_found == {"path": None}  # probed once per process
