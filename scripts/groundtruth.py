@@ -11,8 +11,8 @@ pixel with independent seeds, until ``--spp`` samples or ``--time-budget`` secon
 EXR is the mean of the rounds; the JSON beside it gives the spp, the time, the variant and
 the standard error of the image mean estimated from the spread of the rounds.
 
-Mitsuba is optional (``pip install mitsuba``); the ``llvm_ad_rgb`` variant is used when it
-loads (``DRJIT_LIBLLVM_PATH`` is set to Debian's libLLVM-19 when unset), else ``scalar_rgb``.
+Mitsuba comes with the ``test`` extra; the ``llvm_ad_rgb`` variant is used where a working
+LLVM 17-19 library is found (:func:`aic_cl.groundtruth.find_llvm`), else ``scalar_rgb``.
 """
 
 from __future__ import annotations
@@ -26,26 +26,14 @@ import time
 
 import numpy as np
 
-LLVM_CANDIDATES = ("/usr/lib/x86_64-linux-gnu/libLLVM-19.so*", "/usr/lib/*-linux-gnu/libLLVM-19.so*",
-                   "/usr/lib/llvm-19/lib/libLLVM*.so*")
-
-
 def setup_mitsuba(variant: str | None = None):
-    """Import mitsuba and set ``variant`` (default: llvm_ad_rgb if it loads, else scalar_rgb)."""
-    if not os.environ.get("DRJIT_LIBLLVM_PATH"):
-        for pattern in LLVM_CANDIDATES:
-            found = sorted(p for p in glob.glob(pattern) if os.path.isfile(p))
-            if found:
-                os.environ["DRJIT_LIBLLVM_PATH"] = found[0]
-                break
-    import mitsuba as mi
-    for name in [variant] if variant else ["llvm_ad_rgb", "scalar_rgb"]:
-        try:
-            mi.set_variant(name)
-            return mi, name
-        except Exception:  # noqa: BLE001 - a variant that does not load: try the next
-            continue
-    raise SystemExit(f"groundtruth: no Mitsuba variant of {variant or 'llvm_ad_rgb, scalar_rgb'} loads")
+    """Import mitsuba with ``variant`` (default: llvm_ad_rgb where a working LLVM is found,
+    else scalar_rgb): :func:`aic_cl.groundtruth.setup_mitsuba`, with a message for the user."""
+    from aic_cl.groundtruth import setup_mitsuba as setup
+    try:
+        return setup(variant)
+    except (ImportError, RuntimeError, ValueError) as e:
+        raise SystemExit(f"groundtruth: {e}") from None
 
 
 def render_truth(scene_path: str, width: int | None, height: int | None, max_depth: int | None, spp: int | None,
