@@ -18,7 +18,6 @@ LLVM 17-19 library is found (:func:`aic_cl.groundtruth.find_llvm`), else ``scala
 from __future__ import annotations
 
 import argparse
-import glob
 import json
 import os
 import sys
