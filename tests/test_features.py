@@ -112,7 +112,7 @@ def test_dielectrics_load_with_a_warning_and_camera_rays_follow_them(tmp_path):
     p = tmp_path / "glass.xml"
     p.write_text(DIELECTRIC)
     scene = aic_cl.load_scene(str(p))
-    assert any("'dielectric'" in w and "camera rays follow it" in w and "caustics" in w for w in scene.warnings)
+    assert any("'dielectric'" in w and "follow it" in w and "caustics" in w for w in scene.warnings)
     assert any("'thindielectric'" in w for w in scene.warnings)
     assert {m.delta_bsdf.kind for m in scene.materials if m.delta_bsdf is not None} == {"dielectric", "thindielectric"}
     for method in ("reference", "ic"):

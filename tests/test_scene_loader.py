@@ -495,7 +495,7 @@ def test_veach_and_staircase_load():
     assert v.max_depth == 10 and v.emissive_mask.sum() == 5 * shapes.sphere().face_count
     st = load_scene(shared("staircase2/scene.xml"))
     assert st.triangle_count > 30000 and any(m.texture is not None for m in st.materials)
-    assert any("'dielectric' is not simulated" in w for w in st.warnings)
+    assert any("'dielectric' is approximated" in w for w in st.warnings)
     assert {m.kind for m in st.materials} == {"diffuse", "roughplastic", "roughconductor"}
     assert any(m.glossy for m in st.materials) and any(m.glossy for m in v.materials)
 

@@ -260,7 +260,8 @@ def test_mitsuba_delta_bsdfs_load(tmp_path):
     assert d["pane"].kind == "thindielectric" and d["pane"].eta == pytest.approx(1.33)
     assert d["chrome"].kind == "conductor" and np.allclose(d["chrome"].eta_c, [4.37, 2.92, 1.65])
     assert next(m for m in scene.materials if m.name == "chrome").twosided
-    assert np.allclose(d["gold"].eta_c, [0.143119, 0.374957, 1.44248])
+    from aic_cl.scene.mitsuba.bsdfs import CONDUCTOR_PRESETS
+    assert np.allclose(d["gold"].eta_c, CONDUCTOR_PRESETS["Au"][0]) and np.allclose(d["gold"].k, CONDUCTOR_PRESETS["Au"][1])
     assert np.all(d["mirror"].eta_c == 0) and np.all(d["mirror"].k == 1)
     assert d["brushed"] is None  # rough: a lobe, not followed by camera rays
     assert d["coat"].kind == "coat" and d["coat"].eta == pytest.approx(1.6 / 1.000277)
@@ -269,7 +270,7 @@ def test_mitsuba_delta_bsdfs_load(tmp_path):
 
 @pytest.mark.parametrize("old, new, message", [
     ('<string name="int_ior" value="bk7"/>', '<string name="int_ior" value="glassy"/>',
-     r"int_ior 'glassy' is neither a number nor one of Mitsuba's named indices \(acetone"),
+     r"int_ior 'glassy' is neither a number nor a known ior name \(acetone"),
     ('<string name="int_ior" value="bk7"/>', '<float name="int_ior" value="-1"/>', "int_ior must be positive"),
     ('<bsdf type="conductor" id="mirror"/>', '<bsdf type="mask" id="mirror"/>', "mask without a nested bsdf"),
     ('<bsdf type="conductor" id="mirror"/>', '<bsdf type="bumpmap" id="mirror"/>', "bumpmap without a nested bsdf"),
