@@ -363,13 +363,17 @@ def _delta(ps: Parser, el, t: str, p, params: dict | None = None) -> DeltaBsdf:
 
 
 def _float_texture(ps: Parser, el, name: str):
-    """The texture (or constant) named ``name`` of ``el``, or its only unnamed nested texture."""
+    """The texture (or constant) named ``name`` of ``el``, else its nested texture whatever its
+    name (Mitsuba 3's ``bumpmap`` takes its one texture child by type, not by name): the
+    unnamed one first, else the only one."""
     p = ps.props(el)
     if name in p:
         return colour(ps, el, p, name, None, emitter=False, allow_texture=True)
-    for c in el:
-        if c.tag == "texture" and c.get("name") is None:
-            return colour_el(ps, el, c, emitter=False, allow_texture=True)
+    textures = [c for c in el if c.tag == "texture"]
+    unnamed = [c for c in textures if c.get("name") is None]
+    pick = unnamed[:1] or (textures if len(textures) == 1 else [])
+    if pick:
+        return colour_el(ps, el, pick[0], emitter=False, allow_texture=True)
     return None
 
 
