@@ -53,13 +53,17 @@ SEEDS = 6
 CASES = {
     "diffuse_area": (8192, 1024, None),
     "point_spot": (16384, 2048, None),
-    "plastic": (8192, 1024, "one 8 x 8 block 4.0 % below Mitsuba (window 3.5 %), the mean within its window: not explained yet"),
+    "plastic": (8192, 1024, "one 8 x 8 block 4.0 % below Mitsuba (window 3.5 %), the "
+                            "mean within its window: not explained yet"),
     "roughplastic_ggx": (8192, 1024, None),
     "roughplastic_beckmann": (8192, 1024, None),
     "roughconductor": (8192, 2048, None),
-    "conductor": (8192, 1024, "points seen in the mirror get VPL bounces beyond max_depth (no per-receiver depth limit behind the chain)"),
-    "dielectric": (8192, 1024, "points seen through the glass get VPL bounces beyond max_depth (no per-receiver depth limit behind the chain)"),
-    "mask": (8192, 1024, "aic_cl 3 / 7 / 11 % (R, G, B) below Mitsuba behind the red cut-out panel: not explained yet"),
+    "conductor": (8192, 1024, "points seen in the mirror get VPL bounces beyond max_depth "
+                              "(no per-receiver depth limit behind the chain)"),
+    "dielectric": (8192, 1024, "points seen through the glass get VPL bounces beyond "
+                               "max_depth (no per-receiver depth limit behind the chain)"),
+    "mask": (8192, 1024, "aic_cl 3 / 7 / 11 % (R, G, B) below Mitsuba behind the red "
+                         "cut-out panel: not explained yet"),
     "bumpmap": (8192, 1024, "aic_cl 3 % above Mitsuba on the bumped floor: not explained yet"),
 }
 PASSING = [c for c, (_, _, why) in CASES.items() if why is None]
