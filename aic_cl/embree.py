@@ -134,7 +134,8 @@ class Tracer:
         far = None if tfar is None else _buf(tfar, n)
 
         def run(s):
-            r = self._scene.run(o[s], d[s], dists=None if far is None else far[s], output=1)
+            # run(..., output=1) writes each hit's distance into ``dists``: give it a copy
+            r = self._scene.run(o[s], d[s], dists=None if far is None else far[s].copy(), output=1)
             prim[s] = np.where(r["geomID"] >= 0, r["primID"], -1)
             u[s], v[s], t[s] = r["u"], r["v"], r["tfar"]
             if self.mask is not None:
@@ -239,7 +240,7 @@ class Tracer:
             start = (t[todo] + eps / np.maximum(length, np.float32(1e-30))).astype(np.float32)
             o2 = _buf(o[todo] + start[:, None] * dn)
             far2 = None if far is None else _buf(far[todo] - start)
-            r = self._scene.run(o2, _buf(dn), dists=far2, output=1)
+            r = self._scene.run(o2, _buf(dn), dists=None if far2 is None else far2.copy(), output=1)
             self._count_mask(todo.size)
             hit = r["geomID"] >= 0
             if far2 is not None:
@@ -275,7 +276,7 @@ class Tracer:
         for _ in range(MASK_LAYERS):
             if idx.size == 0:
                 return blocked
-            r = self._masked.run(oi, di, dists=fi, output=1)
+            r = self._masked.run(oi, di, dists=fi.copy(), output=1)  # run() overwrites dists
             self._count_mask(idx.size)
             hit = (r["geomID"] >= 0) & (fi > 0)
             h = np.flatnonzero(hit)

@@ -101,6 +101,26 @@ def test_partial_opacity_lets_rays_through_with_its_probability(opacity):
     tracer.close()
 
 
+def test_rays_with_a_far_limit_pass_the_cut_outs_and_leave_it_unchanged():
+    """Closest hits with a finite ``tfar`` (camera rays have one) continue past transparent
+    cells to the floor, opaque cells stop them, and the caller's tfar array is not written."""
+    scene = masked_scene(checker())
+    tracer = _tracer(scene)
+    rng = np.random.default_rng(2)
+    n = 4000
+    xy = rng.uniform(-0.9, 0.9, (n, 2))
+    o = np.column_stack([xy, np.full(n, 2.0)]).astype(np.float32)
+    d = np.tile(np.float32([0.0, 0.0, -1.0]), (n, 1))
+    far = np.full(n, 10.0, np.float32)
+    hits = tracer.intersect(o, d, far)
+    assert np.all(far == 10.0)
+    opaque = np.array([opaque_cell(x, y) for x, y in xy])
+    edge = np.array([min(abs(v * CELLS / 2 - round(v * CELLS / 2)) for v in (x, y)) < 1e-3 for x, y in xy])
+    ok = ~edge
+    assert np.all(hits.hit)
+    assert np.allclose(hits.t[ok & opaque], 1.5, atol=1e-4) and np.allclose(hits.t[ok & ~opaque], 2.0, atol=1e-4)
+
+
 def test_coins_are_fixed_per_ray_and_uniform():
     rng = np.random.default_rng(0)
     words = [rng.integers(0, 2 ** 31, 100000).astype(np.int32), rng.random(100000).astype(np.float32)]
