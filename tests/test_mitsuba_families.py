@@ -62,8 +62,8 @@ CASES = {
                               "(no per-receiver depth limit behind the chain)"),
     "dielectric": (8192, 1024, "points seen through the glass get VPL bounces beyond "
                                "max_depth (no per-receiver depth limit behind the chain)"),
-    "mask": (8192, 1024, "aic_cl 3 / 7 / 11 % (R, G, B) below Mitsuba behind the red "
-                         "cut-out panel: not explained yet"),
+    "mask": (8192, 1024, "aic_cl +4.4 / +1.6 / +0.1 % (R, G, B): Mitsuba's path tracer counts "
+                         "a pass through a cut-out as a path segment, aic_cl does not"),
     "bumpmap": (8192, 1024, "aic_cl 3 % above Mitsuba on the bumped floor: not explained yet"),
 }
 PASSING = [c for c, (_, _, why) in CASES.items() if why is None]
