@@ -14,6 +14,9 @@ infinity's normal m_j):
     C_ij = (W_j T_j(-d_ij) + S_j lobe_j(-d_ij)) * G_ij * (f_i T_i(d_ij) + ks_i lobe_i(d_ij))
 
 Emission VPLs have S_j = 0; a glossy receiver evaluates its lobe towards every kind of VPL.
+Receivers with a VPL depth limit (``Receivers.vpl_depth_max``, scenes with a specular camera
+chain and a bounded ``max_depth``; build feature ``depth_limit``) have ``C_ij = 0`` for VPLs
+deeper than their limit (``DEPTH_CUT`` in ``cl/geometry.h``; :func:`depth_mask_np`).
 
 Launchers take numpy arrays, run on the queue the caller gives, and return numpy arrays.
 The kernels take receivers and VPLs as the argument lists ``POINT_ARGS`` and ``VPL_ARGS``
@@ -37,7 +40,7 @@ from .points import LUMINANCE, Clamp, Lobes, Receivers, VPLs
 
 __all__ = ["DeviceVPLs", "kernel_features", "needs_microfacet", "lobes_for", "point_args", "vpl_args", "contrib_rgb_np", "contrib_lum",
            "contrib_visible_sum", "contrib_bound_lum", "contrib_lum_np", "contrib_visible_sum_np",
-           "contrib_bound_lum_np", "geometry_term_np", "vpl_term_np", "vpl_dir_np", "spot_falloff_np", "LUMINANCE"]
+           "contrib_bound_lum_np", "depth_mask_np", "geometry_term_np", "vpl_term_np", "vpl_dir_np", "spot_falloff_np", "LUMINANCE"]
 
 
 def kernel_features(clamp: Clamp, vpls: VPLs) -> dict:
@@ -77,20 +80,37 @@ def _lobe_args(lobes: Lobes | None) -> list:
     return [*columns(lobes.w), *columns(lobes.spec), lobes.material, lobes.table.reshape(-1)]
 
 
-def point_args(pts: Receivers, glossy: bool) -> list:
+#: a receiver's VPL depth limit when it has none (deeper than any VPL: depths are int8)
+NO_DEPTH_LIMIT = 127
+
+
+def depth_limits_for(pts: Receivers, depth_limit: bool) -> list:
+    """``DEPTH_POINT_ARGS`` (cl/args.h): the receivers' VPL depth limits in a ``depth_limit``
+    build (:data:`NO_DEPTH_LIMIT` for receivers without one), nothing otherwise (an error if
+    ``pts`` has limits: the build would ignore them)."""
+    if depth_limit:
+        lim = pts.vpl_depth_max
+        return [np.full(len(pts), NO_DEPTH_LIMIT, np.int32) if lim is None else lim]
+    if pts.vpl_depth_max is not None:
+        raise ValueError("receivers with a VPL depth limit need a build with the 'depth_limit' feature")
+    return []
+
+
+def point_args(pts: Receivers, glossy: bool, depth_limit: bool = False) -> list:
     """``POINT_ARGS`` (cl/args.h) of receivers as host arrays: their count, position, normal and
-    BRDF columns, and in a ``glossy`` build their lobes."""
+    BRDF columns, in a ``glossy`` build their lobes, in a ``depth_limit`` build their VPL depth
+    limits."""
     return [len(pts), *columns(pts.position), *columns(pts.normal), *columns(pts.brdf),
-            *_lobe_args(lobes_for(pts, glossy))]
+            *_lobe_args(lobes_for(pts, glossy)), *depth_limits_for(pts, depth_limit)]
 
 
-def vpl_args(vpls: VPLs, glossy: bool) -> list:
+def vpl_args(vpls: VPLs, glossy: bool, depth_limit: bool = False) -> list:
     """``VPL_ARGS`` (cl/args.h) of VPLs as host arrays: their count, position, normal and weight
-    columns, kind bytes, spot cones (one zero cone without spot VPLs), and in a ``glossy``
-    build their lobes."""
+    columns, kind bytes, spot cones (one zero cone without spot VPLs), in a ``glossy``
+    build their lobes, in a ``depth_limit`` build their depths (int8)."""
     cone = vpls.spot.reshape(-1) if vpls.has_spot else np.zeros(4, np.float32)
     return [len(vpls), *columns(vpls.position), *columns(vpls.normal), *columns(vpls.weight), vpls.kind, cone,
-            *_lobe_args(lobes_for(vpls, glossy))]
+            *_lobe_args(lobes_for(vpls, glossy)), *([vpls.depth] if depth_limit else [])]
 
 
 class DeviceVPLs:
@@ -101,7 +121,8 @@ class DeviceVPLs:
     only with directional / environment VPLs (``AIC_DIRECTIONAL_VPLS``).  The per-VPL byte
     ``vomni`` holds the kind (:data:`aic_cl.points.KIND_SURFACE` ...), ``vcone`` the spot cones.
     ``features`` (see :func:`kernel_features`, the default) decide the build; ``glossy``
-    kernels only for scenes with glossy materials.  A feature may be on without the VPLs
+    kernels only for scenes with glossy materials, the VPLs' depths uploaded only with
+    ``depth_limit`` (receivers' VPL depth limits).  A feature may be on without the VPLs
     needing it (a general build): the kernels then give the same results.  ``args``: the
     kernels' ``VPL_ARGS`` on the device.
     """
@@ -119,8 +140,9 @@ class DeviceVPLs:
                 raise ValueError(f"{what} VPLs need a build with the {name!r} feature")
         self.features = feats
         self.glossy = bool(feats.get("glossy"))
+        self.depth_limit = bool(feats.get("depth_limit"))
         self.flags = opencl.flags_from_features(feats)
-        self.args = opencl.device_args(queue, vpl_args(vpls, self.glossy))
+        self.args = opencl.device_args(queue, vpl_args(vpls, self.glossy, self.depth_limit))
 
     def __repr__(self):
         return f"DeviceVPLs(n={self.n}, flags={' '.join(self.flags)})"
@@ -136,7 +158,7 @@ def contrib_lum(queue: cl.CommandQueue, pts: Receivers, dv: DeviceVPLs) -> np.nd
     _check_build(pts, dv)
     n, m = len(pts), dv.n
     out = cla.empty(queue, (n, m), np.float32)
-    opencl.run(queue, ("contrib", dv.flags), "contrib_lum", (m, n), *point_args(pts, dv.glossy), *dv.args, out)
+    opencl.run(queue, ("contrib", dv.flags), "contrib_lum", (m, n), *point_args(pts, dv.glossy, dv.depth_limit), *dv.args, out)
     return out.get()
 
 
@@ -149,7 +171,7 @@ def contrib_visible_sum(queue: cl.CommandQueue, pts: Receivers, dv: DeviceVPLs, 
     if not (n and m):
         return np.zeros((n, 3), np.float32)
     out = cla.empty(queue, (n, 3), np.float32)
-    opencl.run(queue, ("contrib", dv.flags), "contrib_visible_sum", n, *point_args(pts, dv.glossy), *dv.args, vis,
+    opencl.run(queue, ("contrib", dv.flags), "contrib_visible_sum", n, *point_args(pts, dv.glossy, dv.depth_limit), *dv.args, vis,
                out)
     return out.get()
 
@@ -172,7 +194,7 @@ def contrib_bound_lum(queue: cl.CommandQueue, pts: Receivers, radius: np.ndarray
     _check_build(pts, dv)
     n, m = len(pts), dv.n
     out = cla.empty(queue, (n, m), np.float32)
-    opencl.run(queue, ("contrib", dv.flags), "contrib_bound_lum", (m, n), *point_args(pts, dv.glossy), *dv.args,
+    opencl.run(queue, ("contrib", dv.flags), "contrib_bound_lum", (m, n), *point_args(pts, dv.glossy, dv.depth_limit), *dv.args,
                radius, bound_floor2(dv.clamp, radius), out)
     return out.get()
 
@@ -241,9 +263,17 @@ def _brdf_np(lobes: Lobes, base, n, v):
                      bc(lobes.spec))
 
 
+def depth_mask_np(pts: Receivers, vpls: VPLs) -> np.ndarray:
+    """(len(pts), len(vpls)) bool: VPL j may light receiver i (its depth is within the
+    receiver's ``vpl_depth_max``; all True without limits), as ``DEPTH_OK`` (cl/geometry.h)."""
+    if pts.vpl_depth_max is None:
+        return np.ones((len(pts), len(vpls)), bool)
+    return vpls.depth.astype(np.int32)[None, :] <= pts.vpl_depth_max[:, None]
+
+
 def contrib_rgb_np(pts: Receivers, vpls: VPLs, clamp: Clamp) -> np.ndarray:
     """Unoccluded RGB contributions C_ij (len(pts), len(vpls), 3), float64 (the kernels' definition)."""
-    g = vpl_term_np(pts.position, pts.normal, vpls, clamp)
+    g = np.where(depth_mask_np(pts, vpls), vpl_term_np(pts.position, pts.normal, vpls, clamp), 0.0)
     w = np.broadcast_to(vpls.weight.astype(np.float64)[None], g.shape + (3,))
     f = np.broadcast_to(pts.brdf.astype(np.float64)[:, None], g.shape + (3,))
     if pts.glossy is not None or vpls.glossy is not None:
@@ -293,6 +323,7 @@ def contrib_bound_lum_np(pts: Receivers, radius: np.ndarray, vpls: VPLs, clamp: 
     if vpls.has_directional:
         dr = vpls.directional
         g[:, dr] = np.maximum(_widened_cos(n @ m[dr].T, BOUND_CONE), 0.0)
+    g = np.where(depth_mask_np(pts, vpls), g, 0.0)
     w = np.broadcast_to(vpls.weight.astype(np.float64)[None], g.shape + (3,))
     f = np.broadcast_to(pts.brdf.astype(np.float64)[:, None], g.shape + (3,))
     if vpls.glossy is not None:

@@ -21,12 +21,19 @@ omni_vpls         the scene has point or spot lights     VPLs without a cosine (
 spot_vpls         the scene has spot lights              the spot falloff (``vpl_term``, the bound)
 directional_vpls  directional or environment lights     VPLs at infinity: ``G = max(0, n.m)`` and
                                                          shadow rays along ``m`` (``cl/rays.cl``)
+depth_limit       a specular chain (below) and           per-receiver VPL depth limits
+                  ``max_depth >= 3``                     (``Receivers.vpl_depth_max``): ``G = 0`` for
+                                                         VPLs deeper than ``max_depth - k - 1`` at a
+                                                         point behind k camera segments
+                                                         (``DEPTH_CUT``, ``cl/geometry.h``)
 ================  =====================================  ============================================
 
 Glossy lobes and light kinds combine freely: emission VPLs (every light kind) carry no lobe,
 a glossy receiver evaluates its lobe towards every kind (towards the light's direction for
 VPLs at infinity, ``vpl_dir`` in ``cl/geometry.h``).  ``spot_vpls`` implies ``omni_vpls``,
-``microfacet`` implies ``glossy``.
+``microfacet`` implies ``glossy``.  ``depth_limit`` is off at ``max_depth`` <= 2 and for
+unbounded depth: every shading point the chain keeps then takes every VPL (at ``max_depth``
+2 only direct hits are kept, and they take the emission VPLs, all there are).
 
 Host features (no kernel flag; the host code runs only when they are on, listed in the
 sidecar's ``features``):
@@ -63,7 +70,7 @@ from .scene import Scene
 __all__ = ["Features", "scene_features", "KERNEL_FEATURES", "FORCE_ENV"]
 
 #: kernel features a scene may call for (besides the clamp), in flag order
-KERNEL_FEATURES = ("glossy", "microfacet", "omni_vpls", "spot_vpls", "directional_vpls")
+KERNEL_FEATURES = ("glossy", "microfacet", "omni_vpls", "spot_vpls", "directional_vpls", "depth_limit")
 #: material kinds whose evaluation needs the ``microfacet`` feature (glass is a delta lobe only:
 #: black in every gather, so ``glossy`` suffices)
 MICROFACET_KINDS = ("plastic", "roughplastic", "conductor", "roughconductor")
@@ -131,6 +138,7 @@ class Features:
             "mask": self.mask,
             "bump": self.bump,
             "specular_chain": self.specular_chain,
+            "depth_limit": bool(self.kernel.get("depth_limit")),
         }
 
 
@@ -146,9 +154,11 @@ def scene_features(scene: Scene, clamp: Clamp, force: tuple[str, ...] | None = N
     env = scene.environment
     directional = bool(scene.directional_lights) or env is not None
     spot_on = spot or "spot_vpls" in force
+    chain = any(m.delta_bsdf is not None for m in scene.materials)
     kernel = {**clamp.features, "glossy": glossy or "glossy" in force or microfacet, "microfacet": microfacet,
               "omni_vpls": point or spot_on or "omni_vpls" in force,  # spot VPLs are omni VPLs with a falloff
-              "spot_vpls": spot_on, "directional_vpls": directional or "directional_vpls" in force}
+              "spot_vpls": spot_on, "directional_vpls": directional or "directional_vpls" in force,
+              "depth_limit": (chain and needs_depth_limit(scene.max_depth)) or "depth_limit" in force}
     return Features(
         materials=tuple(sorted({m.kind if m.glossy else "diffuse" for m in scene.materials})),
         textures=any(m.texture is not None for m in scene.materials),
@@ -164,5 +174,12 @@ def scene_features(scene: Scene, clamp: Clamp, force: tuple[str, ...] | None = N
         kernel=kernel,
         mask=any(m.mask is not None for m in scene.materials),
         bump=any(m.normals is not None for m in scene.materials),
-        specular_chain=any(m.delta_bsdf is not None for m in scene.materials),
+        specular_chain=chain,
     )
+
+
+def needs_depth_limit(max_depth: int) -> bool:
+    """Whether shading points behind a specular chain need a VPL depth limit at ``max_depth``:
+    only a bounded depth of 3 or more keeps points behind the chain that would otherwise take
+    VPLs too deep for them (:func:`aic_cl.specular.specular_chain`)."""
+    return max_depth >= 3

@@ -39,6 +39,11 @@ class Receivers:
         None when the scene has no glossy material.  The BRDF towards a direction ``wi`` is
         then ``brdf * T(normal . wi) + spec * lobe(w, wi)`` (:mod:`aic_cl.bsdf`; ``brdf``
         holds the coating's transmittance towards the viewer).
+    vpl_depth_max : (n,) int32, the deepest VPL (:attr:`VPLs.depth`) each receiver takes
+        light from, or None: every VPL.  A shading point behind a specular camera chain of k
+        segments at a bounded ``max_depth`` D takes VPLs of depth <= D - k - 1 (the path
+        camera - k segments - receiver - VPL - ... is then at most D segments long); the
+        kernels apply it only in builds with the ``depth_limit`` feature.
     """
 
     position: np.ndarray
@@ -47,12 +52,18 @@ class Receivers:
     brdf: np.ndarray
     pixel: np.ndarray
     glossy: "Lobes | None" = None
+    vpl_depth_max: np.ndarray | None = None
 
     def __post_init__(self):
         for name in ("position", "normal", "ray_origin", "brdf"):
             object.__setattr__(self, name, _f32(getattr(self, name), (3,)))
         object.__setattr__(self, "pixel", np.ascontiguousarray(self.pixel, dtype=np.int64))
         _check_lobes(self.glossy, len(self))
+        if self.vpl_depth_max is not None:
+            lim = np.ascontiguousarray(self.vpl_depth_max, dtype=np.int32).reshape(-1)
+            if lim.shape != (len(self),):
+                raise ValueError(f"VPL depth limits of {lim.shape[0]} points for a set of {len(self)}")
+            object.__setattr__(self, "vpl_depth_max", lim)
 
     def __len__(self) -> int:
         return int(self.position.shape[0])
@@ -63,7 +74,8 @@ class Receivers:
     def take(self, idx) -> "Receivers":
         """The subset ``idx`` (a slice, index array or mask)."""
         return Receivers(self.position[idx], self.normal[idx], self.ray_origin[idx], self.brdf[idx], self.pixel[idx],
-                         None if self.glossy is None else self.glossy.take(idx))
+                         None if self.glossy is None else self.glossy.take(idx),
+                         None if self.vpl_depth_max is None else self.vpl_depth_max[idx])
 
 
 #: VPL kinds as the kernels see them (``vomni`` byte; cl/geometry.h AIC_VPL_*)

@@ -35,16 +35,20 @@ _WG = 64
 
 class DeviceReceivers:
     """Receiver arrays on the device (uploaded once per render); ``glossy``: the build has the
-    glossy feature (None: when the receivers carry lobes), so their lobes are uploaded too.
+    glossy feature (None: when the receivers carry lobes), so their lobes are uploaded too;
+    ``depth_limit`` likewise for their VPL depth limits (None: when they have some).
     ``args``: the sampling kernel's ``RECEIVER_ARGS`` (cl/args.h)."""
 
-    def __init__(self, queue: cl.CommandQueue, rec: Receivers, glossy: bool | None = None):
+    def __init__(self, queue: cl.CommandQueue, rec: Receivers, glossy: bool | None = None,
+                 depth_limit: bool | None = None):
         self.n = len(rec)
         self.glossy = rec.glossy is not None if glossy is None else bool(glossy)
-        self.args = opencl.device_args(queue, point_args(rec, self.glossy) + [rec.pixel.astype(np.uint32)])
+        self.depth_limit = rec.vpl_depth_max is not None if depth_limit is None else bool(depth_limit)
+        self.args = opencl.device_args(queue, point_args(rec, self.glossy, self.depth_limit)
+                                       + [rec.pixel.astype(np.uint32)])
 
     def __repr__(self):
-        return f"DeviceReceivers(n={self.n}, glossy={self.glossy})"
+        return f"DeviceReceivers(n={self.n}, glossy={self.glossy}, depth_limit={self.depth_limit})"
 
 
 def mixture_flags(m: int, t: int, balance: bool) -> tuple[str, ...]:
@@ -147,6 +151,8 @@ def _launch_sampling(queue, dr: DeviceReceivers, dv: DeviceVPLs, dm: DeviceMixtu
     if n:
         if dr.glossy != dv.glossy:
             raise ValueError("receivers and VPLs were uploaded for different builds (glossy feature)")
+        if dr.depth_limit != dv.depth_limit:
+            raise ValueError("receivers and VPLs were uploaded for different builds (depth_limit feature)")
         flags = dv.flags + dm.mix.flags
         directional = _DIRECTIONAL in flags
         if rays is not None:
@@ -290,6 +296,8 @@ def sample_vpls_np(rec: Receivers, vpls: VPLs, mix: Mixture, cdf: np.ndarray, cl
                 continue
             i = idx[a]
             g = vpl_term_np(rec.position[i:i + 1], rec.normal[i:i + 1], vpls.take(slice(j, j + 1)), clamp)[0, 0]
+            if rec.vpl_depth_max is not None and vpls.depth[j] > rec.vpl_depth_max[i]:
+                g = 0.0  # past the receiver's depth limit (DEPTH_CUT)
             c_ij = contrib_rgb_np(rec.take(slice(i, i + 1)), vpls.take(slice(j, j + 1)), clamp)[0, 0]
             # a glossy build drops draws outside both lobes (no shadow ray for them)
             if g * factor > 0 and (not glossy or c_ij.sum() > 0):

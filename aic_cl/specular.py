@@ -18,12 +18,12 @@ reflection's transmission, a black ``specular_transmittance``) are dropped, and 
 whose throughput luminance falls under ``ROULETTE`` survives with probability Y / ROULETTE
 and weight divided by it (unbiased; this ends the long trains of internal reflections).
 
-Path length: a chain of k segments reaches its shading point, whose light from the VPLs
-is the one a camera hit gathers.  The point is kept when its direct light is within
-``max_depth`` (``k + 1 <= max_depth``); its bounce VPLs are not cut further (the VPL kernels
-have no per-receiver depth), so a bounded ``max_depth`` gets up to ``k - 1`` bounces more
-behind a specular chain than Mitsuba (docs/DESIGN.md).  Emitters seen at segment k count
-when ``k <= max_depth``.  Unbounded depth stops chains at ``MAX_SEGMENTS``.
+Path length: a chain of k segments reaches its shading point.  The point is kept when its
+direct light is within ``max_depth`` D (``k + 1 <= D``) and takes light from the VPLs of
+depth ``d <= D - k - 1`` only (``Receivers.vpl_depth_max``; the kernels' ``depth_limit``
+feature, on for D >= 3), so that no path is longer than D segments, as in Mitsuba.
+Emitters seen at segment k count when ``k <= D``.  Unbounded depth stops chains at
+``MAX_SEGMENTS`` and needs no limit.
 
 Fresnel formulas (written after Mitsuba 3's ``fresnel``, ``fresnel_conductor`` and the
 ``dielectric``, ``thindielectric``, ``conductor`` plugins): :func:`fresnel_dielectric`,
@@ -213,13 +213,16 @@ def specular_chain(scene, tracer, cache, origin: np.ndarray, direction: np.ndarr
     :class:`Lobes` of the shading points ``keep`` of ``hits`` seen from ``w`` with their
     weight times ``scale`` (glossy scenes).  Returns ``(receivers, emitted)``:
     :class:`Receivers` (several per pixel where the chain splits; first-segment ones first,
-    in ray order) and (H * W, 3) float32 emission seen along the chains.
+    in ray order; with their VPL depth limits where :func:`aic_cl.features.needs_depth_limit`)
+    and (H * W, 3) float32 emission seen along the chains.
     """
+    from .features import needs_depth_limit
     table = _DeltaTable(scene)
     cam = scene.camera
     emitted = np.zeros((cam.width * cam.height, 3))
     md = scene.max_depth
     last = MAX_SEGMENTS if md < 0 else max(1, min(md, MAX_SEGMENTS))
+    limited = needs_depth_limit(md)
     parts = []
     o, d, f, pix = origin, direction, far, np.asarray(pixel, np.int64)
     thr = np.ones((len(pix), 3))
@@ -248,9 +251,12 @@ def specular_chain(scene, tracer, cache, origin: np.ndarray, direction: np.ndarr
             lobes = None
             if cache.glossy:  # a coating's lobe is its delta reflection, followed here instead
                 lobes = lobes_fn(-d[ki], s, keep, np.where(table.shaded[mat[keep]][:, None], 0.0, t))
+            # camera - seg segments - point - VPL of depth d - ... - light: seg + 1 + d <= md
+            limit = np.full(keep.size, md - seg - 1, np.int32) if limited else None
             parts.append(Receivers(position=s.position[keep], normal=s.ns[keep],
                                    ray_origin=s.position[keep] + tracer.eps * s.ng[keep],
-                                   brdf=s.albedo[keep] / np.pi * t, pixel=pix[ki], glossy=lobes))
+                                   brdf=s.albedo[keep] / np.pi * t, pixel=pix[ki], glossy=lobes,
+                                   vpl_depth_max=limit))
         if seg == last:
             break
         di = np.flatnonzero(delta)
@@ -309,7 +315,8 @@ def specular_chain(scene, tracer, cache, origin: np.ndarray, direction: np.ndarr
         f = None
     if not parts:
         empty = np.zeros((0, 3))
-        return Receivers(empty, empty, empty, empty, np.zeros(0), Lobes.zeros(0) if cache.glossy else None), \
+        return Receivers(empty, empty, empty, empty, np.zeros(0), Lobes.zeros(0) if cache.glossy else None,
+                         np.zeros(0, np.int32) if limited else None), \
             emitted.astype(np.float32)
     rec = parts[0] if len(parts) == 1 else _concat(parts, cache.glossy)
     return rec, emitted.astype(np.float32)
@@ -326,4 +333,5 @@ def _concat(parts, glossy: bool) -> Receivers:
                                if isinstance(getattr(first, f.name), np.ndarray) and len(getattr(first, f.name)) == n0
                                and all(len(getattr(p.glossy, f.name)) == len(p.glossy) for p in parts)
                                else getattr(first, f.name) for f in dataclasses.fields(first)})
-    return Receivers(glossy=lobes, **cat)
+    limits = None if parts[0].vpl_depth_max is None else np.concatenate([p.vpl_depth_max for p in parts])
+    return Receivers(glossy=lobes, vpl_depth_max=limits, **cat)

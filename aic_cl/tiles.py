@@ -69,7 +69,8 @@ class TileWork:
     def upload_mixture(self, mix):
         """Put on the device what the sampled passes read: the receivers, the
         :class:`aic_cl.sample.Mixture` ``mix`` and the receivers' ray origins."""
-        self.device_receivers = DeviceReceivers(self.queue, self.receivers, glossy=self.device_vpls.glossy)
+        self.device_receivers = DeviceReceivers(self.queue, self.receivers, glossy=self.device_vpls.glossy,
+                                                depth_limit=self.device_vpls.depth_limit)
         self.device_mixture = DeviceMixture(self.queue, mix)
         self.rays.set_origins(self.receivers.ray_origin)
 

@@ -32,7 +32,18 @@
 #define GLOSSY_VPL_ARGS
 #endif
 
-// np receivers: position p, unit normal n, diffuse BRDF f
+// Per-receiver VPL depth limit (AIC_DEPTH_LIMIT, only for scenes with a specular camera chain
+// and a bounded max_depth): each receiver's largest VPL depth pdmax, each VPL's depth vdepth
+// (0: emission, k: k-th bounce); cl/geometry.h: DEPTH_OK
+#ifdef AIC_DEPTH_LIMIT
+#define DEPTH_POINT_ARGS , __global const int *restrict pdmax
+#define DEPTH_VPL_ARGS , __global const char *restrict vdepth
+#else
+#define DEPTH_POINT_ARGS
+#define DEPTH_VPL_ARGS
+#endif
+
+// np receivers: position p, unit normal n, diffuse BRDF f (then the lobes and the depth limit)
 #define POINT_ARGS                                                             \
     const int np,                                                              \
     __global const float *restrict px, __global const float *restrict py,      \
@@ -40,9 +51,10 @@
     __global const float *restrict nx, __global const float *restrict ny,      \
     __global const float *restrict nz,                                         \
     __global const float *restrict fr, __global const float *restrict fg,      \
-    __global const float *restrict fb GLOSSY_POINT_ARGS
+    __global const float *restrict fb GLOSSY_POINT_ARGS DEPTH_POINT_ARGS
 
-// nv VPLs: position q, unit normal m, weight W, kind byte (AIC_VPL_*), spot cone
+// nv VPLs: position q, unit normal m, weight W, kind byte (AIC_VPL_*), spot cone (then the
+// lobes and the depths)
 #define VPL_ARGS                                                               \
     const int nv,                                                              \
     __global const float *restrict qx, __global const float *restrict qy,      \
@@ -52,7 +64,7 @@
     __global const float *restrict wr, __global const float *restrict wg,      \
     __global const float *restrict wb,                                         \
     __global const uchar *restrict vomni,                                      \
-    __global const float4 *restrict vcone GLOSSY_VPL_ARGS
+    __global const float4 *restrict vcone GLOSSY_VPL_ARGS DEPTH_VPL_ARGS
 
 // The sampler's receivers: the points and each one's pixel (its random numbers' key)
 #define RECEIVER_ARGS POINT_ARGS, __global const uint *restrict pixel

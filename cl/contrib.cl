@@ -8,7 +8,8 @@
 //   out[i] = f_i * sum_j vis[i * nv + j] * W_j * G(i, j)
 // with W_j the VPL's weight (flux times its BRDF, per path count) and f_i the receiver's
 // diffuse BRDF (albedo / pi).  Positions and normals are structure-of-arrays, float32.
-// With AIC_GLOSSY, W_j and f_i become the direction-dependent W'_j and F_i of geometry.h.
+// With AIC_GLOSSY, W_j and f_i become the direction-dependent W'_j and F_i of geometry.h;
+// with AIC_DEPTH_LIMIT, G is 0 where VPL j is deeper than receiver i's limit (DEPTH_CUT).
 // Receivers and VPLs are the argument lists POINT_ARGS and VPL_ARGS of cl/args.h.
 #include "args.h"
 #include "geometry.h"
@@ -21,8 +22,8 @@ __kernel void contrib_lum(POINT_ARGS, VPL_ARGS, __global float *restrict out)
         return;
     // Evaluate the geometry term (by components: the work-group loop vectorises, see
     // cl/fmath.h), then the luminance of the RGB product W_j * f_i
-    float g = vpl_term_s(qx[j] - px[i], qy[j] - py[i], qz[j] - pz[i], nx[i], ny[i], nz[i], mx[j], my[j], mz[j],
-                         VPL_OMNI(j), VPL_CONE(j));
+    float g = DEPTH_CUT(vpl_term_s(qx[j] - px[i], qy[j] - py[i], qz[j] - pz[i], nx[i], ny[i], nz[i], mx[j], my[j],
+                                   mz[j], VPL_OMNI(j), VPL_CONE(j)), i, j);
 #ifdef AIC_GLOSSY
     // g > 0 implies r2 > FLT_MIN for point-like VPLs, so dhat is finite
     float lum = 0.0f;
@@ -60,8 +61,8 @@ __kernel void contrib_visible_sum(POINT_ARGS, VPL_ARGS,
     for (int j = 0; j < nv; ++j) {
         if (!row[j])
             continue;
-        float g = vpl_term(p, n, (float3)(qx[j], qy[j], qz[j]),
-                           (float3)(mx[j], my[j], mz[j]), VPL_OMNI(j), VPL_CONE(j));
+        float g = DEPTH_CUT(vpl_term(p, n, (float3)(qx[j], qy[j], qz[j]), (float3)(mx[j], my[j], mz[j]),
+                                     VPL_OMNI(j), VPL_CONE(j)), i, j);
         if (!(g > 0.0f))
             continue;
         float3 dhat = vpl_dir(p, (float3)(qx[j], qy[j], qz[j]), (float3)(mx[j], my[j], mz[j]), VPL_OMNI(j));
@@ -100,8 +101,8 @@ __kernel void contrib_visible_sum(POINT_ARGS, VPL_ARGS,
         // A barrier per VPL: PoCL then runs the group's work-items in a loop inside this
         // one, which vectorises across receivers (each receiver's sums keep their order).
         barrier(CLK_LOCAL_MEM_FENCE);
-        const float g = vpl_term_s(qx[j] - px_, qy[j] - py_, qz[j] - pz_, nx_, ny_, nz_, mx[j], my[j], mz[j],
-                                   VPL_OMNI(j), VPL_CONE(j));
+        const float g = DEPTH_CUT(vpl_term_s(qx[j] - px_, qy[j] - py_, qz[j] - pz_, nx_, ny_, nz_, mx[j], my[j],
+                                             mz[j], VPL_OMNI(j), VPL_CONE(j)), i, j);
         // an occluded pair adds +0 whatever its terms (even an infinite weight): the sums,
         // which start at +0, are those of skipping it
         const int seen = row[j] != 0;
@@ -162,7 +163,7 @@ __kernel void contrib_bound_lum(POINT_ARGS, VPL_ARGS, __global const float *rest
     if (vomni[j] == AIC_VPL_DIRECTIONAL) {
         // emission VPLs are never glossy; the receiver's lobe is bounded by its maximum
         float3 fd = RECEIVER_BRDF_BOUND(i);
-        out[(size_t)i * nv + j] = g_dir * luminance(wr[j] * fd.x, wg[j] * fd.y, wb[j] * fd.z);
+        out[(size_t)i * nv + j] = DEPTH_CUT(g_dir, i, j) * luminance(wr[j] * fd.x, wg[j] * fd.y, wb[j] * fd.z);
         return;
     }
 #endif
@@ -198,6 +199,9 @@ __kernel void contrib_bound_lum(POINT_ARGS, VPL_ARGS, __global const float *rest
 #endif
 #if defined(AIC_DIRECTIONAL_VPLS) && !defined(AIC_GLOSSY)
     g = vomni[j] == AIC_VPL_DIRECTIONAL ? g_dir : g;
+#endif
+#ifdef AIC_DEPTH_LIMIT
+    g = DEPTH_CUT(g, i, j);  // a region's bound uses the cache point's own depth limit
 #endif
 #ifdef AIC_GLOSSY
     float3 wv = VPL_WEIGHT_BOUND(j);

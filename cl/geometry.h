@@ -128,6 +128,19 @@ inline float3 vpl_dir(float3 p, float3 q, float3 m, int kind)
     float3 d = q - p;
     return d * rsqrt(dot(d, d));
 }
+
+// For kernels with the arguments POINT_ARGS and VPL_ARGS (cl/args.h): whether VPL j may light
+// receiver i, i.e. its depth is within the receiver's limit (a receiver behind a specular
+// chain of k segments takes VPLs of depth <= max_depth - k - 1).  Kernels keep G where it
+// holds and 0 elsewhere (a selection); the constant 1 without AIC_DEPTH_LIMIT.
+// DEPTH_CUT(g, i, j): G of VPL j at receiver i, or 0 past the receiver's limit.
+#ifdef AIC_DEPTH_LIMIT
+#define DEPTH_OK(i, j) ((int)vdepth[j] <= pdmax[i])
+#define DEPTH_CUT(g, i, j) (DEPTH_OK(i, j) ? (g) : 0.0f)
+#else
+#define DEPTH_OK(i, j) 1
+#define DEPTH_CUT(g, i, j) (g)
+#endif
 // }}}
 #ifdef AIC_GLOSSY
 #include "bsdf.h"

@@ -29,8 +29,9 @@
 // ray origins, to target[j], eps short; tfar = -1 where out_j = -1), so a pass needs no
 // separate ray kernel and no round trip of out_j.  want_rays == 0: those buffers are not read.
 // The estimate's contribution is contrib_lum's (cl/contrib.cl), glossy lobes included under
-// AIC_GLOSSY (cl/geometry.h: VPL_WEIGHT, RECEIVER_BRDF); a glossy build drops draws that
-// fall outside both lobes (out_j = -1: no shadow ray).
+// AIC_GLOSSY (cl/geometry.h: VPL_WEIGHT, RECEIVER_BRDF) and the receiver's VPL depth limit
+// under AIC_DEPTH_LIMIT (DEPTH_CUT); a glossy build drops draws that fall outside both lobes,
+// and every build draws past the depth limit (out_j = -1: no shadow ray).
 #include "args.h"
 #include "geometry.h"
 #include "rng.h"
@@ -155,8 +156,8 @@ __kernel void sample_vpls(
         continue;
 
     // Unoccluded contribution of the drawn VPL, over its pdf
-    float g = vpl_term(p_i, n_i, (float3)(qx[j], qy[j], qz[j]), (float3)(mx[j], my[j], mz[j]), VPL_OMNI(j),
-                       VPL_CONE(j));
+    float g = DEPTH_CUT(vpl_term(p_i, n_i, (float3)(qx[j], qy[j], qz[j]), (float3)(mx[j], my[j], mz[j]),
+                                 VPL_OMNI(j), VPL_CONE(j)), i, j);
     float e = g * factor;
     if (!(e > 0.0f))
         continue;

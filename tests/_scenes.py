@@ -173,7 +173,8 @@ def ic_sampling(scene, **settings):
     try:
         mix = get_method("ic").cache(job).mixture
         q = job.queue
-        yield job, mix, DeviceReceivers(q, job.receivers, glossy=job.device_vpls.glossy), DeviceMixture(q, mix)
+        yield job, mix, DeviceReceivers(q, job.receivers, glossy=job.device_vpls.glossy,
+                                          depth_limit=job.device_vpls.depth_limit), DeviceMixture(q, mix)
     finally:
         job.tracer.close()
 

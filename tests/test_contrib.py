@@ -171,3 +171,63 @@ def test_bound_cone_literals_are_the_devices_cos_and_sin(ctx_factory):
     c, s, c_lit, s_lit, cone = out.get()
     assert cone == w  # the kernel's cone is the host's, so the literals below are its cos and sin
     assert c.view(np.uint32) == c_lit.view(np.uint32) and s.view(np.uint32) == s_lit.view(np.uint32)
+
+
+def _with_depths(pts, vpls, rng, max_depth=4):
+    """``pts`` and ``vpls`` with random VPL depths 0 .. max_depth - 2 and receiver limits
+    0 .. max_depth - 2 (a chain's limits: max_depth - k - 1 for k = 1 .. max_depth - 1)."""
+    import dataclasses
+    depth = rng.integers(0, max_depth - 1, len(vpls))
+    limit = rng.integers(0, max_depth - 1, len(pts))
+    return dataclasses.replace(pts, vpl_depth_max=limit), dataclasses.replace(vpls, depth=depth)
+
+
+@pytest.mark.parametrize("n, m", [(1, 1), (1, 257), (255, 3), (257, 1019), (13, 4099)])
+@pytest.mark.parametrize("clamp", CLAMPS, ids=lambda c: c.mode)
+@pytest.mark.parametrize("glossy", [False, True])
+def test_depth_limit_kernels_match_twins(ctx_factory, n, m, clamp, glossy):
+    """AIC_DEPTH_LIMIT: the contribution, visible-sum and bound kernels against their twins for
+    receivers with VPL depth limits; a pair past the limit is exactly 0, the others are the
+    build without limits' values."""
+    from test_glossy import _glossy_sets
+    queue = cl.CommandQueue(ctx_factory())
+    rng = np.random.default_rng(n * 31 + m)
+    base, vpls = (_glossy_sets if glossy else _random_sets)(n, m, 0.3, seed=n + 7 * m)
+    pts, vpls = _with_depths(base, vpls, rng)
+    ok = contrib.depth_mask_np(pts, vpls)
+    assert ok.any() and (~ok).any() or n * m < 4
+    feats = {**contrib.kernel_features(clamp, vpls), "omni_vpls": True}
+    dv = contrib.DeviceVPLs(queue, vpls, clamp, {**feats, "depth_limit": True})
+    plain = contrib.DeviceVPLs(queue, vpls, clamp, feats)
+    assert "-DAIC_DEPTH_LIMIT" in dv.flags and "-DAIC_DEPTH_LIMIT" not in plain.flags
+    lum = contrib.contrib_lum(queue, pts, dv)
+    lum_np = contrib.contrib_lum_np(pts, vpls, clamp)
+    assert np.all(lum[~ok] == 0) and np.all(lum_np[~ok] == 0)
+    np.testing.assert_allclose(lum, lum_np, rtol=1e-4, atol=1e-6 * np.abs(lum_np).max() + 1e-37)
+    np.testing.assert_allclose(lum[ok], contrib.contrib_lum(queue, base, plain)[ok], rtol=1e-6, atol=1e-37)
+
+    vis = rng.random((n, m)) < 0.6
+    s = contrib.contrib_visible_sum(queue, pts, dv, vis)
+    np.testing.assert_allclose(s, contrib.contrib_visible_sum_np(pts, vpls, clamp, vis), rtol=1e-4,
+                               atol=1e-6 * np.abs(lum_np).sum(axis=1).max() + 1e-37)
+    np.testing.assert_allclose(s, contrib.contrib_visible_sum(queue, base, plain, vis & ok), rtol=1e-5, atol=1e-30)
+
+    radius = rng.uniform(0.0, 0.2, n).astype(np.float32)
+    b = contrib.contrib_bound_lum(queue, pts, radius, dv)
+    b_np = contrib.contrib_bound_lum_np(pts, radius, vpls, clamp)
+    assert np.all(b[~ok] == 0) and np.all(b_np[~ok] == 0)
+    np.testing.assert_allclose(b[ok], contrib.contrib_bound_lum(queue, base, radius, plain)[ok], rtol=1e-6, atol=1e-37)
+
+
+def test_depth_limits_need_their_build(ctx_factory):
+    """Receivers with limits in a build without ``depth_limit`` are refused (the build would
+    ignore them); receivers without limits in a ``depth_limit`` build take every VPL."""
+    queue = cl.CommandQueue(ctx_factory())
+    base, vpls = _random_sets(9, 33, 0.0, 4)
+    pts, vpls = _with_depths(base, vpls, np.random.default_rng(1))
+    clamp = Clamp("rmin", 0.05)
+    with pytest.raises(ValueError, match="depth_limit"):
+        contrib.contrib_lum(queue, pts, contrib.DeviceVPLs(queue, vpls, clamp))
+    forced = contrib.DeviceVPLs(queue, vpls, clamp, {**contrib.kernel_features(clamp, vpls), "depth_limit": True})
+    np.testing.assert_array_equal(contrib.contrib_lum(queue, base, forced),
+                                  contrib.contrib_lum(queue, base, contrib.DeviceVPLs(queue, vpls, clamp)))

@@ -80,7 +80,7 @@ def test_forced_features_are_checked(monkeypatch):
     monkeypatch.setenv(FORCE_ENV, "glossy")
     f = scene_features(occluded_scene(res=4), Clamp("none"))
     assert f.kernel == {"glossy": True, "microfacet": False, "omni_vpls": False, "spot_vpls": False,
-                        "directional_vpls": False}
+                        "directional_vpls": False, "depth_limit": False}
     assert f.flags == ("-DAIC_GLOSSY",)
     monkeypatch.setenv(FORCE_ENV, "spot_vpls")  # spot VPLs are omni VPLs with a falloff
     assert scene_features(occluded_scene(res=4), Clamp("none")).flags == ("-DAIC_OMNI_VPLS", "-DAIC_SPOT_VPLS")
@@ -119,3 +119,17 @@ def test_dielectrics_load_with_a_warning_and_camera_rays_follow_them(tmp_path):
         res = aic_cl.render(scene, method=method, vpls=100, cache_points=8, spp=2)
         assert np.all(np.isfinite(res.image)) and res.image.max() > 0
         assert res.stats["features"]["specular_chain"] and not res.stats["features"]["mask"]
+
+
+@pytest.mark.parametrize("max_depth, on", [(-1, False), (2, False), (3, True), (6, True)])
+def test_depth_limit_only_behind_a_chain_at_a_bounded_depth(max_depth, on):
+    """``depth_limit`` is on for a scene with a specular chain at max_depth >= 3 only; a scene
+    without delta surfaces never has it, and its receivers carry no limits."""
+    from _specular_scenes import mirror_scenes
+    mirror, direct = (s.replace(max_depth=max_depth) for s in mirror_scenes(res=4))
+    f = scene_features(mirror, Clamp("none"), force=())
+    assert f.kernel["depth_limit"] == on and ("-DAIC_DEPTH_LIMIT" in f.flags) == on
+    assert f.stats()["depth_limit"] == on
+    assert not scene_features(direct, Clamp("none"), force=()).kernel["depth_limit"]
+    r = aic_cl.render(mirror, vpls=8)
+    assert r.stats["features"]["depth_limit"] == on

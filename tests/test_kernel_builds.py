@@ -19,7 +19,7 @@ def test_every_build_has_an_empty_log():
     ctx = opencl.get_context()
     builds = kernel_builds.all_builds()
     assert {s for s, _ in builds} == set(kernel_builds.STEMS)
-    assert len(kernel_builds.vpl_feature_sets()) == 54
+    assert len(kernel_builds.vpl_feature_sets()) == 74
     bad = kernel_builds.check_builds(ctx, builds)
     assert not bad, "compiler output:\n" + "\n".join(f"cl/{s}.cl {' '.join(f)}:\n{log}" for s, f, log in bad)
     for stem, flags in builds:
