@@ -48,6 +48,20 @@ def mirror_scenes(res=16, material=None, floor_half=4.0, floor=WALL):
     return m, d
 
 
+def mirror_wall_scenes(res=16):
+    """:func:`mirror_scenes` with a diffuse wall standing on the floor (x = 2, facing the light):
+    bounce VPLs on the floor light the wall and those on the wall light the floor, so a
+    depth-1 VPL carries light that a shading point seen in the mirror at max_depth 3 must not
+    receive."""
+    wall = quad((2.0, 0, 0.75), (0, 0, 0.75), (0, 4, 0))
+    out = []
+    for s in mirror_scenes(res=res):
+        tris = np.concatenate([s.positions[s.triangles].astype(np.float64), wall])
+        out.append(make_scene(tris, list(s.materials), np.concatenate([s.tri_material, [0, 0]]),
+                              point_lights=s.point_lights, camera=s.camera, max_depth=s.max_depth))
+    return tuple(out)
+
+
 def pane_scene(kind="thindielectric", eta=1.5, thickness=0.0, res=8, sky=0.5, max_depth=-1):
     """A camera at z = 3 looking down at a diffuse floor z = 0 (point light at z = 1) through a
     glass pane at z = 2 that covers the view: a single quad (``thickness`` 0) or a slab of

@@ -106,6 +106,13 @@ def glass_box():
     return glass_room(res=16)
 
 
+def depth_limited_glass():
+    """The glass box at max_depth 3, the shallowest depth with VPL depth limits: points seen
+    through one face (2 segments) take the emission VPLs only, points further in the glass are
+    dropped, direct hits take every VPL; limit-0 receivers beside cache points of limit 1."""
+    return glass_room(res=16, max_depth=3)
+
+
 def index_matched_glass():
     """Glass of eta = 1 (no reflection, straight transmission, still opaque to light paths)."""
     return glass_room(res=16, eta=1.0)
@@ -168,7 +175,7 @@ def occluded_glossy_cache_points():
 
 CASES = {f.__name__: f for f in (light_on_surface, light_in_crease, grazing_light, occluded_cache_points, thin_wall,
                                  degenerate_triangles, camera_inside_geometry, glass_box, camera_in_glass,
-                                 index_matched_glass, grazing_mirror, masked_leaf, near_mirror_microfacets,
+                                 index_matched_glass, depth_limited_glass, grazing_mirror, masked_leaf, near_mirror_microfacets,
                                  occluded_glossy_cache_points)}
 
 
@@ -230,7 +237,8 @@ def test_camera_inside_a_closed_box_sees_black():
 
 
 @pytest.mark.parametrize("case", ["light_in_crease", "occluded_cache_points", "thin_wall", "degenerate_triangles",
-                                  "camera_in_glass", "masked_leaf", "occluded_glossy_cache_points"])
+                                  "camera_in_glass", "masked_leaf", "occluded_glossy_cache_points",
+                                  "depth_limited_glass"])
 @pytest.mark.parametrize("method", ["ic", "aic"])
 def test_hard_cases_stay_unbiased(case, method):
     """Mean of 12 renders at 8 spp against the reference: the image mean within 4 standard
@@ -266,7 +274,7 @@ def test_images_do_not_depend_on_the_scene_scale(scale, method):
     assert abs(a.mean() - b.mean()) <= 0.01 * a.mean()
 
 
-@pytest.mark.parametrize("case", ["occluded_cache_points", "glass_box", "masked_leaf"])
+@pytest.mark.parametrize("case", ["occluded_cache_points", "glass_box", "masked_leaf", "depth_limited_glass"])
 @pytest.mark.parametrize("method", METHODS)
 def test_result_does_not_depend_on_tiling(method, case):
     scene = CASES[case]()

@@ -13,7 +13,8 @@ from aic_cl.specular import fresnel_conductor, fresnel_dielectric, scatter_delta
 from aic_cl.surface import shading_points, SurfaceCache
 from aic_cl.embree import Tracer
 
-from _specular_scenes import AL_ETA, AL_K, glass_room, mirror_scenes, pane_scene
+from _scenes import ic_sampling
+from _specular_scenes import AL_ETA, AL_K, glass_room, mirror_scenes, mirror_wall_scenes, pane_scene
 from _stats import assert_mean_matches_reference
 
 # {{{ Fresnel
@@ -171,6 +172,60 @@ def test_max_depth_bounds_the_chain():
         assert len(np.unique(rec.pixel)) == expect
 
 
+def test_a_mirror_at_max_depth_3_shows_the_direct_light_only():
+    """Max_depth 3 behind a mirror (2 camera segments): the floor seen in the mirror gets only
+    the emission VPLs' light, i.e. the floor seen directly at max_depth 2 times the Fresnel
+    (rtol 1e-3, as the mirror test above); the direct view at max_depth 3 has the wall's
+    bounce light, which the mirror image must not have."""
+    mirror, direct = mirror_wall_scenes(res=16)
+    assert mirror.max_depth == 3
+    a = aic_cl.render(mirror, vpls=64, clamp_mode="none")
+    b2 = aic_cl.render(direct.replace(max_depth=2), vpls=64, clamp_mode="none")
+    b3 = aic_cl.render(direct, vpls=64, clamp_mode="none")
+    f = fresnel_conductor(_cos_pixels(mirror), AL_ETA, AL_K).reshape(16, 16, 3)
+    expect = f * b2.image[:, ::-1]
+    assert expect.min() > 0.002
+    np.testing.assert_allclose(a.image, expect, rtol=1e-3)
+    assert (f * b3.image[:, ::-1]).sum() > 1.03 * expect.sum()  # one bounce more: what the limit removes
+    assert a.stats["features"]["depth_limit"] and "-DAIC_DEPTH_LIMIT" in a.stats["features"]["kernel_flags"]
+    assert not b3.stats["features"]["depth_limit"]
+
+
+@pytest.mark.parametrize("thickness, limits", [(0.0, {3}), (0.05, {2, 0})])
+def test_shading_points_carry_the_depth_left_to_them(thickness, limits):
+    """At max_depth 6 a point k segments away takes VPLs of depth <= 6 - k - 1: the floor seen
+    through a thin pane is 2 segments away (limit 3); through a slab 3 (limit 2), or 5 after
+    a reflection inside the slab (limit 0); unbounded depth gives no limits."""
+    rec, _ = _frame_points(pane_scene(kind="thindielectric" if thickness == 0 else "dielectric",
+                                      thickness=thickness, max_depth=6))
+    assert len(rec) and rec.vpl_depth_max is not None
+    assert set(np.unique(rec.vpl_depth_max)) == limits
+    assert len(np.unique(rec.pixel[rec.vpl_depth_max == max(limits)])) == 64  # every pixel's first point
+    rec, _ = _frame_points(pane_scene(kind="dielectric", thickness=thickness, max_depth=-1))
+    assert rec.vpl_depth_max is None
+
+
+def test_sampling_kernel_matches_twin_with_depth_limits():
+    """The sampling kernel under AIC_DEPTH_LIMIT against its twin on the glass room at max_depth
+    4 (receivers with limits 0, 1 and 2 side by side); no draw is deeper than its receiver's limit."""
+    from aic_cl.sample import sample_vpls, sample_vpls_np
+    with ic_sampling(glass_room(res=16, max_depth=4), vpls=300, cache_points=20, spp=1) as (job, mix, dr, dm):
+        assert "-DAIC_DEPTH_LIMIT" in job.device_vpls.flags and dr.depth_limit
+        lim = job.receivers.vpl_depth_max
+        assert set(np.unique(lim)) == {0, 1, 2} and job.vpls.depth.max() == 2
+        n = len(job.receivers)
+        i0, cnt, spp = 1, n - 1, 7
+        j, est = sample_vpls(job.queue, dr, job.device_vpls, dm, i0, cnt, spp, base=3, seed=4)
+        j_np, est_np = sample_vpls_np(job.receivers, job.vpls, mix, mix.table.get()[1], job.clamp, i0, cnt, spp, 3, 4)
+    same = j == j_np
+    assert same.mean() > 0.98 and (j >= 0).any()
+    np.testing.assert_allclose(est[same], est_np[same], rtol=1e-4, atol=1e-7 * np.abs(est_np).max())
+    drawn = j >= 0
+    rows = np.broadcast_to(np.arange(i0, i0 + cnt)[:, None], j.shape)
+    assert np.all(job.vpls.depth[j[drawn]] <= lim[rows[drawn]])
+    assert (lim[rows[drawn]] < 2).any()
+
+
 def test_film_adds_every_shading_point_of_a_pixel():
     frame = prepare_frame(glass_room(res=16), RenderSettings(vpls=50, quiet=True))
     try:
@@ -183,14 +238,18 @@ def test_film_adds_every_shading_point_of_a_pixel():
     np.testing.assert_allclose(img[:, 0], emitted[:, 0] + counts, rtol=1e-6)
 
 
+@pytest.mark.parametrize("max_depth", [-1, 4])
 @pytest.mark.parametrize("method", ["uniform", "ic", "aic"])
-def test_sampled_methods_are_unbiased_behind_glass(method):
+def test_sampled_methods_are_unbiased_behind_glass(method, max_depth):
     """A glass box in the occluded room, several shading points per pixel: the mean of 16
     renders matches the reference within 4.5 standard errors per 4x4 block, the image mean
-    within 3 (as test_methods)."""
-    scene = glass_room(res=16)
+    within 3 (as test_methods).  At max_depth 4 the points behind the glass have VPL depth
+    limits (feature depth_limit): the cache points' rows use their own limits, the estimates
+    the receivers'; the reference applies them too."""
+    scene = glass_room(res=16, max_depth=max_depth)
     ref = aic_cl.render(scene, vpls=300)
     assert ref.stats["features"]["specular_chain"]
+    assert ref.stats["features"]["depth_limit"] == (max_depth == 4)
     imgs = np.stack([aic_cl.render(scene, method=method, vpls=300, cache_points=24, spp=16, seed=s).image
                      for s in range(16)])
     assert_mean_matches_reference(imgs, ref.image)
