@@ -53,15 +53,14 @@ SEEDS = 6
 CASES = {
     "diffuse_area": (8192, 1024, None),
     "point_spot": (16384, 2048, None),
-    "plastic": (8192, 1024, "one 8 x 8 block 4.0 % below Mitsuba (window 3.5 %), the "
-                            "mean within its window: not explained yet"),
+    "plastic": (8192, 1024, "2 of 16 blocks 4.8 % below Mitsuba (window 3.5 %), the mean within its window; "
+                            "not yet traced (light the smooth coat reflects onto them is a caustic VPLs miss)"),
     "roughplastic_ggx": (8192, 1024, None),
     "roughplastic_beckmann": (8192, 1024, None),
     "roughconductor": (8192, 2048, None),
-    "conductor": (8192, 1024, "points seen in the mirror get VPL bounces beyond max_depth "
-                              "(no per-receiver depth limit behind the chain)"),
-    "dielectric": (8192, 1024, "points seen through the glass get VPL bounces beyond "
-                               "max_depth (no per-receiver depth limit behind the chain)"),
+    "conductor": (8192, 1024, "2 to 4 % below Mitsuba: light the mirror reflects onto the room (caustics) "
+                              "is missing"),
+    "dielectric": (8192, 1024, "one of 16 blocks 1.8 % below Mitsuba (window 1.6 %), the mean within its window"),
     "mask": (8192, 1024, "aic_cl +4.4 / +1.6 / +0.1 % (R, G, B): Mitsuba's path tracer counts "
                          "a pass through a cut-out as a path segment, aic_cl does not"),
     "bumpmap": (8192, 1024, "aic_cl 3 % above Mitsuba on the bumped floor: not explained yet"),
