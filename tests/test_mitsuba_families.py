@@ -61,8 +61,8 @@ CASES = {
     "conductor": (8192, 1024, "2 to 4 % below Mitsuba: light the mirror reflects onto the room (caustics) "
                               "is missing"),
     "dielectric": (8192, 1024, "one of 16 blocks 1.8 % below Mitsuba (window 1.6 %), the mean within its window"),
-    "mask": (8192, 1024, "aic_cl +4.4 / +1.6 / +0.1 % (R, G, B): Mitsuba's path tracer counts "
-                         "a pass through a cut-out as a path segment, aic_cl does not"),
+    "mask": (8192, 1024, "aic_cl +4.4 / +1.6 / +0.1 % (R, G, B), in part because Mitsuba's path "
+                         "tracer counts a pass through a cut-out as a path segment and aic_cl does not"),
     "bumpmap": (8192, 1024, "aic_cl 3 % above Mitsuba on the bumped floor: not explained yet"),
 }
 PASSING = [c for c, (_, _, why) in CASES.items() if why is None]
