@@ -43,8 +43,9 @@ plastic, roughplastic                  supported  Mitsuba 3's coated diffuse mod
                                                   diffuse_reflectance (0.5), specular_reflectance (1),
                                                   int_ior (polypropylene) / ext_ior (air), nonlinear;
                                                   roughplastic: distribution (beckmann), alpha (0.1);
-                                                  plastic warns once: its mirror reflection is seen
-                                                  by light paths only
+                                                  plastic warns once: its mirror reflection is
+                                                  followed by camera rays and light paths, caustics
+                                                  by way of it are missing
 conductor, roughconductor              supported  Mitsuba 3's model: eta / k or a ``material`` preset
                                                   (default none: a perfect mirror), specular_reflectance;
                                                   roughconductor: distribution, alpha or alpha_u /
@@ -53,18 +54,18 @@ conductor, roughconductor              supported  Mitsuba 3's model: eta / k or 
                                                   and use Al
 ward, roughdiffuse, principled         warns      once per type: diffuse with its diffuse_reflectance
 (base_color), modifiedphong, irawan               (default 0.5); specular part dropped
-conductor (smooth)                     supported  also a delta mirror for camera rays: complex Fresnel
-                                                  of eta/k (presets none, Ag, Al, Au, Cu by RGB index)
+conductor (smooth)                     supported  a delta mirror for camera rays and light paths:
+                                                  complex Fresnel of eta / k or the preset
 dielectric, thindielectric             warns      once per type: camera rays reflect and refract with
-                                                  Mitsuba's Fresnel (int_ior/ext_ior, named indices);
-                                                  black for light paths, blocks shadow rays (no
+                                                  Mitsuba's Fresnel (int_ior/ext_ior, named indices),
+                                                  and so do light paths; blocks shadow rays (no
                                                   caustics); docs/DESIGN.md
 roughdielectric, null, ...             warns      once per type: opaque black (light reaching it is
                                                   absorbed; it casts shadows); docs/DESIGN.md
 kd + ks above 1 (glossy)               warns      ks scaled down to 1 - kd (energy conservation)
 mask                                   supported  opacity (value or texture, default 0.5) on the nested
                                                   bsdf: stochastic cut-outs for every ray
-bumpmap, normalmap                     supported  nested texture (``map``, ``normalmap`` or unnamed) and
+bumpmap, normalmap                     supported  nested texture (``map``, ``normalmap``, or the child) and
                                                   ``scale``: perturbed shading normals
 coating, blendbsdf, mixturebsdf        warns      the nested bsdf is used; the wrapper's effect dropped
 unknown bsdf types                     warns      diffuse 0.5
