@@ -16,7 +16,8 @@ error in the worst 0.1 % of pixels, the largest sample weight, and the mean time
 with the cache's share.
 
 ``--spp`` compares at equal samples (quality per sample), ``--budget`` at equal wall time
-(cost included).  ``--clamps`` gives r_min as fractions of the scene's diagonal (the default
+(cost included; each configuration's kernels are built by a 1-spp render first, outside the
+timed renders).  ``--clamps`` gives r_min as fractions of the scene's diagonal (the default
 0.03 is the renderer's); each clamp gets its own reference.  ``d_max`` values are multiples of
 the default search range (twice the median M-th neighbour distance of the cache points).
 ``--sweep`` names a setting of :class:`aic_cl.settings.RenderSettings`; ``default`` rows use
@@ -97,6 +98,9 @@ def main(argv=None) -> int:
     rows = []
 
     def runs(method, reference, **changes):
+        # kernels are built per clamp and method (the bound is a build flag): build them outside
+        # the timed renders, so a time budget buys samples, not compilation
+        aic_cl.render(scene, method=method, seed=0, **base, spp=1, **changes)
         errs, tails, peaks, times, cache = [], [], [], [], []
         for seed in range(args.seeds):
             r = aic_cl.render(scene, method=method, seed=seed, **base, **budget, **changes)
