@@ -22,7 +22,8 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCENES = os.path.join(ROOT, "scenes")
 
-RENDERS = ([("cornell-box", m, dict(width=64, height=64, vpls=256, spp=8)) for m in ("reference", "uniform", "ic", "aic")]
+RENDERS = ([("cornell-box", m, dict(width=64, height=64, vpls=256, spp=8))
+            for m in ("reference", "uniform", "ic", "aic")]
            + [("sponza", m, dict(width=96, height=72, vpls=512, spp=8, cache_points=64)) for m in ("ic", "aic")]
            + [("two-rooms", m, dict(width=64, height=48, vpls=256, spp=8, cache_points=64))
               for m in ("reference", "aic", "ic")])

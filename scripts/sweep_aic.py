@@ -114,7 +114,8 @@ def main(argv=None) -> int:
 
     print(f"# {os.path.basename(os.path.dirname(scene_file(args.scene)))}  {len(scene.triangles)} triangles, "
           f"{args.seeds} seeds, {'budget %g s' % args.budget if args.budget else 'spp %d' % budget['spp']}")
-    header = "| clamp | method | setting | MSE | ratio to ic [95 %] | decided | tail 0.1 % | peak weight | time s | cache s |"
+    header = ("| clamp | method | setting | MSE | ratio to ic [95 %] | decided | tail 0.1 % | peak weight "
+              "| time s | cache s |")
     print(header)
     print("|---" * (header.count("|") - 1) + "|")
     for c in clamps:
