@@ -37,6 +37,7 @@ import logging
 
 import numpy as np
 
+from .bsdf import fresnel_conductor as bsdf_fresnel_conductor
 from .mask import hash_uniform
 from .points import LUMINANCE, Lobes, Receivers
 
@@ -101,25 +102,8 @@ def fresnel_dielectric(cos_i: np.ndarray, eta):
 
 def fresnel_conductor(cos_i: np.ndarray, eta: np.ndarray, k: np.ndarray) -> np.ndarray:
     """Unpolarised reflectance (n, 3) of a conductor of complex index ``eta + i k`` ((3,) or
-    (n, 3)) at ``cos_i`` (n,) in [0, 1] (Mitsuba 3's ``fresnel_conductor``, after Moeller's
-    "Optics")."""
-    c = np.clip(np.asarray(cos_i, np.float64), 0.0, 1.0)[:, None]
-    eta, k = np.asarray(eta, np.float64), np.asarray(k, np.float64)
-    c2 = c * c
-    s2 = 1.0 - c2
-    s4 = s2 * s2
-    t1 = eta * eta - k * k - s2
-    a2pb2 = np.sqrt(np.maximum(t1 * t1 + 4.0 * k * k * eta * eta, 0.0))
-    a = np.sqrt(np.maximum(0.5 * (a2pb2 + t1), 0.0))
-    term1 = a2pb2 + c2
-    term2 = 2.0 * c * a
-    with np.errstate(invalid="ignore", divide="ignore"):
-        r_s = (term1 - term2) / (term1 + term2)
-        term3 = a2pb2 * c2 + s4
-        term4 = term2 * s2
-        r_p = r_s * (term3 - term4) / (term3 + term4)
-    r = 0.5 * (r_s + r_p)
-    return np.where(np.isfinite(r), r, 1.0)
+    (n, 3)) at ``cos_i`` (n,), clipped to [0, 1]: :func:`aic_cl.bsdf.fresnel_conductor`."""
+    return bsdf_fresnel_conductor(np.clip(np.asarray(cos_i, np.float64), 0.0, 1.0)[:, None], eta, k)
 
 
 def thin_dielectric_reflectance(cos_i: np.ndarray, eta) -> np.ndarray:
