@@ -175,12 +175,7 @@ def _bsdf(ps: Parser, el) -> _Bsdf:
     delta = _delta(ps, el, t, p) if t in DELTA_TYPES else None
     tex = None
     if isinstance(refl, Texture):
-        tex = refl
-        img = tex.image
-        if img.size and (img.min() < 0 or img.max() > 1):
-            ps.warn(f"{ps.where(el)}: texture values outside [0, 1] clamped (energy conservation)")
-            tex = Texture(np.clip(img, 0, 1).astype(np.float32), tex.filename, tex.filter)
-        refl = tex.image.reshape(-1, 3).mean(axis=0).astype(np.float64)
+        tex, refl = _clamped_texture(ps, el, refl)
     else:
         refl = np.asarray(refl, np.float64)
         if np.any(refl < 0) or np.any(refl > 1):
@@ -199,6 +194,16 @@ def _bsdf(ps: Parser, el) -> _Bsdf:
                 "(energy conservation)")
         ks = scaled
     return _Bsdf(refl, tex, False, name, kind="phong", specular=ks, exponent=n, delta_bsdf=delta)
+
+
+def _clamped_texture(ps: Parser, el, tex: Texture) -> tuple[Texture, np.ndarray]:
+    """A reflectance texture with its values clamped to [0, 1] (with a warning where any were
+    outside: energy conservation), and its mean colour (3,) float64."""
+    img = tex.image
+    if img.size and (img.min() < 0 or img.max() > 1):
+        ps.warn(f"{ps.where(el)}: texture values outside [0, 1] clamped (energy conservation)")
+        tex = Texture(np.clip(img, 0, 1).astype(np.float32), tex.filename, tex.filter)
+    return tex, tex.image.reshape(-1, 3).mean(axis=0).astype(np.float64)
 
 
 def _glossy(ps: Parser, el, t, p):
@@ -297,12 +302,7 @@ def _mitsuba_model(ps: Parser, el, t, p, name) -> _Bsdf:
         params.update(eta=float(eta), nonlinear=bool(ps.get_bool(p, "nonlinear", False)))
         refl = colour(ps, el, p, "diffuse_reflectance", np.full(3, 0.5), emitter=False, allow_texture=True)
         if isinstance(refl, Texture):
-            tex = refl
-            img = tex.image
-            if img.size and (img.min() < 0 or img.max() > 1):
-                ps.warn(f"{ps.where(el)}: texture values outside [0, 1] clamped (energy conservation)")
-                tex = Texture(np.clip(img, 0, 1).astype(np.float32), tex.filename, tex.filter)
-            refl = tex.image.reshape(-1, 3).mean(axis=0).astype(np.float64)
+            tex, refl = _clamped_texture(ps, el, refl)
         refl = np.clip(np.asarray(refl, np.float64), 0.0, 1.0)
     else:
         if "eta" in p or "k" in p:
