@@ -88,14 +88,7 @@ def render_passes(frame, mix, executor) -> PassesRun:
     finally:
         if old is not None:
             signal.signal(signal.SIGINT, old)
-    out = (total / max(done, 1)).astype(np.float32)
-    mean_y = out.astype(np.float64) @ LUMINANCE
-    lit = mean_y > 0
-    weight = float((peak[lit] / mean_y[lit]).max()) if lit.any() else 0.0
-    if order is not None:
-        back = np.empty_like(out)
-        back[order] = out
-        out = back
+    out, weight = _mean_in_frame_order(total, max(done, 1), peak, order)
     return PassesRun(radiance=out, spp=done, passes=passes, interrupted=stop.is_set(), max_sample_weight=weight)
 
 
@@ -116,6 +109,13 @@ def render_samples(frame, mix, executor, first: int, count: int) -> tuple[np.nda
         sums, round_peak = run_round([(b, min(PASS_SAMPLES, first + count - b))])
         total += sums
         np.maximum(peak, round_peak, out=peak)
+    return _mean_in_frame_order(total, count, peak, order)
+
+
+def _mean_in_frame_order(total: np.ndarray, count: int, peak: np.ndarray, order) -> tuple[np.ndarray, float]:
+    """The mean estimate ``total / count`` (n, 3) float32 put back in the frame's receiver
+    order (``order``: the sampling order, None for the frame's), and the largest sample
+    weight: the biggest single estimate ``peak`` over its receiver's mean luminance."""
     out = (total / count).astype(np.float32)
     mean_y = out.astype(np.float64) @ LUMINANCE
     lit = mean_y > 0
