@@ -255,6 +255,10 @@ def build_compare_parser() -> argparse.ArgumentParser:
     p.add_argument("--ground-truth", metavar="FILE.exr", default=None,
                    help="an external ground truth of the same size (e.g. converged path tracing): errors against it "
                         "are reported next to those against the reference")
+    p.add_argument("--mitsuba", action=argparse.BooleanOptionalAction, default=None,
+                   help="also render the scene file with Mitsuba 3's path tracer at every budget and seed and report "
+                        "its error against --ground-truth (default: on when a ground truth is given and Mitsuba "
+                        "is installed)")
     p.add_argument("--sweep", action=argparse.BooleanOptionalAction, default=True,
                    help="also sweep the accuracy knobs (cache points, spp, delta) at one budget (default on)")
     p.add_argument("--sweep-budget", type=float, default=None, metavar="T",
@@ -295,7 +299,7 @@ def compare_main(argv: list[str] | None = None) -> int:
             sweep_cache_points=args.sweep_cache_points, sweep_spp=args.sweep_spp, sweep_delta=args.sweep_delta,
             crop_budget=args.crop_budget, crops=args.crops, baseline=args.baseline, cache_dir=args.cache_dir,
             threads=args.threads, quiet=args.quiet, scheduler=args.scheduler, workers=args.workers,
-            consistent=args.consistent,
+            consistent=args.consistent, mitsuba=args.mitsuba,
             command=" ".join(["aic-compare"] + [shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv)]))
         plan = prepare(config)  # every check, before any work or any file
         if args.scheduler is not None or args.workers is not None:

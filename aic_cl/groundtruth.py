@@ -17,6 +17,9 @@ before :func:`setup_mitsuba` is called.  One library for the tests
   per-pixel variance of that mean (from the batches' spread), the pixels that see an emitter
   and the pixels on geometric edges.
 * :func:`aic_reference` renders aic_cl's all-VPL reference of the same file.
+* :func:`render_rounds` renders rounds of a few samples per pixel until a sample count or a
+  time budget (what ``scripts/groundtruth.py`` and the Mitsuba curve of ``aic-compare`` use);
+  :class:`MitsubaCurve` is that curve: Mitsuba's path tracer at the comparison's budgets.
 * :func:`channel_means`, :func:`mean_se`, :func:`block_sums`, :func:`block_ratios` and
   :func:`table_row` are the statistics: means per channel over the kept pixels, their
   standard errors, and 8 x 8 block luminance ratios.
@@ -39,7 +42,7 @@ import numpy as np
 from .contrib import LUMINANCE
 
 __all__ = ["setup_mitsuba", "find_llvm", "edit_xml", "stage_scene", "edge_mask", "MitsubaTruth", "aic_reference",
-           "dilate", "channel_means", "mean_se", "block_sums", "block_ratios", "table_row", "cached_truth", "compare",
+           "dilate", "render_rounds", "MitsubaCurve", "channel_means", "mean_se", "block_sums", "block_ratios", "table_row", "cached_truth", "compare",
            "LUMINANCE"]
 
 #: where LLVM 17-19 shared libraries usually live (Debian / Ubuntu packages, llvm.org builds)
@@ -300,6 +303,80 @@ class MitsubaTruth:
     def edge_mask(self, n: int = 4, **kw) -> np.ndarray:
         """:func:`edge_mask` of this scene."""
         return edge_mask(self.mi, self.load(), n, **kw)
+
+
+def render_rounds(mi, scene, chunk: int = 8, spp: int | None = None, time_budget: float | None = None,
+                  seed: int = 0) -> tuple[np.ndarray, dict]:
+    """The mean of rounds of ``chunk`` samples per pixel of a loaded Mitsuba ``scene``, each
+    with its own seed, until ``spp`` samples or until one more round would pass ``time_budget``
+    seconds (at least one round); round k has seed ``seed * 1000003 + k`` (mod 2^32).  Returns ``(image (H, W, 3) float64, info)``: info has
+    ``spp``, ``rounds``, ``time_s`` and ``round_means`` (each round's image mean, whose spread
+    estimates the standard error of the mean)."""
+    if spp is None and time_budget is None:
+        raise ValueError("render_rounds needs spp or time_budget")
+    t0 = time.perf_counter()
+    acc, means, rounds = None, [], 0
+    while True:
+        img = np.asarray(mi.render(scene, spp=chunk, seed=(seed * 1_000_003 + rounds) % 2 ** 32), np.float64)[..., :3]
+        acc = img if acc is None else acc + img
+        means.append(float(img.mean()))
+        rounds += 1
+        elapsed = time.perf_counter() - t0
+        if spp is not None and rounds * chunk >= spp:
+            break
+        if time_budget is not None and elapsed * (rounds + 1) / rounds > time_budget:
+            break
+    return acc / rounds, {"spp": rounds * chunk, "rounds": rounds, "time_s": time.perf_counter() - t0,
+                          "round_means": means}
+
+
+class MitsubaCurve:
+    """Mitsuba 3's path tracer on the scene file of a comparison, at its budgets: the error an
+    unbiased path tracer reaches in the same wall time on the same machine.
+
+    The file is staged (:func:`stage_scene`) with the comparison's film size and integrator
+    depth, its own reconstruction filter kept; ``params`` are the file's ``$`` parameters
+    (those it declares).  :meth:`load` loads it and renders two warm-up rounds (Mitsuba's
+    kernel compilation is left out of the timed renders, as aic_cl's kernel builds are);
+    :meth:`render` is one timed render of ``budget`` seconds in rounds of :attr:`chunk` spp,
+    chosen so that the smallest budget holds about 8 rounds.
+    """
+
+    def __init__(self, scene_path: str, width: int, height: int, max_depth: int, params: dict | None = None,
+                 variant: str | None = None, folder: str | None = None):
+        self.scene_path, self.width, self.height, self.max_depth = scene_path, width, height, max_depth
+        self.params = dict(params or {})
+        self.variant_wanted = variant
+        self.folder = folder
+        self.mi = self.scene = self.variant = None
+        self.chunk = 1
+        self.round_s = float("nan")
+
+    def load(self, smallest_budget: float):
+        """Import Mitsuba, stage and load the scene, warm it up and choose :attr:`chunk`.
+        Raises ``ValueError`` (with Mitsuba's message) when Mitsuba cannot load the file."""
+        import tempfile
+        self.mi, self.variant = setup_mitsuba(self.variant_wanted)
+        folder = self.folder or tempfile.mkdtemp(prefix="aic-mitsuba-")
+        staged = stage_scene(self.scene_path, folder, width=self.width, height=self.height,
+                             max_depth=self.max_depth, box_filter=False)
+        with open(self.scene_path, encoding="utf-8") as f:
+            declared = set(re.findall(r'<default\s+name="([^"]+)"', f.read()))
+        kw = {k: str(v) for k, v in self.params.items() if k in declared}
+        try:
+            self.scene = self.mi.load_file(staged, **kw)
+        except Exception as exc:  # Mitsuba raises RuntimeError with its parser's message
+            raise ValueError(f"Mitsuba cannot load {self.scene_path}: {str(exc).strip().splitlines()[-1]}") from None
+        render_rounds(self.mi, self.scene, chunk=1, spp=1, seed=1000)
+        _, info = render_rounds(self.mi, self.scene, chunk=1, spp=1, seed=1001)
+        self.round_s = info["time_s"]
+        target = smallest_budget / 8
+        self.chunk = int(max(1, min(1024, 2 ** np.floor(np.log2(max(target / max(self.round_s, 1e-6), 1))))))
+        return self
+
+    def render(self, budget: float, seed: int) -> tuple[np.ndarray, dict]:
+        """One timed render of ``budget`` seconds: ``(image, info)`` as :func:`render_rounds`."""
+        return render_rounds(self.mi, self.scene, chunk=self.chunk, time_budget=budget, seed=seed)
 
 
 def aic_reference(path: str, vpls: int, vpl_seed: int = 0, clamp_mode: str = "rmin", **params):

@@ -21,7 +21,6 @@ import argparse
 import json
 import os
 import sys
-import time
 
 import numpy as np
 
@@ -45,22 +44,13 @@ def render_truth(scene_path: str, width: int | None, height: int | None, max_dep
         if value is not None:
             kw[key] = value
     scene = mi.load_file(scene_path, **kw)
-    t0 = time.perf_counter()
-    acc, means, rounds = None, [], 0
-    while True:
-        img = np.array(mi.render(scene, spp=chunk, seed=seed * 1_000_003 + rounds), np.float64)[..., :3]
-        acc = img if acc is None else acc + img
-        means.append(img.mean())
-        rounds += 1
-        elapsed = time.perf_counter() - t0
-        if spp is not None and rounds * chunk >= spp:
-            break
-        if time_budget is not None and elapsed * (rounds + 1) / rounds > time_budget:
-            break
-    image = (acc / rounds).astype(np.float32)
+    from aic_cl.groundtruth import render_rounds
+    acc, run = render_rounds(mi, scene, chunk=chunk, spp=spp, time_budget=time_budget, seed=seed)
+    means, rounds = run["round_means"], run["rounds"]
+    image = acc.astype(np.float32)
     se = float(np.std(means, ddof=1) / np.sqrt(rounds)) if rounds > 1 else float("nan")
     info = {"scene": os.path.abspath(scene_path), "variant": name, "spp": rounds * chunk, "rounds": rounds,
-            "time_s": time.perf_counter() - t0, "mean": float(image.mean()), "mean_standard_error": se,
+            "time_s": run["time_s"], "mean": float(image.mean()), "mean_standard_error": se,
             "params": {k: str(v) for k, v in kw.items()}}
     return image, info
 

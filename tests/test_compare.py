@@ -112,8 +112,8 @@ def test_results_json_agrees_with_the_report(report):
                 assert std == pytest.approx(row[key]["std"], rel=0.06, abs=1e-12)
                 runs = [r[key] for r in res["runs"] if r["method"] == m and r["budget"] == row["budget"]]
                 assert row[key]["mean"] == pytest.approx(np.mean(runs))
-    bias = _table_after(md, "### RMSE against the ground truth")[-1]
-    assert bias[0] == "reference (bias)" and float(bias[1]) == pytest.approx(res["ground_truth"]["reference_rmse"],
+    bias = next(r for r in _table_after(md, "### RMSE against the ground truth") if r[0] == "reference (bias)")
+    assert float(bias[1]) == pytest.approx(res["ground_truth"]["reference_rmse"],
                                                                             rel=1e-5)
 
     ratios = {r[0]: r[1:] for r in _table_after(md, "### Equal-time ratio")[1:]}
@@ -135,6 +135,43 @@ def test_results_json_agrees_with_the_report(report):
         cache = sum(v for k, v in run["stages"].items() if k in compare.CACHE_STAGES)
         assert run["cache_s"] == pytest.approx(cache)
         assert (run["cache_s"] > 0) == (run["method"] != "uniform" or "cache_distributions" in run["stages"])
+
+
+MITSUBA = importlib.util.find_spec("mitsuba") is not None
+
+
+@pytest.mark.skipif(not MITSUBA, reason="Mitsuba 3 is not installed (the test extra installs it)")
+def test_mitsuba_curve_at_every_budget_and_seed(report):
+    """With a ground truth and Mitsuba installed the comparison also times Mitsuba's path tracer
+    at each budget and seed: one run each, more samples for a larger budget, and its means in
+    report.md's tables as in results.json."""
+    res, md = report["results"], report["md"]
+    mit = res["mitsuba"]
+    assert mit is not None and mit["chunk"] >= 1
+    assert sorted((r["budget"], r["seed"]) for r in mit["runs"]) == [(0.3, 0), (0.3, 1), (0.6, 0), (0.6, 1)]
+    for r in mit["runs"]:
+        assert r["spp"] == r["rounds"] * mit["chunk"] and r["rmse_gt"] > 0
+        assert r["time_s"] <= r["budget"] + 2 * r["time_s"] / r["rounds"] + 0.05  # stops before passing it
+    s = {row["budget"]: row for row in mit["summary"]}
+    assert s[0.6]["spp"]["mean"] > s[0.3]["spp"]["mean"]
+    for heading, key in (("### RMSE against the ground truth", "rmse_gt"),
+                         ("### Relative MSE against the ground truth", "relmse_gt")):
+        row = next(r for r in _table_after(md, heading) if r[0].startswith("Mitsuba 3 path tracer"))
+        for cell, b in zip(row[1:], (0.3, 0.6)):
+            assert _pm(cell)[0] == pytest.approx(s[b][key]["mean"], rel=1e-5)
+            runs = [r[key] for r in mit["runs"] if r["budget"] == b]
+            assert s[b][key]["mean"] == pytest.approx(np.mean(runs))
+
+
+def test_mitsuba_curve_is_off_when_asked_or_without_a_truth(tmp_path, capsys):
+    gt_path = str(tmp_path / "gt.exr")
+    aic_cl.write_image(gt_path, np.full((24, 24, 3), 0.5, np.float32))
+    base = dict(scene=SCENE, out=str(tmp_path / "cmp"), width=24, height=24, vpls=100, quiet=True)
+    assert compare.prepare(compare.CompareConfig(**base, ground_truth=gt_path, mitsuba=False)).mitsuba is None
+    assert compare.prepare(compare.CompareConfig(**base)).mitsuba is None
+    code, out, err = _run(capsys, [SCENE, "--out", str(tmp_path / "cmp"), "--mitsuba"] + COMMON)
+    assert code == 2 and err.count("\n") == 1 and "--ground-truth" in err and out == ""
+    assert not (tmp_path / "cmp").exists()
 
 
 def test_ground_truth_and_reference_numbers(report):

@@ -130,3 +130,34 @@ def test_find_llvm_rules_out_a_library_that_fails(monkeypatch, tmp_path):
     monkeypatch.setenv("DRJIT_LIBLLVM_PATH", str(bogus))
     assert gt.find_llvm() is None
     assert gt._llvm_found == {"path": None}  # probed once per process
+
+
+class _FakeMitsuba:
+    """``mi.render`` stand-in: a constant image per seed, ``round_s`` seconds a call (a clock
+    the test advances), so the round logic is tested without Mitsuba."""
+
+    def __init__(self, round_s, clock):
+        self.round_s, self.clock, self.seeds = round_s, clock, []
+
+    def render(self, scene, spp, seed):
+        self.seeds.append(seed)
+        self.clock[0] += self.round_s
+        return np.full((2, 3, 3), float(len(self.seeds)), np.float32)
+
+
+def test_render_rounds_stops_at_the_samples_or_before_passing_the_budget(monkeypatch):
+    clock = [0.0]
+    monkeypatch.setattr(gt.time, "perf_counter", lambda: clock[0])
+    mi = _FakeMitsuba(0.1, clock)
+    img, info = gt.render_rounds(mi, None, chunk=4, spp=10, seed=2)
+    assert info["rounds"] == 3 and info["spp"] == 12 and np.allclose(img, 2.0)  # mean of rounds 1, 2, 3
+    assert mi.seeds == [2 * 1_000_003 + k for k in range(3)] and info["round_means"] == [1.0, 2.0, 3.0]
+    clock[0] = 0.0
+    mi = _FakeMitsuba(0.1, clock)
+    img, info = gt.render_rounds(mi, None, chunk=1, time_budget=0.55)
+    assert info["rounds"] == 5 and info["time_s"] == pytest.approx(0.5)  # a sixth round would end at 0.6
+    clock[0] = 0.0
+    img, info = gt.render_rounds(_FakeMitsuba(1.0, clock), None, chunk=1, time_budget=0.5)
+    assert info["rounds"] == 1  # at least one round, even over the budget
+    with pytest.raises(ValueError):
+        gt.render_rounds(mi, None)

@@ -158,11 +158,21 @@ def _write_report(plan: Plan, results: dict):
         d.h(3, "RMSE against the ground truth")
         d.p(f"Against `{g['path']}`. The reference's own error is the bias of the VPL approximation and of the "
             f"geometry-term bound; a method's error against the reference is its noise.")
+        mit = results.get("mitsuba")
+
+        def mit_rows(key):
+            return [[f"Mitsuba 3 path tracer ({mit['variant']})"] + [_pm(r[key]) for r in mit["summary"]]] if mit else []
         d.table(["method"] + bh, [[m] + [_pm(r["rmse_gt"]) for r in summ[m]] for m in methods]
-                + [["reference (bias)"] + [_g(g["reference_rmse"])] * len(budgets)])
+                + [["reference (bias)"] + [_g(g["reference_rmse"])] * len(budgets)] + mit_rows("rmse_gt"))
         d.h(3, "Relative MSE against the ground truth")
         d.table(["method"] + bh, [[m] + [_pm(r["relmse_gt"]) for r in summ[m]] for m in methods]
-                + [["reference (bias)"] + [_g(g["reference_relmse"])] * len(budgets)])
+                + [["reference (bias)"] + [_g(g["reference_relmse"])] * len(budgets)] + mit_rows("relmse_gt"))
+        if mit:
+            d.p(f"Mitsuba 3's path tracer renders the same scene file (its own film filter, the same size and "
+                f"integrator depth) on this machine for each budget and seed, in rounds of {mit['chunk']} spp "
+                f"until one more round would pass the budget; its kernel compilation is left out, as aic_cl's "
+                f"kernel builds are. Samples per pixel reached: "
+                + ", ".join(f"{r['spp']['mean']:.0f} at {r['budget']:g} s" for r in mit["summary"]) + ".")
     d.h(3, f"Equal-time ratio RMSE(method) / RMSE({base})")
     d.p("At the same budget. Below 1: the method is more accurate than the baseline in the same time.")
     d.table(["method"] + bh, [[m] + [_g(r["ratio"], 4) for r in summ[m]] for m in methods])

@@ -245,6 +245,15 @@ def _plot_accuracy_time(plan: Plan, results: dict, path: str):
     if results["ground_truth"] is not None:
         ax.axhline(results["ground_truth"]["reference_rmse"], color="k", ls=":", lw=1,
                    label="reference vs ground truth (bias)")
+    if results.get("mitsuba"):
+        rows = results["mitsuba"]["summary"]
+        t = np.array([r["time_s"]["mean"] for r in rows])
+        e = np.array([r["rmse_gt"]["mean"] for r in rows])
+        band = np.array([r["rmse_gt_interval"] for r in rows], np.float64)
+        ax.plot(t, e, color="k", marker="s", ms=4, lw=1.2, ls="--",
+                label=f"Mitsuba 3 path tracer vs ground truth ({results['mitsuba']['variant']})")
+        if np.isfinite(band).all():
+            ax.fill_between(t, band[:, 0], band[:, 1], color="k", alpha=0.1, lw=0)
     # a t^-1/2 guide through the baseline's first point
     rows = results["summary"][plan.baseline]
     t0, e0 = rows[0]["time_s"]["mean"], rows[0]["rmse"]["mean"]
@@ -255,11 +264,16 @@ def _plot_accuracy_time(plan: Plan, results: dict, path: str):
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("wall time per image (s, cache generation included)")
-    ax.set_ylabel("RMSE against the reference")
+    ax.set_ylabel("RMSE against the reference" if results["ground_truth"] is None
+                  else "RMSE (solid: reference; dashed: ground truth)")
     ax.set_title(f"{plan.scene_name}: {plan.resolved.width}x{plan.resolved.height}, "
                  f"{results['statistics']['vpls']} VPLs, {len(results['settings']['seeds'])} seeds", fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
+    if results["ground_truth"] is None:
+        ax.legend(fontsize=8)
+    else:  # twice the curves: the legend goes beside the plot
+        fig.set_size_inches(9.6, 4.6)
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0)
     fig.tight_layout()
     _save_figure(fig, path)
 

@@ -62,6 +62,8 @@ class CompareConfig:
     scheduler: str | None = None             # Dask scheduler address: renders run as its tasks
     workers: int | None = None               # or a local Dask cluster of this many worker processes
     consistent: bool = False                 # timed renders draw a new VPL set per pass (the reference stays fixed-set)
+    mitsuba: bool | None = None              # Mitsuba's path tracer at the budgets, against the ground truth;
+                                             # None: on when a ground truth is given and Mitsuba is installed
 
 
 @dataclass
@@ -85,6 +87,7 @@ class Plan:
     out: str
     cache_dir: str
     log: object = None
+    mitsuba: object = None      # a loaded aic_cl.groundtruth.MitsubaCurve, or None
 
 
 def parse_number_list(text, what: str, kind=float, lower=0.0, upper=None, strict_lower=True) -> tuple:
@@ -282,6 +285,7 @@ def prepare(config: CompareConfig, log=None) -> Plan:
             if x + w > resolved.width or y + h > resolved.height:
                 raise SettingsError(f"--crops: region {x},{y},{w},{h} leaves the {resolved.width}x{resolved.height} image")
     gt = None if c.ground_truth is None else load_ground_truth(c.ground_truth, resolved.width, resolved.height)
+    curve = _mitsuba_curve(c, scene_path, scene, resolved, budgets, log)
     key, key_hash = reference_key(scene_path, scene, resolved, dict(c.params))
     baseline = c.baseline if c.baseline in methods else methods[0]
     c = CompareConfig(**{**c.__dict__, "sweep_cache_points": sweep_cp, "sweep_spp": sweep_spp,
@@ -289,4 +293,40 @@ def prepare(config: CompareConfig, log=None) -> Plan:
     return Plan(config=c, scene=scene, scene_path=os.path.abspath(scene_path), scene_name=_scene_name(scene_path),
                 settings=settings, resolved=resolved, methods=tuple(methods), budgets=budgets,
                 crop_budget=crop_budget, sweep_budget=sweep_budget, baseline=baseline, ground_truth=gt, key=key,
-                key_hash=key_hash, out=out, cache_dir=cache_dir, log=log)
+                key_hash=key_hash, out=out, cache_dir=cache_dir, log=log, mitsuba=curve)
+
+
+def _mitsuba_curve(c: CompareConfig, scene_path: str, scene, resolved, budgets: tuple, log):
+    """The loaded Mitsuba curve the configuration asks for, or ``None``.  ``mitsuba=True``
+    without a ground truth, without Mitsuba, or with a file Mitsuba cannot load is a
+    :class:`SettingsError`; ``None`` (the default) turns the curve on only where all three
+    hold, and says so when a file Mitsuba cannot load leaves it out."""
+    import importlib.util
+
+    if c.mitsuba is False:
+        return None
+    explicit = c.mitsuba is True
+    if c.ground_truth is None:
+        if explicit:
+            raise SettingsError("--mitsuba: the Mitsuba curve is an error against the truth; give --ground-truth")
+        return None
+    if importlib.util.find_spec("mitsuba") is None:
+        if explicit:
+            raise SettingsError("--mitsuba: Mitsuba 3 is not installed (pip install mitsuba, or aic_cl's test extra)")
+        return None
+    if not scene_path.endswith(".xml"):
+        if explicit:
+            raise SettingsError(f"--mitsuba: {scene_path!r} is not a Mitsuba scene file (.xml)")
+        return None
+    from ..groundtruth import MitsubaCurve
+
+    curve = MitsubaCurve(scene_path, resolved.width, resolved.height, scene.max_depth,
+                         {str(k): str(v) for k, v in dict(c.params).items()})
+    try:
+        return curve.load(min(budgets))
+    except (ValueError, RuntimeError, ImportError) as exc:
+        if explicit:
+            raise SettingsError(f"--mitsuba: {exc}") from None
+        if log is not None:
+            log(f"no Mitsuba curve: {exc}")
+        return None

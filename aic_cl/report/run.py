@@ -230,6 +230,8 @@ def _run_comparison(plan: Plan, t_all: float, client) -> dict:
         for b in plan.budgets:  # one pass at least, and the cache first: a small budget can be overrun
             summary[m][b]["over_budget"] = summary[m][b]["time_s"]["mean"] > OVER_BUDGET * b
 
+    mitsuba = _mitsuba_runs(plan, seeds)
+
     # knobs
     sweep = None
     if c.sweep:
@@ -303,6 +305,7 @@ def _run_comparison(plan: Plan, t_all: float, client) -> dict:
                       "key_hash": plan.key_hash, "time_s": ref_stats.get("time_s"),
                       "rays": int(sum(ref_stats.get("rays", {}).values()))},
         "ground_truth": gt_info,
+        "mitsuba": mitsuba,
         "summary": {m: [{"budget": b, **summary[m][b]} for b in plan.budgets] for m in plan.methods},
         "runs": runs,
         "sweep": sweep,
@@ -312,6 +315,32 @@ def _run_comparison(plan: Plan, t_all: float, client) -> dict:
     _write_report(plan, results)
     _log(plan, f"done in {results['total_s']:.1f} s: {os.path.join(plan.out, 'report.md')}")
     return results
+
+
+def _mitsuba_runs(plan: Plan, seeds: list) -> dict | None:
+    """Mitsuba's path tracer at every budget and seed (:class:`aic_cl.groundtruth.MitsubaCurve`),
+    its error against the ground truth summarised as the methods' is; ``None`` without a curve."""
+    curve = plan.mitsuba
+    if curve is None:
+        return None
+    runs = []
+    for b in plan.budgets:
+        for s in seeds:
+            img, info = curve.render(b, seed=s)
+            rec = {"budget": b, "seed": s, "spp": info["spp"], "rounds": info["rounds"], "time_s": info["time_s"],
+                   "rmse_gt": rmse(img, plan.ground_truth), "relmse_gt": rel_mse(img, plan.ground_truth)}
+            runs.append(rec)
+            _log(plan, f"Mitsuba {curve.variant} budget {b:g} seed {s}: RMSE against the truth "
+                       f"{rec['rmse_gt']:.5g}, {rec['spp']} spp, {rec['time_s']:.2f} s")
+    summary = []
+    for b in plan.budgets:
+        rs = [r for r in runs if r["budget"] == b]
+        summary.append({"budget": b, "rmse_gt": spread(r["rmse_gt"] for r in rs),
+                        "relmse_gt": spread(r["relmse_gt"] for r in rs),
+                        "rmse_gt_interval": list(mean_interval(r["rmse_gt"] for r in rs)),
+                        "spp": spread(r["spp"] for r in rs), "time_s": spread(r["time_s"] for r in rs)})
+    return {"variant": curve.variant, "chunk": curve.chunk, "round_s": curve.round_s, "summary": summary,
+            "runs": runs}
 
 
 def _ratios(summary: dict, baseline: str, budgets):
