@@ -72,6 +72,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="bound of the geometry term (default rmin)")
     p.add_argument("--clamp", type=float, default=None,
                    help="r_min in scene units (rmin; default 0.03 x scene diagonal) or g_max (gmax)")
+    p.add_argument("--compensate", type=int, default=0, metavar="K",
+                   help="pay back the light the bound removes by gathering, K gathers deep (default 0: off)")
+    p.add_argument("--compensate-samples", type=int, default=1, metavar="S",
+                   help="--compensate: BSDF rays per receiver and camera pass (default 1)")
+    p.add_argument("--vpl-importance", type=float, default=0.0, metavar="K",
+                   help="VPLs where the camera looks: keep --vpls of K x --vpls candidates by their light at "
+                        "sampled shading points, reweighted (unbiased; default 0: off)")
     _progressive_args(p)
     p.add_argument("--tile-entries", type=int, default=1 << 20, help="receiver x VPL pairs per tile (memory bound)")
     p.add_argument("--threads", type=int, default=None, help="Embree threads (default: every core)")
@@ -171,7 +178,8 @@ def render_main(argv: list[str] | None = None) -> int:
         settings = RenderSettings(
             width=args.width, height=args.height, vpls=args.vpls, vpl_seed=args.vpl_seed, seed=args.seed,
             cache_points=args.cache_points, spp=args.spp, time_budget=args.time_budget,
-            clamp_mode=args.clamp_mode, clamp=args.clamp, tile_entries=args.tile_entries,
+            clamp_mode=args.clamp_mode, clamp=args.clamp, tile_entries=args.tile_entries, compensate=args.compensate,
+            compensate_samples=args.compensate_samples, vpl_importance=args.vpl_importance,
             threads=args.threads, quiet=args.quiet, mis=args.mis, **_progressive_settings(args),
             **{k: v for k, v in (("delta", args.delta), ("initial_fraction", args.initial_fraction),
                                  ("d_max", args.d_max)) if v is not None},

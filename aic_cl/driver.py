@@ -24,6 +24,7 @@ import numpy as np
 from . import __version__
 from .executor import LocalExecutor
 from .errors import SettingsError
+from .compensate import Compensation, compensation
 from .film import pixel_filter
 from .frame import Frame, open_frame, prepare_frame
 from .instruments import Instruments
@@ -83,7 +84,7 @@ def render(scene: Scene, method: str = "reference", settings: RenderSettings | N
         return _render_progressive(scene, meth, settings, instruments)
     executor = executor if executor is not None else LocalExecutor()
     frame = prepare_frame(scene, settings, instruments)  # BVH, shading points, VPLs
-    cache, run = None, None
+    cache, run, comp = None, None, None
     try:
         if frame.vpls is None:
             radiance = np.zeros((len(frame.receivers), 3), np.float32)
@@ -94,6 +95,9 @@ def render(scene: Scene, method: str = "reference", settings: RenderSettings | N
         else:
             radiance = executor.reference(frame) if len(frame.receivers) and len(frame.vpls) else \
                 np.zeros((len(frame.receivers), 3), np.float32)
+        if frame.settings.compensate:  # the light the bound removed, paid back (aic_cl.compensate)
+            comp = Compensation(frame.settings.compensate, frame.settings.compensate_samples)
+            radiance = radiance + compensation(frame, 0, record=comp)
         image = film_stage(frame, radiance)
         rays = dict(frame.tracer.rays)
         for k, v in executor.rays().items():
@@ -101,7 +105,10 @@ def render(scene: Scene, method: str = "reference", settings: RenderSettings | N
     finally:
         frame.close()
         executor.release(frame)
-    return RenderResult(image=image, stats=_stats(frame, meth, cache, run, executor, rays), vpls=frame.vpls,
+    stats = _stats(frame, meth, cache, run, executor, rays)
+    if comp is not None:
+        stats["compensation"] = comp.stats()
+    return RenderResult(image=image, stats=stats, vpls=frame.vpls,
                         cache_points=None if cache is None else cache.cache_points)
 
 
@@ -123,12 +130,26 @@ def _render_progressive(scene: Scene, meth, settings: RenderSettings, instrument
                  clamp_values=run.clamps)
     if meth.sampled:
         stats["max_sample_weight"] = run.max_sample_weight
+    if run.compensation is not None:
+        stats["compensation"] = run.compensation.stats()
     if s.pixel_filter != "centre":
         f = pixel_filter(s.pixel_filter, frame.scene.camera)
         stats["pixel_filter_radius"] = f.radius
         stats["pixel_filter"] = f.name
     return RenderResult(image=image, stats=stats, vpls=frame.vpls,
                         cache_points=None if cache is None else cache.cache_points)
+
+
+def _features(frame: Frame) -> dict:
+    """The sidecar's ``features``: the scene's (:meth:`aic_cl.features.Features.stats`) and
+    the optional paths the settings turned on (listed only when on)."""
+    out = frame.features.stats(frame.vpls)
+    s = frame.settings
+    if s.compensate:
+        out["compensation"] = s.compensate
+    if s.vpl_importance:
+        out["vpl_importance"] = s.vpl_importance
+    return out
 
 
 def _stats(frame: Frame, meth, cache, run, executor, rays: dict) -> dict:
@@ -147,7 +168,7 @@ def _stats(frame: Frame, meth, cache, run, executor, rays: dict) -> dict:
         "vpl_seed": s.vpl_seed,
         "max_depth": scene.max_depth,
         "clamp": {"mode": clamp.mode, "value": clamp.value},
-        "features": frame.features.stats(vpls),
+        "features": _features(frame),
         "triangles": scene.triangle_count,
         "time_s": time.perf_counter() - frame.t_start,
         "stages": {k: round(v, 6) for k, v in frame.instruments.seconds.items()},

@@ -40,6 +40,7 @@ import time
 
 import numpy as np
 
+from .compensate import Compensation, compensation
 from .film import Film, PixelFilter, pixel_filter
 from .frame import Frame, set_clamp, shading_point_stage, vpl_stage
 from .passes import render_samples
@@ -63,13 +64,16 @@ def faded_clamp(clamp: Clamp, index: int, fade: float) -> Clamp:
 class ProgressiveRun:
     """What a progressive render did: ``passes`` (camera passes), ``spp`` (VPL samples per
     pixel in all; for the reference, its passes), ``vpl_sets``, ``clamps`` (the bound of each
-    set), ``interrupted``, ``max_sample_weight``, ``vpl_paths`` (light paths of all sets)."""
+    set), ``interrupted``, ``max_sample_weight``, ``vpl_paths`` (light paths of all sets),
+    ``compensation`` (what the bias compensation traced, or None)."""
 
     def __init__(self):
         self.passes = self.spp = self.vpl_sets = self.vpl_paths = 0
         self.clamps: list[float] = []
         self.interrupted = False
         self.max_sample_weight = 0.0
+        #: the :class:`aic_cl.compensate.Compensation` record, None without one
+        self.compensation = None
 
     def __repr__(self):
         return f"ProgressiveRun(passes={self.passes}, spp={self.spp}, vpl_sets={self.vpl_sets})"
@@ -89,6 +93,8 @@ def render_progressive(frame: Frame, meth, executor) -> tuple[np.ndarray, object
     per_pass = s.pass_spp if meth.sampled else 1
     total = s.spp if s.spp else None
     run = ProgressiveRun()
+    if s.compensate:
+        run.compensation = Compensation(s.compensate, s.compensate_samples)
     cache, vpl_set, last = None, -1, 0.0
     stop = threading.Event()
     old = None
@@ -120,6 +126,8 @@ def render_progressive(frame: Frame, meth, executor) -> tuple[np.ndarray, object
                 run.max_sample_weight = max(run.max_sample_weight, weight)
             else:
                 radiance = executor.reference(frame)
+            if s.compensate and n:
+                radiance = radiance + compensation(frame, k, record=run.compensation)
             with frame.stage("film"):
                 film.splat(pos, frame.pixel_values(radiance))
             run.passes += 1

@@ -30,6 +30,10 @@ MAX_VPLS = 1 << 22
 PIXEL_FILTER_SETTINGS = ("centre", "scene", "box", "tent", "gaussian")
 #: the bound's fading exponent of consistent renders (r_min halves every 16-fold of VPL sets)
 DEFAULT_CLAMP_FADE = 0.25
+#: the most gathers deep of the bias compensation (``compensate``)
+MAX_COMPENSATE = 4
+#: the largest candidate factor of ``vpl_importance``
+MAX_VPL_IMPORTANCE = 64
 #: the most cache points a receiver may interpolate (``neighbours``, the kernels' AIC_M)
 MAX_NEIGHBOURS = 16
 
@@ -110,6 +114,12 @@ class RenderSettings:
     clamp_fade : the bound's fading exponent b (``consistent`` only): VPL set j uses
         r_min (j + 1)^-b (g_max (j + 1)^2b), rounded to quarter octaves; None: 0.25 when
         ``consistent`` with a bound, else 0 (a fixed bound)
+    compensate : bias compensation (:mod:`aic_cl.compensate`): 0 off, k > 0 pays back the
+        light the bound removes, k gathers deep (at most 4); needs a bound (``rmin`` or ``gmax``)
+    compensate_samples : BSDF rays per receiver and camera pass of the compensation
+    vpl_importance : VPLs where the camera looks (:mod:`aic_cl.vpl_importance`): 0 off, K > 1
+        traces K x ``vpls`` candidate VPLs and keeps ``vpls`` of them, each with a probability
+        from its light at a sample of shading points, weighted by its inverse
     tile_entries : receivers x VPLs evaluated per tile (bounds memory)
     threads : Embree threads (None: every core)
     quiet : no progress bars
@@ -139,6 +149,9 @@ class RenderSettings:
     set_passes: int = 1
     pass_spp: int = 4
     clamp_fade: float | None = None
+    compensate: int = 0
+    compensate_samples: int = 1
+    vpl_importance: float = 0.0
     tile_entries: int = 1 << 20
     threads: int | None = None
     quiet: bool = True
@@ -204,6 +217,20 @@ class RenderSettings:
             raise SettingsError(f"setting clamp_mode={self.clamp_mode!r} is not one of rmin, gmax, none")
         if self.clamp is not None and not (math.isfinite(self.clamp) and self.clamp > 0):
             raise SettingsError(f"setting clamp={self.clamp!r} must be a positive number")
+        if isinstance(self.compensate, bool) or not isinstance(self.compensate, int) \
+                or not 0 <= self.compensate <= MAX_COMPENSATE:
+            raise SettingsError(f"setting compensate={self.compensate!r} must be a whole number in [0, {MAX_COMPENSATE}] "
+                                "(the gathers deep that the bound's loss is paid back; 0: off)")
+        object.__setattr__(self, "compensate_samples", _positive_int("compensate_samples", self.compensate_samples))
+        if self.compensate and self.clamp_mode == "none":
+            raise SettingsError("setting compensate needs a bound (clamp_mode rmin or gmax): without one "
+                                "nothing is removed to pay back")
+        v = self.vpl_importance
+        if not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                and (v == 0 or 1 < v <= MAX_VPL_IMPORTANCE)):
+            raise SettingsError(f"setting vpl_importance={v!r} must be 0 (off) or a candidate factor in "
+                                f"(1, {MAX_VPL_IMPORTANCE}]")
+        object.__setattr__(self, "vpl_importance", float(v))
         if self.clamp_mode == "gmax" and self.clamp is None:
             raise SettingsError("setting clamp_mode=gmax needs clamp=G_MAX (there is no scale-free default)")
 
@@ -237,4 +264,7 @@ class RenderSettings:
             raise SettingsError(f"film size {width}x{height} from the scene exceeds {MAX_SIDE} pixels a side")
         if not 1 <= vpls <= MAX_VPLS:
             raise SettingsError(f"scene parameter vpls={vpls} must lie in [1, {MAX_VPLS}]")
+        if out.vpl_importance and vpls * out.vpl_importance > MAX_VPLS:
+            raise SettingsError(f"vpl_importance={out.vpl_importance:g} x {vpls} VPLs is more candidates than "
+                                f"the supported {MAX_VPLS}")
         return out

@@ -292,6 +292,37 @@ def test_hundred_thousand_vpls():
     assert 0.5 < ic.image.mean() / ref.image.mean() < 1.5
 
 
+# {{{ bias compensation (aic_cl.compensate): BSDF rays at grazing angles, near-mirror lobes,
+# VPLs on the receiver (a light in a crease, a point light on the floor)
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_compensation_only_adds_finite_light(case):
+    """Two gathers deep, two rays per receiver: the reference's own bits plus a finite,
+    non-negative compensation in every hard case."""
+    scene = CASES[case]()
+    plain = _render(scene, "reference").image
+    r = _render(scene, "reference", compensate=2, compensate_samples=2)
+    assert np.isfinite(r.image).all(), case
+    assert np.all(r.image >= plain), case
+    if scene.max_depth != 1 and case != "camera_inside_geometry":
+        assert r.stats["compensation"]["rays"] > 0
+
+
+@pytest.mark.parametrize("case", ["light_in_crease", "light_on_surface"])
+def test_compensation_pays_back_light_near_the_receiver(case):
+    """Where VPLs lie on the receivers the bound removes the most; the compensation gives
+    back part of the unbounded reference's surplus over the bounded one, never more than
+    twice it."""
+    scene = CASES[case]()
+    bounded = _render(scene, "reference", vpls=2000).image.mean()
+    free = _render(scene, "reference", vpls=2000, clamp_mode="none").image.mean()
+    comp = _render(scene, "reference", vpls=2000, compensate=2, compensate_samples=8).image.mean()
+    assert free > bounded
+    assert bounded < comp < bounded + 2 * (free - bounded), (bounded, comp, free)
+
+# }}}
+
+
 # {{{ progressive renders: jittered pixels, a new VPL set every pass, the fading bound
 
 PROGRESSIVE = dict(consistent=True, pixel_filter="gaussian", clamp_fade=0.45)
