@@ -152,6 +152,17 @@ def _features(frame: Frame) -> dict:
     return out
 
 
+def _importance_stats(records: list) -> dict:
+    """The sidecar's ``vpl_importance``: the first set's record, with counts summed over
+    the sets of a consistent render."""
+    out = dict(records[0])
+    for key in ("candidates", "candidate_paths", "kept", "lit_candidates"):
+        out[key] = sum(r[key] for r in records)
+    out["min_probability"] = min(r["min_probability"] for r in records)
+    out["sets"] = len(records)
+    return out
+
+
 def _stats(frame: Frame, meth, cache, run, executor, rays: dict) -> dict:
     """The JSON sidecar's dict (DESIGN.md, "The JSON sidecar")."""
     scene, s, clamp, vpls = frame.scene, frame.settings, frame.clamp, frame.vpls
@@ -176,6 +187,8 @@ def _stats(frame: Frame, meth, cache, run, executor, rays: dict) -> dict:
         "device": frame.queue.device.name.strip(),
         "version": __version__,
     }
+    if frame.vpl_importance:
+        stats["vpl_importance"] = _importance_stats(frame.vpl_importance)
     if cache is not None:
         stats.update(cache.stats)
     stats.update(executor.stats())

@@ -58,6 +58,8 @@ class Frame:
     vpls: VPLs | None = None
     device_vpls: DeviceVPLs | None = None
     rays: RayBuilder | None = None
+    #: what :mod:`aic_cl.vpl_importance` did for each VPL set (``vpl_importance`` only)
+    vpl_importance: list = field(default_factory=list)
 
     def __repr__(self):
         n = None if self.receivers is None else len(self.receivers)
@@ -157,13 +159,20 @@ def set_clamp(frame: Frame, clamp: Clamp) -> None:
 def vpl_stage(frame: Frame, index: int = 0) -> None:
     """Light paths to ``frame.settings.vpls`` VPLs (``--vpl-seed``; the ``index``-th set of a
     consistent render, :func:`vpl_set_seed`), their device form and shadow-ray builder;
-    nothing when ``max_depth`` is 0 or 1 (no light paths)."""
+    nothing when ``max_depth`` is 0 or 1 (no light paths).  With ``vpl_importance`` the VPLs
+    are drawn from candidates by their light at the frame's receivers
+    (:mod:`aic_cl.vpl_importance`; the receivers come first)."""
     if not frame.features.vpl_stage:
         return
     s = frame.settings
     with frame.stage("vpls"):
-        frame.vpls = trace_vpls(frame.scene, frame.tracer, s.vpls, seed=vpl_set_seed(s.vpl_seed, index),
-                                cache=frame.surfaces)
+        seed = vpl_set_seed(s.vpl_seed, index)
+        if s.vpl_importance:  # VPLs where the camera looks, from a larger set of candidates
+            from .vpl_importance import importance_vpls
+            frame.vpls, record = importance_vpls(frame, seed)
+            frame.vpl_importance.append(record)
+        else:
+            frame.vpls = trace_vpls(frame.scene, frame.tracer, s.vpls, seed=seed, cache=frame.surfaces)
         frame.device_vpls = DeviceVPLs(frame.queue, frame.vpls, frame.clamp, frame.features.kernel)
         frame.rays = RayBuilder.for_vpls(frame.queue, frame.vpls, frame.tracer.eps, frame.features.kernel)
 

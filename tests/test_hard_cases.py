@@ -323,6 +323,34 @@ def test_compensation_pays_back_light_near_the_receiver(case):
 # }}}
 
 
+# {{{ VPLs where the camera looks (aic_cl.vpl_importance)
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_importance_vpls_are_finite_and_keep_their_count(case):
+    scene = CASES[case]()
+    r = _render(scene, "reference", vpls=100, vpl_importance=4)
+    assert np.isfinite(r.image).all() and r.image.min() >= 0, case
+    if scene.max_depth != 1 and case != "camera_inside_geometry":
+        assert r.stats["vpls"] == 100 and r.stats["vpl_importance"]["candidates"] == 400
+        assert r.image.mean() > 0
+
+
+@pytest.mark.parametrize("case", ["light_in_crease", "occluded_cache_points", "grazing_light",
+                                  "near_mirror_microfacets"])
+def test_importance_kept_sets_stay_unbiased(case):
+    """VPLs on the receiver, zero-mass rows, grazing light, near-mirror lobes: the kept
+    sets' mean reference over 48 offsets against the candidates' (as
+    tests/test_vpl_importance.py)."""
+    from test_vpl_importance import kept_set_bias
+    mean, se, kept, full = kept_set_bias(CASES[case](), count=50)
+    means = kept.mean(axis=(1, 2))
+    assert abs(means.mean() - full.mean()) <= 4 * means.std(ddof=1) / np.sqrt(len(means)) + 1e-5 * full.mean()
+    lit = se > 1e-6 * full.max()
+    assert np.all(np.abs(mean - full)[lit] <= 5 * se[lit] + 1e-4 * full[lit])
+
+# }}}
+
+
 # {{{ progressive renders: jittered pixels, a new VPL set every pass, the fading bound
 
 PROGRESSIVE = dict(consistent=True, pixel_filter="gaussian", clamp_fade=0.45)
