@@ -76,6 +76,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="pay back the light the bound removes by gathering, K gathers deep (default 0: off)")
     p.add_argument("--compensate-samples", type=int, default=1, metavar="S",
                    help="--compensate: BSDF rays per receiver and camera pass (default 1)")
+    p.add_argument("--compensate-vpls", type=int, default=1024, metavar="N",
+                   help="--compensate: VPLs each gather sums, a reweighted subset (default 1024; 0: all)")
     p.add_argument("--vpl-importance", type=float, default=0.0, metavar="K",
                    help="VPLs where the camera looks: keep --vpls of K x --vpls candidates by their light at "
                         "sampled shading points, reweighted (unbiased; default 0: off)")
@@ -179,7 +181,8 @@ def render_main(argv: list[str] | None = None) -> int:
             width=args.width, height=args.height, vpls=args.vpls, vpl_seed=args.vpl_seed, seed=args.seed,
             cache_points=args.cache_points, spp=args.spp, time_budget=args.time_budget,
             clamp_mode=args.clamp_mode, clamp=args.clamp, tile_entries=args.tile_entries, compensate=args.compensate,
-            compensate_samples=args.compensate_samples, vpl_importance=args.vpl_importance,
+            compensate_samples=args.compensate_samples, compensate_vpls=args.compensate_vpls,
+            vpl_importance=args.vpl_importance,
             threads=args.threads, quiet=args.quiet, mis=args.mis, **_progressive_settings(args),
             **{k: v for k, v in (("delta", args.delta), ("initial_fraction", args.initial_fraction),
                                  ("d_max", args.d_max)) if v is not None},

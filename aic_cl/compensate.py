@@ -13,6 +13,10 @@ y are close; the energy it removes at a receiver x is the integral over directio
                 [+ the compensation at y, ``levels`` > 1]              # stage compensate_gather
     estimate = thr * cut * L(y -> x)
 
+The gathers sum ``compensate_vpls`` VPLs (default 1024; 0: all): a systematic subset of
+the set drawn per pass, each VPL weighted by the inverse of its probability, so that a
+pass's compensation costs a fixed number of shadow rays per gather whatever the set's size.
+
 Only pairs the bound cuts cost a gather, so its price is the closest-hit rays (one per
 receiver and sample) plus the all-VPL sums at the few points y close to a receiver.  L at y
 is itself bounded (one level: its own bound's loss is not paid back), which keeps the
@@ -34,7 +38,6 @@ import numpy as np
 
 from .bsdf import sample_bsdf
 from .contrib import DeviceVPLs, contrib_lum, contrib_visible_sum
-from .instruments import Instruments
 from .points import Clamp, Receivers
 from .surface import receiver_lobes, surface_at
 from .tiles import visible_pairs
@@ -43,8 +46,9 @@ __all__ = ["Compensation", "compensation", "cut_fraction", "MAX_LEVELS"]
 
 #: the most gathers deep the compensation recurses
 MAX_LEVELS = 4
-#: the Philox key word of the compensation's stream ('COMP')
+#: the Philox key words of the compensation's streams ('COMP'; 'GATH', the gathers' VPL subset)
 _STREAM = 0x434F4D50
+_GATHER_STREAM = 0x47415448
 
 
 def cut_fraction(clamp: Clamp, r2: np.ndarray, cos_x: np.ndarray, cos_y: np.ndarray) -> np.ndarray:
@@ -66,41 +70,51 @@ def cut_fraction(clamp: Clamp, r2: np.ndarray, cos_x: np.ndarray, cos_y: np.ndar
 @dataclass
 class Compensation:
     """What the compensation of a render did (the JSON sidecar's ``compensation``):
-    ``levels``, ``samples`` per receiver and pass, ``rays`` (closest-hit rays traced),
+    ``levels``, ``samples`` per receiver and pass, ``vpls`` summed per gather (0: all),
+    ``rays`` (closest-hit rays traced),
     ``gathers`` (points y whose VPL light was summed, every level) and ``shadow_rays``."""
 
     levels: int
     samples: int
+    vpls: int = 0
     rays: int = 0
     gathers: int = 0
     shadow_rays: int = 0
 
     def stats(self) -> dict:
-        return {"levels": self.levels, "samples": self.samples, "rays": self.rays, "gathers": self.gathers,
+        return {"levels": self.levels, "samples": self.samples, "vpls": self.vpls, "rays": self.rays, "gathers": self.gathers,
                 "shadow_rays": self.shadow_rays}
 
 
 class _Gather:
     """The bounded VPL sums at points y (the reference's sums, for another set of receivers),
-    with the VPLs a y of each depth limit may take."""
+    over the VPLs a y of each depth limit may take: all of them, or a systematic subset of
+    ``compensate_vpls`` (each VPL kept with probability k / m and weighted by m / k, so the
+    sum stays unbiased), drawn once per pass with ``rng``."""
 
-    def __init__(self, frame):
+    def __init__(self, frame, rng):
         self.frame = frame
-        self.inst = Instruments()  # its kernels' seconds stay out of the render's own stages
+        self.rng = rng
         self.sets: dict = {}
 
     def _vpls(self, limit):
         """(VPLs, DeviceVPLs, RayBuilder) of depth <= ``limit`` (None: all)."""
         if limit not in self.sets:
             f = self.frame
-            if limit is None:
+            sub = f.vpls if limit is None else f.vpls.take(np.flatnonzero(f.vpls.depth.astype(np.int32) <= limit))
+            m, k = len(sub), f.settings.compensate_vpls
+            if 0 < k < m:
+                from .vpl_importance import reweighted, systematic_sample
+                p = np.full(m, k / m)
+                sub = reweighted(sub, systematic_sample(p, float(self.rng.random())), p)
+            if sub is f.vpls:
                 self.sets[limit] = (f.vpls, f.device_vpls, f.rays)
-            else:
+            elif len(sub):
                 from .rays import RayBuilder
-                sub = f.vpls.take(np.flatnonzero(f.vpls.depth.astype(np.int32) <= limit))
-                dv = DeviceVPLs(f.queue, sub, f.clamp, f.features.kernel) if len(sub) else None
-                rb = RayBuilder.for_vpls(f.queue, sub, f.tracer.eps, f.features.kernel) if len(sub) else None
-                self.sets[limit] = (sub, dv, rb)
+                self.sets[limit] = (sub, DeviceVPLs(f.queue, sub, f.clamp, f.features.kernel),
+                                    RayBuilder.for_vpls(f.queue, sub, f.tracer.eps, f.features.kernel))
+            else:
+                self.sets[limit] = (sub, None, None)
         return self.sets[limit]
 
     def __call__(self, pts: Receivers, limit, record: Compensation) -> np.ndarray:
@@ -129,11 +143,12 @@ def compensation(frame, pass_index: int = 0, receivers: Receivers | None = None,
     traced to ``record``."""
     s = frame.settings
     pts = frame.receivers if receivers is None else receivers
-    record = record if record is not None else Compensation(s.compensate, s.compensate_samples)
+    record = record if record is not None else Compensation(s.compensate, s.compensate_samples, s.compensate_vpls)
     out = np.zeros((len(pts), 3), np.float64)
     if frame.vpls is None or not len(frame.vpls) or frame.clamp.mode == "none" or not len(pts):
         return out.astype(np.float32)
-    gather = _Gather(frame)
+    gather = _Gather(frame, np.random.Generator(np.random.Philox(key=[int(s.seed), (int(pass_index) << 40)
+                                                                     | _GATHER_STREAM])))
     d_max = frame.scene.max_depth
     base_limit = None if d_max < 0 else d_max - 2
     for k in range(s.compensate_samples):

@@ -96,7 +96,8 @@ def render(scene: Scene, method: str = "reference", settings: RenderSettings | N
             radiance = executor.reference(frame) if len(frame.receivers) and len(frame.vpls) else \
                 np.zeros((len(frame.receivers), 3), np.float32)
         if frame.settings.compensate:  # the light the bound removed, paid back (aic_cl.compensate)
-            comp = Compensation(frame.settings.compensate, frame.settings.compensate_samples)
+            comp = Compensation(frame.settings.compensate, frame.settings.compensate_samples,
+                                frame.settings.compensate_vpls)
             radiance = radiance + compensation(frame, 0, record=comp)
         image = film_stage(frame, radiance)
         rays = dict(frame.tracer.rays)

@@ -165,13 +165,13 @@ def vpl_stage(frame: Frame, index: int = 0) -> None:
     if not frame.features.vpl_stage:
         return
     s = frame.settings
+    seed = vpl_set_seed(s.vpl_seed, index)
+    if s.vpl_importance:  # VPLs where the camera looks, from a larger set of candidates
+        from .vpl_importance import importance_vpls
+        frame.vpls, record = importance_vpls(frame, seed)  # stages vpls (the candidates) and vpl_importance
+        frame.vpl_importance.append(record)
     with frame.stage("vpls"):
-        seed = vpl_set_seed(s.vpl_seed, index)
-        if s.vpl_importance:  # VPLs where the camera looks, from a larger set of candidates
-            from .vpl_importance import importance_vpls
-            frame.vpls, record = importance_vpls(frame, seed)
-            frame.vpl_importance.append(record)
-        else:
+        if not s.vpl_importance:
             frame.vpls = trace_vpls(frame.scene, frame.tracer, s.vpls, seed=seed, cache=frame.surfaces)
         frame.device_vpls = DeviceVPLs(frame.queue, frame.vpls, frame.clamp, frame.features.kernel)
         frame.rays = RayBuilder.for_vpls(frame.queue, frame.vpls, frame.tracer.eps, frame.features.kernel)

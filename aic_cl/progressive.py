@@ -94,7 +94,7 @@ def render_progressive(frame: Frame, meth, executor) -> tuple[np.ndarray, object
     total = s.spp if s.spp else None
     run = ProgressiveRun()
     if s.compensate:
-        run.compensation = Compensation(s.compensate, s.compensate_samples)
+        run.compensation = Compensation(s.compensate, s.compensate_samples, s.compensate_vpls)
     cache, vpl_set, last = None, -1, 0.0
     stop = threading.Event()
     old = None

@@ -117,6 +117,8 @@ class RenderSettings:
     compensate : bias compensation (:mod:`aic_cl.compensate`): 0 off, k > 0 pays back the
         light the bound removes, k gathers deep (at most 4); needs a bound (``rmin`` or ``gmax``)
     compensate_samples : BSDF rays per receiver and camera pass of the compensation
+    compensate_vpls : VPLs each compensation gather sums (a systematic subset, reweighted;
+        0: every VPL)
     vpl_importance : VPLs where the camera looks (:mod:`aic_cl.vpl_importance`): 0 off, K > 1
         traces K x ``vpls`` candidate VPLs and keeps ``vpls`` of them, each with a probability
         from its light at a sample of shading points, weighted by its inverse
@@ -151,6 +153,7 @@ class RenderSettings:
     clamp_fade: float | None = None
     compensate: int = 0
     compensate_samples: int = 1
+    compensate_vpls: int = 1024
     vpl_importance: float = 0.0
     tile_entries: int = 1 << 20
     threads: int | None = None
@@ -222,6 +225,8 @@ class RenderSettings:
             raise SettingsError(f"setting compensate={self.compensate!r} must be a whole number in [0, {MAX_COMPENSATE}] "
                                 "(the gathers deep that the bound's loss is paid back; 0: off)")
         object.__setattr__(self, "compensate_samples", _positive_int("compensate_samples", self.compensate_samples))
+        if self.compensate_vpls != 0:
+            object.__setattr__(self, "compensate_vpls", _positive_int("compensate_vpls", self.compensate_vpls))
         if self.compensate and self.clamp_mode == "none":
             raise SettingsError("setting compensate needs a bound (clamp_mode rmin or gmax): without one "
                                 "nothing is removed to pay back")

@@ -8,7 +8,7 @@ driver's timers, the JSON sidecar's ``stages`` and the report read.
 Each stage has a ``group``:
 
 * ``shared``: what every method needs before its own work (the BVH, the camera's shading
-  points, the VPLs);
+  points, the VPLs and, with ``vpl_importance``, their choice among candidates);
 * ``cache``: building a cached method's cache points (placement, their distributions, the
   receivers' lookups and interpolation weights);
 * ``render``: the per-pixel work (the reference's sums, or the sampled passes) and the film;

@@ -124,8 +124,9 @@ def importance_vpls(frame, seed: int) -> tuple[VPLs, dict]:
     sidecar's record of it (see the module docstring)."""
     s = frame.settings
     count = s.vpls
-    cands = trace_vpls(frame.scene, frame.tracer, int(math.ceil(s.vpl_importance * count)), seed=seed,
-                       cache=frame.surfaces)
+    with frame.stage("vpls"):
+        cands = trace_vpls(frame.scene, frame.tracer, int(math.ceil(s.vpl_importance * count)), seed=seed,
+                           cache=frame.surfaces)
     rng = np.random.Generator(np.random.Philox(key=[int(seed) & (2 ** 64 - 1), (int(seed) >> 64) << 32 | _STREAM]))
     rec = frame.receivers
     with frame.stage("vpl_importance"):

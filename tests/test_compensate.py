@@ -36,10 +36,10 @@ def test_cut_fraction_is_the_share_of_g_the_bound_removes():
     assert not cut_fraction(Clamp("none"), r2, np.ones(4), np.ones(4)).any()
 
 
-@pytest.mark.parametrize("mode,value", [("rmin", 0.6), ("gmax", 2.0)])
-def test_compensation_converges_to_the_unbounded_value_where_the_bound_stays_biased(mode, value):
+@pytest.mark.parametrize("mode,value,gather", [("rmin", 0.6, 1024), ("gmax", 2.0, 1024), ("rmin", 0.6, 97)])
+def test_compensation_converges_to_the_unbounded_value_where_the_bound_stays_biased(mode, value, gather):
     """Furnace (a = 0.5, max_depth 3: 1.75), 1000 VPLs, a large bound (r_min 0.6, a sixth of
-    the diagonal; or g_max 2).  Over 4 VPL sets (and compensation seeds), paired with the
+    the diagonal; or g_max 2); the gathers sum every VPL, or a reweighted subset of 97.  Over 4 VPL sets (and compensation seeds), paired with the
     unbounded reference of each set: the bounded image loses over 0.05 (more than 8 standard
     errors of the paired difference); with the compensation 3 gathers deep the difference is
     within 4 standard errors (+ 0.002), and the mean is within 0.015 of 1.75 (the unbounded
@@ -47,7 +47,8 @@ def test_compensation_converges_to_the_unbounded_value_where_the_bound_stays_bia
     seeds = range(4)
     none = _furnace_means(seeds, clamp_mode="none")
     bounded = _furnace_means(seeds, clamp_mode=mode, clamp=value)
-    comp = _furnace_means(seeds, clamp_mode=mode, clamp=value, compensate=3, compensate_samples=16)
+    comp = _furnace_means(seeds, clamp_mode=mode, clamp=value, compensate=3, compensate_samples=16,
+                          compensate_vpls=gather)
     loss, left = none - bounded, none - comp
     se_loss = loss.std(ddof=1) / 2
     se_left = left.std(ddof=1) / 2
@@ -79,7 +80,7 @@ def test_compensation_only_adds_and_records_what_it_traced():
     comp = aic_cl.render(scene, vpls=200, clamp=0.6, compensate=1, compensate_samples=2)
     assert np.all(comp.image >= plain.image) and comp.image.mean() > plain.image.mean()
     st = comp.stats["compensation"]
-    assert (st["levels"], st["samples"], st["rays"]) == (1, 2, 2 * 64)
+    assert (st["levels"], st["samples"], st["vpls"], st["rays"]) == (1, 2, 1024, 2 * 64)
     assert 0 < st["gathers"] < st["rays"] and st["shadow_rays"] > 0
     assert comp.stats["features"]["compensation"] == 1
     assert {"compensate_rays", "compensate_gather"} <= set(comp.stats["stages"])
@@ -103,6 +104,8 @@ def test_bad_compensation_settings_are_one_clear_error():
         RenderSettings(compensate=5)
     with pytest.raises(SettingsError, match="compensate_samples"):
         RenderSettings(compensate=1, compensate_samples=0)
+    with pytest.raises(SettingsError, match="compensate_vpls"):
+        RenderSettings(compensate=1, compensate_vpls=-3)
 
 
 def test_cli_compensate_writes_its_record(tmp_path, capsys):

@@ -28,7 +28,7 @@ def test_the_timer_takes_registered_stages_only():
     with pytest.raises(KeyError, match="not in aic_cl.stages"):
         with inst.stage("vpl"):
             pass
-    assert stage_names("shared") == SHARED == ("bvh", "shading_points", "vpls")
+    assert stage_names("shared") == SHARED == ("bvh", "shading_points", "vpls", "vpl_importance")
     assert set(CACHE) < set(STAGES) and "cache_insertion" in CACHE
 
 

@@ -27,6 +27,9 @@ def test_truth_error_per_pixel_and_in_blocks():
     e = te.errors(img, truth, block=16)
     assert e["rmse"] == pytest.approx(0.2) and e["block_rmse"] == pytest.approx(0.1)
     assert e["mean_ratio"] == pytest.approx(1.1)
+    assert te.box_ratio(img, truth, (0, 2, 0, 2)) == pytest.approx(1.1)
+    assert te.box_ratio(img, truth, (1, 2, 0, 32)) == pytest.approx(1.0)
+    assert te._box("pillar=3:9,0:12") == ("pillar", (3, 9, 0, 12))
 
 
 def test_groundtruth_renders_the_scene_with_mitsuba(tmp_path, capsys):
