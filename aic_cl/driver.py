@@ -22,9 +22,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import __version__
+from .compensate import Compensation, compensation
 from .executor import LocalExecutor
 from .errors import SettingsError
-from .compensate import Compensation, compensation
 from .film import pixel_filter
 from .frame import Frame, open_frame, prepare_frame
 from .instruments import Instruments
