@@ -8,7 +8,7 @@ driver's timers, the JSON sidecar's ``stages`` and the report read.
 Each stage has a ``group``:
 
 * ``shared``: what every method needs before its own work (the BVH, the camera's shading
-  points, the VPLs);
+  points, the VPLs and, with ``vpl_importance``, their choice among candidates);
 * ``cache``: building a cached method's cache points (placement, their distributions, the
   receivers' lookups and interpolation weights);
 * ``render``: the per-pixel work (the reference's sums, or the sampled passes) and the film;
@@ -39,6 +39,8 @@ _ORDER = (
     Stage("bvh", "shared", None, "the Embree BVH of the scene's triangles"),
     Stage("shading_points", "shared", "closest", "camera rays to the receivers (hit points, normals, albedo)"),
     Stage("vpls", "shared", "closest", "light paths traced to VPLs, uploaded with their shadow-ray builder"),
+    Stage("vpl_importance", "shared", "occluded",
+          "VPLs where the camera looks: candidates' light at sampled shading points, the accepted set"),
     Stage("cache_clusters", "cache", None, "aic: 6-D clustering of the shading points, one initial cache point each"),
     Stage("cache_contributions", "cache", None, "cache points' unoccluded contributions from every VPL (kernels)"),
     Stage("cache_shadow_rays", "cache", "occluded", "cache points' shadow rays to every VPL"),
@@ -52,6 +54,8 @@ _ORDER = (
     Stage("sampling", "render", None, "the passes' VPL samples and their shadow rays (kernel)"),
     Stage("shadow_rays", "render", "occluded", "shadow rays of the reference's pairs or the passes' samples"),
     Stage("accumulate", "render", None, "visible contributions summed per receiver (kernels)"),
+    Stage("compensate_rays", "render", "closest", "bias compensation: BSDF rays from the receivers, the pairs cut"),
+    Stage("compensate_gather", "render", "occluded", "bias compensation: the VPLs' light at the points those rays hit"),
     Stage("film", "render", None, "radiance scattered to pixels, emission added"),
     Stage("scatter", "render", None, "distributed: the tile inputs sent to every worker once"),
     Stage("tiles", "render", "occluded", "distributed: the driver's wait for the workers' tile tasks"),
