@@ -38,6 +38,7 @@ class _Parser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     from .methods import method_names
+    from .settings import SAMPLERS
 
     p = _Parser(prog="aic-render", description="Render a scene with many VPLs (adaptive importance caching).")
     p.add_argument("scene", nargs="?", default=None,
@@ -53,8 +54,12 @@ def build_parser() -> argparse.ArgumentParser:
     g = p.add_mutually_exclusive_group()
     g.add_argument("--spp", type=int, help="VPL samples per pixel (sampled methods)")
     g.add_argument("--time-budget", type=float, metavar="SECONDS", help="render progressively for this long")
-    p.add_argument("--mis", choices=("alpha-max", "balance"), default="alpha-max",
-                   help="MIS heuristic over the sampling techniques (default alpha-max)")
+    p.add_argument("--sampler", choices=SAMPLERS, default=None,
+                   help="ic, aic: draw from each cache point's four techniques (techniques) or from their mixture, "
+                        "one distribution per cache point (mixture); default techniques")
+    p.add_argument("--mis", choices=("alpha-max", "balance"), default=None,
+                   help="MIS heuristic over the techniques sampler's techniques (default alpha-max; the mixture "
+                        "sampler's estimate is the balance heuristic)")
     p.add_argument("--delta", type=float, default=None, help="aic: insertion threshold (L1 in [0, 2], default 0.25)")
     p.add_argument("--initial-fraction", type=float, default=None,
                    help="aic: share of the cache points placed by clustering (default 0.6)")
@@ -174,7 +179,7 @@ def render_main(argv: list[str] | None = None) -> int:
             clamp_mode=args.clamp_mode, clamp=args.clamp, tile_entries=args.tile_entries,
             threads=args.threads, quiet=args.quiet, mis=args.mis, **_progressive_settings(args),
             **{k: v for k, v in (("delta", args.delta), ("initial_fraction", args.initial_fraction),
-                                 ("d_max", args.d_max)) if v is not None},
+                                 ("d_max", args.d_max), ("sampler", args.sampler)) if v is not None},
         )
         if args.cache_viz:
             if not getattr(get_method(args.method), "uses_cache", False):

@@ -160,6 +160,8 @@ def _stats(frame: Frame, meth, cache, run, executor, rays: dict) -> dict:
     stats.update(executor.stats())
     if run is not None:
         stats.update(passes=run.passes, interrupted=run.interrupted, max_sample_weight=run.max_sample_weight)
+    if meth.uses_cache:
+        stats["sampler"] = s.sampler
     if meth.sampled:
         stats["mis"] = s.mis
         stats["time_budget"] = s.time_budget

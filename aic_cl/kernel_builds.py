@@ -13,10 +13,11 @@ from three places, and this module spans each of them:
   ``depth_limit`` with every lobe and light set under ``rmin`` and with the full set under
   the other clamps (20: its one selection on G is independent of the clamp's code), 74 in all;
 * the sampler (``sample``): the mixture's cache points per receiver ``AIC_M`` (1 ..
-  :data:`aic_cl.settings.MAX_NEIGHBOURS`), its techniques ``AIC_T`` (1 for ``uniform``,
-  4 for the cache methods) and the MIS heuristic: each mixture kind with every feature
-  combination, and every ``AIC_M`` with and without the balance heuristic under the
-  empty and the full feature set (the cache points per receiver size arrays, they select no code);
+  :data:`aic_cl.settings.MAX_NEIGHBOURS`), its techniques ``AIC_T`` (1 for ``uniform`` and
+  for the cache methods' mixture sampler, 4 for their techniques sampler) and the MIS
+  heuristic: each mixture kind with every feature combination, and every ``AIC_M`` with the
+  techniques sampler (with and without the balance heuristic) and the mixture sampler under
+  the empty and the full feature set (the cache points per receiver size arrays, they select no code);
 * ``weights``: every ``AIC_M``; ``cdf``, ``distributions``, ``rng``: no flags.
 
 A non-empty log is a defect even when the build succeeds: on another CPU the same
@@ -71,15 +72,16 @@ def all_builds() -> list[tuple[str, tuple[str, ...]]]:
     builds = [("cdf", ()), ("distributions", ()), ("rng", ())]
     builds += [("weights", (f"-DAIC_M={m}",)) for m in range(1, MAX_NEIGHBOURS + 1)]
     builds += [("rays", ()), ("rays", ("-DAIC_DIRECTIONAL_VPLS",))]
-    kinds = [(1, 1, False), (3, t, False), (3, t, True)]  # uniform; the cache methods, alpha-max and balance
+    # uniform; the cache methods' mixture sampler, and their techniques sampler with alpha-max and balance
+    kinds = [(1, 1, False), (3, 1, False), (3, t, False), (3, t, True)]
     for feats in feature_sets:
         flags = opencl.flags_from_features(feats)
         builds.append(("contrib", flags))
         builds += [("sample", flags + mixture_flags(*k)) for k in kinds]
     for feats in (feature_sets[0], feature_sets[-1]):  # rmin with nothing, and everything with no clamp
         flags = opencl.flags_from_features(feats)
-        builds += [("sample", flags + mixture_flags(m, t, b)) for m in range(1, MAX_NEIGHBOURS + 1)
-                   for b in (False, True)]
+        builds += [("sample", flags + mixture_flags(m, tk, b)) for m in range(1, MAX_NEIGHBOURS + 1)
+                   for tk, b in ((t, False), (t, True), (1, False))]
     return list(dict.fromkeys(builds))
 
 

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from .errors import SettingsError
 from .scene import Scene
 
-__all__ = ["RenderSettings", "DEFAULT_VPLS", "DEFAULT_CACHE_POINTS", "DEFAULT_SPP", "DEFAULT_RMIN_FRACTION"]
+__all__ = ["RenderSettings", "SAMPLERS", "DEFAULT_VPLS", "DEFAULT_CACHE_POINTS", "DEFAULT_SPP", "DEFAULT_RMIN_FRACTION"]
 
 DEFAULT_VPLS = 1024
 DEFAULT_CACHE_POINTS = 1024
@@ -30,6 +30,8 @@ MAX_VPLS = 1 << 22
 PIXEL_FILTER_SETTINGS = ("centre", "scene", "box", "tent", "gaussian")
 #: the bound's fading exponent of consistent renders (r_min halves every 16-fold of VPL sets)
 DEFAULT_CLAMP_FADE = 0.25
+#: ``sampler`` values (see :class:`RenderSettings`)
+SAMPLERS = ("techniques", "mixture")
 #: the most cache points a receiver may interpolate (``neighbours``, the kernels' AIC_M)
 MAX_NEIGHBOURS = 16
 
@@ -88,7 +90,14 @@ class RenderSettings:
     clamp_mode, clamp : geometry-term bound (see :class:`aic_cl.points.Clamp`); clamp None
         means r_min = 0.03 x the scene diagonal for ``rmin`` (no default for ``gmax``)
     neighbours : M, the cache points each receiver interpolates (3, as in importance caching)
-    mis : ``"alpha-max"`` (default) or ``"balance"``, the MIS heuristic over techniques
+    sampler : how the cache methods draw a VPL (``SAMPLERS``): ``"techniques"`` keeps each
+        cache point's four techniques as separate distributions (a draw picks a technique, a
+        cache point, then a VPL, and ``mis`` weighs it); ``"mixture"`` sums each cache point's
+        techniques with their fractions into one distribution at cache generation (a draw
+        picks a cache point, then a VPL, and divides by the receiver's mixture: the balance
+        heuristic over techniques); DESIGN.md, "The mixture sampler"
+    mis : ``"alpha-max"`` or ``"balance"``, the MIS heuristic over techniques of the
+        ``techniques`` sampler; None: alpha-max there, balance (the only one) for ``mixture``
     technique_fractions : probability of drawing with F, U, B, C (renormalised per receiver)
     alpha : alpha-max confidence factors of F, U, B, C
     initial_fraction : aic: share of ``cache_points`` placed by clustering (the rest is inserted)
@@ -126,7 +135,8 @@ class RenderSettings:
     clamp_mode: str = "rmin"
     clamp: float | None = None
     neighbours: int = 3
-    mis: str = "alpha-max"
+    sampler: str = "techniques"
+    mis: str | None = None
     technique_fractions: tuple = (0.85, 0.05, 0.05, 0.05)
     alpha: tuple = (1.0, 1.0, 1.0, 1.0)
     initial_fraction: float = 0.6
@@ -176,8 +186,13 @@ class RenderSettings:
             object.__setattr__(self, "min_insert", _positive_int("min_insert", self.min_insert))
         if self.d_max is not None and not (math.isfinite(self.d_max) and self.d_max > 0):
             raise SettingsError(f"setting d_max={self.d_max!r} must be a positive length")
-        if self.mis not in ("alpha-max", "balance"):
+        if self.sampler not in SAMPLERS:
+            raise SettingsError(f"setting sampler={self.sampler!r} is not one of {', '.join(SAMPLERS)}")
+        if self.mis is not None and self.mis not in ("alpha-max", "balance"):
             raise SettingsError(f"setting mis={self.mis!r} is not one of alpha-max, balance")
+        if self.sampler == "mixture" and self.mis == "alpha-max":
+            raise SettingsError("setting mis='alpha-max' needs sampler='techniques': the mixture sampler draws from "
+                                "one distribution per cache point, whose estimate is the balance heuristic")
         for name in ("technique_fractions", "alpha"):
             v = tuple(getattr(self, name))
             if len(v) != 4 or not all(isinstance(x, (int, float)) and math.isfinite(x) and x >= 0 for x in v) \
@@ -231,7 +246,8 @@ class RenderSettings:
         fade = self.clamp_fade
         if fade is None:
             fade = DEFAULT_CLAMP_FADE if self.consistent and self.clamp_mode != "none" else 0.0
-        out = self.replace(width=width, height=height, vpls=vpls, cache_points=cache_points, spp=spp, clamp=clamp,
+        mis = self.mis or ("balance" if self.sampler == "mixture" else "alpha-max")
+        out = self.replace(width=width, height=height, vpls=vpls, cache_points=cache_points, spp=spp, clamp=clamp, mis=mis,
                            threads=self.threads or os.cpu_count() or 1, pixel_filter=pixel_filter, clamp_fade=fade)
         if width > MAX_SIDE or height > MAX_SIDE:
             raise SettingsError(f"film size {width}x{height} from the scene exceeds {MAX_SIDE} pixels a side")

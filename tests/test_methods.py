@@ -19,8 +19,10 @@ def test_registry_and_unknown_method():
         get_method("nope")
 
 
-@pytest.mark.parametrize("method", ["uniform", "ic", "aic", "aic-insert-only", "aic-weights-only"])
-def test_sampled_methods_are_unbiased(method):
+@pytest.mark.parametrize("method, sampler", [("uniform", "techniques"), ("ic", "techniques"), ("aic", "techniques"),
+                                             ("aic-insert-only", "techniques"), ("aic-weights-only", "techniques"),
+                                             ("ic", "mixture"), ("aic", "mixture")])
+def test_sampled_methods_are_unbiased(method, sampler):
     """The mean of 16 independent 16-spp renders matches the reference.
 
     Tolerance: the deviation of the mean from the reference in units of its standard error
@@ -32,8 +34,8 @@ def test_sampled_methods_are_unbiased(method):
     """
     scene = occluded_scene(res=16)
     ref = aic_cl.render(scene, vpls=400).image
-    imgs = np.stack([aic_cl.render(scene, method=method, vpls=400, cache_points=24, spp=16, seed=s).image
-                     for s in range(16)])
+    imgs = np.stack([aic_cl.render(scene, method=method, vpls=400, cache_points=24, spp=16, seed=s,
+                                   sampler=sampler).image for s in range(16)])
     assert_mean_matches_reference(imgs, ref)
 
 
@@ -62,7 +64,10 @@ def test_stats_cache_point_the_samples_and_passes():
     scene = occluded_scene(res=8)
     r = aic_cl.render(scene, method="ic", vpls=100, cache_points=10, spp=20)
     assert r.stats["spp"] == 20 and r.stats["passes"] == 3 and r.stats["cache_points"] == 10
-    assert r.stats["rays"]["cache"] > 0 and r.stats["mis"] == "alpha-max"
+    assert r.stats["rays"]["cache"] > 0 and r.stats["mis"] == "alpha-max" and r.stats["sampler"] == "techniques"
+    m = aic_cl.render(scene, method="ic", vpls=100, cache_points=10, spp=4, sampler="mixture")
+    assert m.stats["sampler"] == "mixture" and m.stats["mis"] == "balance"
+    assert "sampler" not in aic_cl.render(scene, method="uniform", vpls=100, spp=4).stats
     t = aic_cl.render(scene, method="uniform", vpls=100, time_budget=1.0)
     assert t.stats["spp"] >= 1 and t.stats["time_budget"] == 1.0
 
@@ -84,3 +89,32 @@ def test_tiling_does_not_change_the_image(method):
     small = aic_cl.render(scene, method=method, settings=s.replace(tile_entries=997))
     np.testing.assert_array_equal(big.image, small.image)
     assert big.image.max() > 0
+
+
+def test_sampler_settings():
+    """The sampler is one of two; the mixture sampler's estimate is the balance heuristic, so
+    asking it for alpha-max is a mistake; an unset ``mis`` resolves per sampler."""
+    with pytest.raises(SettingsError, match="sampler='fast' is not one of techniques, mixture"):
+        RenderSettings(sampler="fast")
+    with pytest.raises(SettingsError, match="mis='alpha-max' needs sampler='techniques'"):
+        RenderSettings(sampler="mixture", mis="alpha-max")
+    scene = occluded_scene(res=8)
+    assert RenderSettings().resolve(scene).mis == "alpha-max"
+    assert RenderSettings(sampler="mixture").resolve(scene).mis == "balance"
+    assert RenderSettings(sampler="mixture", mis="balance").resolve(scene).mis == "balance"
+
+
+def test_mixture_table_is_a_quarter_of_the_techniques_table():
+    """One float32 CDF and one guide table per cache point instead of four."""
+    from aic_cl.frame import prepare_frame
+    scene = occluded_scene(res=10)
+    tables = {}
+    for sampler in ("techniques", "mixture"):
+        frame = prepare_frame(scene, RenderSettings(vpls=200, cache_points=12, spp=1, sampler=sampler))
+        try:
+            tables[sampler] = get_method("ic").cache(frame).mixture.table
+        finally:
+            frame.close()
+    t, m = tables["techniques"], tables["mixture"]
+    assert (t.techniques, m.techniques) == (4, 1) and t.cache_points == m.cache_points == 13
+    assert 3.9 < t.nbytes / m.nbytes <= 4.0

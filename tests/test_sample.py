@@ -2,6 +2,8 @@
 twin, the MIS weights, the pdf each estimate divides by against the frequency of its draws,
 accumulation, and the table's banks."""
 
+import dataclasses
+
 import numpy as np
 import pyopencl as cl
 import pytest
@@ -22,10 +24,13 @@ from _scenes import glossy_scene, ic_sampling, light_kinds_room, mitsuba_scene, 
 
 @pytest.fixture(scope="module")
 def prepared():
-    """ic Mixtures (alpha-max and balance) for the occluded scene, built through the real stages."""
+    """ic Mixtures for the occluded scene, built through the real stages: the techniques
+    sampler with alpha-max (key False) and balance (True), and the mixture sampler
+    ("mixture"), all over the same cache points."""
     scene = occluded_scene(res=12)
     base = RenderSettings(vpls=300, cache_points=20, spp=1)
     jobs = {bal: prepare_frame(scene, base.replace(mis="balance" if bal else "alpha-max")) for bal in (False, True)}
+    jobs["mixture"] = prepare_frame(scene, base.replace(sampler="mixture"))
     mixes = {bal: get_method("ic").cache(job).mixture for bal, job in jobs.items()}
     yield jobs[False], mixes
     for job in jobs.values():
@@ -34,7 +39,7 @@ def prepared():
 
 # {{{ the kernel against its twin
 
-@pytest.mark.parametrize("balance", [False, True])
+@pytest.mark.parametrize("balance", [False, True, "mixture"])
 def test_sampling_kernel_matches_twin(prepared, balance):
     job, mixes = prepared
     mix = mixes[balance]
@@ -58,12 +63,14 @@ def wide():
     with ic_sampling(occluded_scene(res=76), vpls=60, cache_points=24, spp=1) as (job, mix, dr, dm):
         assert len(job.receivers) >= 126 + 4099
         uniform = get_method("uniform").cache(job).mixture
-        yield job, {"ic": (mix, dm), "uniform": (uniform, DeviceMixture(job.queue, uniform))}, dr
+        mixed = get_method("ic").cache(dataclasses.replace(job, settings=job.settings.replace(sampler="mixture", mis="balance")))
+        yield job, {"ic": (mix, dm), "uniform": (uniform, DeviceMixture(job.queue, uniform)),
+                    "ic-mixture": (mixed.mixture, DeviceMixture(job.queue, mixed.mixture))}, dr
 
 
 @pytest.mark.parametrize("count, spp, i0", [(1, 8, 0), (255, 3, 7), (256, 1, 0), (257, 9, 100), (1019, 2, 3),
                                             (4099, 1, 126)])
-@pytest.mark.parametrize("method", ["ic", "uniform"])
+@pytest.mark.parametrize("method", ["ic", "uniform", "ic-mixture"])
 def test_sampling_kernel_matches_twin_at_awkward_sizes(wide, count, spp, i0, method):
     """Receiver counts at work-group edges (the kernel's 64-wide groups), samples per receiver
     across the eight-lane random words; the same draws as the twin but for a rare flip of a
@@ -128,7 +135,7 @@ def test_accumulate_matches_twin(ctx_factory, n, spp):
 
 # {{{ MIS and the pdf of the draws
 
-@pytest.mark.parametrize("balance", [False, True])
+@pytest.mark.parametrize("balance", [False, True, "mixture"])
 def test_mis_weights_sum_to_one_where_a_vpl_is_drawable(prepared, balance):
     """For every receiver: every VPL is drawable (the conservative technique), and
     sum_t w_t(j) = 1 wherever some technique can draw j."""
@@ -183,11 +190,12 @@ def _frequency_test(job, mix, i, seed):
     return p_value, z
 
 
-@pytest.mark.parametrize("kind", ["alpha-max", "balance", "uniform"])
+@pytest.mark.parametrize("kind", ["alpha-max", "balance", "uniform", "mixture"])
 def test_reported_pdf_is_the_frequency_of_each_draw(prepared, kind):
     """The pdf the kernel divides an estimate by is the probability that it draws that VPL
     with an estimate: alpha-max keeps a draw of VPL j only from j's winning technique t, so
-    P = c_t p_t(j); balance keeps every draw, P = sum_t c_t p_t(j); uniform draws by power.
+    P = c_t p_t(j); balance keeps every draw, P = sum_t c_t p_t(j); uniform draws by power;
+    the mixture sampler draws a cache point, then VPL j from its one row, P = sum_k w_k p_k(j).
 
     At three lit receivers, a first batch of 2^14 samples reads each drawn VPL's pdf off
     its estimates (pdf = Y(C_ij) / Y(est); every draw of a VPL must give the same), then an
@@ -200,7 +208,8 @@ def test_reported_pdf_is_the_frequency_of_each_draw(prepared, kind):
     25 % off on U (2 % of the draws, at one of the receivers) or 50 % off on B or C fails it
     (for uniform, whose one technique is F, the first), each with a pooled |z| of 9.6 to 188."""
     job, mixes = prepared
-    mix = get_method("uniform").cache(job).mixture if kind == "uniform" else mixes[kind == "balance"]
+    mix = (get_method("uniform").cache(job).mixture if kind == "uniform"
+           else mixes["mixture"] if kind == "mixture" else mixes[kind == "balance"])
     if kind == "balance":
         assert mix.balance
     lum = contrib_lum_np(job.receivers, job.vpls, job.clamp)
@@ -208,6 +217,32 @@ def test_reported_pdf_is_the_frequency_of_each_draw(prepared, kind):
     for i in lit[[0, len(lit) // 2, -1]]:
         p, z = _frequency_test(job, mix, int(i), seed=17)
         assert p > 1e-4 and all(abs(v) < 4.5 for v in z.values()), (i, p, z)
+
+def test_mixture_sampler_draws_the_balance_heuristics_mixture(prepared):
+    """The mixture sampler's pdf at a receiver, sum_k w_k p_k(j) over its cache points' one
+    rows, is the techniques sampler's balance denominator sum_t c_t p_t(j) over the same cache
+    points wherever those cache points have the same techniques of zero mass (both then
+    renormalise the fractions over the same techniques: one estimator, drawn two ways);
+    elsewhere both are distributions over the same drawable VPLs.
+    Tolerance: a CDF step is a difference of two float32 values <= 1, off by up to 2^-24
+    each, so 3e-7 absolute plus 1e-5 relative (float32 weights and fractions)."""
+    job, mixes = prepared
+    tech, mixed = mixes[True], mixes["mixture"]
+    assert mixed.techniques == 1 and mixed.table.cache_points == tech.table.cache_points
+    np.testing.assert_array_equal(mixed.rec, tech.rec)
+    pdf_t, pdf_m = tech.table.get()[0], mixed.table.get()[0]
+    flags = np.asarray(tech.table.flags).reshape(-1, tech.techniques)
+    same = 0
+    for i in range(len(job.receivers)):
+        c, p, _ = mixture_np(tech, pdf_t, i)
+        _, q, _ = mixture_np(mixed, pdf_m, i)
+        denom = (c[:, None] * p).sum(axis=0)
+        np.testing.assert_array_equal(q[0] > 0, denom > 0)
+        r = tech.rec[i][tech.rec[i] >= 0]
+        if (flags[r] == flags[r[0]]).all():
+            np.testing.assert_allclose(q[0], denom, rtol=1e-5, atol=3e-7)
+            same += 1
+    assert same >= 20 and same < len(job.receivers)  # both kinds of receiver are there
 
 # }}}
 

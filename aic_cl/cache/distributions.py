@@ -14,6 +14,11 @@ Then :func:`alpha_max_premultiply` gives each VPL to the technique with the larg
 ``alpha_t p_t(j)`` at the cache point (Bonez's pre-multiplication), so techniques partition the
 VPLs and no technique draws samples the alpha-max heuristic would weight by zero there.
 Rows are finally normalised into CDFs by :func:`aic_cl.cdf.build_cdfs`.
+
+The mixture sampler (``sampler="mixture"``) keeps one row per cache point instead:
+:func:`alpha_max_mixture` sums the partitioned techniques with their fractions,
+``sum_t c_t w'_t(j) / mass'_t`` (``w'`` the partitioned weights), on the device before the
+CDF build.
 """
 
 from __future__ import annotations
@@ -30,9 +35,14 @@ from ..contrib import contrib_bound_lum, contrib_lum
 if TYPE_CHECKING:  # annotations only: the cache stays below the frame in the import graph
     from ..frame import Frame
 
-__all__ = ["TECHNIQUES", "cache_point_contributions", "technique_weight_tiles", "alpha_max_premultiply", "alpha_max_premultiply_np"]
+__all__ = ["TECHNIQUES", "cache_point_contributions", "technique_weight_tiles", "alpha_max_premultiply",
+           "alpha_max_premultiply_np", "alpha_max_mixture", "alpha_max_mixture_np"]
 
 TECHNIQUES = ("F", "U", "B", "C")
+#: AIC_TMAX of cl/distributions.cl: the most techniques alpha_max_mixture takes
+_TMAX = 8
+#: VPLs per work-item of alpha_max_masses
+_MASS_CHUNK = 256
 
 
 def cache_point_contributions(frame: Frame, rec) -> tuple[np.ndarray, np.ndarray]:
@@ -97,3 +107,47 @@ def alpha_max_premultiply_np(w: np.ndarray, alpha) -> np.ndarray:
     best = np.argmax(v, axis=1)                               # first maximum
     keep = (np.arange(w.shape[1])[None, :, None] == best[:, None, :]) & (v.max(axis=1, keepdims=True) > 0)
     return np.where(keep, w, 0.0).astype(np.float32)
+
+
+def _mixture_scale(part: np.ndarray, fractions) -> np.ndarray:
+    """(R, T) float32 ``c_t / mass'_t`` from the chunk sums ``part`` (R, nc, T), summed in chunk order."""
+    mass = np.zeros(part.shape[::2])
+    for c in range(part.shape[1]):  # in order, as the twin sums
+        mass += part[:, c]
+    c_t = np.asarray(fractions, np.float64)[None, :]
+    return np.where(mass > 0, c_t / np.where(mass > 0, mass, 1.0), 0.0).astype(np.float32)
+
+
+def alpha_max_mixture(queue: cl.CommandQueue, w: np.ndarray, alpha, fractions) -> cla.Array:
+    """Each cache point's techniques, alpha-max partitioned (as :func:`alpha_max_premultiply`), summed
+    with their ``fractions`` into one row: ``w`` (R, T, m) -> device (R, m) float32,
+    ``mix[r, j] = c_t* w[r, t*, j] / mass'[r, t*]`` where t* keeps j at r and ``mass'`` is the
+    sum of what t keeps (a zero-mass technique adds nothing)."""
+    R, T, m = w.shape
+    if T > _TMAX:
+        raise ValueError(f"{T} techniques: alpha_max_mixture takes at most {_TMAX}")
+    out = cla.empty(queue, (R, m), np.float32)
+    if not (R and m):
+        return out
+    wd = opencl.upload(queue, np.ascontiguousarray(w, np.float32))
+    inv = opencl.upload(queue, _inv_mass(w).astype(np.float32))
+    a = opencl.upload(queue, np.asarray(alpha, np.float32))
+    nc = -(-m // _MASS_CHUNK)
+    part = cla.empty(queue, (R, nc, T), np.float64)
+    opencl.run(queue, "distributions", "alpha_max_masses", (nc, R), R, T, m, _MASS_CHUNK, nc, wd, inv, a, part)
+    scale = opencl.upload(queue, _mixture_scale(part.get(), fractions))
+    opencl.run(queue, "distributions", "alpha_max_mixture", (m, R), R, T, m, wd, inv, a, scale, out)
+    return out
+
+
+def alpha_max_mixture_np(w: np.ndarray, alpha, fractions) -> np.ndarray:
+    """Twin of :func:`alpha_max_mixture`: (R, m) float32."""
+    w = np.asarray(w, np.float32)
+    R, T, m = w.shape
+    part = alpha_max_premultiply_np(w, alpha).astype(np.float64)
+    nc = -(-m // _MASS_CHUNK)
+    pad = np.zeros((R, T, nc * _MASS_CHUNK))
+    pad[:, :, :m] = part
+    chunks = np.cumsum(pad.reshape(R, T, nc, _MASS_CHUNK), axis=3)[..., -1]   # in j order within a chunk
+    scale = _mixture_scale(chunks.transpose(0, 2, 1), fractions)
+    return (part.astype(np.float32) * scale[:, :, None]).sum(axis=1, dtype=np.float32)

@@ -5,7 +5,9 @@
   and the four distributions F, U, B, C (:mod:`aic_cl.cache.distributions`), partitioned
   by the alpha-max heuristic and turned into CDFs on the device.
 * Interpolation: the M = 3 nearest cache points in position and normal, equal weights.
-* Sampling: one-sample MIS over the four techniques' mixtures (``cl/sample.cl``).
+* Sampling: one-sample MIS over the four techniques' mixtures (``cl/sample.cl``), or, with
+  ``sampler="mixture"``, one distribution per cache point: its techniques summed with their
+  fractions at cache generation.
 
 Fallback: the table carries one extra cache point whose only row is the VPL power
 distribution (:meth:`aic_cl.points.VPLs.power`); a receiver with no usable cache point (no cache points at all, or, for methods with
@@ -19,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..cache import (TECHNIQUES, CachePoints, alpha_max_premultiply, equal_weights, nearest_cache_points, place_random,
+from ..cache import (TECHNIQUES, CachePoints, alpha_max_mixture, alpha_max_premultiply, equal_weights, nearest_cache_points, place_random,
                      cache_point_radius, technique_weight_tiles)
 from ..cdf import CdfTable, build_cdfs
 from ..sample import Mixture
@@ -66,20 +68,25 @@ class ImportanceCaching(SampledMethod):
         return CachePoints(index=np.asarray(idx, np.int64), receivers=rec, radius=radius, inserted=ins)
 
     def tables(self, frame, cache_points: CachePoints, fu=None) -> CdfTable:
-        """The interleaved CDF table of every cache point's techniques, alpha-max partitioned, and
-        of the fallback cache point; built a tile of cache points at a time, so memory holds the table
-        and one tile."""
+        """The CDF table of every cache point and of the fallback cache point, built a tile of
+        cache points at a time, so memory holds the table and one tile: the techniques,
+        alpha-max partitioned and interleaved (``sampler="techniques"``), or each cache point's
+        one mixture of them (``sampler="mixture"``)."""
         s = frame.settings
         v = frame.vpls
         R, T, m = len(cache_points), len(TECHNIQUES), len(v)
-        table = CdfTable.allocate(frame.queue, R + 1, T, m)
+        mixture = s.sampler == "mixture"
+        table = CdfTable.allocate(frame.queue, R + 1, 1 if mixture else T, m)
         # compare sample densities alpha_t c_t p_t, as the kernel does at the receiver
         alpha = np.asarray(s.alpha) * np.asarray(s.technique_fractions)
 
         def add(r0, w):
             with frame.stage("cache_distributions"):
-                part = alpha_max_premultiply(frame.queue, w, alpha)
-                table.set_cache_points(frame.queue, r0, build_cdfs(frame.queue, part.reshape(len(w) * T, m)))
+                if mixture:
+                    rows = alpha_max_mixture(frame.queue, w, alpha, s.technique_fractions)
+                else:
+                    rows = alpha_max_premultiply(frame.queue, w, alpha).reshape(len(w) * T, m)
+                table.set_cache_points(frame.queue, r0, build_cdfs(frame.queue, rows))
 
         for r0, w in technique_weight_tiles(frame, cache_points, fu):
             add(r0, w)
@@ -104,9 +111,13 @@ class ImportanceCaching(SampledMethod):
             none = ~(w > 0).any(axis=1)
             rec[none, 0], w[none, 0] = len(cache_points), 1.0  # the fallback cache point
         stats.update(cache_points_used=len(cache_points), fallback_receivers=int(none.sum()))
-        mix = Mixture(table=table, techniques=len(TECHNIQUES), rec=rec, weight=w,
-                      fractions=np.asarray(s.technique_fractions, np.float32),
-                      alpha=np.asarray(s.alpha, np.float32), balance=(s.mis == "balance"))
+        if table.techniques == 1:  # the mixture sampler: the fractions are in the table's rows
+            mix = Mixture(table=table, techniques=1, rec=rec, weight=w, fractions=np.ones(1, np.float32),
+                          alpha=np.ones(1, np.float32))
+        else:
+            mix = Mixture(table=table, techniques=len(TECHNIQUES), rec=rec, weight=w,
+                          fractions=np.asarray(s.technique_fractions, np.float32),
+                          alpha=np.asarray(s.alpha, np.float32), balance=(s.mis == "balance"))
         return Cache(mix, cache_points, stats)
 
     def remix(self, frame, cache: Cache) -> Cache:
