@@ -1,13 +1,14 @@
 """Bitwise regression check: the images and CDF tables a change must leave exactly as they are.
 
-    python scripts/bitwise.py capture DIR     # render the fixed set below, save each output as DIR/NAME.npy
-    python scripts/bitwise.py compare A B     # byte-for-byte comparison; exit 1 on any difference
+    python scripts/bitwise.py capture DIR [--sampler S]   # render the fixed set below, save each output as DIR/NAME.npy
+    python scripts/bitwise.py compare A B                 # byte-for-byte comparison; exit 1 on any difference
 
 Capture once on the code before a change and once after, on the same machine (floating-point
 results may differ between CPUs, so captures are compared on one machine, not stored).  The set
 covers the diffuse code paths that specialised builds must keep: the Cornell box (area light;
 reference, uniform, ic, aic), Sponza (textures, sun and sky; ic, aic), two rooms (occlusion;
-reference, aic, ic), and CDF tables at awkward sizes with both build methods.
+reference, aic, ic), and CDF tables at awkward sizes with both build methods.  ``--sampler``
+renders the cache methods with that sampler (default: the settings' default).
 """
 
 from __future__ import annotations
@@ -31,13 +32,16 @@ CDF_SIZES = ((3, 1), (7, 1000), (2, 70001), (33, 4097))
 SEED = 3
 
 
-def capture(out: str) -> None:
+def capture(out: str, sampler: str | None = None) -> None:
     import aic_cl
     from aic_cl import cdf, opencl
+    from aic_cl.methods import get_method
 
     os.makedirs(out, exist_ok=True)
     for name, method, kw in RENDERS:
         scene = aic_cl.load_scene(os.path.join(SCENES, name, "scene.xml"), resx=kw["width"], resy=kw["height"])
+        if sampler is not None and get_method(method).uses_cache:
+            kw = dict(kw, sampler=sampler)
         r = aic_cl.render(scene, method=method, seed=SEED, quiet=True, **kw)
         np.save(os.path.join(out, f"{name}-{method}.npy"), r.image)
         print(f"{name:12s} {method:10s} mean {float(r.image.mean()):.6f}")
@@ -80,13 +84,14 @@ def main(argv=None) -> int:
     sub = ap.add_subparsers(dest="cmd", required=True)
     c = sub.add_parser("capture", help="render the fixed set into DIR")
     c.add_argument("dir")
+    c.add_argument("--sampler", default=None, help="the cache methods' sampler (default: the settings' default)")
     k = sub.add_parser("compare", help="compare two captures byte for byte")
     k.add_argument("a")
     k.add_argument("b")
     args = ap.parse_args(argv)
     warnings.simplefilter("ignore")
     if args.cmd == "capture":
-        capture(args.dir)
+        capture(args.dir, args.sampler)
         return 0
     return compare(args.a, args.b)
 

@@ -1,25 +1,32 @@
 #!/usr/bin/env python
-"""The sampling kernel alone, on a real cache table, and with that table in cache.
+"""The sampling kernel alone, on a real cache table, and with that table in cache, for both samplers.
 
     python scripts/bench/bench_sampling.py [SCENE] [--method aic] [--res 1024x768] [--repeat 3]
+        [--samplers techniques,mixture]
 
 Builds ``SCENE``'s cache for ``--method`` as a render would (the scene's VPL and
-cache-point counts), then times the render's sampling launches (``sample_pass``: the
-samples and their shadow rays) over every receiver, one pass of 8 samples each (best of
-``--repeat``):
+cache-point counts), and, over the same cache points, the table of each sampler
+(``techniques``: four interleaved CDFs per cache point; ``mixture``: one), then times the
+render's sampling launches (``sample_pass``: the samples and their shadow rays) over every
+receiver, one pass of 8 samples each, the samplers in turn within each of ``--repeat``
+rounds (best of each):
 
 * ``table``: as rendered, each receiver drawing from its own cache points' rows;
 * ``hot``: every receiver given the cache points and weights of one receiver, so the rows the
   kernel reads stay in cache; the same instructions, the memory latency taken out.
 
-The ratio of the two is the share of the kernel's time that is table reads.
+The ratio of the two is the share of the kernel's time that is table reads.  Printed per
+sampler besides: the table's bytes (with the guide tables) and the seconds of the
+``cache_distributions`` stage that built it.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import sys
+import time
 
 import numpy as np
 
@@ -27,25 +34,62 @@ import aic_cl
 from aic_cl.frame import prepare_frame
 from aic_cl.methods import get_method
 from aic_cl.sample import sample_order, sample_pass
-from aic_cl.settings import RenderSettings
+from aic_cl.settings import SAMPLERS, RenderSettings
 from aic_cl.tiles import PASS_SAMPLES
-from _bench import best, parse_res, scene_path, smoke
+from _bench import parse_res, scene_path, smoke
 
 
-def render_inputs(scene, method, width, height):
-    """What a render's passes hand the sampling kernel: the frame, and the device
-    receivers and mixture in the passes' order (grouped by nearest cache point, as
-    :func:`aic_cl.passes.render_passes` takes them)."""
+def render_inputs(scene, method, width, height, samplers=("techniques",)):
+    """What a render's passes hand the sampling kernel, for each sampler over the same cache
+    points: the frame, and per sampler ``(work, table seconds)``: the device receivers and
+    mixture in the passes' order (grouped by nearest cache point, as
+    :func:`aic_cl.passes.render_passes` takes them) and the seconds of the
+    ``cache_distributions`` stage that built its table."""
     frame = prepare_frame(scene, RenderSettings(width=width, height=height, spp=PASS_SAMPLES, quiet=True))
     meth = get_method(method)
     if not meth.sampled:
         frame.close()
         raise SystemExit(f"method {method!r} draws no samples")
-    mix = meth.cache(frame).mixture
-    order = sample_order(mix)
-    receivers = frame.receivers if order is None else frame.receivers.take(order)
-    work = frame.tile_work(mix if order is None else mix.take(order), receivers)
-    return frame, work
+    seconds = frame.instruments.seconds
+    out = {}
+    cache = meth.cache(frame)  # the cache points (and the kernels built)
+    for sampler in samplers:
+        f = dataclasses.replace(frame, settings=frame.settings.replace(sampler=sampler, mis=None))
+        before = seconds.get("cache_distributions", 0.0)
+        if meth.uses_cache:  # the same cache points, this sampler's table
+            mix = meth.lookup(f, cache.cache_points, meth.tables(f, cache.cache_points), {}).mixture
+        else:
+            mix = meth.cache(f).mixture
+        built = seconds.get("cache_distributions", 0.0) - before
+        order = sample_order(mix)
+        receivers = frame.receivers if order is None else frame.receivers.take(order)
+        out[sampler] = (frame.tile_work(mix if order is None else mix.take(order), receivers), built)
+    return frame, out
+
+
+def _runner(work):
+    q, dr, dv, dm, rays = work.queue, work.device_receivers, work.device_vpls, work.device_mixture, work.rays
+    n, spp = dr.n, PASS_SAMPLES
+    step = max(1, work.tile_entries // spp)  # receivers per launch, as the passes split them
+
+    def run():
+        for i0 in range(0, n, step):
+            sample_pass(q, dr, dv, dm, rays, i0, min(step, n - i0), spp, 0, 1).release()
+    return run
+
+
+def _hot(dm, n, on: bool, saved=None):
+    """Give every receiver one receiver's cache points and weights (``on``), or put ``saved`` back."""
+    M = dm.rec.shape[0] // n if n else 1
+    if not on:
+        dm.rec.set(saved[0].reshape(-1))
+        dm.w.set(saved[1].reshape(-1))
+        return None
+    rec, wt = dm.rec.get().reshape(n, M), dm.w.get().reshape(n, M)
+    one = int(np.argmax((rec >= 0).all(axis=1)))
+    dm.rec.set(np.ascontiguousarray(np.broadcast_to(rec[one], rec.shape)).reshape(-1))
+    dm.w.set(np.ascontiguousarray(np.broadcast_to(wt[one], wt.shape)).reshape(-1))
+    return rec, wt
 
 
 def main(argv=None):
@@ -54,44 +98,53 @@ def main(argv=None):
     ap.add_argument("--method", default="aic")
     ap.add_argument("--res", default="1024x768")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--samplers", default=",".join(SAMPLERS), help="comma-separated (default: both)")
     args = ap.parse_args(argv)
+    samplers = tuple(args.samplers.split(","))
     path = scene_path(args.scene)
     w, h = parse_res(args.res)
     scene = aic_cl.load_scene(path)
-    frame, work = render_inputs(scene, args.method, w, h)
-    q, dr, dv, dm, rays = work.queue, work.device_receivers, work.device_vpls, work.device_mixture, work.rays
-    n, spp = dr.n, PASS_SAMPLES
-    step = max(1, work.tile_entries // spp)  # receivers per launch, as the passes split them
-    M = dm.rec.shape[0] // n if n else 1
-
-    def run():
-        for i0 in range(0, n, step):
-            sample_pass(q, dr, dv, dm, rays, i0, min(step, n - i0), spp, 0, 1).release()
-
-    run()  # build and warm
-
-    table = dm.table
+    frame, works = render_inputs(scene, args.method, w, h, samplers)
+    runs = {k: _runner(work) for k, (work, _) in works.items()}
+    for run in runs.values():
+        run()  # build and warm
+    first = next(iter(works.values()))[0]
+    n, spp = first.device_receivers.n, PASS_SAMPLES
+    M = first.device_mixture.rec.shape[0] // n if n else 1
     print(f"{os.path.basename(os.path.dirname(path))} {w}x{h}, method {args.method}: {n:,} receivers x {spp} samples, "
-          f"{table.cache_points:,} cache points x {table.n:,} VPLs x {table.techniques} techniques "
-          f"({table.nbytes / 2**20:,.0f} MiB with the guide), {M} cache points per receiver")
-    t_table = best(run, args.repeat)
-    rec, wt = dm.rec.get().reshape(n, M), dm.w.get().reshape(n, M)
-    one = int(np.argmax((rec >= 0).all(axis=1)))
-    dm.rec.set(np.ascontiguousarray(np.broadcast_to(rec[one], rec.shape)).reshape(-1))
-    dm.w.set(np.ascontiguousarray(np.broadcast_to(wt[one], wt.shape)).reshape(-1))
-    t_hot = best(run, args.repeat)
-    dm.rec.set(rec.reshape(-1))
-    dm.w.set(wt.reshape(-1))
-    for name, t in (("table", t_table), ("hot", t_hot)):
-        print(f"  {name:6s} {t:8.4f} s  {n * spp / t / 1e6:6.2f} M samples/s")
-    print(f"  table reads: {1 - t_hot / t_table:.0%} of the kernel's time (hot / table {t_hot / t_table:.2f})")
+          f"{first.device_mixture.table.cache_points:,} cache points x {first.device_mixture.table.n:,} VPLs, "
+          f"{M} cache points per receiver")
+    best = {(k, mode): float("inf") for k in runs for mode in ("table", "hot")}
+    for _ in range(max(1, args.repeat)):  # the samplers in turn within each round, so drifts touch both alike
+        for mode in ("table", "hot"):
+            for k, run in runs.items():
+                dm = works[k][0].device_mixture
+                saved = _hot(dm, n, True) if mode == "hot" else None
+                t0 = time.perf_counter()
+                run()
+                best[k, mode] = min(best[k, mode], time.perf_counter() - t0)
+                if saved is not None:
+                    _hot(dm, n, False, saved)
+    for k, (work, built) in works.items():
+        table = work.device_mixture.table
+        t_table, t_hot = best[k, "table"], best[k, "hot"]
+        print(f" {k}: {table.techniques} row(s) per cache point, {table.nbytes / 2**20:,.1f} MiB with the guide, "
+              f"built in {built:.3f} s (cache_distributions)")
+        for name, t in (("table", t_table), ("hot", t_hot)):
+            print(f"  {name:6s} {t:8.4f} s  {n * spp / t / 1e6:6.2f} M samples/s")
+        print(f"  table reads: {1 - t_hot / t_table:.0%} of the kernel's time (hot / table {t_hot / t_table:.2f})")
+    if len(works) > 1:
+        a, b = samplers[0], samplers[1]
+        print(f" {b} / {a}: samples/s x{best[a, 'table'] / best[b, 'table']:.2f} (table), "
+              f"x{best[a, 'hot'] / best[b, 'hot']:.2f} (hot); table bytes "
+              f"x{works[b][0].device_mixture.table.nbytes / works[a][0].device_mixture.table.nbytes:.3f}")
     frame.close()
     return 0
 
 
 def test_smoke(capsys):
     smoke(main, ["cornell-box", "--res", "32x24", "--repeat", "1"], capsys, "cache points per receiver", "table ",
-          "hot ", "M samples/s", "table reads:")
+          "hot ", "M samples/s", "table reads:", " techniques: 4 row(s)", " mixture: 1 row(s)", "mixture / techniques")
 
 
 if __name__ == "__main__":
