@@ -55,11 +55,11 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--spp", type=int, help="VPL samples per pixel (sampled methods)")
     g.add_argument("--time-budget", type=float, metavar="SECONDS", help="render progressively for this long")
     p.add_argument("--sampler", choices=SAMPLERS, default=None,
-                   help="ic, aic: draw from each cache point's four techniques (techniques) or from their mixture, "
-                        "one distribution per cache point (mixture); default techniques")
+                   help="ic, aic: draw from one distribution per cache point, its four techniques' mixture "
+                        "(mixture, the default), or from the four techniques (techniques)")
     p.add_argument("--mis", choices=("alpha-max", "balance"), default=None,
-                   help="MIS heuristic over the techniques sampler's techniques (default alpha-max; the mixture "
-                        "sampler's estimate is the balance heuristic)")
+                   help="MIS heuristic of --sampler techniques (default alpha-max); the mixture sampler's "
+                        "estimate is the balance heuristic")
     p.add_argument("--delta", type=float, default=None, help="aic: insertion threshold (L1 in [0, 2], default 0.25)")
     p.add_argument("--initial-fraction", type=float, default=None,
                    help="aic: share of the cache points placed by clustering (default 0.6)")
@@ -226,6 +226,7 @@ def render_main(argv: list[str] | None = None) -> int:
 def build_compare_parser() -> argparse.ArgumentParser:
     from .methods import method_names
     from .protocol import MIN_SEEDS
+    from .settings import SAMPLERS
 
     sampled = ", ".join(m for m in method_names() if m != "reference")
     p = _Parser(prog="aic-compare",
@@ -252,7 +253,10 @@ def build_compare_parser() -> argparse.ArgumentParser:
     p.add_argument("--clamp-mode", choices=("rmin", "gmax", "none"), default="rmin",
                    help="bound of the geometry term (default rmin)")
     p.add_argument("--clamp", type=float, default=None, help="r_min (rmin) or g_max (gmax)")
-    p.add_argument("--mis", choices=("alpha-max", "balance"), default="alpha-max", help="MIS heuristic")
+    p.add_argument("--sampler", choices=SAMPLERS, default=None,
+                   help="ic, aic: one distribution per cache point (mixture, the default) or its four techniques")
+    p.add_argument("--mis", choices=("alpha-max", "balance"), default=None,
+                   help="MIS heuristic of the techniques sampler (default: the sampler's own)")
     p.add_argument("--consistent", action="store_true",
                    help="timed renders draw a new VPL set every pass and jitter their pixels (the reference stays "
                         "one VPL set's; compare against --ground-truth)")
@@ -295,7 +299,7 @@ def compare_main(argv: list[str] | None = None) -> int:
         config = CompareConfig(
             scene=scene, out=out, methods=args.methods, budgets=args.budgets, seeds=args.seeds, width=args.width,
             height=args.height, vpls=args.vpls, cache_points=args.cache_points, vpl_seed=args.vpl_seed,
-            params=dict(args.params), clamp_mode=args.clamp_mode, clamp=args.clamp, mis=args.mis,
+            params=dict(args.params), clamp_mode=args.clamp_mode, clamp=args.clamp, mis=args.mis, sampler=args.sampler,
             ground_truth=args.ground_truth, sweep=args.sweep, sweep_budget=args.sweep_budget,
             sweep_cache_points=args.sweep_cache_points, sweep_spp=args.sweep_spp, sweep_delta=args.sweep_delta,
             crop_budget=args.crop_budget, crops=args.crops, baseline=args.baseline, cache_dir=args.cache_dir,

@@ -2,7 +2,10 @@
 
 Every sampled method shares this stage; a method only decides the *table* (rows of
 distributions over the VPLs, ``row = cache point * T + technique``), which cache points each
-receiver uses (``M`` per receiver, with weights) and the technique fractions.  The
+receiver uses (``M`` per receiver, with weights) and the technique fractions.  T = 1 for
+``uniform`` and for the cache methods' mixture sampler (one row per cache point, its
+techniques summed with their fractions: :func:`aic_cl.cache.alpha_max_mixture`), 4 for their
+techniques sampler.  The
 estimator, its MIS weights and the random-number layout are documented at the top of
 ``cl/sample.cl``.
 

@@ -90,12 +90,12 @@ class RenderSettings:
     clamp_mode, clamp : geometry-term bound (see :class:`aic_cl.points.Clamp`); clamp None
         means r_min = 0.03 x the scene diagonal for ``rmin`` (no default for ``gmax``)
     neighbours : M, the cache points each receiver interpolates (3, as in importance caching)
-    sampler : how the cache methods draw a VPL (``SAMPLERS``): ``"techniques"`` keeps each
+    sampler : how the cache methods draw a VPL (``SAMPLERS``): ``"mixture"`` (default) sums each
+        cache point's techniques with their fractions into one distribution at cache
+        generation (a draw picks a cache point, then a VPL, and divides by the receiver's
+        mixture: the balance heuristic over techniques); ``"techniques"`` keeps each
         cache point's four techniques as separate distributions (a draw picks a technique, a
-        cache point, then a VPL, and ``mis`` weighs it); ``"mixture"`` sums each cache point's
-        techniques with their fractions into one distribution at cache generation (a draw
-        picks a cache point, then a VPL, and divides by the receiver's mixture: the balance
-        heuristic over techniques); DESIGN.md, "The mixture sampler"
+        cache point, then a VPL, and ``mis`` weighs it); DESIGN.md, "The mixture sampler"
     mis : ``"alpha-max"`` or ``"balance"``, the MIS heuristic over techniques of the
         ``techniques`` sampler; None: alpha-max there, balance (the only one) for ``mixture``
     technique_fractions : probability of drawing with F, U, B, C (renormalised per receiver)
@@ -135,7 +135,7 @@ class RenderSettings:
     clamp_mode: str = "rmin"
     clamp: float | None = None
     neighbours: int = 3
-    sampler: str = "techniques"
+    sampler: str = "mixture"
     mis: str | None = None
     technique_fractions: tuple = (0.85, 0.05, 0.05, 0.05)
     alpha: tuple = (1.0, 1.0, 1.0, 1.0)
@@ -247,8 +247,9 @@ class RenderSettings:
         if fade is None:
             fade = DEFAULT_CLAMP_FADE if self.consistent and self.clamp_mode != "none" else 0.0
         mis = self.mis or ("balance" if self.sampler == "mixture" else "alpha-max")
-        out = self.replace(width=width, height=height, vpls=vpls, cache_points=cache_points, spp=spp, clamp=clamp, mis=mis,
-                           threads=self.threads or os.cpu_count() or 1, pixel_filter=pixel_filter, clamp_fade=fade)
+        out = self.replace(width=width, height=height, vpls=vpls, cache_points=cache_points, spp=spp, clamp=clamp,
+                           mis=mis, threads=self.threads or os.cpu_count() or 1, pixel_filter=pixel_filter,
+                           clamp_fade=fade)
         if width > MAX_SIDE or height > MAX_SIDE:
             raise SettingsError(f"film size {width}x{height} from the scene exceeds {MAX_SIDE} pixels a side")
         if not 1 <= vpls <= MAX_VPLS:

@@ -22,7 +22,10 @@
 //   alpha-max (default): 1 / (c_t p_t(j)) if t = argmax_s alpha_s c_s p_s(j) (ties: lowest s), else 0
 //     (the max heuristic compares sample densities c_s p_s, as n_s p_s in Veach's form)
 //   balance (AIC_MIS_BALANCE): 1 / sum_s c_s p_s(j)
-// Both are unbiased wherever some technique can draw j.
+// Both are unbiased wherever some technique can draw j.  With AIC_T = 1 (uniform, and the cache
+// methods' mixture sampler, whose one row per cache point is already the fractions' mixture of
+// its techniques, aic_cl/cache/distributions.py: alpha_max_mixture) both are 1 / p_0(j): one
+// search and AIC_M step reads per sample.
 //
 // want_rays != 0: the kernel also writes each sample's shadow ray, exactly the ray
 // sample_rays (cl/rays.cl) would write for out_j (cl/rays.h: from origin[i], the receivers'

@@ -14,9 +14,9 @@ from aic_cl.scene import Camera, Material, PointLight
 from _scenes import closed_box, lookat, make_scene, occluded_scene, quad
 from _specular_scenes import camera_in_glass, glass_room, mirror_scenes
 
-METHODS = ["reference", "uniform", "ic", "aic", "ic-mixture", "aic-mixture"]
-#: the cache methods with the mixture sampler (one distribution per cache point)
-MIXTURE = {"ic-mixture": "ic", "aic-mixture": "aic"}
+METHODS = ["reference", "uniform", "ic", "aic", "ic-techniques", "aic-techniques"]
+#: the cache methods with the techniques sampler (``ic`` and ``aic`` take the default, the mixture sampler)
+TECHNIQUES = {"ic-techniques": "ic", "aic-techniques": "aic"}
 GREY = Material("grey", reflectance=np.full(3, 0.7), twosided=True)
 DARK = Material("dark", reflectance=np.zeros(3))
 
@@ -183,8 +183,8 @@ CASES = {f.__name__: f for f in (light_on_surface, light_in_crease, grazing_ligh
 
 def _render(scene, method, **kw):
     kw.setdefault("vpls", 300)
-    if method in MIXTURE:
-        method, kw["sampler"] = MIXTURE[method], "mixture"
+    if method in TECHNIQUES:
+        method, kw["sampler"] = TECHNIQUES[method], "techniques"
     if method != "reference":
         kw.setdefault("cache_points", 24)
         kw.setdefault("spp", 4)
@@ -208,7 +208,7 @@ def test_fully_occluded_cache_points_exist_and_are_flagged(case):
     from aic_cl.frame import prepare_frame
     from aic_cl.settings import RenderSettings
 
-    job = prepare_frame(CASES[case](), RenderSettings(vpls=300, cache_points=40, spp=1))
+    job = prepare_frame(CASES[case](), RenderSettings(vpls=300, cache_points=40, spp=1, sampler="techniques"))
     try:
         mix = get_method("ic").cache(job).mixture
     finally:
@@ -242,25 +242,14 @@ def test_camera_inside_a_closed_box_sees_black():
 
 @pytest.mark.parametrize("case", ["light_in_crease", "occluded_cache_points", "thin_wall", "degenerate_triangles",
                                   "camera_in_glass", "masked_leaf", "occluded_glossy_cache_points",
-                                  "depth_limited_glass"])
-@pytest.mark.parametrize("method", ["ic", "aic"])
+                                  "depth_limited_glass", "light_on_surface", "grazing_light"])
+@pytest.mark.parametrize("method", ["ic", "aic", "ic-techniques", "aic-techniques"])
 def test_hard_cases_stay_unbiased(case, method):
-    _assert_unbiased(CASES[case](), method)
-
-
-@pytest.mark.parametrize("case", ["light_on_surface", "grazing_light", "occluded_cache_points",
-                                  "occluded_glossy_cache_points", "near_mirror_microfacets"])
-@pytest.mark.parametrize("method", ["ic-mixture", "aic-mixture"])
-def test_hard_cases_stay_unbiased_with_the_mixture_sampler(case, method):
-    """The mixture sampler on VPLs lying on the receivers, grazing light, cache points whose
-    F rows are zero-mass beside lit ones (their one row is then U, B and C alone), and glossy
-    lobes near a mirror: the tolerances of :func:`test_hard_cases_stay_unbiased`."""
-    _assert_unbiased(CASES[case](), method)
-
-
-def _assert_unbiased(scene, method):
     """Mean of 12 renders at 8 spp against the reference: the image mean within 4 standard
-    errors of it (over the 12 renders), and no 4x4 block beyond |z| = 5."""
+    errors of it (over the 12 renders), and no 4x4 block beyond |z| = 5.  Both samplers: the
+    mixture's rows where a cache point's F is zero-mass beside lit ones (its row is U, B
+    and C alone), VPLs lying on the receivers, grazing light."""
+    scene = CASES[case]()
     ref = _render(scene, "reference").image
     imgs = np.stack([_render(scene, method, spp=8, seed=s).image for s in range(12)])
     means = imgs.mean(axis=(1, 2, 3))

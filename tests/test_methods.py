@@ -39,14 +39,18 @@ def test_sampled_methods_are_unbiased(method, sampler):
     assert_mean_matches_reference(imgs, ref)
 
 
-def test_rmse_falls_with_spp():
-    """RMSE against the reference falls about as 1/sqrt(spp): x4 samples, about /2 error."""
+@pytest.mark.parametrize("sampler", ["mixture", "techniques"])
+def test_rmse_falls_with_spp(sampler):
+    """RMSE against the reference falls about as 1/sqrt(spp): x4 samples, about /2 error.
+    The mean over 12 seeds: the pixel errors are heavy-tailed (a penumbra pixel's rare VPL),
+    and over 4 seeds the ratio from 8 to 32 spp came out at 1.48 to 1.52 for either sampler
+    (12 seeds: 1.64 to 1.68)."""
     scene = occluded_scene(res=16)
     ref = aic_cl.render(scene, vpls=300).image
     rmse = {}
     for spp in (2, 8, 32):
-        errs = [np.sqrt(((aic_cl.render(scene, method="ic", vpls=300, cache_points=24, spp=spp, seed=s).image - ref)
-                         ** 2).mean()) for s in range(4)]
+        errs = [np.sqrt(((aic_cl.render(scene, method="ic", vpls=300, cache_points=24, spp=spp, seed=s,
+                                        sampler=sampler).image - ref) ** 2).mean()) for s in range(12)]
         rmse[spp] = np.mean(errs)
     assert 1.5 < rmse[2] / rmse[8] < 2.7 and 1.5 < rmse[8] / rmse[32] < 2.7, rmse
 
@@ -64,12 +68,12 @@ def test_stats_cache_point_the_samples_and_passes():
     scene = occluded_scene(res=8)
     r = aic_cl.render(scene, method="ic", vpls=100, cache_points=10, spp=20)
     assert r.stats["spp"] == 20 and r.stats["passes"] == 3 and r.stats["cache_points"] == 10
-    assert r.stats["rays"]["cache"] > 0 and r.stats["mis"] == "alpha-max" and r.stats["sampler"] == "techniques"
-    m = aic_cl.render(scene, method="ic", vpls=100, cache_points=10, spp=4, sampler="mixture")
-    assert m.stats["sampler"] == "mixture" and m.stats["mis"] == "balance"
+    assert r.stats["rays"]["cache"] > 0 and r.stats["mis"] == "balance" and r.stats["sampler"] == "mixture"
+    t = aic_cl.render(scene, method="ic", vpls=100, cache_points=10, spp=4, sampler="techniques")
+    assert t.stats["sampler"] == "techniques" and t.stats["mis"] == "alpha-max"
     assert "sampler" not in aic_cl.render(scene, method="uniform", vpls=100, spp=4).stats
-    t = aic_cl.render(scene, method="uniform", vpls=100, time_budget=1.0)
-    assert t.stats["spp"] >= 1 and t.stats["time_budget"] == 1.0
+    u = aic_cl.render(scene, method="uniform", vpls=100, time_budget=1.0)
+    assert u.stats["spp"] >= 1 and u.stats["time_budget"] == 1.0
 
 
 def test_image_does_not_depend_on_tiling():
@@ -99,8 +103,8 @@ def test_sampler_settings():
     with pytest.raises(SettingsError, match="mis='alpha-max' needs sampler='techniques'"):
         RenderSettings(sampler="mixture", mis="alpha-max")
     scene = occluded_scene(res=8)
-    assert RenderSettings().resolve(scene).mis == "alpha-max"
-    assert RenderSettings(sampler="mixture").resolve(scene).mis == "balance"
+    assert RenderSettings().resolve(scene).mis == "balance" and RenderSettings().sampler == "mixture"
+    assert RenderSettings(sampler="techniques").resolve(scene).mis == "alpha-max"
     assert RenderSettings(sampler="mixture", mis="balance").resolve(scene).mis == "balance"
 
 

@@ -29,7 +29,8 @@ def prepared():
     ("mixture"), all over the same cache points."""
     scene = occluded_scene(res=12)
     base = RenderSettings(vpls=300, cache_points=20, spp=1)
-    jobs = {bal: prepare_frame(scene, base.replace(mis="balance" if bal else "alpha-max")) for bal in (False, True)}
+    jobs = {bal: prepare_frame(scene, base.replace(sampler="techniques", mis="balance" if bal else "alpha-max"))
+            for bal in (False, True)}
     jobs["mixture"] = prepare_frame(scene, base.replace(sampler="mixture"))
     mixes = {bal: get_method("ic").cache(job).mixture for bal, job in jobs.items()}
     yield jobs[False], mixes
@@ -59,11 +60,13 @@ def test_sampling_kernel_matches_twin(prepared, balance):
 
 @pytest.fixture(scope="module")
 def wide():
-    """ic and uniform mixtures over the receivers of 76 x 76 pixels, enough for every awkward size."""
-    with ic_sampling(occluded_scene(res=76), vpls=60, cache_points=24, spp=1) as (job, mix, dr, dm):
+    """ic (both samplers) and uniform mixtures over the receivers of 76 x 76 pixels, enough for every awkward size."""
+    scene = occluded_scene(res=76)
+    with ic_sampling(scene, vpls=60, cache_points=24, spp=1, sampler="techniques") as (job, mix, dr, dm):
         assert len(job.receivers) >= 126 + 4099
         uniform = get_method("uniform").cache(job).mixture
-        mixed = get_method("ic").cache(dataclasses.replace(job, settings=job.settings.replace(sampler="mixture", mis="balance")))
+        mixture_job = dataclasses.replace(job, settings=job.settings.replace(sampler="mixture", mis="balance"))
+        mixed = get_method("ic").cache(mixture_job)
         yield job, {"ic": (mix, dm), "uniform": (uniform, DeviceMixture(job.queue, uniform)),
                     "ic-mixture": (mixed.mixture, DeviceMixture(job.queue, mixed.mixture))}, dr
 

@@ -7,4 +7,5 @@ from .lookup import equal_weights, lookup_keys, nearest_cache_points
 from .cache_points import CachePoints, place_random, cache_point_radius
 
 __all__ = ["cluster_keys", "cluster_points", "one_per_cluster", "cache_point_contributions", "TECHNIQUES", "CachePoints", "place_random", "cache_point_radius", "technique_weight_tiles",
-           "alpha_max_premultiply", "alpha_max_premultiply_np", "alpha_max_mixture", "alpha_max_mixture_np", "lookup_keys", "nearest_cache_points", "equal_weights"]
+           "alpha_max_premultiply", "alpha_max_premultiply_np", "alpha_max_mixture", "alpha_max_mixture_np",
+           "lookup_keys", "nearest_cache_points", "equal_weights"]

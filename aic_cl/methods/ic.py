@@ -21,8 +21,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..cache import (TECHNIQUES, CachePoints, alpha_max_mixture, alpha_max_premultiply, equal_weights, nearest_cache_points, place_random,
-                     cache_point_radius, technique_weight_tiles)
+from ..cache import (TECHNIQUES, CachePoints, alpha_max_mixture, alpha_max_premultiply, equal_weights,
+                     nearest_cache_points, place_random, cache_point_radius, technique_weight_tiles)
 from ..cdf import CdfTable, build_cdfs
 from ..sample import Mixture
 from .base import Cache, SampledMethod

@@ -44,7 +44,8 @@ class CompareConfig:
     params: dict = field(default_factory=dict)     # scene $parameters (--set)
     clamp_mode: str = "rmin"
     clamp: float | None = None
-    mis: str = "alpha-max"
+    sampler: str | None = None               # None: RenderSettings' default
+    mis: str | None = None                   # None: the sampler's own (RenderSettings.mis)
     ground_truth: str | None = None
     sweep: bool = True
     sweep_budget: float | None = None        # None: the crop budget
@@ -253,7 +254,8 @@ def prepare(config: CompareConfig, log=None) -> Plan:
         raise SceneError(f"scene file {scene_path!r} not found")
     settings = RenderSettings(width=c.width, height=c.height, vpls=c.vpls, vpl_seed=c.vpl_seed,
                               cache_points=c.cache_points, clamp_mode=c.clamp_mode, clamp=c.clamp, mis=c.mis,
-                              threads=c.threads, quiet=True, consistent=bool(c.consistent))
+                              threads=c.threads, quiet=True, consistent=bool(c.consistent),
+                              **({} if c.sampler is None else {"sampler": c.sampler}))
     if c.consistent and (c.scheduler is not None or c.workers is not None):
         raise SettingsError("--consistent renders run on this machine: no --scheduler / --workers")
     for cp in sweep_cp or ():
