@@ -143,8 +143,9 @@ def test_scatter_estimate_matches_the_scattered_table(cornell, client):
     pts = n * (4 * 3 * 4 + 8)  # receivers: position, normal, ray origin, BRDF (float32 xyz), int64 pixel
     vpls = sum(a.nbytes for a in vars(job.vpls).values() if isinstance(a, np.ndarray))
     scene = cornell.positions.nbytes + cornell.triangles.nbytes
-    assert d["scatter_bytes"] == scene + pts + vpls + ad.cache_scatter_nbytes(c, m, n)
-    assert ad.cache_scatter_nbytes(c, m, n) > 4 * 4 * c * m  # the CDFs of 4 techniques dominate
+    t = {"mixture": 1, "techniques": 4}[job.stats["sampler"]]  # rows per cache point
+    assert d["scatter_bytes"] == scene + pts + vpls + ad.cache_scatter_nbytes(c, m, n, techniques=t)
+    assert ad.cache_scatter_nbytes(c, m, n, techniques=t) > 4 * t * c * m  # the CDFs dominate
 
 
 def test_lost_worker_is_recovered_and_the_image_is_the_same(cornell, client, monkeypatch):

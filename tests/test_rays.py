@@ -120,6 +120,7 @@ def test_sample_pass_equals_sampling_then_ray_batch(kind):
         n = len(job.receivers)
         if kind == "light kinds":
             assert "-DAIC_DIRECTIONAL_VPLS" in job.device_vpls.flags and job.rays.end_args
+        drawn = False
         for i0, cnt, spp in [(0, 1, 1), (3, min(65, n - 3), 7), (1, n - 1, 8)]:
             j, est = sample_vpls(q, dr, job.device_vpls, dm, i0, cnt, spp, base=5, seed=3)
             want = job.rays.samples(i0, j)
@@ -130,7 +131,8 @@ def test_sample_pass_equals_sampling_then_ray_batch(kind):
                 vis = np.random.default_rng(cnt).random(j.shape) < 0.7
                 assert np.array_equal(accumulate(q, vis, p.est), accumulate(q, vis, est))
             assert p.rays is None  # released with the block
-            assert (j >= 0).any()
+            drawn |= bool((j >= 0).any())
+        assert drawn  # (one sample of one receiver may draw nothing: a glossy draw outside both lobes)
 
 
 def test_sample_pass_needs_the_receivers_origins():
