@@ -83,6 +83,7 @@ class Frame:
         if mix is not None:
             with self.stage("upload"):
                 w.upload_mixture(mix)
+                self.instruments.count_bytes(receivers, mix.rec, mix.weight)
         return w
 
     def pixel_values(self, radiance: np.ndarray) -> np.ndarray:
@@ -139,6 +140,7 @@ def shading_point_stage(frame: Frame, film_pos: np.ndarray | None = None) -> Non
     (:func:`aic_cl.surface.camera_samples`): ``frame.receivers`` and ``frame.emitted``."""
     with frame.stage("shading_points"):
         frame.receivers, frame.emitted = shading_points(frame.scene, frame.tracer, frame.surfaces, film_pos)
+        frame.instruments.count_bytes(frame.receivers, frame.emitted)
 
 
 def vpl_set_seed(vpl_seed: int, index: int) -> int:
@@ -166,6 +168,7 @@ def vpl_stage(frame: Frame, index: int = 0) -> None:
                                 cache=frame.surfaces)
         frame.device_vpls = DeviceVPLs(frame.queue, frame.vpls, frame.clamp, frame.features.kernel)
         frame.rays = RayBuilder.for_vpls(frame.queue, frame.vpls, frame.tracer.eps, frame.features.kernel)
+        frame.instruments.count_bytes(frame.vpls, frame.vpls.nbytes)  # written, then uploaded
 
 
 def prepare_frame(scene: Scene, settings: RenderSettings, instruments: Instruments | None = None) -> Frame:

@@ -27,6 +27,10 @@ def _f32(a, shape_tail):
     return a
 
 
+def _nbytes(*arrays) -> int:
+    return sum(int(a.nbytes) for a in arrays if a is not None)
+
+
 @dataclass(frozen=True, repr=False)
 class Receivers:
     """Shading points.
@@ -70,6 +74,12 @@ class Receivers:
 
     def __repr__(self) -> str:
         return f"Receivers(n={len(self)})"
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of the per-point arrays (what a stage that writes or reads them moves)."""
+        return _nbytes(self.position, self.normal, self.ray_origin, self.brdf, self.pixel, self.glossy,
+                       self.vpl_depth_max)
 
     def take(self, idx) -> "Receivers":
         """The subset ``idx`` (a slice, index array or mask)."""
@@ -140,6 +150,12 @@ class VPLs:
 
     def __repr__(self) -> str:
         return f"VPLs(n={len(self)}, paths={self.paths}, max_depth={int(self.depth.max(initial=0))})"
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of the per-VPL arrays."""
+        return _nbytes(self.position, self.normal, self.ray_target, self.weight, self.omni, self.depth, self.spot,
+                       self.directional, self.glossy)
 
     def take(self, idx) -> "VPLs":
         return VPLs(self.position[idx], self.normal[idx], self.ray_target[idx], self.weight[idx],
@@ -230,6 +246,11 @@ class Lobes:
 
     def __repr__(self) -> str:
         return f"Lobes(n={len(self)}, glossy={int(self.spec.any(axis=1).sum())}, materials={len(self.table)})"
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of the per-point arrays (the shared table left out)."""
+        return _nbytes(self.w, self.spec, self.material)
 
     def take(self, idx) -> "Lobes":
         return Lobes(self.w[idx], self.spec[idx], self.material[idx], self.table)

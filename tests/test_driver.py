@@ -32,6 +32,46 @@ def test_the_timer_takes_registered_stages_only():
     assert set(CACHE) < set(STAGES) and "cache_insertion" in CACHE
 
 
+def test_own_seconds_leave_nested_stages_out_and_sum():
+    """``own`` gives each stage its seconds outside the stages nested in it, so the own
+    seconds of a nest add up to its outer stage's seconds; rays and bytes go to the
+    innermost stage."""
+    import time
+
+    inst = Instruments()
+    with inst.stage("lookup"):
+        time.sleep(0.02)
+        inst.count_bytes(np.zeros(10, np.float64), 7)
+        with inst.stage("weights"):
+            time.sleep(0.03)
+            inst.count_rays(5)
+            inst.count_bytes(np.zeros((4, 3), np.float32), None)
+    assert inst.bytes == {"lookup": 87, "weights": 48} and inst.rays == {"weights": 5}
+    assert inst.own["weights"] == inst.seconds["weights"] >= 0.03
+    assert abs(inst.own["lookup"] + inst.own["weights"] - inst.seconds["lookup"]) < 1e-9
+    assert inst.own["lookup"] >= 0.02 and inst.own["lookup"] < inst.seconds["lookup"] - 0.02
+
+
+@pytest.mark.parametrize("method", ["ic", "aic"])
+def test_the_stages_count_the_bytes_they_move(cornell, method):
+    """The bytes a stage counts are its arrays: the receivers and the emission it writes, the
+    VPLs, the four techniques' weights of every cache point, their table rows, the lookups."""
+    inst = Instruments()
+    r = aic_cl.render(cornell, method, vpls=64, cache_points=12, spp=3, instruments=inst)
+    n, m, R = 20 * 20, r.stats["vpls"], r.stats["cache_points_used"]
+    rec_bytes = n * (4 * 3 * 4 + 8)  # position, normal, ray origin, brdf (float32 x 3), pixel (int64)
+    assert inst.bytes["shading_points"] == rec_bytes + n * 3 * 4
+    assert inst.bytes["vpls"] == 2 * r.vpls.nbytes
+    # cache distributions: the weights read and the table rows written, 4 x 4 B per (cache point, VPL), and the fallback's
+    assert inst.bytes["cache_distributions"] == 2 * (R + 1) * 4 * m * 4
+    # U written by its kernel, then F and U read and F, U, B, C written: 4 B each per (cache point, VPL)
+    assert inst.bytes["cache_contributions"] == R * m * 4 * 7
+    assert inst.bytes["cache_shadow_rays"] == R * m * 4 * 2  # U read, F written
+    assert inst.bytes["lookup"] == n * 3 * 8 + n * 3 * (4 + 8 + 4)  # keys read; rec, distance, weight written
+    assert inst.bytes["upload"] == rec_bytes + n * 3 * (4 + 4)
+    assert set(inst.own) == set(inst.seconds)
+
+
 class Counting(Instruments):
     def __init__(self):
         super().__init__()

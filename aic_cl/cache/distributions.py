@@ -47,8 +47,10 @@ def cache_point_contributions(frame: Frame, rec) -> tuple[np.ndarray, np.ndarray
         tile = rec.take(sl)
         with frame.stage("cache_contributions"):
             u = contrib_lum(frame.queue, tile, frame.device_vpls)
+            frame.instruments.count_bytes(u)
         with frame.stage("cache_shadow_rays"):
             f = u * frame.visibility(tile, u, kind="cache")
+            frame.instruments.count_bytes(u, f)
         f_all[sl], u_all[sl] = f, u
     return f_all, u_all
 
@@ -69,11 +71,12 @@ def technique_weight_tiles(frame: Frame, cache_points, fu=None):
         sl = slice(s, min(s + rows, n))
         tile = rec.take(sl)
         f, u = (fu[0][sl], fu[1][sl]) if fu is not None else cache_point_contributions(frame, tile)
-        out = np.empty((sl.stop - s, len(TECHNIQUES), m), np.float32)
-        out[:, 0], out[:, 1], out[:, 3] = f, u, 1.0
         with frame.stage("cache_contributions"):
+            out = np.empty((sl.stop - s, len(TECHNIQUES), m), np.float32)
+            out[:, 0], out[:, 1], out[:, 3] = f, u, 1.0
             b = contrib_bound_lum(frame.queue, tile, cache_points.radius[sl], frame.device_vpls)
-        out[:, 2] = np.maximum(b, u)  # a bound is never below the cache point's own value
+            out[:, 2] = np.maximum(b, u)  # a bound is never below the cache point's own value
+            frame.instruments.count_bytes(f, u, out)  # F and U read, the four techniques written
         yield s, out
 
 

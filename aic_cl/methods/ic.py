@@ -49,7 +49,9 @@ class ImportanceCaching(SampledMethod):
         """Random cache points (importance caching)."""
         with frame.stage("cache_points"):
             idx = place_random(len(frame.receivers), frame.settings.cache_points, frame.settings.seed)
-            return Placement(self.make_cache_points(frame, idx))
+            placed = Placement(self.make_cache_points(frame, idx))
+            frame.instruments.count_bytes(placed.cache_points.receivers, placed.cache_points.radius)
+            return placed
 
     def interpolation_weights(self, frame, cache_points: CachePoints, rec: np.ndarray, key_dist: np.ndarray,
                               stats: dict) -> np.ndarray:
@@ -80,6 +82,7 @@ class ImportanceCaching(SampledMethod):
             with frame.stage("cache_distributions"):
                 part = alpha_max_premultiply(frame.queue, w, alpha)
                 table.set_cache_points(frame.queue, r0, build_cdfs(frame.queue, part.reshape(len(w) * T, m)))
+                frame.instruments.count_bytes(w, w.nbytes)  # the weights read, their table rows written (4 B each)
 
         for r0, w in technique_weight_tiles(frame, cache_points, fu):
             add(r0, w)
@@ -103,6 +106,7 @@ class ImportanceCaching(SampledMethod):
             w = self.interpolation_weights(frame, cache_points, rec, dist, stats)
             none = ~(w > 0).any(axis=1)
             rec[none, 0], w[none, 0] = len(cache_points), 1.0  # the fallback cache point
+            frame.instruments.count_bytes(frame.receivers.position, frame.receivers.normal, rec, dist, w)
         stats.update(cache_points_used=len(cache_points), fallback_receivers=int(none.sum()))
         mix = Mixture(table=table, techniques=len(TECHNIQUES), rec=rec, weight=w,
                       fractions=np.asarray(s.technique_fractions, np.float32),

@@ -23,8 +23,15 @@ Targets, each printed as a ratio measured in this run:
 * peak resident memory (the OpenCL device is the CPU, so it includes device buffers).
 
 Then where the distance to the ray limit comes from: the sampling kernel's rate, with the
-ratio it alone would give if every other stage took no time, and the time of the stages
-before the render passes (cache generation, shading points) outside Embree.
+ratio it alone would give if every other stage took no time, and the stages before the
+render passes (shading points, VPLs, cache generation, lookup, upload) one by one, each
+against its own bound measured in this run: its rays (``Instruments.rays``) over raw
+embreex's rate on its own rays, plus the bytes it moves (``Instruments.bytes``: the arrays
+it reads from earlier stages and writes for later ones) over this machine's copy bandwidth
+(``np.copyto`` of 64 MiB on every thread, read plus write bytes per second).  Seconds are
+each stage's own (``Instruments.own``: nested stages left out), so they sum; their sum
+over the whole render's ray-bound limit is the figure whose target is 0.1.  A stage that
+neither traces rays nor counts bytes has no bound (``-``).
 
 ``--paper`` takes the paper's resolution and the VPL / cache-point counts the scene file
 carries as defaults (the paper's Table 1 counts for the bundled paper scenes).
@@ -63,6 +70,7 @@ class RayLog(Instruments):
         self.samples: dict[str, list] = {"occluded": [], "closest": []}
         self.kept = 0
         self.drawn = 0  # VPL samples drawn by the sampling kernel
+        self.first_pass = None  # perf_counter when the first pass stage began
         self.lock = threading.Lock()
 
     def keep(self, kind, *arrays):
@@ -101,6 +109,84 @@ class RayLog(Instruments):
 
     def sampled(self, samples):
         self.drawn += samples
+
+    def stage(self, name):
+        if name in PASSES and self.first_pass is None:
+            self.first_pass = time.perf_counter()
+        return super().stage(name)
+
+
+def copy_bandwidth(threads: int, mib: int = 64) -> float:
+    """Bytes per second (read plus written) that ``np.copyto`` moves on ``threads`` threads
+    at once, each copying its slice of a ``mib`` MiB array; best of 3."""
+    n = mib * (1 << 20) // 4
+    src = np.ones(n, np.float32)
+    dst = np.zeros(n, np.float32)
+    parts = [slice(i * n // threads, (i + 1) * n // threads) for i in range(threads)]
+    best = float("inf")
+    for _ in range(3):
+        ts = [threading.Thread(target=np.copyto, args=(dst[p], src[p])) for p in parts]
+        t0 = time.perf_counter()
+        [t.start() for t in ts]
+        [t.join() for t in ts]
+        best = min(best, time.perf_counter() - t0)
+    return 2.0 * src.nbytes / best
+
+
+def stage_bounds(own: dict, rays: dict, nbytes: dict, rates: dict, bandwidth: float,
+                 stages=None) -> dict:
+    """Each stage's own bound: ``{name: {"seconds", "rays", "bytes", "ray_s", "byte_s", "bound",
+    "ratio"}}`` over the stages of ``own`` (its own seconds, :attr:`Instruments.own`) or of
+    ``stages``.  ``ray_s``: its ``rays`` over raw embreex's rate on its own kept rays
+    (:func:`raw_rates`, as :func:`stage_limits`); ``byte_s``: its ``nbytes`` over
+    ``bandwidth``; ``bound`` their sum, None when the stage has neither (then ``ratio`` is
+    None too); ``ratio`` seconds / bound."""
+    out = {}
+    for name in (stages if stages is not None else own):
+        r, b = int(rays.get(name, 0)), int(nbytes.get(name, 0))
+        ray_s = stage_limits({name: (r, 0.0)}, rates).get(name, 0.0) if r else 0.0
+        byte_s = b / bandwidth if b else 0.0
+        bound = ray_s + byte_s if (r or b) else None
+        secs = float(own.get(name, 0.0))
+        out[name] = dict(seconds=secs, rays=r, bytes=b, ray_s=ray_s, byte_s=byte_s, bound=bound,
+                         ratio=secs / bound if bound else None)
+    return out
+
+
+def prepass_summary(bounds: dict, limit: float) -> dict:
+    """Sums over the stages before the passes (every stage of ``bounds`` not in
+    :data:`aic_cl.stages.PASSES`): ``seconds``, ``bound`` (of the stages that have one),
+    ``unbounded`` (seconds of the stages without), and ``seconds / limit``, ``limit`` being
+    the whole render's ray-bound limit."""
+    pre = {k: v for k, v in bounds.items() if k not in PASSES}
+    secs = sum(v["seconds"] for v in pre.values())
+    return dict(stages=tuple(pre), seconds=secs, bound=sum(v["bound"] for v in pre.values() if v["bound"]),
+                unbounded=sum(v["seconds"] for v in pre.values() if v["bound"] is None),
+                of_limit=secs / limit if limit else float("nan"))
+
+
+def print_prepass(bounds: dict, limit: float, wall: float | None = None) -> dict:
+    """Print the stages before the passes against their own bounds (:func:`stage_bounds`) and
+    their sum over the ray-bound ``limit``; ``wall``: the render's seconds from its start to
+    its first pass (the stages' own seconds plus the time between stages).  Returns
+    :func:`prepass_summary`."""
+    sm = prepass_summary(bounds, limit)
+    print(f"  stages before the passes, each against its own bound (rays at raw embreex's rate on them, plus "
+          f"bytes at the copy bandwidth):")
+    print(f"  {'stage':<22}{'own s':>8}{'rays':>12}{'MiB':>9}{'ray s':>8}{'byte s':>8}{'bound s':>9}"
+          f"{'s / bound':>10}{'/ limit':>9}")
+    for name in sm["stages"]:
+        v = bounds[name]
+        b = "-" if v["bound"] is None else f"{v['bound']:.3f}"
+        ratio = "-" if v["ratio"] is None else f"{v['ratio']:.2f}"
+        print(f"  {name:<22}{v['seconds']:8.3f}{v['rays']:12,}{v['bytes'] / 2 ** 20:9.1f}{v['ray_s']:8.3f}"
+              f"{v['byte_s']:8.3f}{b:>9}{ratio:>10}{v['seconds'] / limit:9.3f}")
+    print(f"  {'sum':<22}{sm['seconds']:8.3f}{'':12}{'':9}{'':8}{'':8}{sm['bound']:9.3f}"
+          f"{sm['seconds'] / sm['bound'] if sm['bound'] else float('nan'):10.2f}{sm['of_limit']:9.3f}")
+    tail = f"; from the render's start to its first pass {wall:.3f} s ({wall / limit:.2f} x)" if wall else ""
+    print(f"  target stages before the passes / ray-bound limit <= 0.1: {sm['of_limit']:.2f} "
+          f"({sm['unbounded']:.3f} s in stages without a bound){tail}")
+    return sm
 
 
 def raw_rates(scene, samples, threads: int) -> dict:
@@ -200,6 +286,7 @@ def main(argv=None):
 
     rates1 = raw_rates(scene, log.samples, 1)
     rates = raw_rates(scene, log.samples, threads)
+    bw1, bw = copy_bandwidth(1), copy_bandwidth(threads)
     occ1, clo1 = rates1[("occluded", None)], rates1[("closest", None)]
     occ, clo = rates[("occluded", None)], rates[("closest", None)]
 
@@ -208,6 +295,7 @@ def main(argv=None):
           f"{st['cache_points']:,} cache points, method {st['method']}, {st['spp']} spp, {threads} threads")
     print(f"  raw embreex on {log.kept:,} of this run's rays: occlusion {occ1 / 1e6:.2f} M rays/s on 1 thread, "
           f"{occ / 1e6:.2f} M on {threads}; closest hit {clo1 / 1e6:.2f} / {clo / 1e6:.2f} M")
+    print(f"  copy bandwidth (np.copyto, read + write): {bw1 / 1e9:.2f} GB/s on 1 thread, {bw / 1e9:.2f} on {threads}")
     print()
     print(f"  {'stage':<22}{'wall s':>9}{'share':>7}{'rays':>14}{'M rays/s':>10}{'raw M/s':>9}{'vs raw':>8}"
           f"{'outside Embree':>16}")
@@ -238,29 +326,64 @@ def main(argv=None):
               f"{rates.get(('occluded', 'shadow_rays'), occ) / (log.drawn / samp):.2f} x the time raw Embree takes "
               f"per shadow ray of the passes; "
               f"alone it puts total / limit at {(bound + samp) / bound:.2f}")
-        print(f"  stages before the passes: {fixed:.3f} s, of which {max(0.0, fixed - fixed_rays):.3f} s outside "
-              f"Embree ({max(0.0, fixed - fixed_rays) / bound:.2f} x the limit)")
+        print(f"  the stages before the passes took {fixed:.3f} s, of which {max(0.0, fixed - fixed_rays):.3f} s "
+              f"outside Embree ({max(0.0, fixed - fixed_rays) / bound:.2f} x the limit)")
+    pre = None
+    if bound:
+        print()
+        pre = print_prepass(stage_bounds(log.own, log.rays, log.bytes, rates, bw, stages=list(log.seconds)), bound,
+                            None if log.first_pass is None else log.first_pass - t0)
+        print()
     key = os.path.basename(os.path.dirname(os.path.abspath(path)))
     if key in PAPER_TIME and (st["width"], st["height"]) == (1024, 768):
         print(f"  target total / paper's total ({PAPER_TIME[key]} s on 4 cores / 8 threads) < 1: "
               f"{st['time_s'] / PAPER_TIME[key]:.2f}")
     print(f"  peak resident memory {peak:,.0f} MiB")
     if args.repeat > 1 and bound:
-        ratios = [st["time_s"] / bound]
+        ratios, pres = [st["time_s"] / bound], [pre["of_limit"]]
         for _ in range(args.repeat - 1):
             log = RayLog(args.raw_rays, eps)
             again = aic_cl.render(scene, method=args.method, settings=settings, instruments=log).stats
-            limit = sum(stage_limits(log.per_stage, raw_rates(scene, log.samples, threads)).values())
+            rates = raw_rates(scene, log.samples, threads)
+            limit = sum(stage_limits(log.per_stage, rates).values())
             ratios.append(again["time_s"] / limit)
+            bounds = stage_bounds(log.own, log.rays, log.bytes, rates, copy_bandwidth(threads), stages=list(log.seconds))
+            pres.append(prepass_summary(bounds, limit)["of_limit"])
         print(f"  total / ray-bound limit over {len(ratios)} renders, each with its own raw measurement: "
               f"{', '.join(f'{x:.2f}' for x in ratios)}; median {float(np.median(ratios)):.2f}")
+        print(f"  stages before the passes / ray-bound limit over the same renders: "
+              f"{', '.join(f'{x:.2f}' for x in pres)}; median {float(np.median(pres)):.2f}")
     return 0
 
 
 def test_smoke(capsys):
     smoke(main, ["--res", "32x24", "--spp", "8", "--vpls", "64", "--cache-points", "16", "--raw-rays", "20000",
                  "--repeat", "2"], capsys, "raw embreex on", "cache_shadow_rays", "ray-bound limit",
-          "target total / ray-bound limit", "sampling kernel:", "stages before the passes", "median")
+          "target total / ray-bound limit", "sampling kernel:", "stages before the passes", "median",
+          "copy bandwidth", "target stages before the passes / ray-bound limit <= 0.1")
+
+
+def test_stage_bounds():
+    """Each stage's bound is its own rays over the raw rate on its own rays plus its own bytes
+    over the bandwidth; the pre-pass sums leave the passes out and add up the listed stages."""
+    rates = {("closest", "shading_points"): 2e6, ("closest", None): 1e6, ("occluded", "cache_shadow_rays"): 4e6,
+             ("occluded", "shadow_rays"): 8e6, ("occluded", None): 5e6}
+    own = {"bvh": 0.1, "shading_points": 0.5, "vpls": 0.2, "cache_contributions": 0.3, "cache_shadow_rays": 1.0,
+           "lookup": 0.25, "sampling": 3.0, "shadow_rays": 2.0}
+    rays = {"shading_points": 1_000_000, "vpls": 10_000, "cache_shadow_rays": 2_000_000, "shadow_rays": 8_000_000}
+    nbytes = {"shading_points": 3_000_000_000, "cache_contributions": 1_500_000_000, "lookup": 600_000_000}
+    b = stage_bounds(own, rays, nbytes, rates, 3e9)
+    assert b["shading_points"]["ray_s"] == 0.5 and b["shading_points"]["byte_s"] == 1.0
+    assert b["shading_points"]["bound"] == 1.5 and abs(b["shading_points"]["ratio"] - 0.5 / 1.5) < 1e-12
+    assert b["vpls"]["bound"] == 10_000 / 1e6  # no kept rays of its own: the rate of all closest-hit rays
+    assert b["cache_shadow_rays"]["bound"] == 0.5 and b["cache_shadow_rays"]["byte_s"] == 0.0
+    assert b["cache_contributions"]["bound"] == 0.5 and b["cache_contributions"]["ray_s"] == 0.0
+    assert b["bvh"]["bound"] is None and b["bvh"]["ratio"] is None
+    sm = prepass_summary(b, limit=2.0)
+    assert "sampling" not in sm["stages"] and "shadow_rays" not in sm["stages"]
+    assert abs(sm["seconds"] - 2.35) < 1e-12 and abs(sm["of_limit"] - 2.35 / 2.0) < 1e-12
+    assert abs(sm["bound"] - (1.5 + 0.01 + 0.5 + 0.5 + 0.2)) < 1e-12 and sm["unbounded"] == 0.1
+    assert copy_bandwidth(1, mib=4) > 1e8  # a copy moves more than 100 MB/s on any machine
 
 
 if __name__ == "__main__":
