@@ -107,8 +107,8 @@ def surface_at(cache: SurfaceCache, prim: np.ndarray, u: np.ndarray, v: np.ndarr
     tri = scene.triangles.take(prim, axis=0)
     nrm = scene.normals
     ns = (w * nrm.take(tri[:, 0], axis=0) + u * nrm.take(tri[:, 1], axis=0)
-          + v * nrm.take(tri[:, 2], axis=0)).astype(np.float64)
-    ng = cache.ng[prim]
+          + v * nrm.take(tri[:, 2], axis=0)).astype(np.float64, copy=False)
+    ng = cache.ng.take(prim, axis=0)
     # Interpolated normals can be zero or point below the surface: fall back to ng
     ns_len = np.linalg.norm(ns, axis=1)
     bad = ~(ns_len > 1e-12)
@@ -120,7 +120,7 @@ def surface_at(cache: SurfaceCache, prim: np.ndarray, u: np.ndarray, v: np.ndarr
     front = np.einsum("ij,ij->i", ng, np.asarray(direction, np.float64)) < 0
     sign = np.where(front, 1.0, -1.0)[:, None]
     mat = scene.tri_material[prim]
-    albedo = cache.albedo[mat].copy()
+    albedo = cache.albedo.take(mat, axis=0)  # a new array, written below
     if cache.textured.size:
         # the hits on textured materials, grouped by material (one gather, then a slice each)
         tex = np.flatnonzero(cache.is_textured[mat])
@@ -137,7 +137,7 @@ def surface_at(cache: SurfaceCache, prim: np.ndarray, u: np.ndarray, v: np.ndarr
     emission = np.where(front[:, None], scene.tri_emission[prim], 0.0)
     spec = row = None
     if cache.glossy:
-        spec = cache.spec[mat].copy()
+        spec = cache.spec.take(mat, axis=0)
         spec[black] = 0.0
         row = cache.row[mat]
         if cache.coated.size:
@@ -325,15 +325,38 @@ def shading_points(scene: Scene, tracer, cache: SurfaceCache | None = None, film
     if idx.size == 0:
         return Receivers(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0),
                          Lobes.zeros(0) if cache.glossy else None), emitted
-    s = _surface_chunks(tracer, cache, hits.prim[idx], hits.u[idx], hits.v[idx], d[idx])
-    emitted[idx] = s.emission
-    lobes = receiver_lobes(cache, -d[idx], s) if cache.glossy else None
-    rec = Receivers(
-        position=s.position,
-        normal=s.ns,
-        ray_origin=s.position + tracer.eps * s.ng,
-        brdf=s.albedo / np.pi,
-        pixel=idx,
-        glossy=lobes,
-    )
-    return rec, emitted
+    return _receiver_chunks(tracer, cache, hits, idx, d, emitted), emitted
+
+
+def _receiver_chunks(tracer, cache: SurfaceCache, hits, idx: np.ndarray, d: np.ndarray,
+                     emitted: np.ndarray) -> Receivers:
+    """The :class:`Receivers` of the camera rays ``idx`` that hit (``hits``, directions ``d``),
+    their emission written into ``emitted``: :func:`surface_at` chunk by chunk on the
+    tracer's threads, each chunk writing its float32 rows in place, so the float64 values
+    of a chunk stay in cache and no array of every hit is concatenated or converted after.
+    Each row is computed from its own hit alone, with the same operations as over the
+    whole batch, so the receivers are the same bits."""
+    n = idx.size
+    out = {k: np.empty((n, 3), np.float32) for k in ("position", "normal", "ray_origin", "brdf")}
+    if cache.glossy:
+        out.update(w=np.empty((n, 3), np.float32), spec=np.empty((n, 3), np.float32),
+                   material=np.empty(n, np.int32))
+    eps = tracer.eps
+
+    def run(sl):
+        i = idx[sl]
+        s = surface_at(cache, hits.prim[i], hits.u[i], hits.v[i], d[i])
+        emitted[i] = s.emission
+        out["position"][sl] = s.position
+        out["normal"][sl] = s.ns
+        out["ray_origin"][sl] = s.position + eps * s.ng
+        out["brdf"][sl] = s.albedo / np.pi
+        if cache.glossy:
+            out["w"][sl] = -d[i]
+            out["spec"][sl] = s.spec
+            out["material"][sl] = s.material
+
+    tracer.map_chunks(run, n)
+    lobes = Lobes(out["w"], out["spec"], out["material"], cache.table) if cache.glossy else None
+    return Receivers(position=out["position"], normal=out["normal"], ray_origin=out["ray_origin"], brdf=out["brdf"],
+                     pixel=idx, glossy=lobes)
