@@ -148,17 +148,36 @@ class DeviceVPLs:
         return f"DeviceVPLs(n={self.n}, flags={' '.join(self.flags)})"
 
 
+def quad_build(dv: DeviceVPLs) -> bool:
+    """Whether ``dv``'s build has the kernels that take four VPLs per work-item in float4
+    lanes (``contrib_lum4``, ``contrib_bound_lum4``): builds without per-VPL kinds or lobes
+    (no glossy, omni, spot, directional or depth-limit feature)."""
+    f = dv.features
+    return not (dv.glossy or dv.depth_limit or f.get("omni_vpls") or f.get("spot_vpls") or f.get("directional_vpls"))
+
+
+def _quad(dv: DeviceVPLs, quad: bool | None) -> bool:
+    quad = quad_build(dv) if quad is None else bool(quad)
+    if quad and not quad_build(dv):
+        raise ValueError(f"{dv!r}: the four-VPL kernels are built only without per-VPL kinds or lobes")
+    return quad
+
+
 def _check_build(pts: Receivers, dv: DeviceVPLs):
     if needs_microfacet(pts.glossy) and not dv.features.get("microfacet"):
         raise ValueError("receivers with Mitsuba-material lobes need a build with the 'microfacet' feature")
 
 
-def contrib_lum(queue: cl.CommandQueue, pts: Receivers, dv: DeviceVPLs) -> np.ndarray:
-    """Unoccluded luminance contributions Y(C_ij), (len(pts), dv.n) float32."""
+def contrib_lum(queue: cl.CommandQueue, pts: Receivers, dv: DeviceVPLs, quad: bool | None = None) -> np.ndarray:
+    """Unoccluded luminance contributions Y(C_ij), (len(pts), dv.n) float32.
+
+    ``quad``: four VPLs per work-item (``contrib_lum4``, the same bits); default where the
+    build has that kernel (:func:`quad_build`)."""
     _check_build(pts, dv)
     n, m = len(pts), dv.n
     out = cla.empty(queue, (n, m), np.float32)
-    opencl.run(queue, ("contrib", dv.flags), "contrib_lum", (m, n), *point_args(pts, dv.glossy, dv.depth_limit), *dv.args, out)
+    name, size = ("contrib_lum4", (-(-m // 4), n)) if _quad(dv, quad) else ("contrib_lum", (m, n))
+    opencl.run(queue, ("contrib", dv.flags), name, size, *point_args(pts, dv.glossy, dv.depth_limit), *dv.args, out)
     return out.get()
 
 
@@ -186,15 +205,21 @@ def bound_floor2(clamp: Clamp, radius: np.ndarray) -> float:
     return float(np.float32(max(1e-4 * float(np.mean(np.square(radius))) if len(radius) else 1e-12, 1e-30)))
 
 
-def contrib_bound_lum(queue: cl.CommandQueue, pts: Receivers, radius: np.ndarray, dv: DeviceVPLs) -> np.ndarray:
+
+
+def contrib_bound_lum(queue: cl.CommandQueue, pts: Receivers, radius: np.ndarray, dv: DeviceVPLs,
+                      quad: bool | None = None) -> np.ndarray:
     """Luminance of an upper bound of C_ij over the sphere of ``radius[i]`` about receiver i, (n, m) float32.
 
     The receiver normal may vary by up to ``BOUND_CONE`` in the region; visibility is ignored.
+    ``quad``: four VPLs per work-item (``contrib_bound_lum4``, the same bits); default where
+    the build has that kernel (:func:`quad_build`).
     """
     _check_build(pts, dv)
     n, m = len(pts), dv.n
     out = cla.empty(queue, (n, m), np.float32)
-    opencl.run(queue, ("contrib", dv.flags), "contrib_bound_lum", (m, n), *point_args(pts, dv.glossy, dv.depth_limit), *dv.args,
+    name, size = ("contrib_bound_lum4", (-(-m // 4), n)) if _quad(dv, quad) else ("contrib_bound_lum", (m, n))
+    opencl.run(queue, ("contrib", dv.flags), name, size, *point_args(pts, dv.glossy, dv.depth_limit), *dv.args,
                radius, bound_floor2(dv.clamp, radius), out)
     return out.get()
 

@@ -141,6 +141,141 @@ inline float widened_cos(float c, float cos_w, float sin_w)
     return c >= cos_w ? 1.0f : c * cos_w + aic_sqrt(aic_fmax(1.0f - c * c, 0.0f)) * sin_w;
 }
 
+#if !defined(AIC_GLOSSY) && !defined(AIC_OMNI_VPLS) && !defined(AIC_DIRECTIONAL_VPLS) && !defined(AIC_DEPTH_LIMIT)
+// {{{ contrib_lum4, contrib_bound_lum4: four VPLs per work-item
+
+// contrib_lum and contrib_bound_lum over four consecutive VPLs j0 .. j0 + 3 per
+// work-item, in float4 lanes, for the builds without per-VPL kinds or lobes (surface VPLs,
+// diffuse receivers).  PoCL's work-group loop does not vectorise the scalar kernels on
+// every CPU (on AMD EPYC with LLVM 14 its cost model keeps them scalar), and their
+// divisions and square roots then run one at a time.  Each lane runs the scalar kernel's
+// operations in its order, with the same expressions (so they contract where the scalar
+// ones do); division and square root round per lane as in scalar code: the outputs are
+// the scalar kernels' bits (tests/test_contrib.py).  Index space: dim 0 over ceil(nv / 4)
+// VPL quads (a quad past the last VPL repeats it and stores only its own lanes), dim 1
+// over receivers.
+
+// square roots lane by lane: sqrt(float4) is a call under PoCL
+inline float4 aic_sqrt4(float4 x)
+{
+    return (float4)(aic_sqrt(x.s0), aic_sqrt(x.s1), aic_sqrt(x.s2), aic_sqrt(x.s3));
+}
+
+inline float4 aic_fmax4(float4 a, float4 b)
+{
+    return ((a > b) | (b != b)) ? a : b;
+}
+
+inline float4 aic_fmin4(float4 a, float4 b)
+{
+    return ((a < b) | (b != b)) ? a : b;
+}
+
+inline float4 aic_dot3s4(float4 ax, float4 ay, float4 az, float4 bx, float4 by, float4 bz)
+{
+#pragma OPENCL FP_CONTRACT OFF
+    return (ax * bx + ay * by) + az * bz;
+}
+
+inline float4 aic_length3s4(float4 x, float4 y, float4 z)
+{
+#pragma OPENCL FP_CONTRACT OFF
+    const float4 l2 = aic_dot3s4(x, y, z, x, y, z);
+    const int4 lo = l2 < FLT_MIN, hi = l2 == INFINITY;
+    const float4 s = lo ? (float4)(0x1.0p+86f) : hi ? (float4)(0x1.0p-65f) : (float4)(1.0f);
+    const float4 wx = x * s, wy = y * s, wz = z * s;
+    return aic_sqrt4(aic_dot3s4(wx, wy, wz, wx, wy, wz)) * (lo ? (float4)(0x1.0p-86f) : hi ? (float4)(0x1.0p+65f)
+                                                                                  : (float4)(1.0f));
+}
+
+inline float4 widened_cos4(float4 c, float4 cos_w, float4 sin_w)
+{
+    c = aic_fmin4(aic_fmax4(c, (float4)(-1.0f)), (float4)(1.0f));
+    return c >= cos_w ? (float4)(1.0f) : c * cos_w + aic_sqrt4(aic_fmax4(1.0f - c * c, (float4)(0.0f))) * sin_w;
+}
+
+inline float4 luminance4(float4 r, float4 g, float4 b)
+{
+    return 0.2126f * r + 0.7152f * g + 0.0722f * b;
+}
+
+// geometry_term_s (cl/geometry.h) of surface VPLs, per lane
+inline float4 geometry_term_s4(float4 dx, float4 dy, float4 dz, float nx, float ny, float nz, float4 mx, float4 my,
+                               float4 mz)
+{
+    float4 r2 = aic_dot3s4(dx, dy, dz, dx, dy, dz);
+    float4 cx = aic_dot3s4((float4)(nx), (float4)(ny), (float4)(nz), dx, dy, dz);
+    float4 cy = -aic_dot3s4(mx, my, mz, dx, dy, dz);
+#if defined(AIC_CLAMP_RMIN)
+    float4 g = (cx / r2) * (cy / aic_fmax4(r2, (float4)((float)(AIC_CLAMP_RMIN))));
+#elif defined(AIC_CLAMP_GMAX)
+    float4 g = aic_fmin4((cx / r2) * (cy / r2), (float4)((float)(AIC_CLAMP_GMAX)));
+#else
+    float4 g = (cx / r2) * (cy / r2);
+#endif
+    return ((cx > 0.0f) & (r2 > FLT_MIN) & (cy > 0.0f)) ? g : (float4)(0.0f);
+}
+
+// the quad's VPLs (jj: their indices, past the last VPL repeating it) and its stores
+#define VPL4(a) ((float4)(a[jj.s0], a[jj.s1], a[jj.s2], a[jj.s3]))
+#define STORE4(row, v)                                                          \
+    do {                                                                        \
+        (row)[j0] = (v).s0;                                                     \
+        if (j0 + 1 < nv)                                                        \
+            (row)[j0 + 1] = (v).s1;                                             \
+        if (j0 + 2 < nv)                                                        \
+            (row)[j0 + 2] = (v).s2;                                             \
+        if (j0 + 3 < nv)                                                        \
+            (row)[j0 + 3] = (v).s3;                                             \
+    } while (0)
+
+// contrib_lum over four VPLs per work-item (as contrib_bound_lum4)
+__kernel void contrib_lum4(POINT_ARGS, VPL_ARGS, __global float *restrict out)
+{
+    const int j0 = 4 * get_global_id(0);
+    const int i = get_global_id(1);
+    if (j0 >= nv || i >= np)
+        return;
+    const int4 jj = min((int4)(j0, j0 + 1, j0 + 2, j0 + 3), (int4)(nv - 1));
+    const float4 g = geometry_term_s4(VPL4(qx) - px[i], VPL4(qy) - py[i], VPL4(qz) - pz[i], nx[i], ny[i], nz[i],
+                                      VPL4(mx), VPL4(my), VPL4(mz));
+    const float4 v = g * luminance4(VPL4(wr) * fr[i], VPL4(wg) * fg[i], VPL4(wb) * fb[i]);
+    STORE4(out + (size_t)i * nv, v);
+}
+
+__kernel void contrib_bound_lum4(POINT_ARGS, VPL_ARGS, __global const float *restrict rad,
+                                 const float r_floor2, __global float *restrict out)
+{
+    const int j0 = 4 * get_global_id(0);
+    const int i = get_global_id(1);
+    if (j0 >= nv || i >= np)
+        return;
+    // the quad's VPLs; past the last VPL a lane repeats it and is not stored
+    const int4 jj = min((int4)(j0, j0 + 1, j0 + 2, j0 + 3), (int4)(nv - 1));
+    const float4 dx = VPL4(qx) - px[i], dy = VPL4(qy) - py[i], dz = VPL4(qz) - pz[i];
+    const float4 dist = aic_length3s4(dx, dy, dz);
+    const float4 r = (float4)(rad[i]);
+    const float4 sin_a = r / dist, cos_a = aic_sqrt4(aic_fmax4(1.0f - sin_a * sin_a, (float4)(0.0f)));
+    const float cos_c = AIC_BOUND_COS, sin_c = AIC_BOUND_SIN;
+    float4 cx = widened_cos4(aic_dot3s4((float4)(nx[i]), (float4)(ny[i]), (float4)(nz[i]), dx, dy, dz) / dist,
+                             cos_a * cos_c - sin_a * sin_c, sin_a * cos_c + cos_a * sin_c);
+    const float4 c_vpl = -aic_dot3s4(VPL4(mx), VPL4(my), VPL4(mz), dx, dy, dz) / dist;
+    float4 cy = widened_cos4(c_vpl, cos_a, sin_a);
+    float4 dm = dist - r;
+    float4 g = ((cx > 0.0f) & (cy > 0.0f)) ? cx * cy / aic_fmax4(dm * dm, (float4)(r_floor2)) : (float4)(0.0f);
+    g = dist <= r ? (float4)(1.0f / r_floor2) : g;
+#ifdef AIC_CLAMP_GMAX
+    g = aic_fmin4(g, (float4)((float)(AIC_CLAMP_GMAX)));
+#endif
+    const float4 v = g * luminance4(VPL4(wr) * fr[i], VPL4(wg) * fg[i], VPL4(wb) * fb[i]);
+    STORE4(out + (size_t)i * nv, v);
+}
+#undef VPL4
+#undef STORE4
+
+// }}}
+#endif
+
 __kernel void contrib_bound_lum(POINT_ARGS, VPL_ARGS, __global const float *restrict rad,
                                 const float r_floor2, __global float *restrict out)
 {

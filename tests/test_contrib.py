@@ -135,6 +135,47 @@ def test_bound_kernel_matches_twin(ctx_factory, n, m, clamp):
     assert np.all(np.isfinite(b)) and b.min() >= 0
 
 
+@pytest.mark.parametrize("n, m", [(1, 1), (3, 2), (1, 257), (255, 3), (257, 1019), (13, 4099)])
+@pytest.mark.parametrize("clamp", CLAMPS, ids=lambda c: c.mode)
+def test_four_vpls_per_item_are_the_scalar_kernels(ctx_factory, n, m, clamp):
+    """``contrib_lum4`` and ``contrib_bound_lum4`` (float4 lanes, the default of builds
+    without per-VPL kinds) give the scalar kernels' bits: at quad tails (m not a multiple of
+    4), for VPLs on a receiver, inside its region, at grazing angles and in every direction."""
+    queue = cl.CommandQueue(ctx_factory())
+    rng = np.random.default_rng(n * 7 + m)
+    pts, vpls = _random_sets(n, m, 0.0, seed=n + 3 * m)
+    pos = vpls.position.copy()
+    normal = vpls.normal.copy()
+    k = min(n, m)
+    pos[:k:3] = pts.position[:k:3]  # VPLs on receivers: distance 0
+    pos[1:k:3] = pts.position[1:k:3] + 1e-3 * rng.standard_normal((len(range(1, k, 3)), 3))  # inside the region
+    if m > 4:  # grazing: a VPL normal perpendicular to the direction to receiver 0
+        d = pos[4] - pts.position[0]
+        normal[4] = _unit(np.cross(d, rng.standard_normal(3))[None])[0]
+    vpls = VPLs(pos, normal, vpls.ray_target, vpls.weight, vpls.omni, vpls.depth)
+    radius = rng.uniform(0, 0.2, n)
+    radius[::5] = 0.0
+    dv = contrib.DeviceVPLs(queue, vpls, clamp)
+    assert contrib.quad_build(dv)
+    for launch in (lambda **kw: contrib.contrib_lum(queue, pts, dv, **kw),
+                   lambda **kw: contrib.contrib_bound_lum(queue, pts, radius, dv, **kw)):
+        quad, scalar = launch(), launch(quad=False)
+        assert quad.shape == (n, m)
+        np.testing.assert_array_equal(quad.view(np.int32), scalar.view(np.int32))
+        assert np.count_nonzero(quad) > 0 or n * m < 8  # (1, 1), (3, 2): every VPL sits on a receiver
+
+
+def test_the_four_vpl_kernels_are_built_only_without_per_vpl_kinds(ctx_factory):
+    queue = cl.CommandQueue(ctx_factory())
+    pts, vpls = _random_sets(3, 6, 0.5, 1)
+    dv = contrib.DeviceVPLs(queue, vpls, Clamp("rmin", 0.05))
+    assert not contrib.quad_build(dv)
+    with pytest.raises(ValueError, match="four-VPL kernels"):
+        contrib.contrib_bound_lum(queue, pts, np.ones(3), dv, quad=True)
+    with pytest.raises(ValueError, match="four-VPL kernels"):
+        contrib.contrib_lum(queue, pts, dv, quad=True)
+
+
 def test_bound_holds_over_the_region():
     """Every receiver in the sphere, with its normal within the cone, gets at most the bound."""
     rng = np.random.default_rng(3)
