@@ -287,6 +287,21 @@ def camera_rays(scene: Scene, film_pos: np.ndarray | None = None):
     return o_near, d, far
 
 
+def _camera_ray_chunks(tracer, scene: Scene, film_pos: np.ndarray | None = None):
+    """:func:`camera_rays` chunk by chunk on the tracer's threads (each ray is computed from
+    its own film position alone: the same bits as one call over every pixel)."""
+    if film_pos is None:
+        film_pos = camera_samples(scene.camera)
+    n = len(film_pos)
+    o, d, far = np.empty((n, 3)), np.empty((n, 3)), np.empty(n)
+
+    def run(s):
+        o[s], d[s], far[s] = camera_rays(scene, film_pos[s])
+
+    tracer.map_chunks(run, n)
+    return o, d, far
+
+
 def shading_points(scene: Scene, tracer, cache: SurfaceCache | None = None, film_pos: np.ndarray | None = None,
                    rays=None):
     """Shading points of the scene's camera, one ray per pixel through its film position
@@ -305,7 +320,7 @@ def shading_points(scene: Scene, tracer, cache: SurfaceCache | None = None, film
         environment where the ray leaves the scene; zero elsewhere)
     """
     cache = cache or SurfaceCache(scene)
-    o_near, d, far = camera_rays(scene, film_pos) if rays is None else rays
+    o_near, d, far = _camera_ray_chunks(tracer, scene, film_pos) if rays is None else rays
     if cache.chain:
         from .specular import specular_chain
 

@@ -52,14 +52,19 @@ def test_threaded_batches_equal_single_thread(n):
     t1.close(), t2.close()
 
 
-def test_shading_points_in_chunks_equal_one_chunk():
-    """Surface data of the camera hits is computed in chunks on the tracer's threads when
-    there are more than 65536 hits; every field must equal the one-chunk result."""
+@pytest.mark.parametrize("kind", ["diffuse", "glossy"])
+def test_shading_points_in_chunks_equal_one_chunk(kind):
+    """Camera rays and the surface data of their hits are computed in chunks on the tracer's
+    threads when there are more than 65536 of them, each chunk writing its receivers' rows;
+    every field must equal the one-chunk result, the glossy lobes included."""
     import dataclasses
+
+    from _scenes import glossy_scene
 
     from aic_cl.surface import shading_points
 
-    scene = dataclasses.replace(closed_box(res=300), name="chunks")  # 90,000 camera rays
+    base = closed_box(res=300) if kind == "diffuse" else glossy_scene(res=300)  # 90,000 camera rays
+    scene = dataclasses.replace(base, name="chunks")
     out = []
     for threads in (1, 2):
         t = Tracer(scene.positions, scene.triangles, threads=threads)
@@ -68,7 +73,12 @@ def test_shading_points_in_chunks_equal_one_chunk():
     (r1, e1), (r2, e2) = out
     assert len(r1) > 65536 and np.array_equal(e1, e2)
     for f in ("position", "normal", "ray_origin", "brdf", "pixel"):
-        assert np.array_equal(getattr(r1, f), getattr(r2, f)), f
+        assert getattr(r1, f).tobytes() == getattr(r2, f).tobytes(), f
+    assert (r1.glossy is None) == (kind == "diffuse")
+    if r1.glossy is not None:
+        for f in ("w", "spec", "material"):
+            assert getattr(r1.glossy, f).tobytes() == getattr(r2.glossy, f).tobytes(), f
+        assert np.any(r1.glossy.spec > 0)
 
 
 @pytest.mark.parametrize("scale, shift", [(1e-3, 0.0), (1.0, 0.0), (1e4, 0.0), (1.0, 1e3)])
