@@ -11,6 +11,9 @@ render pays) and as its numpy twin, best of ``--repeat`` each, interleaved.  Twi
 loop in Python per sample (``sample_vpls``) are timed on a slice and scaled to the full
 count; the table says so.
 
+Where the build takes four VPLs per work-item (``aic_cl.contrib.quad_build``), the scalar
+contribution kernels are timed beside them (note "the scalar kernel").
+
 Printed per stage: size, OpenCL ms, numpy ms, speed-up (numpy / OpenCL, target >= 1),
 the bytes the stage must move at least (inputs read + outputs written, once) over the
 OpenCL time, and that as a fraction of this machine's copy bandwidth measured in the same
@@ -82,18 +85,28 @@ def main(argv=None):
     def add(name, size, f_cl, f_np, nbytes, np_scale=1.0, note=""):
         f_cl()  # build and warm
         t_cl = best(f_cl, args.repeat)
-        t_np = best(f_np, max(1, min(args.repeat, 2))) * np_scale
+        t_np = best(f_np, max(1, min(args.repeat, 2))) * np_scale if callable(f_np) else f_np
         rows.append((name, size, t_cl, t_np, nbytes, note))
+        return t_np
+
+    quad = contrib.quad_build(dv)  # four VPLs per work-item; the scalar kernels timed beside them
 
     # contributions (a reference tile: tile_entries pairs)
-    add("contrib_lum", f"{nt}x{m}", lambda: contrib.contrib_lum(q, tile, dv),
-        lambda: contrib.contrib_lum_np(tile, vpls, clamp), 4 * nt * m)
+    t_np = add("contrib_lum", f"{nt}x{m}", lambda: contrib.contrib_lum(q, tile, dv),
+               lambda: contrib.contrib_lum_np(tile, vpls, clamp), 4 * nt * m, note="contrib_lum4" if quad else "")
+    if quad:
+        add("contrib_lum", f"{nt}x{m}", lambda: contrib.contrib_lum(q, tile, dv, quad=False), t_np, 4 * nt * m,
+            note="the scalar kernel")
     vis = (np.random.default_rng(0).random((nt, m)) < 0.7).astype(np.uint8)
     add("contrib_visible_sum", f"{nt}x{m}", lambda: contrib.contrib_visible_sum(q, tile, dv, vis),
         lambda: contrib.contrib_visible_sum_np(tile, vpls, clamp, vis), nt * m)
     rad = np.full(nt, 0.05 * scene.extent, np.float32)
-    add("contrib_bound_lum", f"{nt}x{m}", lambda: contrib.contrib_bound_lum(q, tile, rad, dv),
-        lambda: contrib.contrib_bound_lum_np(tile, rad, vpls, clamp), 4 * nt * m)
+    t_np = add("contrib_bound_lum", f"{nt}x{m}", lambda: contrib.contrib_bound_lum(q, tile, rad, dv),
+               lambda: contrib.contrib_bound_lum_np(tile, rad, vpls, clamp), 4 * nt * m,
+               note="contrib_bound_lum4" if quad else "")
+    if quad:
+        add("contrib_bound_lum", f"{nt}x{m}", lambda: contrib.contrib_bound_lum(q, tile, rad, dv, quad=False), t_np,
+            4 * nt * m, note="the scalar kernel")
 
     # shadow-ray batches
     lum = contrib.contrib_lum(q, tile, dv)
