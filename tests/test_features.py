@@ -38,7 +38,8 @@ def kernel_builds(monkeypatch):
 def test_diffuse_scene_builds_no_glossy_code(kernel_builds):
     r = aic_cl.render(occluded_scene(res=8), method="ic", vpls=100, cache_points=10, spp=2)
     vpl_kernels = [b for b in kernel_builds if b[0] in ("contrib", "sample") and b[1] != "accumulate"]
-    assert {b[1] for b in vpl_kernels} >= {"contrib_lum", "contrib_bound_lum", "sample_vpls"}
+    # a diffuse build takes the contribution kernels of four VPLs per work-item (cl/contrib.cl)
+    assert {b[1] for b in vpl_kernels} >= {"contrib_lum4", "contrib_bound_lum4", "sample_vpls"}
     assert not any("-DAIC_GLOSSY" in b[2] or "-DAIC_OMNI_VPLS" in b[2] for b in kernel_builds)
     assert all(any(f.startswith("-DAIC_CLAMP_RMIN=") for f in b[2]) for b in vpl_kernels)
     f = r.stats["features"]
