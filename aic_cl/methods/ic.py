@@ -51,7 +51,9 @@ class ImportanceCaching(SampledMethod):
         """Random cache points (importance caching)."""
         with frame.stage("cache_points"):
             idx = place_random(len(frame.receivers), frame.settings.cache_points, frame.settings.seed)
-            return Placement(self.make_cache_points(frame, idx))
+            placed = Placement(self.make_cache_points(frame, idx))
+            frame.instruments.count_bytes(placed.cache_points.receivers, placed.cache_points.radius)
+            return placed
 
     def interpolation_weights(self, frame, cache_points: CachePoints, rec: np.ndarray, key_dist: np.ndarray,
                               stats: dict) -> np.ndarray:
@@ -87,6 +89,7 @@ class ImportanceCaching(SampledMethod):
                 else:
                     rows = alpha_max_premultiply(frame.queue, w, alpha).reshape(len(w) * T, m)
                 table.set_cache_points(frame.queue, r0, build_cdfs(frame.queue, rows))
+                frame.instruments.count_bytes(w, w.nbytes // (T if mixture else 1))  # weights read, rows written
 
         for r0, w in technique_weight_tiles(frame, cache_points, fu):
             add(r0, w)
@@ -110,6 +113,7 @@ class ImportanceCaching(SampledMethod):
             w = self.interpolation_weights(frame, cache_points, rec, dist, stats)
             none = ~(w > 0).any(axis=1)
             rec[none, 0], w[none, 0] = len(cache_points), 1.0  # the fallback cache point
+            frame.instruments.count_bytes(frame.receivers.position, frame.receivers.normal, rec, dist, w)
         stats.update(cache_points_used=len(cache_points), fallback_receivers=int(none.sum()))
         if table.techniques == 1:  # the mixture sampler: the fractions are in the table's rows
             mix = Mixture(table=table, techniques=1, rec=rec, weight=w, fractions=np.ones(1, np.float32),
