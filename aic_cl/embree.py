@@ -37,6 +37,9 @@ __all__ = ["Tracer", "Hits", "offset_eps"]
 _CHUNK = 1 << 16
 #: most transparent layers a ray passes before it is taken as blocked by the next one
 MASK_LAYERS = 64
+#: Mitsuba 3's ``math::RayEpsilon`` for float (1500 x 2^-24): a ray leaving a surface starts
+#: ``(1 + max |p|) x`` this along the normal, so a layer closer than that is not seen
+MITSUBA_RAY_EPSILON = 1500.0 * 2.0 ** -24
 
 
 def _buf(a, n=None) -> np.ndarray:
@@ -104,6 +107,7 @@ class Tracer:
             self._opaque = self._sub_scene(pos, tri[~masked])
             self._masked_ids = np.flatnonzero(masked).astype(np.int32)
             self._masked = self._sub_scene(pos, tri[masked])
+            self._pos, self._tri = pos, tri
 
     def __repr__(self):
         m = "" if self.mask is None else f", {self.mask!r}"
@@ -226,7 +230,7 @@ class Tracer:
     def _through_masks(self, o, d, far, prim, u, v, t):
         """Continue the closest hits ``prim, u, v, t`` (views, updated in place) of rays
         ``o + t d`` past the hits the mask makes transparent."""
-        mask, eps = self.mask, np.float32(self.eps)
+        mask = self.mask
         todo = np.flatnonzero(prim >= 0)
         todo = todo[mask.masked[prim[todo]]]
         for _ in range(MASK_LAYERS):
@@ -236,8 +240,7 @@ class Tracer:
             if todo.size == 0:
                 return
             dn = d[todo]
-            length = np.sqrt(np.einsum("ij,ij->i", dn, dn))
-            start = (t[todo] + eps / np.maximum(length, np.float32(1e-30))).astype(np.float32)
+            start = self._past_layer(o[todo], dn, t[todo], prim[todo])
             o2 = _buf(o[todo] + start[:, None] * dn)
             far2 = None if far is None else _buf(far[todo] - start)
             r = self._scene.run(o2, _buf(dn), dists=None if far2 is None else far2.copy(), output=1)
@@ -251,6 +254,22 @@ class Tracer:
             todo = todo[hit]
             todo = todo[mask.masked[prim[todo]]]
         # rays still passing layers after MASK_LAYERS stop at their last hit
+
+    def _past_layer(self, o, d, t, prim):
+        """(n,) float32 ray parameter where rays ``o + t d`` that pass a transparent hit on
+        ``prim`` at ``t`` go on: past the hit by ``eps`` along the ray, or further, as far
+        as it takes to leave the triangle's plane by Mitsuba's ray offset
+        ``(1 + max |p|) MITSUBA_RAY_EPSILON`` (so layers closer than that, e.g. the two
+        faces of a blind's slat 0.3 mm thick, are one layer, as in Mitsuba)."""
+        length = np.maximum(np.sqrt(np.einsum("ij,ij->i", d, d)), np.float32(1e-30))
+        p = self._pos[self._tri[prim]]
+        ng = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+        ng /= np.maximum(np.linalg.norm(ng, axis=1), np.float32(1e-30))[:, None]
+        hit = o + t[:, None] * d
+        mag = (1.0 + np.abs(hit).max(axis=1)) * MITSUBA_RAY_EPSILON
+        # |n . d| at least a hundredth of |d|: a grazing ray moves at most 100 mag along itself
+        cos = np.maximum(np.abs(np.einsum("ij,ij->i", ng, d)), np.float32(0.01) * length)
+        return (t + np.maximum(np.float32(self.eps) / length, mag / cos)).astype(np.float32)
 
     @staticmethod
     def _sub_scene(pos, tri):
@@ -272,7 +291,7 @@ class Tracer:
             return blocked
         idx = np.flatnonzero(~blocked & (far > 0))
         oi, di, fi = _buf(o[idx]), _buf(d[idx]), _buf(far[idx])
-        mask, eps = self.mask, np.float32(self.eps)
+        mask = self.mask
         for _ in range(MASK_LAYERS):
             if idx.size == 0:
                 return blocked
@@ -284,8 +303,7 @@ class Tracer:
             through = mask.transparent(prim, np.asarray(r["u"])[h], np.asarray(r["v"])[h], di[h])
             blocked[idx[h[~through]]] = True
             go = h[through]
-            length = np.sqrt(np.einsum("ij,ij->i", di[go], di[go]))
-            start = (np.asarray(r["tfar"])[go] + eps / np.maximum(length, np.float32(1e-30))).astype(np.float32)
+            start = self._past_layer(oi[go], di[go], np.asarray(r["tfar"])[go], prim[through])
             idx = idx[go]
             oi = _buf(oi[go] + start[:, None] * di[go])
             di = _buf(di[go])

@@ -101,6 +101,36 @@ def test_partial_opacity_lets_rays_through_with_its_probability(opacity):
     tracer.close()
 
 
+@pytest.mark.parametrize("gap, layers", [(1e-4, 1), (2e-2, 2)])
+def test_layers_closer_than_mitsubas_ray_offset_are_one(gap, layers):
+    """Two masked squares of opacity 0.5, ``gap`` apart: rays pass both with probability
+    0.5^layers. Mitsuba starts a ray leaving a surface (1 + max |p|) 1500 x 2^-24 (here
+    about 1.9e-4) off its plane, so a second face closer than that (the two faces of a thin
+    slat) is not seen: one layer; 2 cm apart, two (closest hits and shadow rays alike;
+    binomial, 4 standard deviations, 40,000 rays, fixed seed)."""
+    floor = quad((0, 0, 0), (2, 0, 0), (0, 2, 0))
+    leaves = [quad((0, 0, 0.5 + k * gap), (1, 0, 0), (0, 1, 0)) for k in range(2)]
+    op = Opacity(0.5)
+    mats = [Material("floor", reflectance=np.full(3, 0.5)),
+            Material("leaf", reflectance=np.full(3, 0.8), twosided=True, mask=op)]
+    scene = make_scene(np.concatenate([floor] + leaves), mats, [0, 0, 1, 1, 1, 1])
+    tracer = _tracer(scene)
+    rng = np.random.default_rng(3)
+    n = 40000
+    top = np.column_stack([rng.uniform(-0.6, 0.6, (n, 2)), np.full(n, 2.0)])
+    d = rng.normal(size=(n, 3)) * [0.1, 0.1, 0.0] + [0.0, 0.0, -1.0]  # within ~6 degrees of straight down
+    d = (d / np.linalg.norm(d, axis=1)[:, None]).astype(np.float32)
+    hits = tracer.intersect(top, d)
+    through = scene.tri_material[hits.prim] == 0
+    expect = 0.5 ** layers
+    sd = np.sqrt(expect * (1 - expect) / n)
+    assert hits.hit.all() and abs(through.mean() - expect) < 4 * sd
+    floor_pt = top + d * (-top[:, 2] / d[:, 2])[:, None] + [0, 0, tracer.eps]
+    blocked = tracer.occluded(floor_pt, -d, (top[:, 2] - floor_pt[:, 2]) / -d[:, 2])
+    assert abs((1 - blocked.mean()) - expect) < 4 * sd
+    tracer.close()
+
+
 def test_rays_with_a_far_limit_pass_the_cut_outs_and_leave_it_unchanged():
     """Closest hits with a finite ``tfar`` (camera rays have one) continue past transparent
     cells to the floor, opaque cells stop them, and the caller's tfar array is not written."""
