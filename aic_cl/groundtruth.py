@@ -302,13 +302,21 @@ class MitsubaTruth:
         return edge_mask(self.mi, self.load(), n, **kw)
 
 
-def aic_reference(path: str, vpls: int, vpl_seed: int = 0, clamp_mode: str = "rmin", **params):
+def aic_reference(path: str, vpls: int, vpl_seed: int = 0, clamp_mode: str = "rmin", passes: int = 1, **params):
     """aic_cl's all-VPL reference of ``path`` (``params``: the loader's ``$name`` values):
-    ``(image (H, W, 3) float64, stats)``."""
+    ``(image (H, W, 3) float64, stats)``.
+
+    ``passes`` 1: one camera ray through each pixel centre; more: that many camera passes
+    jittered within the pixel and splatted with the scene film's filter (the box of a
+    staged scene, :func:`edit_xml`), so each pixel is the area average Mitsuba's film
+    computes: thin features (edges one or two pixels wide) then weigh as in Mitsuba.
+    The VPL set is the same every pass; the cost grows with ``passes``.
+    """
     import aic_cl
     scene = aic_cl.load_scene(path, **params)
+    film = {} if passes == 1 else {"pixel_filter": "scene", "spp": passes}
     r = aic_cl.render(scene, method="reference", vpls=vpls, vpl_seed=vpl_seed, clamp_mode=clamp_mode,
-                      clamp=None, quiet=True)
+                      clamp=None, quiet=True, **film)
     return np.asarray(r.image, np.float64), r.stats
 
 

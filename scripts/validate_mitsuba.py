@@ -7,7 +7,9 @@ original is untouched, see ``aic_cl.groundtruth.stage_scene``), render Mitsuba t
 ``--spp`` samples per pixel (cached under ``--truth``: ``<scene>/md<D>_<W>x<H>.exr`` with its
 per-pixel variance ``.var.exr`` and ``.json`` holding spp, seconds and variant; a later run
 with the same or fewer spp reads them back), render aic_cl's reference with ``--vpls``
-VPLs, leave out the pixels that see an emitter (nonzero in Mitsuba's max_depth 1 image,
+VPLs and ``--passes`` camera passes jittered within the pixel and box-filtered like
+Mitsuba's film (1: pixel centres, which weigh edges one or two pixels wide unlike
+Mitsuba's area-averaged pixels), leave out the pixels that see an emitter (nonzero in Mitsuba's max_depth 1 image,
 dilated by one pixel), and print one table row per depth: the mean radiance ratio aic_cl /
 Mitsuba per channel, and the 10th / 50th / 90th percentile of the 8 x 8 block luminance
 ratios (blocks at least half kept).  Also printed: Mitsuba's relative s.e. of the mean.
@@ -39,7 +41,7 @@ def scene_name(path: str) -> str:
 
 def run(path: str, depths, width: int, height: int, spp: int, truth_dir: str, vpls: int = 4000,
         vpl_seed: int = 0, variant: str | None = None, save: str | None = None, log=print,
-        clamp_mode: str = "rmin"):
+        clamp_mode: str = "rmin", passes: int = 4):
     from aic_cl import groundtruth as gt
     mi, variant = gt.setup_mitsuba(variant)
     name = scene_name(path)
@@ -56,7 +58,7 @@ def run(path: str, depths, width: int, height: int, spp: int, truth_dir: str, vp
         mit, var, meta = gt.cached_truth(gt.MitsubaTruth(mi, files[d]), folder, f"md{d}_{size}", spp, log=log)
         rel_se = gt.mean_se(var, keep) / gt.channel_means(mit, keep)
         t0 = time.perf_counter()
-        aic, stats = gt.aic_reference(files[d], vpls, vpl_seed, clamp_mode)
+        aic, stats = gt.aic_reference(files[d], vpls, vpl_seed, clamp_mode, passes=passes)
         secs = time.perf_counter() - t0
         if save:
             from aic_cl.film import write_image
@@ -64,7 +66,7 @@ def run(path: str, depths, width: int, height: int, spp: int, truth_dir: str, vp
             write_image(os.path.join(save, f"{name}_md{d}_{size}_aic.exr"), aic.astype(np.float32))
         row = gt.table_row(aic, mit, keep)
         row.update(scene=name, max_depth=d, size=size, vpls=vpls, vpl_seed=vpl_seed, clamp_mode=clamp_mode,
-                   mitsuba_spp=meta["spp"],
+                   passes=passes, mitsuba_spp=meta["spp"],
                    mitsuba_seconds=meta["seconds"], mitsuba_variant=meta["variant"], mitsuba_rel_se=rel_se.tolist(),
                    aic_seconds=round(secs, 1), features=stats.get("features"))
         log(f"aic_cl {name} md{d}: {secs:.1f} s")
@@ -88,6 +90,9 @@ def main(argv=None) -> int:
     ap.add_argument("--truth", required=True, help="folder caching Mitsuba's images (outside the repository)")
     ap.add_argument("--vpls", type=int, default=4000, help="aic_cl VPLs (default 4000)")
     ap.add_argument("--vpl-seed", type=int, default=0)
+    ap.add_argument("--passes", type=int, default=4,
+                    help="aic_cl camera passes, jittered and box-filtered as Mitsuba's film "
+                         "(default 4; 1: pixel centres)")
     ap.add_argument("--clamp-mode", default="rmin", choices=("rmin", "gmax", "none"),
                     help="aic_cl's geometry-term bound (default rmin, the renderer's default)")
     ap.add_argument("--variant", default=None, help="Mitsuba variant (default llvm_ad_rgb, else scalar_rgb)")
@@ -95,11 +100,13 @@ def main(argv=None) -> int:
     ap.add_argument("--json", default=None, help="append the rows to this file as JSON lines")
     a = ap.parse_args(argv)
     depths = [int(x) for x in a.depths.split(",")]
+    if a.passes < 1:
+        ap.error("--passes: at least 1")
     if any(d < 2 for d in depths):
         ap.error("--depths: each max_depth must be at least 2 (1 sees only the emitters)")
     err = lambda s: print(s, file=sys.stderr, flush=True)  # noqa: E731
     rows = run(a.scene, depths, a.width, a.height, a.spp, a.truth, a.vpls, a.vpl_seed, a.variant, a.save, log=err,
-               clamp_mode=a.clamp_mode)
+               clamp_mode=a.clamp_mode, passes=a.passes)
     print("| scene | max_depth | mean radiance aic_cl / Mitsuba (R, G, B) "
           "| 8 x 8 block luminance ratio, 10th / 50th / 90th percentile |")
     print("|---|---|---|---|")
