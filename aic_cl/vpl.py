@@ -247,6 +247,21 @@ def light_table(scene: Scene, cache: SurfaceCache, env_sampler=None):
     return tri_ids, np.arange(len(scene.point_lights)), power / total
 
 
+def _bumped_vpls(cache: SurfaceCache, prim: np.ndarray, d: np.ndarray, ns: np.ndarray, ng: np.ndarray):
+    """Bounce VPLs on bump- or normal-mapped surfaces, as Mitsuba's camera paths weigh them:
+    the shading normal ``ns`` (perturbed) sets the cosine towards the light, the geometric
+    ``ng`` the cosine towards the receiver (the area measure at the VPL).  Returns the VPL
+    normals (``ng`` on bumped hits, else ``ns``) and ``(f_in, bumped)``: the weight factor
+    ``max(0, ns . wi) / (ng . wi)`` for light arriving along ``d`` (1 elsewhere) and the
+    bumped mask; the path's next bounce (cosine about ``ns``) takes ``f_in (ng . wo) / (ns . wo)``
+    (Veach's adjoint factor for shading normals)."""
+    bumped = cache.is_bumped[cache.scene.tri_material[prim]]
+    cos_s = -np.einsum("ij,ij->i", ns, d)
+    cos_g = -np.einsum("ij,ij->i", ng, d)
+    f_in = np.where(bumped, np.maximum(cos_s, 0.0) / np.where(cos_g > 0, cos_g, 1.0), 1.0)
+    return np.where(bumped[:, None], ng, ns), (f_in, bumped)
+
+
 def trace_vpls(scene: Scene, tracer, count: int, seed: int = 0, cache: SurfaceCache | None = None,
                rr_depth: int = 3, max_bounces: int = 64) -> VPLs:
     """``count`` VPLs of ``scene`` by light tracing; see the module docstring.
@@ -392,7 +407,11 @@ def trace_vpls(scene: Scene, tracer, count: int, seed: int = 0, cache: SurfaceCa
                                np.zeros(st.size, bool), wi[st], beta[st] * spec_in[st], mat[st]))
                 n_have += st.size
             else:
-                chunks.append((pid[alive], np.full(alive.size, depth, np.int8), s_pos, s_ns, s_pos + eps * s_ng, wv,
+                v_nrm, shading = s_ns, None
+                if cache.bumped:
+                    v_nrm, shading = _bumped_vpls(cache, hits.prim[keep][lit], d, s_ns, s_ng)
+                    wv = wv * shading[0][:, None]
+                chunks.append((pid[alive], np.full(alive.size, depth, np.int8), s_pos, v_nrm, s_pos + eps * s_ng, wv,
                                np.zeros(alive.size, bool), np.zeros((alive.size, 4)), np.zeros(alive.size, bool)))
                 n_have += alive.size
             if depth == depth_cap:
@@ -408,8 +427,13 @@ def trace_vpls(scene: Scene, tracer, count: int, seed: int = 0, cache: SurfaceCa
             else:
                 # Continue: cosine about the shading normal; throughput *= rho
                 d = _cosine_hemisphere(rng, s_ns)
-                above = np.einsum("ij,ij->i", d, s_ng) > 0
+                cos_g = np.einsum("ij,ij->i", d, s_ng)
+                above = cos_g > 0
                 beta = beta * alb
+                if shading is not None:  # bump-mapped hits: the adjoint shading-normal factors
+                    cos_s = np.einsum("ij,ij->i", d, s_ns)
+                    beta = beta * np.where(shading[1], shading[0] * np.maximum(cos_g, 0.0)
+                                           / np.where(cos_s > 0, cos_s, 1.0), 1.0)[:, None]
                 refl = alb
             if depth >= rr_depth:
                 q = np.minimum(0.95, refl.max(axis=1))

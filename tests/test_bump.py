@@ -84,17 +84,28 @@ def test_normalmap_uses_the_tangent_frame():
     np.testing.assert_allclose(rec.normal, np.tile(m, (len(rec), 1)), atol=1e-6)
 
 
-def test_vpls_carry_the_bumped_normal():
+def test_vpls_on_a_bumped_floor_weigh_as_mitsubas_camera_paths():
+    """Bounce VPLs on a bumped floor carry the geometric normal (their cosine towards a
+    receiver converts its solid angle to the floor's area) and the weight of a flat floor's
+    VPL times max(0, n . wi) / (ng . wi), n the bumped normal and wi towards the light (the
+    cosine Mitsuba's camera path takes at the floor, in the perturbed frame)."""
     normals = NormalPerturbation("bumpmap", ramp_texture(0.3, 0.0), 2.0)
     scene = bumped_floor(normals)
     tracer = Tracer(scene.positions, scene.triangles, threads=1)
     v = trace_vpls(scene, tracer, 400, seed=1)
     tracer.close()
-    bounce = v.depth == 1
+    bounce = np.flatnonzero(v.depth == 1)
+    assert bounce.size > 50 and (v.depth[bounce - 1] == 0).all()  # (path, depth) order
+    np.testing.assert_allclose(v.normal[bounce], np.tile([0.0, 0.0, 1.0], (bounce.size, 1)), atol=1e-6)
     n = np.array([-4 * 0.6, 0.0, 16.0])
     n /= np.linalg.norm(n)
-    assert bounce.sum() > 50
-    np.testing.assert_allclose(np.median(v.normal[bounce], axis=0), n, atol=1e-4)
+    wi = np.array([0.0, 0.0, 1.0]) - v.position[bounce]
+    wi /= np.linalg.norm(wi, axis=1)[:, None]
+    # emission VPL: I / pmf; its path carries 4 pi I / pmf, the floor VPL beta rho / pi f_in
+    expect = 4 * 0.5 * np.maximum(wi @ n, 0.0) / wi[:, 2]
+    assert np.ptp(expect) > 0.1  # the factor varies over the floor
+    np.testing.assert_allclose(v.weight[bounce] / v.weight[bounce - 1], np.repeat(expect[:, None], 3, axis=1),
+                               rtol=1e-4)
 
 
 def test_bumped_floor_renders_with_the_feature_and_a_flat_one_without():

@@ -63,8 +63,7 @@ CASES = {
     "dielectric": (8192, 1024, "one of 16 blocks 1.8 % below Mitsuba (window 1.6 %), the mean within its window"),
     "mask": (8192, 1024, "aic_cl +4.4 / +1.6 / +0.1 % (R, G, B), in part because Mitsuba's path "
                          "tracer counts a pass through a cut-out as a path segment and aic_cl does not"),
-    "bumpmap": (8192, 1024, "aic_cl 3 % above Mitsuba on the bumped floor; a likely cause, not verified: "
-                            "Mitsuba also drops directions below the unperturbed shading normal"),
+    "bumpmap": (8192, 1024, None),
 }
 PASSING = [c for c, (_, _, why) in CASES.items() if why is None]
 
