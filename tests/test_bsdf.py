@@ -488,6 +488,19 @@ def test_loader_keeps_mitsubas_parameters(tmp_path):
     assert m.kind == "conductor" and np.allclose(m.cond_eta, 0) and np.allclose(m.cond_k, 1)
 
 
+@pytest.mark.parametrize("t, alpha, kind", [("roughplastic", 0.01, "plastic"), ("roughplastic", 0.011, "roughplastic"),
+                                            ("roughconductor", 0.005, "conductor"),
+                                            ("roughconductor", 0.02, "roughconductor")])
+def test_near_mirror_roughness_is_simulated_as_the_smooth_plugin(tmp_path, t, alpha, kind):
+    """A rough plastic or conductor of alpha at most NEAR_MIRROR_ALPHA (0.01) becomes the smooth
+    plugin, whose mirror lobe the camera chain follows, with a warning; rougher ones stay."""
+    s = _load(tmp_path, f'<bsdf type="{t}" id="m"><float name="alpha" value="{alpha}"/>'
+                        '<string name="distribution" value="ggx"/></bsdf>')
+    m = next(x for x in s.materials if x.name == "m")
+    assert m.kind == kind and (m.delta_bsdf is not None) == (kind == t[5:])
+    assert any("simulated as" in w and t in w for w in s.warnings) == (kind == t[5:])
+
+
 @pytest.mark.parametrize("xml, what", [
     ('<bsdf type="roughplastic" id="m"><string name="distribution" value="phong"/></bsdf>', "distribution"),
     ('<bsdf type="roughconductor" id="m"><float name="alpha" value="0"/></bsdf>', "alpha"),

@@ -496,7 +496,10 @@ def test_veach_and_staircase_load():
     st = load_scene(shared("staircase2/scene.xml"))
     assert st.triangle_count > 30000 and any(m.texture is not None for m in st.materials)
     assert any("'dielectric' is approximated" in w for w in st.warnings)
-    assert {m.kind for m in st.materials} == {"diffuse", "roughplastic", "roughconductor"}
+    # FloorTiles' roughplastic alpha 0.01 is simulated as plastic (a mirror coat the camera chain follows)
+    assert {m.kind for m in st.materials} == {"diffuse", "roughplastic", "roughconductor", "plastic"}
+    tiles = next(m for m in st.materials if m.name == "FloorTiles")
+    assert tiles.kind == "plastic" and tiles.delta_bsdf.kind == "coat" and tiles.texture is not None
     assert any(m.glossy for m in st.materials) and any(m.glossy for m in v.materials)
 
 

@@ -30,6 +30,8 @@ PLASTIC_LIKE = {"ward", "roughdiffuse", "modifiedphong", "irawan"}
 GLOSSY = {"phong"}
 #: plugins evaluated as Mitsuba 3 defines them (aic_cl.bsdf)
 MITSUBA_MODELS = {"plastic", "roughplastic", "conductor", "roughconductor"}
+#: roughplastic / roughconductor at most this rough are simulated as plastic / conductor
+NEAR_MIRROR_ALPHA = 0.01
 #: Mitsuba 3's named indices of refraction (include/mitsuba/render/ior.h)
 IOR_NAMES = {"vacuum": 1.0, "helium": 1.000036, "hydrogen": 1.000132, "air": 1.000277, "carbon dioxide": 1.00045,
              "water": 1.3330, "acetone": 1.36, "ethanol": 1.361, "carbon tetrachloride": 1.461, "glycerol": 1.4729,
@@ -291,8 +293,15 @@ def _specular_colour(ps: Parser, el, p) -> np.ndarray:
 
 
 def _mitsuba_model(ps: Parser, el, t, p, name) -> _Bsdf:
-    """A plastic / conductor plugin with its Mitsuba 3 parameters (defaults as Mitsuba's)."""
+    """A plastic / conductor plugin with its Mitsuba 3 parameters (defaults as Mitsuba's).
+    A rough one of ``alpha`` at most :data:`NEAR_MIRROR_ALPHA` is simulated as the smooth
+    plugin (its lobe followed as a mirror by the camera chain), with a warning."""
     params = _roughness(ps, el, p) if t.startswith("rough") else {}
+    if params and params["alpha"] <= NEAR_MIRROR_ALPHA:
+        ps.warn(f"{ps.where(el)}: {t} alpha {params['alpha']:g} (at most {NEAR_MIRROR_ALPHA:g}) is simulated as "
+                f"{t[5:]}: camera rays follow its reflection as a mirror (point VPLs cannot carry a lobe this "
+                f"narrow: an area light's reflection in it would be a scatter of spikes)", key=("nearmirror", t))
+        t, params = t[5:], {}
     ks = _specular_colour(ps, el, p)
     tex = None
     if t.endswith("plastic"):
