@@ -49,7 +49,9 @@ _log = logging.getLogger(__name__)
 #: the render-time warning of a scene with glass (docs/DESIGN.md, "Surfaces the method does not model")
 CAUSTICS_WARNING = ("the scene has {n} dielectric material(s) ({names}): camera rays follow them, but VPLs "
                     "cannot carry light that reaches a diffuse surface through them (caustics), and they block "
-                    "shadow rays: surfaces lit through glass are darker than in Mitsuba")
+                    "shadow rays: surfaces lit through glass are darker than in Mitsuba (on Bitterli's scenes "
+                    "at max_depth 5 Mitsuba carries 10.5 % of the light by way of glass in staircase2, "
+                    "0.5 % in kitchen, 0.4 % in bathroom; 0.7 % in staircase2 at max_depth 3)")
 
 
 def warn_caustics(scene) -> str | None:
