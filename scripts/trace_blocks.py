@@ -86,7 +86,7 @@ def main(argv=None) -> int:
     use = (cnt >= 32) & (sm > 0)
     ratio = np.where(use, sa / np.where(use, sm, 1.0), 1.0)
     far = np.where(use, np.abs(np.log(np.maximum(ratio, 1e-6))), -1.0)
-    print(f"worst blocks (row, column): ratio; materials by share of the block's Mitsuba light (their ratio)")
+    print("worst blocks (row, column): ratio; materials by share of the block's Mitsuba light (their ratio)")
     for o in np.argsort(far.ravel())[::-1][:a.worst]:
         by, bx = divmod(int(o), ratio.shape[1])
         if not use[by, bx]:
