@@ -134,6 +134,16 @@ def masked_leaf():
     return masked_scene(checker(), res=16)
 
 
+def bumped_grazing():
+    """A bump-mapped floor lit by a point light 1e-3 above it at its edge: light reaches the
+    bounce VPLs at grazing angles, where their weight takes max(0, ns . wi) / (ng . wi)."""
+    from aic_cl.scene import PointLight as Light
+    from aic_cl.scene.surface_ops import NormalPerturbation
+    from test_bump import bumped_floor, ramp_texture
+    scene = bumped_floor(NormalPerturbation("bumpmap", ramp_texture(0.3, 0.2), 3.0))
+    return scene.replace(point_lights=(Light((1.99, 0.0, 1e-3), (3, 3, 3)),))
+
+
 def _mitsuba_materials(alpha):
     """Mitsuba 3's families at roughness ``alpha`` (x2 for the conductor): a roughplastic
     floor, a smooth plastic, a roughconductor and a smooth conductor."""
@@ -176,7 +186,7 @@ def occluded_glossy_cache_points():
 CASES = {f.__name__: f for f in (light_on_surface, light_in_crease, grazing_light, occluded_cache_points, thin_wall,
                                  degenerate_triangles, camera_inside_geometry, glass_box, camera_in_glass,
                                  index_matched_glass, depth_limited_glass, grazing_mirror, masked_leaf, near_mirror_microfacets,
-                                 occluded_glossy_cache_points)}
+                                 occluded_glossy_cache_points, bumped_grazing)}
 
 
 def _render(scene, method, **kw):
