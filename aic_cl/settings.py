@@ -32,6 +32,8 @@ PIXEL_FILTER_SETTINGS = ("centre", "scene", "box", "tent", "gaussian")
 DEFAULT_CLAMP_FADE = 0.25
 #: the most cache points a receiver may interpolate (``neighbours``, the kernels' AIC_M)
 MAX_NEIGHBOURS = 16
+#: aic's clustering stop rules (``cluster_stop``)
+CLUSTER_STOPS = ("target", "thresholds")
 
 
 def _positive_int(name, value, upper=None):
@@ -95,6 +97,15 @@ class RenderSettings:
     delta : aic: insertion threshold on the L1 distance of a cache point's distribution to its
         interpolation (in [0, 2])
     min_insert : aic: insertion stops when a round adds fewer cache points (None: 1 % of the budget)
+    cluster_stop : aic: where the clustering stops splitting: ``"target"`` (the most populous
+        cluster first until ``initial_fraction`` x ``cache_points`` clusters exist) or
+        ``"thresholds"`` (the paper's rule: every cluster until it holds at most
+        ``cluster_count`` points or its box is at most ``cluster_extent`` on every axis)
+    cluster_count : aic, ``"thresholds"``: the count threshold (None: twice the shading points
+        over ``initial_fraction`` x ``cache_points``, which gives about as many clusters as
+        the ``"target"`` rule)
+    cluster_extent : aic, ``"thresholds"``: the box-size threshold in the clustering's
+        normalised units (positions in [-1, 1]^3 by the longest side, unit normals)
     d_max : aic: Clarberg weights' search range in scene units (None: see aic_cl.cache.weights)
     pixel_filter : ``"centre"`` (one camera ray through each pixel centre, the same every
         pass), ``"scene"`` (rays jittered within the pixel every pass, splatted with the
@@ -132,6 +143,9 @@ class RenderSettings:
     initial_fraction: float = 0.6
     delta: float = 0.25
     min_insert: int | None = None
+    cluster_stop: str = "target"
+    cluster_count: int | None = None
+    cluster_extent: float = 0.1
     d_max: float | None = None
     pixel_filter: str | None = None
     camera_seed: int = 0
@@ -174,6 +188,14 @@ class RenderSettings:
             raise SettingsError(f"setting delta={self.delta!r} must lie in [0, 2] (an L1 distance of two pdfs)")
         if self.min_insert is not None:
             object.__setattr__(self, "min_insert", _positive_int("min_insert", self.min_insert))
+        if self.cluster_stop not in CLUSTER_STOPS:
+            raise SettingsError(f"setting cluster_stop={self.cluster_stop!r} is not one of {', '.join(CLUSTER_STOPS)}")
+        if self.cluster_count is not None:
+            object.__setattr__(self, "cluster_count", _positive_int("cluster_count", self.cluster_count))
+        if not (isinstance(self.cluster_extent, (int, float)) and not isinstance(self.cluster_extent, bool)
+                and math.isfinite(self.cluster_extent) and 0 <= self.cluster_extent <= 2):
+            raise SettingsError(f"setting cluster_extent={self.cluster_extent!r} must lie in [0, 2] (a box side in "
+                                "the clustering's units: positions and normals in [-1, 1])")
         if self.d_max is not None and not (math.isfinite(self.d_max) and self.d_max > 0):
             raise SettingsError(f"setting d_max={self.d_max!r} must be a positive length")
         if self.mis not in ("alpha-max", "balance"):

@@ -19,7 +19,8 @@ with the cache's share.
 (cost included; each configuration's kernels are built by a 1-spp render first, outside the
 timed renders).  ``--clamps`` gives r_min as fractions of the scene's diagonal (the default
 0.03 is the renderer's); each clamp gets its own reference.  ``d_max`` values are multiples of
-the default search range (twice the median M-th neighbour distance of the cache points).
+the default search range (twice the median M-th neighbour distance of the cache points);
+``cluster_count`` and ``cluster_extent`` rows use ``cluster_stop=thresholds``, the rule they belong to.
 ``--sweep`` names a setting of :class:`aic_cl.settings.RenderSettings`; ``default`` rows use
 the renderer's defaults.
 """
@@ -36,7 +37,10 @@ import warnings
 import numpy as np
 
 HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-SWEEPABLE = {"initial_fraction": float, "delta": float, "neighbours": int, "d_max": float, "min_insert": int}
+SWEEPABLE = {"initial_fraction": float, "delta": float, "neighbours": int, "d_max": float, "min_insert": int,
+             "cluster_stop": str, "cluster_count": int, "cluster_extent": float}
+#: knobs of the "thresholds" clustering rule: their rows use that rule
+THRESHOLD_KNOBS = ("cluster_count", "cluster_extent")
 CACHE_STAGES = ("cache_clusters", "cache_contributions", "cache_shadow_rays", "cache_insertion", "cache_points",
                 "cache_distributions", "weights", "lookup")
 
@@ -130,7 +134,10 @@ def main(argv=None) -> int:
                 ch = {name: v}
                 if name == "d_max":
                     ch = {"d_max": None, "_dmax_scale": v}
-                configs += [(m, f"{name}={v:g}", ch) for m in methods]
+                if name in THRESHOLD_KNOBS:
+                    ch["cluster_stop"] = "thresholds"
+                label = f"{name}={v}" if isinstance(v, str) else f"{name}={v:g}"
+                configs += [(m, label, ch) for m in methods]
         results = [("ic", "default", ic)]
         for m, label, ch in configs:
             ch = dict(ch)

@@ -10,13 +10,15 @@ import pytest
 from pyopencl.tools import pytest_generate_tests_for_pyopencl as pytest_generate_tests  # noqa: F401
 
 import aic_cl
-from aic_cl.cache import cluster_keys, cluster_points, one_per_cluster
+from aic_cl.cache import cluster_keys, cluster_points, cluster_points_thresholds, one_per_cluster
+from aic_cl.errors import SettingsError
 from aic_cl.cache.weights import (clarberg_weights, clarberg_weights_np, interpolation_l1, interpolation_l1_np,
                                   w_floor)
 from aic_cl.points import Receivers
 from aic_cl.scene import Material
 
 from _scenes import make_scene, occluded_scene, plane_with_point_light, quad
+from _stats import assert_mean_matches_reference
 
 
 def _unit(a):
@@ -122,6 +124,81 @@ def test_one_per_cluster_ties_and_empty_clusters():
 def test_identical_points_are_not_split_forever():
     keys = np.zeros((100, 6))
     assert np.array_equal(cluster_points(keys, 10), np.zeros(100))
+    assert np.array_equal(cluster_points_thresholds(keys, 3, 0.0), np.zeros(100))
+
+
+def _cluster_points_thresholds_by_index_sets(keys, max_count, min_extent):
+    """The paper's rule in its plain recursive form: split unless few points or a small box."""
+    final = []
+
+    def split(idx):
+        k = keys[idx]
+        ext = k.max(axis=0) - k.min(axis=0)
+        axis = int(np.argmax(ext))
+        if len(idx) <= max_count or ext[axis] <= min_extent:
+            final.append(idx)
+            return
+        left = k[:, axis] <= (k[:, axis].min() + k[:, axis].max()) / 2
+        split(idx[left])
+        split(idx[~left])
+
+    split(np.arange(len(keys)))
+    final.sort(key=lambda a: int(a.min()))
+    labels = np.empty(len(keys), np.int64)
+    for c, idx in enumerate(final):
+        labels[idx] = c
+    return labels
+
+
+def _dense_and_wide(rng):
+    """4000 points in a box 0.02 wide (a small patch seen by many pixels) and 1000 spread over [0, 1]^6."""
+    return np.vstack([-1 + 0.02 * rng.random((4000, 6)), rng.random((1000, 6))]), np.arange(5000) < 4000
+
+
+def test_where_each_stop_rule_stops():
+    """The target rule splits the most populous cluster first, so the dense patch takes most
+    clusters; the paper's thresholds stop at the patch's box size and split only the wide part,
+    each cluster until it holds at most max_count points."""
+    keys, dense = _dense_and_wide(np.random.default_rng(3))
+    target = cluster_points(keys, 20)
+    assert target.max() + 1 == 20
+    assert len(np.unique(target[dense])) >= 14                  # 4/5 of the points: most of the clusters
+    assert not set(target[dense]) & set(target[~dense])         # no cluster straddles the two
+    thr = cluster_points_thresholds(keys, 200, 0.05)
+    assert len(np.unique(thr[dense])) == 1                      # the patch is one box under 0.05: never split
+    wide = np.unique(thr[~dense])
+    assert not set(thr[dense]) & set(wide)
+    counts = np.bincount(thr)[wide]
+    assert counts.max() <= 200 and len(wide) >= 1000 // 200     # split until <= 200 points each
+    # a looser count stops earlier, a box threshold above the patch's width changes nothing in it
+    assert cluster_points_thresholds(keys, 400, 0.05).max() < thr.max()
+    # with no box threshold the patch is split by count alone
+    assert len(np.unique(cluster_points_thresholds(keys, 200, 0.0)[dense])) >= 4000 // 200
+
+
+@pytest.mark.parametrize("case", ["random", "duplicates", "dense and wide"])
+@pytest.mark.parametrize("max_count, min_extent", [(1, 0.0), (7, 0.01), (100, 0.1), (6000, 0.0), (50, 3.0)])
+def test_threshold_clustering_equals_its_plain_form(case, max_count, min_extent):
+    rng = np.random.default_rng(11)
+    n = 3000
+    if case == "random":
+        keys = cluster_keys(rng.random((n, 3)) * [10, 1, 3], _unit(rng.standard_normal((n, 3))))
+    elif case == "duplicates":
+        keys = np.repeat(rng.random((30, 6)), n // 30, axis=0)[rng.permutation(n)]
+    else:
+        keys = _dense_and_wide(rng)[0]
+    labels = cluster_points_thresholds(keys, max_count, min_extent)
+    assert np.array_equal(labels, _cluster_points_thresholds_by_index_sets(keys, max_count, min_extent))
+    for c in range(labels.max() + 1):  # every cluster meets a threshold
+        k = keys[labels == c]
+        assert len(k) <= max_count or (k.max(axis=0) - k.min(axis=0)).max() <= min_extent
+
+
+@pytest.mark.parametrize("bad", [dict(cluster_stop="median"), dict(cluster_extent=-0.1), dict(cluster_extent=5.0),
+                                 dict(cluster_extent=float("nan")), dict(cluster_count=0)])
+def test_bad_cluster_settings_are_refused(bad):
+    with pytest.raises(SettingsError, match=next(iter(bad))):
+        aic_cl.render(occluded_scene(res=8), method="aic", vpls=10, spp=1, **bad)
 
 # }}}
 
@@ -223,6 +300,31 @@ def test_insertion_adds_cache_points_near_the_shadow_boundary():
     d_ins = dist[on_floor & rec.inserted].mean()
     d_init = dist[on_floor & ~rec.inserted].mean()
     assert d_ins < 0.6 * d_init, (d_ins, d_init)
+
+
+@pytest.mark.parametrize("count, cache_points", [(None, 50), (8, 50), (8, 20)])
+def test_threshold_rule_places_within_the_budget(count, cache_points):
+    """Under the paper's rule the clusters are what the thresholds give; each gets an initial
+    cache point while the budget lasts (the most populous first), insertion spends the rest."""
+    scene = occluded_scene(res=24)
+    r = aic_cl.render(scene, method="aic", vpls=200, cache_points=cache_points, spp=1, cluster_stop="thresholds",
+                      cluster_count=count, cluster_extent=0.0)
+    st = r.stats
+    assert st["cache_points_used"] == cache_points and len(np.unique(r.cache_points.index)) == cache_points
+    assert st["aic_initial"] == min(st["aic_clusters"], cache_points)
+    if count == 8:  # 576 shading points in clusters of at most 8: more clusters than cache points
+        assert st["aic_clusters"] >= 576 // 8 > cache_points and st["aic_inserted"] == 0
+    else:  # twice the target rule's mean cluster: about as many clusters as the target rule's 30
+        assert 15 <= st["aic_clusters"] <= 45 and st["aic_inserted"] == cache_points - st["aic_initial"]
+
+
+def test_threshold_rule_is_unbiased():
+    """Placement alone changes: the mean of 16 renders matches the reference as for the default rule."""
+    scene = occluded_scene(res=16)
+    ref = aic_cl.render(scene, vpls=400).image
+    imgs = np.stack([aic_cl.render(scene, method="aic", vpls=400, cache_points=24, spp=16, seed=s,
+                                   cluster_stop="thresholds").image for s in range(16)])
+    assert_mean_matches_reference(imgs, ref)
 
 
 def test_aic_uses_the_same_budget_as_ic():

@@ -14,7 +14,9 @@ from aic_cl.scene import Camera, Material, PointLight
 from _scenes import closed_box, lookat, make_scene, occluded_scene, quad
 from _specular_scenes import camera_in_glass, glass_room, mirror_scenes
 
-METHODS = ["reference", "uniform", "ic", "aic"]
+METHODS = ["reference", "uniform", "ic", "aic", "aic:thresholds"]
+#: method variants: a method name and the settings it takes here
+VARIANTS = {"aic:thresholds": ("aic", dict(cluster_stop="thresholds"))}
 GREY = Material("grey", reflectance=np.full(3, 0.7), twosided=True)
 DARK = Material("dark", reflectance=np.zeros(3))
 
@@ -180,6 +182,8 @@ CASES = {f.__name__: f for f in (light_on_surface, light_in_crease, grazing_ligh
 
 
 def _render(scene, method, **kw):
+    method, extra = VARIANTS.get(method, (method, {}))
+    kw = {**extra, **kw}
     kw.setdefault("vpls", 300)
     if method != "reference":
         kw.setdefault("cache_points", 24)
@@ -241,6 +245,15 @@ def test_camera_inside_a_closed_box_sees_black():
                                   "depth_limited_glass"])
 @pytest.mark.parametrize("method", ["ic", "aic"])
 def test_hard_cases_stay_unbiased(case, method):
+    _assert_unbiased(case, method)
+
+
+@pytest.mark.parametrize("case", ["light_in_crease", "occluded_cache_points", "thin_wall", "degenerate_triangles"])
+def test_hard_cases_stay_unbiased_with_the_threshold_clustering(case):
+    _assert_unbiased(case, "aic:thresholds")
+
+
+def _assert_unbiased(case, method):
     """Mean of 12 renders at 8 spp against the reference: the image mean within 4 standard
     errors of it (over the 12 renders), and no 4x4 block beyond |z| = 5."""
     scene = CASES[case]()

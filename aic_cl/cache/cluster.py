@@ -6,11 +6,18 @@ stay isotropic), and its unit normal (also in [-1, 1]^3).  The bounding box of a
 split at its midpoint along its longest axis.  Splitting stops when a cluster holds fewer
 than ``max_count`` points or its box is smaller than ``min_extent`` along every axis.
 
-The paper leaves the thresholds open; here they come from the cache-point budget: the
-cluster with the most points is split first, until ``target`` clusters exist (or no
-cluster may be split).  That is the recursive split with the count threshold set to the
-size that yields ``target`` clusters, and it makes the number of initial cache points
-exact, so that part of the budget is left for insertion by construction.
+The paper leaves the thresholds open.  Two stop rules:
+
+* :func:`cluster_points` (the default, ``cluster_stop="target"``): the thresholds come from
+  the cache-point budget: the cluster with the most points is split first, until ``target``
+  clusters exist (or no cluster may be split).  That is the recursive split with the count
+  threshold set to the size that yields ``target`` clusters, and it makes the number of
+  initial cache points exact, so that part of the budget is left for insertion by
+  construction.
+* :func:`cluster_points_thresholds` (``cluster_stop="thresholds"``, the paper's rule as
+  written): every cluster is split until it holds at most ``max_count`` points or its box
+  is at most ``min_extent`` on every axis; the number of clusters is what the thresholds
+  give.
 """
 
 from __future__ import annotations
@@ -19,7 +26,7 @@ import heapq
 
 import numpy as np
 
-__all__ = ["cluster_keys", "cluster_points", "one_per_cluster"]
+__all__ = ["cluster_keys", "cluster_points", "cluster_points_thresholds", "one_per_cluster"]
 
 
 def cluster_keys(position: np.ndarray, normal: np.ndarray) -> np.ndarray:
@@ -70,9 +77,49 @@ def cluster_points(keys: np.ndarray, target: int, min_extent: float = 1e-3) -> n
             heapq.heappush(heap, (-(part[1] - part[0]), tie) + part)
             tie += 1
     final.extend(item[2:] for item in heap)
-    labels = np.empty(n, np.int64)
-    # label clusters in order of their smallest member, so labels do not depend on heap order
-    final.sort(key=lambda r: int(member[r[0]:r[1]].min()))
+    return _labels(member, final)
+
+
+def cluster_points_thresholds(keys: np.ndarray, max_count: int, min_extent: float) -> np.ndarray:
+    """Cluster label (n,) int64 of every point under the paper's stop rule: a cluster is split
+    at its box's midpoint along the longest axis unless it holds at most ``max_count`` points
+    or its box is at most ``min_extent`` on every axis (normalised units: positions in
+    [-1, 1]^3, normals).  Labels 0 .. K-1 in order of each cluster's smallest member, as
+    :func:`cluster_points`; K is whatever the thresholds give.
+    """
+    n = len(keys)
+    if n == 0:
+        return np.zeros(0, np.int64)
+    max_count = max(1, int(max_count))
+    kt = np.ascontiguousarray(np.asarray(keys, np.float64).T)  # (d, n), permuted with `member`
+    member = np.arange(n)
+    stack, final = [(0, n)], []
+    while stack:
+        a, b = stack.pop()
+        if b - a <= max_count:
+            final.append((a, b))
+            continue
+        k = kt[:, a:b]
+        lo, hi = k.min(axis=1), k.max(axis=1)
+        ext = hi - lo
+        axis = int(np.argmax(ext))
+        if ext[axis] <= min_extent:
+            final.append((a, b))
+            continue
+        left = k[axis] <= (lo[axis] + hi[axis]) / 2  # the midpoint of a real extent: both halves non-empty
+        perm = np.concatenate([np.flatnonzero(left), np.flatnonzero(~left)])  # a stable partition
+        nl = int(np.count_nonzero(left))
+        kt[:, a:b] = k.take(perm, axis=1)
+        member[a:b] = member[a:b][perm]
+        stack += [(a + nl, b), (a, a + nl)]
+    return _labels(member, final)
+
+
+def _labels(member: np.ndarray, final: list) -> np.ndarray:
+    """Labels of clusters ``member[a:b]`` for ``(a, b)`` in ``final``, in order of their smallest member."""
+    labels = np.empty(len(member), np.int64)
+    # label clusters in order of their smallest member, so labels do not depend on the split order
+    final = sorted(final, key=lambda r: int(member[r[0]:r[1]].min()))
     for c, (a, b) in enumerate(final):
         labels[member[a:b]] = c
     return labels

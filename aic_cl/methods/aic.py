@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..cache import cluster_keys, cluster_points, nearest_cache_points, one_per_cluster, cache_point_contributions
+from ..cache import cluster_keys, cluster_points, cluster_points_thresholds, nearest_cache_points, one_per_cluster, cache_point_contributions
 from ..cache.lookup import equal_weights
 from ..cache.cache_points import cache_point_radius
 from ..cache.weights import clarberg_weights, interpolation_l1
@@ -82,6 +82,19 @@ class AdaptiveImportanceCaching(ImportanceCaching):
             w = w / np.maximum(w.sum(axis=1, keepdims=True), 1e-30)
         return nb, w
 
+    def clusters(self, frame, budget: int) -> np.ndarray:
+        """Cluster label of every receiver under the ``cluster_stop`` rule."""
+        s = frame.settings
+        rec = frame.receivers
+        initial = max(1, int(round(s.initial_fraction * budget)))
+        keys = cluster_keys(rec.position, rec.normal)
+        if s.cluster_stop == "target":
+            return cluster_points(keys, initial)
+        # midpoint splits leave clusters of about half to all of the count threshold: twice the
+        # target rule's mean cluster gives about as many clusters as that rule
+        count = s.cluster_count or -(-2 * len(rec) // initial)
+        return cluster_points_thresholds(keys, count, s.cluster_extent)
+
     def place(self, frame) -> Placement:
         if not self.insert:
             return super().place(frame)
@@ -91,10 +104,12 @@ class AdaptiveImportanceCaching(ImportanceCaching):
         budget = min(int(s.cache_points), n)
         rng = np.random.Generator(np.random.Philox(key=[int(s.seed), 0x41494349]))  # 'AICI'
         with frame.stage("cache_clusters"):
-            initial = max(1, int(round(s.initial_fraction * budget)))
-            labels = cluster_points(cluster_keys(rec.position, rec.normal), initial)
+            labels = self.clusters(frame, budget)
             idx = one_per_cluster(labels, rng)
             idx = idx[idx >= 0]
+            if len(idx) > budget:  # thresholds gave more clusters than cache points: the biggest get one
+                order = np.argsort(-np.bincount(labels)[labels[idx]], kind="stable")
+                idx = idx[np.sort(order[:budget])]
         taken = np.zeros(n, bool)
         taken[idx] = True
         f, u = cache_point_contributions(frame, rec.take(idx))
@@ -128,7 +143,7 @@ class AdaptiveImportanceCaching(ImportanceCaching):
                     break
                 delta, halvings = delta / 2, halvings + 1
         stats = dict(aic_initial=int((~inserted).sum()), aic_inserted=int(inserted.sum()), aic_rounds=rounds,
-                     aic_delta=delta)
+                     aic_delta=delta, aic_clusters=int(labels.max()) + 1 if n else 0)
         with frame.stage("cache_points"):
             return Placement(self.make_cache_points(frame, idx, inserted), fu=(f, u), stats=stats)
 
