@@ -17,7 +17,7 @@ from three places, and this module spans each of them:
   4 for the cache methods) and the MIS heuristic: each mixture kind with every feature
   combination, and every ``AIC_M`` with and without the balance heuristic under the
   empty and the full feature set (the cache points per receiver size arrays, they select no code);
-* ``weights``: every ``AIC_M``; ``cdf``, ``distributions``, ``rng``: no flags.
+* ``weights``: every ``AIC_M``; ``cdf``, ``cluster``, ``distributions``, ``rng``: no flags.
 
 A non-empty log is a defect even when the build succeeds: on another CPU the same
 warning may be an error, and it is chatter a user should never see.  The classic case is
@@ -41,7 +41,7 @@ from .settings import MAX_NEIGHBOURS
 __all__ = ["vpl_feature_sets", "all_builds", "check_builds", "main"]
 
 #: every stem of cl/ with a kernel
-STEMS = ("cdf", "contrib", "distributions", "rays", "rng", "sample", "weights")
+STEMS = ("cdf", "cluster", "contrib", "distributions", "rays", "rng", "sample", "weights")
 
 
 def vpl_feature_sets() -> list[dict]:
@@ -68,7 +68,7 @@ def all_builds() -> list[tuple[str, tuple[str, ...]]]:
     """(stem, flags) of every build the renderer can ask for, each once."""
     t = len(TECHNIQUES)
     feature_sets = vpl_feature_sets()
-    builds = [("cdf", ()), ("distributions", ()), ("rng", ())]
+    builds = [("cdf", ()), ("cluster", ()), ("distributions", ()), ("rng", ())]
     builds += [("weights", (f"-DAIC_M={m}",)) for m in range(1, MAX_NEIGHBOURS + 1)]
     builds += [("rays", ()), ("rays", ("-DAIC_DIRECTIONAL_VPLS",))]
     kinds = [(1, 1, False), (3, t, False), (3, t, True)]  # uniform; the cache methods, alpha-max and balance

@@ -10,7 +10,7 @@ import pytest
 from pyopencl.tools import pytest_generate_tests_for_pyopencl as pytest_generate_tests  # noqa: F401
 
 import aic_cl
-from aic_cl.cache import cluster_keys, cluster_points, cluster_points_thresholds, one_per_cluster
+from aic_cl.cache import cluster_keys, cluster_labels, cluster_points, cluster_points_thresholds, one_per_cluster
 from aic_cl.errors import SettingsError
 from aic_cl.cache.weights import (clarberg_weights, clarberg_weights_np, interpolation_l1, interpolation_l1_np,
                                   w_floor)
@@ -192,6 +192,32 @@ def test_threshold_clustering_equals_its_plain_form(case, max_count, min_extent)
     for c in range(labels.max() + 1):  # every cluster meets a threshold
         k = keys[labels == c]
         assert len(k) <= max_count or (k.max(axis=0) - k.min(axis=0)).max() <= min_extent
+
+
+def _kernel_case(case, n, rng):
+    if case == "random":
+        return cluster_keys(rng.random((n, 3)) * [10, 1, 3], _unit(rng.standard_normal((n, 3))))
+    if case == "duplicates":
+        return np.repeat(rng.random((max(1, n // 40), 6)), 40, axis=0)[rng.permutation(max(1, n // 40) * 40)][:n]
+    if case == "grid":
+        g = np.stack(np.meshgrid(*[np.arange(4.0)] * 3, indexing="ij"), -1).reshape(-1, 3)
+        return (np.hstack([np.repeat(g, -(-n // 64), axis=0), np.zeros((64 * -(-n // 64), 3))]) / 3)[:n]
+    return _dense_and_wide(rng)[0][rng.permutation(5000)[:n]]
+
+
+@pytest.mark.parametrize("n", [1, 2, 255, 257, 1019, 5000])
+@pytest.mark.parametrize("case", ["random", "duplicates", "grid", "dense and wide"])
+def test_cluster_kernel_matches_twins(ctx_factory, n, case):
+    """The device's splits and the host's replay of the stop rule give the twins' labels exactly."""
+    queue = cl.CommandQueue(ctx_factory())
+    keys = _kernel_case(case, n, np.random.default_rng(n))
+    for target in (1, 2, 7, 64, 999, 20000):
+        assert np.array_equal(cluster_labels(queue, keys, target), cluster_points(keys, target)), target
+    for max_count, min_extent in ((1, 0.0), (7, 0.01), (100, 0.1), (6000, 0.0), (3, 3.0)):
+        assert np.array_equal(cluster_labels(queue, keys, max_count=max_count, min_extent=min_extent),
+                              cluster_points_thresholds(keys, max_count, min_extent)), (max_count, min_extent)
+    with pytest.raises(ValueError, match="one stop rule"):
+        cluster_labels(queue, keys, 3, max_count=3)
 
 
 @pytest.mark.parametrize("bad", [dict(cluster_stop="median"), dict(cluster_extent=-0.1), dict(cluster_extent=5.0),

@@ -75,10 +75,11 @@ def clarberg_weights_np(receivers: Receivers, cache_points: Receivers, rec: np.n
 def interpolation_l1(queue, pdf, nb: np.ndarray, nw: np.ndarray) -> np.ndarray:
     """(R,) float32: L1 distance of each cache point's pdf row to the mix of its neighbours' rows.
 
-    ``pdf`` (R, nv) float32 device or host array; ``nb`` (R, M) neighbour cache points (-1: none),
-    ``nw`` (R, M) their weights (normalised)."""
+    ``pdf`` (R', nv) float32 device or host array, R' >= R (rows from R on are not read: a
+    caller may fill a buffer sized for its whole budget); ``nb`` (R, M) neighbour cache points
+    (-1: none), ``nw`` (R, M) their weights (normalised)."""
     R, m = nb.shape
-    nv = pdf.size // max(R, 1)
+    nv = pdf.shape[-1] if len(pdf.shape) == 2 else pdf.size // max(R, 1)
     out = cla.empty(queue, (R,), np.float32)
     # work-groups of 8 cache points: a render asks for a few dozen to a few thousand cache points,
     # and groups of 64 would leave a few dozen to one core

@@ -26,8 +26,10 @@ and ``aic-weights-only`` (random cache points as ``ic``, Clarberg weights).
 from __future__ import annotations
 
 import numpy as np
+import pyopencl as cl
+import pyopencl.array as cla
 
-from ..cache import cluster_keys, cluster_points, cluster_points_thresholds, nearest_cache_points, one_per_cluster, cache_point_contributions
+from ..cache import cluster_keys, cluster_labels, cluster_order, nearest_cache_points, one_per_cluster, cache_point_contributions
 from ..cache.lookup import equal_weights
 from ..cache.cache_points import cache_point_radius
 from ..cache.weights import clarberg_weights, interpolation_l1
@@ -44,9 +46,16 @@ def default_dmax(cache_points_position: np.ndarray, neighbours: int, extent: flo
     return max(2.0 * float(np.median(r)), 1e-6 * extent, 1e-30)
 
 
-def _normalise_rows(f: np.ndarray) -> np.ndarray:
-    s = f.astype(np.float64).sum(axis=1, keepdims=True)
-    return np.where(s > 0, f / np.where(s > 0, s, 1.0), 0.0).astype(np.float32)
+def _normalise_rows(f: np.ndarray, rows: int = 64) -> np.ndarray:
+    """Each row of ``f`` (R, m) over its float64 sum (0 where it sums to 0), float32; ``rows``
+    rows at a time, so the float64 temporaries stay in cache (each row's sum and quotients are
+    the same whatever the block)."""
+    out = np.empty(f.shape, np.float32)
+    for r0 in range(0, len(f), rows):
+        b = f[r0:r0 + rows]
+        s = b.astype(np.float64).sum(axis=1, keepdims=True)
+        out[r0:r0 + rows] = np.where(s > 0, b / np.where(s > 0, s, 1.0), 0.0)
+    return out
 
 
 class AdaptiveImportanceCaching(ImportanceCaching):
@@ -89,11 +98,22 @@ class AdaptiveImportanceCaching(ImportanceCaching):
         initial = max(1, int(round(s.initial_fraction * budget)))
         keys = cluster_keys(rec.position, rec.normal)
         if s.cluster_stop == "target":
-            return cluster_points(keys, initial)
+            return cluster_labels(frame.queue, keys, initial)
         # midpoint splits leave clusters of about half to all of the count threshold: twice the
         # target rule's mean cluster gives about as many clusters as that rule
         count = s.cluster_count or -(-2 * len(rec) // initial)
-        return cluster_points_thresholds(keys, count, s.cluster_extent)
+        return cluster_labels(frame.queue, keys, max_count=count, min_extent=s.cluster_extent)
+
+    @staticmethod
+    def _add(frame, pts, count: int, f: np.ndarray, u: np.ndarray, pdf) -> int:
+        """Rows ``count ..`` of ``f``, ``u`` (host) and ``pdf`` (device): the new cache points
+        ``pts``' F, U and normalised F.  Returns the rows filled."""
+        f_new, u_new = cache_point_contributions(frame, pts)
+        end = count + len(pts)
+        f[count:end], u[count:end] = f_new, u_new
+        if f_new.size:
+            cl.enqueue_copy(frame.queue, pdf.data, _normalise_rows(f_new), dst_offset=count * f.itemsize * f.shape[1])
+        return end
 
     def place(self, frame) -> Placement:
         if not self.insert:
@@ -105,15 +125,21 @@ class AdaptiveImportanceCaching(ImportanceCaching):
         rng = np.random.Generator(np.random.Philox(key=[int(s.seed), 0x41494349]))  # 'AICI'
         with frame.stage("cache_clusters"):
             labels = self.clusters(frame, budget)
-            idx = one_per_cluster(labels, rng)
+            order = cluster_order(labels)
+            idx = one_per_cluster(labels, rng, order=order)
             idx = idx[idx >= 0]
             if len(idx) > budget:  # thresholds gave more clusters than cache points: the biggest get one
-                order = np.argsort(-np.bincount(labels)[labels[idx]], kind="stable")
-                idx = idx[np.sort(order[:budget])]
+                big = np.argsort(-np.bincount(labels)[labels[idx]], kind="stable")
+                idx = idx[np.sort(big[:budget])]
         taken = np.zeros(n, bool)
         taken[idx] = True
-        f, u = cache_point_contributions(frame, rec.take(idx))
-        pdf = _normalise_rows(f)
+        # the cache points' F, U and normalised F, filled as cache points come: sized for the
+        # whole budget, so a round copies its own rows only; the pdf lives on the device,
+        # where the insertion criterion reads it
+        m = len(frame.vpls)
+        f, u = np.empty((budget, m), np.float32), np.empty((budget, m), np.float32)
+        pdf = cla.empty(frame.queue, (budget, m), np.float32)
+        count = self._add(frame, rec.take(idx), 0, f, u, pdf)
         inserted = np.zeros(len(idx), bool)
         delta, halvings, rounds = float(s.delta), 0, 0
         min_insert = s.min_insert or max(1, budget // 100)
@@ -129,19 +155,18 @@ class AdaptiveImportanceCaching(ImportanceCaching):
                 clusters = labels[idx[cand]]
                 _, first = np.unique(clusters, return_index=True)
                 cand = cand[np.sort(first)]
-                new = one_per_cluster(labels, rng, exclude=taken)[labels[idx[cand]]]
+                new = one_per_cluster(labels, rng, exclude=taken, order=order)[labels[idx[cand]]]
                 new = new[new >= 0][: budget - len(idx)]
             if len(new):
                 taken[new] = True
-                f_new, u_new = cache_point_contributions(frame, rec.take(new))
+                count = self._add(frame, rec.take(new), count, f, u, pdf)
                 idx = np.concatenate([idx, new])
-                f, u = np.concatenate([f, f_new]), np.concatenate([u, u_new])
-                pdf = np.concatenate([pdf, _normalise_rows(f_new)])
                 inserted = np.concatenate([inserted, np.ones(len(new), bool)])
             if len(new) < min_insert:
                 if halvings >= 4 or len(idx) >= budget:
                     break
                 delta, halvings = delta / 2, halvings + 1
+        f, u = f[:count], u[:count]
         stats = dict(aic_initial=int((~inserted).sum()), aic_inserted=int(inserted.sum()), aic_rounds=rounds,
                      aic_delta=delta, aic_clusters=int(labels.max()) + 1 if n else 0)
         with frame.stage("cache_points"):
