@@ -58,6 +58,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--delta", type=float, default=None, help="aic: insertion threshold (L1 in [0, 2], default 0.25)")
     p.add_argument("--initial-fraction", type=float, default=None,
                    help="aic: share of the cache points placed by clustering (default 0.6)")
+    p.add_argument("--cluster-stop", choices=("target", "thresholds"), default=None,
+                   help="aic: where clustering stops: the budget's number of clusters (target, default) or the "
+                        "paper's count and box-size thresholds")
     p.add_argument("--d-max", type=float, default=None, help="aic: Clarberg search range in scene units")
     p.add_argument("--cache-viz", metavar="OUT.png", default=None,
                    help="write the cache points over the image (initial red, inserted cyan)")
@@ -174,7 +177,7 @@ def render_main(argv: list[str] | None = None) -> int:
             clamp_mode=args.clamp_mode, clamp=args.clamp, tile_entries=args.tile_entries,
             threads=args.threads, quiet=args.quiet, mis=args.mis, **_progressive_settings(args),
             **{k: v for k, v in (("delta", args.delta), ("initial_fraction", args.initial_fraction),
-                                 ("d_max", args.d_max)) if v is not None},
+                                 ("cluster_stop", args.cluster_stop), ("d_max", args.d_max)) if v is not None},
         )
         if args.cache_viz:
             if not getattr(get_method(args.method), "uses_cache", False):

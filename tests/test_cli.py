@@ -55,6 +55,18 @@ def test_good_run_writes_three_files_with_the_sidecar(tmp_path, capsys):
     assert img.shape == (6, 6, 3) and img.max() > 0
 
 
+def test_cluster_stop_reaches_the_render(tmp_path, capsys):
+    scene = _write(tmp_path, PLANE.format(light=POINT))
+    out = str(tmp_path / "r.exr")
+    code, _, err = _run(capsys, scene, "-o", out, "--vpls", "20", "--set", "res=16", "--method", "aic",
+                        "--cache-points", "10", "--spp", "1", "--cluster-stop", "thresholds", "--quiet")
+    assert code == 0, err
+    with open(tmp_path / "r.json") as fh:
+        stats = json.load(fh)
+    # the target rule makes 6 clusters here (0.6 x 10); the thresholds another number, each with a cache point
+    assert stats["aic_clusters"] != 6 and stats["aic_initial"] == min(stats["aic_clusters"], 10)
+
+
 def test_width_height_override_the_film(tmp_path, capsys):
     scene = _write(tmp_path, PLANE.format(light=POINT))
     out = str(tmp_path / "r.exr")
@@ -104,6 +116,7 @@ BAD_SETTINGS = [
     (["--spp", "4", "--time-budget", "2"], "time-budget"),
     (["--set", "novalue"], "name=value"),
     (["--vpls", "many"], "vpls"),
+    (["--cluster-stop", "median"], "cluster-stop"),
 ]
 
 
