@@ -3,9 +3,9 @@
 Shares every stage with :mod:`aic_cl.methods.ic` (the four distributions, alpha-max
 partition, CDFs, lookup of M = 3 cache points, one-sample MIS) and replaces two parts:
 
-* **placement** (``place``): shading points clustered in 6-D (:mod:`aic_cl.cache.cluster`),
-  one random point per cluster as the initial cache points, then rounds of *adaptive
-  insertion*: a cache point whose normalised full distribution F differs from the one
+* **placement** (``place``): shading points clustered in 6-D (:mod:`aic_cl.cache.cluster`;
+  where splitting stops is ``cluster_stop``), one random point per cluster as the initial
+  cache points, then rounds of *adaptive insertion*: a cache point whose normalised full distribution F differs from the one
   interpolated from its M nearest other cache points by more than ``delta`` in L1 (an OpenCL
   reduction over the contribution matrix, ``interpolation_l1``) gets a new cache point at
   another random shading point of its own cluster.  Contributions are computed only for
