@@ -5,12 +5,12 @@ partition, CDFs, lookup of M = 3 cache points, one-sample MIS) and replaces two 
 
 * **placement** (``place``): shading points clustered in 6-D (:mod:`aic_cl.cache.cluster`;
   where splitting stops is ``cluster_stop``), one random point per cluster as the initial
-  cache points, then rounds of *adaptive insertion*: a cache point whose normalised full distribution F differs from the one
-  interpolated from its M nearest other cache points by more than ``delta`` in L1 (an OpenCL
-  reduction over the contribution matrix, ``interpolation_l1``) gets a new cache point at
-  another random shading point of its own cluster.  Contributions are computed only for
-  new cache points.  Rounds stop when fewer than ``min_insert`` cache points were added or the
-  budget is spent.
+  cache points, then rounds of *adaptive insertion*: a cache point whose normalised full
+  distribution F differs from the one interpolated from its M nearest other cache points by
+  more than ``delta`` in L1 (an OpenCL reduction over the contribution matrix,
+  ``interpolation_l1``) gets a new cache point at another random shading point of its own
+  cluster.  Contributions are computed only for new cache points.  Rounds stop when fewer
+  than ``min_insert`` cache points were added or the budget is spent.
 * **interpolation** (``interpolation_weights``): Clarberg weights (eqs. 2-4,
   :mod:`aic_cl.cache.weights`), also used for the insertion criterion.
 
@@ -29,7 +29,8 @@ import numpy as np
 import pyopencl as cl
 import pyopencl.array as cla
 
-from ..cache import cluster_keys, cluster_labels, cluster_order, nearest_cache_points, one_per_cluster, cache_point_contributions
+from ..cache import (cluster_keys, cluster_labels, cluster_order, nearest_cache_points, one_per_cluster,
+                     cache_point_contributions)
 from ..cache.lookup import equal_weights
 from ..cache.cache_points import cache_point_radius
 from ..cache.weights import clarberg_weights, interpolation_l1
