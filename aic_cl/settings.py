@@ -102,8 +102,8 @@ class RenderSettings:
         ``"thresholds"`` (the paper's rule: every cluster until it holds at most
         ``cluster_count`` points or its box is at most ``cluster_extent`` on every axis)
     cluster_count : aic, ``"thresholds"``: the count threshold (None: twice the shading points
-        over ``initial_fraction`` x ``cache_points``, which gives about as many clusters as
-        the ``"target"`` rule)
+        over ``initial_fraction`` x ``cache_points``: by count alone about as many clusters
+        as the ``"target"`` rule, fewer where the box threshold stops a split first)
     cluster_extent : aic, ``"thresholds"``: the box-size threshold in the clustering's
         normalised units (positions in [-1, 1]^3 by the longest side, unit normals)
     d_max : aic: Clarberg weights' search range in scene units (None: see aic_cl.cache.weights)
