@@ -18,7 +18,7 @@ from three places, and this module spans each of them:
   heuristic: each mixture kind with every feature combination, and every ``AIC_M`` with the
   techniques sampler (with and without the balance heuristic) and the mixture sampler under
   the empty and the full feature set (the cache points per receiver size arrays, they select no code);
-* ``weights``: every ``AIC_M``; ``cdf``, ``distributions``, ``rng``: no flags.
+* ``weights``: every ``AIC_M``; ``cdf``, ``cluster``, ``distributions``, ``rng``: no flags.
 
 A non-empty log is a defect even when the build succeeds: on another CPU the same
 warning may be an error, and it is chatter a user should never see.  The classic case is
@@ -42,7 +42,7 @@ from .settings import MAX_NEIGHBOURS
 __all__ = ["vpl_feature_sets", "all_builds", "check_builds", "main"]
 
 #: every stem of cl/ with a kernel
-STEMS = ("cdf", "contrib", "distributions", "rays", "rng", "sample", "weights")
+STEMS = ("cdf", "cluster", "contrib", "distributions", "rays", "rng", "sample", "weights")
 
 
 def vpl_feature_sets() -> list[dict]:
@@ -69,7 +69,7 @@ def all_builds() -> list[tuple[str, tuple[str, ...]]]:
     """(stem, flags) of every build the renderer can ask for, each once."""
     t = len(TECHNIQUES)
     feature_sets = vpl_feature_sets()
-    builds = [("cdf", ()), ("distributions", ()), ("rng", ())]
+    builds = [("cdf", ()), ("cluster", ()), ("distributions", ()), ("rng", ())]
     builds += [("weights", (f"-DAIC_M={m}",)) for m in range(1, MAX_NEIGHBOURS + 1)]
     builds += [("rays", ()), ("rays", ("-DAIC_DIRECTIONAL_VPLS",))]
     # uniform; the cache methods' mixture sampler, and their techniques sampler with alpha-max and balance
