@@ -85,6 +85,29 @@ def all_builds() -> list[tuple[str, tuple[str, ...]]]:
     return list(dict.fromkeys(builds))
 
 
+def covering_builds() -> list[tuple[str, tuple[str, ...]]]:
+    """A subset of :func:`all_builds` that still compiles every kernel file, every feature set
+    (in ``contrib`` and in ``sample``), every sampler kind (each with a quarter of the feature
+    sets, in turn) and ``AIC_M`` at 1, 3 and its largest: a third of the builds and a quarter of
+    the sampler's (its builds cost the most), for the
+    default test run; the slow test and ``python -m aic_cl.kernel_builds`` build them all."""
+    t = len(TECHNIQUES)
+    feature_sets = vpl_feature_sets()
+    kinds = [(1, 1, False), (3, 1, False), (3, t, False), (3, t, True)]
+    builds = [b for b in all_builds() if b[0] not in ("contrib", "sample", "weights")]
+    builds += [("weights", (f"-DAIC_M={m}",)) for m in (1, 3, MAX_NEIGHBOURS)]
+    for i, feats in enumerate(feature_sets):
+        flags = opencl.flags_from_features(feats)
+        builds += [("contrib", flags), ("sample", flags + mixture_flags(*kinds[i % len(kinds)]))]
+    for feats in (feature_sets[0], feature_sets[-1]):
+        flags = opencl.flags_from_features(feats)
+        builds += [("sample", flags + mixture_flags(m, tk, b)) for m in (1, 3, MAX_NEIGHBOURS)
+                   for tk, b in ((t, False), (t, True), (1, False))]
+    full = set(all_builds())
+    assert all(b in full for b in builds)
+    return list(dict.fromkeys(builds))
+
+
 def check_builds(ctx=None, builds=None, progress=None) -> list[tuple[str, tuple[str, ...], str]]:
     """Build each of ``builds`` (default :func:`all_builds`) on ``ctx``; returns the
     (stem, flags, log) of those whose log is not empty.  A failed build raises

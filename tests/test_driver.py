@@ -52,18 +52,22 @@ def test_own_seconds_leave_nested_stages_out_and_sum():
     assert inst.own["lookup"] >= 0.02 and inst.own["lookup"] < inst.seconds["lookup"] - 0.02
 
 
+@pytest.mark.parametrize("sampler", ["mixture", "techniques"])
 @pytest.mark.parametrize("method", ["ic", "aic"])
-def test_the_stages_count_the_bytes_they_move(cornell, method):
+def test_the_stages_count_the_bytes_they_move(cornell, method, sampler):
     """The bytes a stage counts are its arrays: the receivers and the emission it writes, the
-    VPLs, the four techniques' weights of every cache point, their table rows, the lookups."""
+    VPLs, the four techniques' weights of every cache point, their table rows (four per cache
+    point with the techniques sampler, one with the mixture sampler), the lookups."""
     inst = Instruments()
-    r = aic_cl.render(cornell, method, vpls=64, cache_points=12, spp=3, instruments=inst)
+    r = aic_cl.render(cornell, method, vpls=64, cache_points=12, spp=3, instruments=inst, sampler=sampler)
     n, m, R = 20 * 20, r.stats["vpls"], r.stats["cache_points_used"]
     rec_bytes = n * (4 * 3 * 4 + 8)  # position, normal, ray origin, brdf (float32 x 3), pixel (int64)
     assert inst.bytes["shading_points"] == rec_bytes + n * 3 * 4
     assert inst.bytes["vpls"] == 2 * r.vpls.nbytes
-    # cache distributions: the weights read and the table rows written, 4 x 4 B per (cache point, VPL), and the fallback's
-    assert inst.bytes["cache_distributions"] == 2 * (R + 1) * 4 * m * 4
+    # cache distributions: the weights read (4 x 4 B per (cache point, VPL), and the fallback's) and the table rows
+    # written (4 or 1 rows of 4 B)
+    rows = 4 if sampler == "techniques" else 1
+    assert inst.bytes["cache_distributions"] == (R + 1) * 4 * m * 4 + (R + 1) * rows * m * 4
     # U written by its kernel, then F and U read and F, U, B, C written: 4 B each per (cache point, VPL)
     assert inst.bytes["cache_contributions"] == R * m * 4 * 7
     assert inst.bytes["cache_shadow_rays"] == R * m * 4 * 2  # U read, F written

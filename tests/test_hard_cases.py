@@ -254,11 +254,24 @@ def test_camera_inside_a_closed_box_sees_black():
     assert img.max() == 0
 
 
-@pytest.mark.parametrize("case", ["light_in_crease", "occluded_cache_points", "thin_wall", "degenerate_triangles",
-                                  "camera_in_glass", "masked_leaf", "occluded_glossy_cache_points",
-                                  "depth_limited_glass", "light_on_surface", "grazing_light"])
-@pytest.mark.parametrize("method", ["ic", "aic", "ic-techniques", "aic-techniques"])
+UNBIASED_CASES = ["light_in_crease", "occluded_cache_points", "thin_wall", "degenerate_triangles", "camera_in_glass",
+                  "masked_leaf", "occluded_glossy_cache_points", "depth_limited_glass", "light_on_surface",
+                  "grazing_light"]
+#: the techniques sampler's share of the default run: zero-mass rows, VPLs on the receiver, grazing light
+TECHNIQUES_DEFAULT_CASES = {"light_in_crease", "occluded_cache_points", "occluded_glossy_cache_points",
+                            "light_on_surface", "grazing_light"}
+
+
+@pytest.mark.parametrize("case", UNBIASED_CASES)
+@pytest.mark.parametrize("method", ["ic", "aic"])
 def test_hard_cases_stay_unbiased(case, method):
+    _assert_unbiased(case, method)
+
+
+@pytest.mark.parametrize("case", [c if c in TECHNIQUES_DEFAULT_CASES else pytest.param(c, marks=pytest.mark.slow)
+                                  for c in UNBIASED_CASES])
+@pytest.mark.parametrize("method", ["ic-techniques", "aic-techniques"])
+def test_hard_cases_stay_unbiased_with_the_techniques_sampler(case, method):
     _assert_unbiased(case, method)
 
 

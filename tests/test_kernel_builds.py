@@ -15,15 +15,38 @@ from aic_cl import kernel_builds, opencl
 from aic_cl.errors import KernelBuildError
 
 
-def test_every_build_has_an_empty_log():
+def _check(builds):
     ctx = opencl.get_context()
-    builds = kernel_builds.all_builds()
     assert {s for s, _ in builds} == set(kernel_builds.STEMS)
-    assert len(kernel_builds.vpl_feature_sets()) == 74
     bad = kernel_builds.check_builds(ctx, builds)
     assert not bad, "compiler output:\n" + "\n".join(f"cl/{s}.cl {' '.join(f)}:\n{log}" for s, f, log in bad)
     for stem, flags in builds:
         assert opencl.build_program(ctx, stem, flags).get_info(cl.program_info.NUM_KERNELS) >= 1
+
+
+def test_a_covering_set_of_builds_has_an_empty_log():
+    """Every kernel file, every feature set in the contribution and the sampling kernels,
+    every sampler kind and the smallest and largest ``AIC_M``: the default run's share of the
+    matrix (the slow test below builds it all)."""
+    builds = kernel_builds.covering_builds()
+    full = kernel_builds.all_builds()
+    assert len(kernel_builds.vpl_feature_sets()) == 74
+    sets = {opencl.flags_from_features(f) for f in kernel_builds.vpl_feature_sets()}
+    assert {f for s, f in builds if s == "contrib"} == sets  # every feature set in both kernels
+    assert all(any(s == "sample" and f[:len(fs)] == fs for s, f in builds) for fs in sets)
+
+    def kinds(bs):
+        return {tuple(x for x in f if x.startswith(("-DAIC_M=", "-DAIC_T=", "-DAIC_MIS"))) for s, f in bs if s == "sample"}
+
+    ends = {f"-DAIC_M={m}" for m in (1, 3, kernel_builds.MAX_NEIGHBOURS)}
+    assert {k for k in kinds(full) if k[0] in ends} == kinds(builds)  # every sampler kind at three AIC_M
+    assert len(builds) < len(full) / 2 and sum(s == "sample" for s, _ in builds) < sum(s == "sample" for s, _ in full) / 4
+    _check(builds)
+
+
+@pytest.mark.slow
+def test_every_build_has_an_empty_log():
+    _check(kernel_builds.all_builds())
 
 
 def test_every_stem_with_a_kernel_is_listed():
@@ -106,20 +129,22 @@ _OTHER_TARGET = textwrap.dedent("""
     import pyopencl as cl
     from aic_cl import kernel_builds, opencl
     want_avx512 = sys.argv[1] == "1"
+    check = sys.argv[2] == "1"
     ctx = opencl.get_context()
     probe = "inline double8 twice(double8 x) { return x + x; }\\n" \\
             "__kernel void k(__global double *p) { vstore8(twice(vload8(0, p)), 0, p); }\\n"
     prg = cl.Program(ctx, probe).build()
     log = prg.get_build_info(ctx.devices[0], cl.program_build_info.LOG).strip()
     avx512 = "avx512f" not in log
-    bad = kernel_builds.check_builds(ctx) if avx512 == want_avx512 else None
+    bad = kernel_builds.check_builds(ctx, kernel_builds.covering_builds()) if check and avx512 == want_avx512 else None
     print(json.dumps({"avx512": avx512, "version": ctx.devices[0].platform.version,
                       "bad": None if bad is None else [[s, list(f), l] for s, f, l in bad]}))
 """)
 
 
-def _run_other(want_avx512: bool, env: dict) -> dict:
-    r = subprocess.run([sys.executable, "-W", "ignore", "-c", _OTHER_TARGET, "1" if want_avx512 else "0"],
+def _run_other(want_avx512: bool, env: dict, check: bool = True) -> dict:
+    r = subprocess.run([sys.executable, "-W", "ignore", "-c", _OTHER_TARGET, "1" if want_avx512 else "0",
+                        "1" if check else "0"],
                        capture_output=True, text=True, env={**os.environ, **env}, timeout=600)
     assert r.returncode == 0, r.stderr
     return json.loads(r.stdout.strip().splitlines()[-1])
@@ -131,7 +156,7 @@ def test_every_build_has_an_empty_log_on_the_other_cpu_kind():
     POCL_KERNELLIB_NAME); the probe tells whether the target really changed.  PoCL 3.0, the
     one pip installs, has no such switch: then the test is skipped, and
     test_no_vector_wider_than_16_bytes carries the check for every target."""
-    host = _run_other(False, {})  # no switch: reports the host's kind
+    host = _run_other(False, {}, check=False)  # no switch: reports the host's kind, builds nothing
     want = not host["avx512"]
     env = ({"POCL_LLVM_CPU_NAME": "skylake-avx512", "POCL_KERNELLIB_NAME": "avx512"} if want
            else {"POCL_LLVM_CPU_NAME": "haswell", "POCL_KERNELLIB_NAME": "avx2"})
