@@ -41,7 +41,7 @@ def scene_name(path: str) -> str:
 
 def run(path: str, depths, width: int, height: int, spp: int, truth_dir: str, vpls: int = 4000,
         vpl_seed: int = 0, variant: str | None = None, save: str | None = None, log=print,
-        clamp_mode: str = "rmin", passes: int = 4):
+        clamp_mode: str = "rmin", passes: int = 4, compensate: int = 0):
     from aic_cl import groundtruth as gt
     mi, variant = gt.setup_mitsuba(variant)
     name = scene_name(path)
@@ -58,7 +58,8 @@ def run(path: str, depths, width: int, height: int, spp: int, truth_dir: str, vp
         mit, var, meta = gt.cached_truth(gt.MitsubaTruth(mi, files[d]), folder, f"md{d}_{size}", spp, log=log)
         rel_se = gt.mean_se(var, keep) / gt.channel_means(mit, keep)
         t0 = time.perf_counter()
-        aic, stats = gt.aic_reference(files[d], vpls, vpl_seed, clamp_mode, passes=passes)
+        aic, stats = gt.aic_reference(files[d], vpls, vpl_seed, clamp_mode, passes=passes,
+                                         compensate=compensate)
         secs = time.perf_counter() - t0
         if save:
             from aic_cl.film import write_image
@@ -66,7 +67,7 @@ def run(path: str, depths, width: int, height: int, spp: int, truth_dir: str, vp
             write_image(os.path.join(save, f"{name}_md{d}_{size}_aic.exr"), aic.astype(np.float32))
         row = gt.table_row(aic, mit, keep)
         row.update(scene=name, max_depth=d, size=size, vpls=vpls, vpl_seed=vpl_seed, clamp_mode=clamp_mode,
-                   passes=passes, mitsuba_spp=meta["spp"],
+                   passes=passes, compensate=compensate, mitsuba_spp=meta["spp"],
                    mitsuba_seconds=meta["seconds"], mitsuba_variant=meta["variant"], mitsuba_rel_se=rel_se.tolist(),
                    aic_seconds=round(secs, 1), features=stats.get("features"))
         log(f"aic_cl {name} md{d}: {secs:.1f} s")
@@ -95,6 +96,9 @@ def main(argv=None) -> int:
                          "(default 4; 1: pixel centres)")
     ap.add_argument("--clamp-mode", default="rmin", choices=("rmin", "gmax", "none"),
                     help="aic_cl's geometry-term bound (default rmin, the renderer's default)")
+    ap.add_argument("--compensate", type=int, default=0, metavar="K",
+                    help="aic_cl pays the bound's loss back by K levels of gathering (aic-render --compensate; "
+                         "default 0: off)")
     ap.add_argument("--variant", default=None, help="Mitsuba variant (default llvm_ad_rgb, else scalar_rgb)")
     ap.add_argument("--save", default=None, help="folder for aic_cl's images")
     ap.add_argument("--json", default=None, help="append the rows to this file as JSON lines")
@@ -106,7 +110,7 @@ def main(argv=None) -> int:
         ap.error("--depths: each max_depth must be at least 2 (1 sees only the emitters)")
     err = lambda s: print(s, file=sys.stderr, flush=True)  # noqa: E731
     rows = run(a.scene, depths, a.width, a.height, a.spp, a.truth, a.vpls, a.vpl_seed, a.variant, a.save, log=err,
-               clamp_mode=a.clamp_mode, passes=a.passes)
+               clamp_mode=a.clamp_mode, passes=a.passes, compensate=a.compensate)
     print("| scene | max_depth | mean radiance aic_cl / Mitsuba (R, G, B) "
           "| 8 x 8 block luminance ratio, 10th / 50th / 90th percentile |")
     print("|---|---|---|---|")
