@@ -70,23 +70,33 @@ def cluster_points(keys: np.ndarray, target: int, min_extent: float = 1e-3) -> n
     tie = 1
     while heap and len(heap) + len(final) < target:
         _, _, a, b = heapq.heappop(heap)
-        k = kt[:, a:b]
-        lo, hi = k.min(axis=1), k.max(axis=1)
-        ext = hi - lo
-        axis = int(np.argmax(ext))
-        if ext[axis] <= min_extent or b - a < 2:
+        nl = _split_at_midpoint(kt, member, a, b, min_extent) if b - a >= 2 else None
+        if nl is None:
             final.append((a, b))
             continue
-        left = k[axis] <= (lo[axis] + hi[axis]) / 2  # the midpoint of a real extent: both halves non-empty
-        perm = np.concatenate([np.flatnonzero(left), np.flatnonzero(~left)])  # a stable partition
-        nl = int(np.count_nonzero(left))
-        kt[:, a:b] = k.take(perm, axis=1)
-        member[a:b] = member[a:b][perm]
         for part in ((a, a + nl), (a + nl, b)):
             heapq.heappush(heap, (-(part[1] - part[0]), tie) + part)
             tie += 1
     final.extend(item[2:] for item in heap)
     return _labels(member, final)
+
+
+def _split_at_midpoint(kt: np.ndarray, member: np.ndarray, a: int, b: int, min_extent: float) -> int | None:
+    """Split the cluster ``member[a:b]`` (keys ``kt[:, a:b]``, (d, n)) in place at its box's
+    midpoint along the longest axis, the left points first (a stable partition); returns
+    their count, or ``None`` (nothing moved) when the box is at most ``min_extent`` on every axis."""
+    k = kt[:, a:b]
+    lo, hi = k.min(axis=1), k.max(axis=1)
+    ext = hi - lo
+    axis = int(np.argmax(ext))
+    if ext[axis] <= min_extent:
+        return None
+    left = k[axis] <= (lo[axis] + hi[axis]) / 2  # the midpoint of a real extent: both halves non-empty
+    perm = np.concatenate([np.flatnonzero(left), np.flatnonzero(~left)])  # a stable partition
+    nl = int(np.count_nonzero(left))
+    kt[:, a:b] = k.take(perm, axis=1)
+    member[a:b] = member[a:b][perm]
+    return nl
 
 
 def cluster_points_thresholds(keys: np.ndarray, max_count: int, min_extent: float) -> np.ndarray:
@@ -108,18 +118,10 @@ def cluster_points_thresholds(keys: np.ndarray, max_count: int, min_extent: floa
         if b - a <= max_count:
             final.append((a, b))
             continue
-        k = kt[:, a:b]
-        lo, hi = k.min(axis=1), k.max(axis=1)
-        ext = hi - lo
-        axis = int(np.argmax(ext))
-        if ext[axis] <= min_extent:
+        nl = _split_at_midpoint(kt, member, a, b, min_extent)
+        if nl is None:
             final.append((a, b))
             continue
-        left = k[axis] <= (lo[axis] + hi[axis]) / 2  # the midpoint of a real extent: both halves non-empty
-        perm = np.concatenate([np.flatnonzero(left), np.flatnonzero(~left)])  # a stable partition
-        nl = int(np.count_nonzero(left))
-        kt[:, a:b] = k.take(perm, axis=1)
-        member[a:b] = member[a:b][perm]
         stack += [(a + nl, b), (a, a + nl)]
     return _labels(member, final)
 
