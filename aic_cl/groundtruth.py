@@ -241,6 +241,12 @@ def edge_mask(mi, scene, n: int = 4, cos_max: float = 0.95, rel_plane: float = 0
     return ~one_surface
 
 
+def declared_params(path: str) -> set:
+    """The ``$`` parameters a Mitsuba scene file declares (its ``<default name=...>``)."""
+    with open(path, encoding="utf-8") as f:
+        return set(re.findall(r'<default\s+name="([^"]+)"', f.read()))
+
+
 class MitsubaTruth:
     """Mitsuba renders of one scene file: ``path`` is loaded with ``params`` (its ``$name``
     parameters, e.g. ``resx``, ``max_depth``); each render call is given its samples per
@@ -288,8 +294,7 @@ class MitsubaTruth:
 
     def _declared(self) -> set:
         if not hasattr(self, "_decl"):
-            with open(self.path, encoding="utf-8") as f:
-                self._decl = set(re.findall(r'<default\s+name="([^"]+)"', f.read()))
+            self._decl = declared_params(self.path)
         return self._decl
 
     def light_mask(self, spp: int = 16) -> np.ndarray:
@@ -360,8 +365,7 @@ class MitsubaCurve:
         folder = self.folder or tempfile.mkdtemp(prefix="aic-mitsuba-")
         staged = stage_scene(self.scene_path, folder, width=self.width, height=self.height,
                              max_depth=self.max_depth, box_filter=False)
-        with open(self.scene_path, encoding="utf-8") as f:
-            declared = set(re.findall(r'<default\s+name="([^"]+)"', f.read()))
+        declared = declared_params(self.scene_path)
         kw = {k: str(v) for k, v in self.params.items() if k in declared}
         try:
             self.scene = self.mi.load_file(staged, **kw)
