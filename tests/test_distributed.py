@@ -149,9 +149,33 @@ def test_scatter_estimate_matches_the_scattered_table(cornell, client):
 
 
 def test_lost_worker_is_recovered_and_the_image_is_the_same(cornell, client, monkeypatch):
-    """Kill a worker process once the first tile is in: Dask re-runs its tasks elsewhere."""
+    """Kill a worker process once the first tile is in: Dask re-runs its tasks elsewhere.
+
+    Every tile but the first waits in its worker on a gate (a Dask Event) until the kill is
+    done, so a worker surely holds tiles when it dies, however loaded the machine."""
+    import distributed as d
+
     a = aic_cl.render(cornell, "reference", vpls=300)
+    gate = f"aic-test-gate-{os.getpid()}-{time.time_ns()}"
+
+    def close_the_gate():
+        from aic_cl import distributed as wd
+        original = wd._timed
+
+        def gated(fn, shared, i0, *args):
+            if i0 != 0:
+                d.Event(gate).wait(timeout=120)
+            return original(fn, shared, i0, *args)
+
+        gated.original = original
+        wd._timed = gated
+
+    def open_the_gate():
+        from aic_cl import distributed as wd
+        wd._timed = getattr(wd._timed, "original", wd._timed)
+
     pids = client.run(os.getpid)
+    client.run(close_the_gate)
     killed = []
 
     def kill_one(done, total):
@@ -161,12 +185,17 @@ def test_lost_worker_is_recovered_and_the_image_is_the_same(cornell, client, mon
             pid = pids[busy[0]]
             os.kill(pid, 9)
             killed.append((pid, done, total))
+            d.Event(gate, client=client).set()
 
     monkeypatch.setattr(ad, "_on_tile_done", kill_one)
-    b = aic_cl.render(cornell, "reference", vpls=300, client=client)
+    try:
+        b = aic_cl.render(cornell, "reference", vpls=300, client=client)
+    finally:
+        d.Event(gate, client=client).set()
+        client.wait_for_workers(2, timeout=60)  # the nanny starts a new worker process
+        client.run(open_the_gate)
     assert killed and killed[0][1] < killed[0][2]  # killed mid-render, with tiles still to come
     assert np.array_equal(a.image, b.image)
-    client.wait_for_workers(2, timeout=60)  # the nanny starts a new worker process
     assert killed[0][0] not in client.run(os.getpid).values()
 
 
