@@ -89,6 +89,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--vpl-importance", type=float, default=0.0, metavar="K",
                    help="VPLs where the camera looks: keep --vpls of K x --vpls candidates by their light at "
                         "sampled shading points, reweighted (unbiased; default 0: off)")
+    p.add_argument("--vpl-importance-rounds", type=int, default=1, metavar="R",
+                   help="--vpl-importance in R rounds, each weighing a candidate's light relative to what the "
+                        "earlier rounds' VPLs bring there (default 1)")
     _progressive_args(p)
     p.add_argument("--tile-entries", type=int, default=1 << 20, help="receiver x VPL pairs per tile (memory bound)")
     p.add_argument("--threads", type=int, default=None, help="Embree threads (default: every core)")
@@ -190,7 +193,7 @@ def render_main(argv: list[str] | None = None) -> int:
             cache_points=args.cache_points, spp=args.spp, time_budget=args.time_budget,
             clamp_mode=args.clamp_mode, clamp=args.clamp, tile_entries=args.tile_entries, compensate=args.compensate,
             compensate_samples=args.compensate_samples, compensate_vpls=args.compensate_vpls,
-            vpl_importance=args.vpl_importance,
+            vpl_importance=args.vpl_importance, vpl_importance_rounds=args.vpl_importance_rounds,
             threads=args.threads, quiet=args.quiet, mis=args.mis, **_progressive_settings(args),
             **{k: v for k, v in (("delta", args.delta), ("initial_fraction", args.initial_fraction),
                                  ("cluster_stop", args.cluster_stop), ("d_max", args.d_max),

@@ -34,6 +34,8 @@ DEFAULT_CLAMP_FADE = 0.25
 MAX_COMPENSATE = 4
 #: the largest candidate factor of ``vpl_importance``
 MAX_VPL_IMPORTANCE = 64
+#: the most rounds of ``vpl_importance``
+MAX_VPL_IMPORTANCE_ROUNDS = 16
 #: ``sampler`` values (see :class:`RenderSettings`)
 SAMPLERS = ("techniques", "mixture")
 #: the most cache points a receiver may interpolate (``neighbours``, the kernels' AIC_M)
@@ -142,6 +144,9 @@ class RenderSettings:
     vpl_importance : VPLs where the camera looks (:mod:`aic_cl.vpl_importance`): 0 off, K > 1
         traces K x ``vpls`` candidate VPLs and keeps ``vpls`` of them, each with a probability
         from its light at a sample of shading points, weighted by its inverse
+    vpl_importance_rounds : ``vpl_importance`` in this many rounds: each keeps its share of
+        ``vpls`` from its share of the candidates, its importance relative to the light the
+        earlier rounds' VPLs bring to its shading points (1: one round, the total light)
     tile_entries : receivers x VPLs evaluated per tile (bounds memory)
     threads : Embree threads (None: every core)
     quiet : no progress bars
@@ -179,6 +184,7 @@ class RenderSettings:
     compensate_samples: int = 1
     compensate_vpls: int = 1024
     vpl_importance: float = 0.0
+    vpl_importance_rounds: int = 1
     tile_entries: int = 1 << 20
     threads: int | None = None
     quiet: bool = True
@@ -273,6 +279,11 @@ class RenderSettings:
             raise SettingsError(f"setting vpl_importance={v!r} must be 0 (off) or a candidate factor in "
                                 f"(1, {MAX_VPL_IMPORTANCE}]")
         object.__setattr__(self, "vpl_importance", float(v))
+        object.__setattr__(self, "vpl_importance_rounds",
+                           _positive_int("vpl_importance_rounds", self.vpl_importance_rounds, MAX_VPL_IMPORTANCE_ROUNDS))
+        if self.vpl_importance_rounds > 1 and not self.vpl_importance:
+            raise SettingsError("setting vpl_importance_rounds needs vpl_importance (a candidate factor K > 1): "
+                                "the rounds draw the VPLs from its candidates")
         if self.clamp_mode == "gmax" and self.clamp is None:
             raise SettingsError("setting clamp_mode=gmax needs clamp=G_MAX (there is no scale-free default)")
 
@@ -311,4 +322,7 @@ class RenderSettings:
         if out.vpl_importance and vpls * out.vpl_importance > MAX_VPLS:
             raise SettingsError(f"vpl_importance={out.vpl_importance:g} x {vpls} VPLs is more candidates than "
                                 f"the supported {MAX_VPLS}")
+        if out.vpl_importance_rounds > vpls:
+            raise SettingsError(f"vpl_importance_rounds={out.vpl_importance_rounds} is more rounds than the {vpls} "
+                                "VPLs: every round keeps one at least")
         return out

@@ -370,21 +370,23 @@ def test_compensation_pays_back_light_near_the_receiver(case):
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_importance_vpls_are_finite_and_keep_their_count(case):
     scene = CASES[case]()
-    r = _render(scene, "reference", vpls=100, vpl_importance=4)
-    assert np.isfinite(r.image).all() and r.image.min() >= 0, case
-    if scene.max_depth != 1 and case != "camera_inside_geometry":
-        assert r.stats["vpls"] == 100 and r.stats["vpl_importance"]["candidates"] == 400
-        assert r.image.mean() > 0
+    for rounds in (1, 3):
+        r = _render(scene, "reference", vpls=100, vpl_importance=4, vpl_importance_rounds=rounds)
+        assert np.isfinite(r.image).all() and r.image.min() >= 0, case
+        if scene.max_depth != 1 and case != "camera_inside_geometry":
+            assert r.stats["vpls"] == 100 and r.stats["vpl_importance"]["candidates"] == 400
+            assert r.image.mean() > 0
 
 
+@pytest.mark.parametrize("rounds", [1, 3])
 @pytest.mark.parametrize("case", ["light_in_crease", "occluded_cache_points", "grazing_light",
                                   "near_mirror_microfacets"])
-def test_importance_kept_sets_stay_unbiased(case):
+def test_importance_kept_sets_stay_unbiased(case, rounds):
     """VPLs on the receiver, zero-mass rows, grazing light, near-mirror lobes: the kept
-    sets' mean reference over 48 offsets against the candidates' (as
-    tests/test_vpl_importance.py)."""
+    sets' mean reference over 48 draws against the candidates' (as
+    tests/test_vpl_importance.py), in one round and in three."""
     from test_vpl_importance import kept_set_bias
-    mean, se, kept, full = kept_set_bias(CASES[case](), count=50)
+    mean, se, kept, full = kept_set_bias(CASES[case](), count=50, rounds=rounds)
     means = kept.mean(axis=(1, 2))
     assert abs(means.mean() - full.mean()) <= 4 * means.std(ddof=1) / np.sqrt(len(means)) + 1e-5 * full.mean()
     lit = se > 1e-6 * full.max()

@@ -14,8 +14,8 @@ from aic_cl.frame import prepare_frame
 from aic_cl.rays import RayBuilder
 from aic_cl.scene import DirectionalLight
 from aic_cl.settings import RenderSettings
-from aic_cl.vpl_importance import (FLOOR, SAMPLE_POINTS, candidate_light, inclusion_probabilities, reweighted,
-                                   systematic_sample)
+from aic_cl.vpl_importance import (EPS, FLOOR, SAMPLE_POINTS, accept, candidate_light, inclusion_probabilities,
+                                   point_light, relative_weight, reweighted, systematic_sample)
 
 from _scenes import occluded_scene, window_room
 
@@ -71,38 +71,71 @@ def _reference_with(frame, vpls):
     return LocalExecutor().reference(frame)
 
 
-def kept_set_bias(scene, count=60, factor=4, draws=48):
-    """(mean over ``draws`` systematic samples of the kept set's reference, its standard
-    error, the candidates' reference), each (receivers, 3) float64: one candidate set of
-    ``factor x count`` plain VPLs, their light at SAMPLE_POINTS receivers, independent offsets."""
+def kept_set_bias(scene, count=60, factor=4, draws=48, rounds=1):
+    """(mean over ``draws`` kept sets of their reference, its standard error, the kept sets'
+    references, the candidates' reference), each (receivers, 3) float64: one candidate set
+    of ``factor x count`` plain VPLs.  One round: their light at SAMPLE_POINTS receivers,
+    independent offsets; ``rounds`` > 1: every draw runs the rounds (fresh sample points and
+    offsets, each round's probabilities from the earlier rounds' kept VPLs)."""
     frame = prepare_frame(scene, RenderSettings(vpls=count * factor, quiet=True))
     try:
         cands = frame.vpls
         rng = np.random.default_rng(3)
-        pick = np.sort(rng.choice(len(frame.receivers), min(SAMPLE_POINTS, len(frame.receivers)), replace=False))
-        p = inclusion_probabilities(candidate_light(frame, cands, frame.receivers.take(pick)), count)
         full = _reference_with(frame, cands).astype(np.float64)
-        kept = np.stack([_reference_with(frame, reweighted(cands, systematic_sample(p, u), p))
-                         for u in rng.random(draws)]).astype(np.float64)
+        if rounds == 1:
+            pick = np.sort(rng.choice(len(frame.receivers), min(SAMPLE_POINTS, len(frame.receivers)), replace=False))
+            p = inclusion_probabilities(candidate_light(frame, cands, frame.receivers.take(pick)), count)
+            sets = [reweighted(cands, systematic_sample(p, u), p) for u in rng.random(draws)]
+        else:
+            sets = []
+            for _ in range(draws):
+                keep, p, _, _ = accept(frame, cands, count, rounds, rng)
+                assert len(keep) == count
+                sets.append(reweighted(cands, keep, p))
+        kept = np.stack([_reference_with(frame, v) for v in sets]).astype(np.float64)
     finally:
         frame.close()
     return kept.mean(axis=0), kept.std(axis=0, ddof=1) / np.sqrt(draws), kept, full
 
 
-@pytest.mark.parametrize("scene", ["sun_room", "occluded"])
-def test_kept_set_reference_is_unbiased_against_the_candidates(scene):
-    """The sun room at max_depth 5 and the floor under an area light with a blocker: over 48
-    independent offsets the kept sets' mean image is the candidates' reference, the image
-    mean within 4 standard errors and every lit receiver within 5 (float32 sums: + 1e-5
-    relative)."""
+@pytest.mark.parametrize("scene,rounds", [("sun_room", 1), ("occluded", 1), ("sun_room", 3), ("occluded", 2)])
+def test_kept_set_reference_is_unbiased_against_the_candidates(scene, rounds):
+    """The sun room at max_depth 5 and the floor under an area light with a blocker, in one
+    round and in several: over 48 independent draws the kept sets' mean image is the
+    candidates' reference, the image mean within 4 standard errors and every lit receiver
+    within 5 (float32 sums: + 1e-5 relative)."""
     scene = sun_room().replace(max_depth=5) if scene == "sun_room" else occluded_scene(res=24, max_depth=3)
-    mean, se, kept, full = kept_set_bias(scene)
+    mean, se, kept, full = kept_set_bias(scene, rounds=rounds)
     means = kept.mean(axis=(1, 2))
     assert abs(means.mean() - full.mean()) <= 4 * means.std(ddof=1) / np.sqrt(len(means)) + 1e-6 * full.mean()
     lit = se > 1e-6 * full.max()
     z = np.abs(mean - full)[lit] / (se[lit] + 1e-5 * full[lit])
     assert z.max() < 5, z.max()
     assert lit.sum() > 0.5 * lit.size
+
+
+def test_rounds_weigh_light_relative_to_what_the_earlier_rounds_brought():
+    """relative_weight: 1 / (E + EPS mean E), None when the earlier rounds brought nothing;
+    point_light and candidate_light sum the same pair terms (one total); a later round's
+    probabilities differ from the first round's form on the same candidates."""
+    e = np.array([0.0, 1.0, 3.0])
+    assert np.allclose(relative_weight(e), 1 / (e + EPS * 4 / 3))
+    assert relative_weight(np.zeros(4)) is None and relative_weight(np.zeros(0)) is None
+    frame = prepare_frame(sun_room(res=16), RenderSettings(vpls=200, quiet=True))
+    try:
+        pts = frame.receivers.take(np.arange(0, len(frame.receivers), 3))
+        by_vpl, by_point = candidate_light(frame, frame.vpls, pts), point_light(frame, frame.vpls, pts)
+        assert by_vpl.sum() > 0 and np.isclose(by_vpl.sum(), by_point.sum(), rtol=1e-12)
+        w = relative_weight(by_point)
+        weighted = candidate_light(frame, frame.vpls, pts, w)
+        assert np.isclose(weighted.sum(), (by_point * w).sum(), rtol=1e-12)
+        keep, p, phi, points = accept(frame, frame.vpls, 50, 2, np.random.default_rng(0))
+        assert len(keep) == 50 and points == 2 * min(SAMPLE_POINTS, len(frame.receivers))
+        half = len(frame.vpls) // 2
+        assert abs(p[:half].sum() - 25) < 1e-9 and abs(p[half:].sum() - 25) < 1e-9
+        assert np.all(keep[:25] < half) and np.all(keep[25:] >= half)
+    finally:
+        frame.close()
 
 
 def test_importance_sets_at_equal_count_match_a_large_plain_set_with_less_noise():
@@ -126,17 +159,32 @@ def test_importance_keeps_the_count_and_records_it(tmp_path):
     assert r.stats["features"]["vpl_importance"] == 4.0 and "vpl_importance" in r.stats["stages"]
     plain = aic_cl.render(scene, vpls=100)
     assert "vpl_importance" not in plain.stats and "vpl_importance" not in plain.stats["features"]
+    assert "rounds" not in st
     prog = aic_cl.render(scene, "uniform", vpls=100, vpl_importance=2, consistent=True, spp=8, pass_spp=4)
     assert prog.stats["vpl_importance"]["sets"] == 2 and prog.stats["vpl_importance"]["kept"] == 200
+    r3 = aic_cl.render(scene, vpls=100, vpl_importance=4, vpl_importance_rounds=3)
+    st3 = r3.stats["vpl_importance"]
+    assert st3["rounds"] == 3 and st3["kept"] == 100 and st3["sample_points"] == 3 * SAMPLE_POINTS
+    assert r3.stats["vpls"] == 100 and np.isfinite(r3.image).all()
 
 
 def test_bad_importance_settings_are_one_clear_error(capsys):
     for bad in (1.0, 0.5, -2, 65, float("nan")):
         with pytest.raises(SettingsError, match="vpl_importance"):
             RenderSettings(vpl_importance=bad)
+    for bad in (0, 17, 2.5, True):
+        with pytest.raises(SettingsError, match="vpl_importance_rounds"):
+            RenderSettings(vpl_importance=4, vpl_importance_rounds=bad)
+    with pytest.raises(SettingsError, match="vpl_importance_rounds needs vpl_importance"):
+        RenderSettings(vpl_importance_rounds=2)
+    with pytest.raises(SettingsError, match="more rounds than the 3 VPLs"):
+        RenderSettings(vpls=3, vpl_importance=4, vpl_importance_rounds=4).resolve(sun_room(res=8))
     from aic_cl.cli import render_main
     assert render_main([aic_cl.bundled_scene(), "--vpl-importance", "1", "-q"]) == 2
     assert "vpl_importance" in capsys.readouterr().err
+    assert render_main([aic_cl.bundled_scene(), "--vpl-importance-rounds", "2", "-q"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "vpl_importance_rounds needs vpl_importance" in err
 
 
 def test_cli_vpl_importance_writes_its_record(tmp_path):
