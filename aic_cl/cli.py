@@ -278,6 +278,20 @@ def build_compare_parser() -> argparse.ArgumentParser:
     p.add_argument("--consistent", action="store_true",
                    help="timed renders draw a new VPL set every pass and jitter their pixels (the reference stays "
                         "one VPL set's; compare against --ground-truth)")
+    g = p.add_argument_group("convergence options (as aic-render's; every timed render and the reference take them: "
+                             "docs/DESIGN.md, \"Comparing methods\")")
+    g.add_argument("--compensate", type=int, default=0, metavar="K",
+                   help="pay back the light the bound removes by gathering, K gathers deep (default 0: off)")
+    g.add_argument("--compensate-samples", type=int, default=1, metavar="S",
+                   help="--compensate: BSDF rays per receiver and camera pass (default 1)")
+    g.add_argument("--compensate-vpls", type=int, default=1024, metavar="N",
+                   help="--compensate: VPLs each gather sums, a reweighted subset (default 1024; 0: all)")
+    g.add_argument("--reference-compensate-passes", type=int, default=16, metavar="P",
+                   help="--compensate: independent compensation passes the reference averages (default 16)")
+    g.add_argument("--vpl-importance", type=float, default=0.0, metavar="K",
+                   help="VPLs where the camera looks: keep --vpls of K x --vpls candidates (default 0: off)")
+    g.add_argument("--vpl-importance-rounds", type=int, default=1, metavar="R",
+                   help="--vpl-importance in R rounds (default 1)")
     p.add_argument("--baseline", default="ic", help="denominator of the ratios (default ic; the first method if absent)")
     p.add_argument("--ground-truth", metavar="FILE.exr", default=None,
                    help="an external ground truth of the same size (e.g. converged path tracing): errors against it "
@@ -326,7 +340,10 @@ def compare_main(argv: list[str] | None = None) -> int:
             sweep_cache_points=args.sweep_cache_points, sweep_spp=args.sweep_spp, sweep_delta=args.sweep_delta,
             crop_budget=args.crop_budget, crops=args.crops, baseline=args.baseline, cache_dir=args.cache_dir,
             threads=args.threads, quiet=args.quiet, scheduler=args.scheduler, workers=args.workers,
-            consistent=args.consistent, mitsuba=args.mitsuba,
+            consistent=args.consistent, mitsuba=args.mitsuba, compensate=args.compensate,
+            compensate_samples=args.compensate_samples, compensate_vpls=args.compensate_vpls,
+            reference_compensate_passes=args.reference_compensate_passes, vpl_importance=args.vpl_importance,
+            vpl_importance_rounds=args.vpl_importance_rounds,
             command=" ".join(["aic-compare"] + [shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv)]))
         plan = prepare(config)  # every check, before any work or any file
         if args.scheduler is not None or args.workers is not None:

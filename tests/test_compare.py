@@ -251,12 +251,22 @@ def _bad_cases(tmp):
         "crop_outside": (["--crops", "20,20,8,8"], "--crops"),
         "bad_seeds": (["--seeds", "zero"], "--seeds"),
         "bad_sweep_values": (["--sweep-delta", "0.1,5"], "--sweep-delta"),
+        "compensate_too_deep": (["--compensate", "9"], "compensate=9"),
+        "compensate_without_bound": (["--compensate", "1", "--clamp-mode", "none"], "compensate needs a bound"),
+        "compensate_samples_zero": (["--compensate", "1", "--compensate-samples", "0"], "compensate_samples"),
+        "reference_compensate_passes": (["--compensate", "1", "--reference-compensate-passes", "0"],
+                                        "--reference-compensate-passes"),
+        "importance_factor": (["--vpl-importance", "1"], "vpl_importance"),
+        "rounds_without_importance": (["--vpl-importance-rounds", "2"], "vpl_importance_rounds needs vpl_importance"),
+        "too_many_rounds": (["--vpl-importance", "2", "--vpl-importance-rounds", "17"], "vpl_importance_rounds"),
     }
 
 
 BAD_CASES = ["unknown_method", "reference_as_method", "budget_not_a_number", "empty_budgets", "zero_budget",
              "missing_scene", "ground_truth_size", "ground_truth_missing", "crop_budget_not_a_budget", "crop_outside",
-             "bad_seeds", "bad_sweep_values"]
+             "bad_seeds", "bad_sweep_values", "compensate_too_deep", "compensate_without_bound",
+             "compensate_samples_zero", "reference_compensate_passes", "importance_factor",
+             "rounds_without_importance", "too_many_rounds"]
 
 
 @pytest.mark.parametrize("case", BAD_CASES)
@@ -396,3 +406,48 @@ def test_consistent_comparison_keeps_the_fixed_set_reference(tmp_path, capsys):
     refs = [f for f in os.listdir(os.path.join(out, "cache")) if f.endswith(".json")]
     with open(os.path.join(out, "cache", refs[0])) as fh:
         assert "vpl_sets" not in json.load(fh)["stats"]  # the fixed path rendered it
+
+
+def test_convergence_options_reach_every_render_and_the_reference(tmp_path, capsys):
+    """--compensate and --vpl-importance (with rounds): results.json records them, every timed
+    run's sidecar features list them, and the reference (its own cache key, its sidecar)
+    carries the same VPL selection and a compensation averaged over its own passes; that
+    compensation adds light a reference without it lacks."""
+    out = str(tmp_path / "conv")
+    argv = [SCENE, "--out", out, "--methods", "uniform,ic", "--budgets", "0.3", "--seeds", "2", "--no-sweep",
+            "--compensate", "1", "--compensate-samples", "2", "--reference-compensate-passes", "4",
+            "--vpl-importance", "2", "--vpl-importance-rounds", "2"] + COMMON
+    code, _, err = _run(capsys, argv)
+    assert code == 0, err
+    with open(os.path.join(out, "results.json")) as fh:
+        res = json.load(fh)
+    st = res["settings"]
+    assert st["compensate"] == {"levels": 1, "samples": 2, "vpls": 1024, "reference_passes": 4}
+    assert st["vpl_importance"] == {"factor": 2.0, "rounds": 2}
+    assert len(res["runs"]) == 4
+    for run in res["runs"]:
+        assert run["features"]["compensation"] == 1 and run["features"]["vpl_importance"] == 2.0
+        assert run["compensation"]["levels"] == 1 and run["compensation"]["samples"] == 2
+        assert run["compensation"]["rays"] > 0
+        assert run["vpl_importance"]["rounds"] == 2 and run["vpl_importance"]["kept"] == 100
+    ref = res["reference"]
+    assert ref["key"]["compensate"]["passes"] == 4 and ref["key"]["vpl_importance"] == {"factor": 2.0, "rounds": 2}
+    assert ref["features"]["compensation"] == 1 and ref["features"]["vpl_importance"] == 2.0
+    assert ref["compensation"]["passes"] == 4 and ref["compensation"]["seed"] == compare.REFERENCE_COMPENSATE_SEED
+    assert ref["compensation"]["rays"] > 0 and "compensation" in ref["measured_against"]
+    with open(os.path.join(out, ref["path"][:-4] + ".json")) as fh:
+        sidecar = json.load(fh)["stats"]
+    assert sidecar["compensation"]["passes"] == 4 and sidecar["vpl_importance"]["rounds"] == 2
+    assert "compensate_gather" in sidecar["stages"]
+    with open(os.path.join(out, "report.md")) as fh:
+        assert "compensate 1 (2 sample(s)" in fh.read()
+    # the same comparison without the options has another reference, with less light
+    code, _, err = _run(capsys, [SCENE, "--out", out, "--methods", "uniform", "--budgets", "0.3", "--seeds", "1",
+                                 "--no-sweep", "--vpl-importance", "2", "--vpl-importance-rounds", "2"] + COMMON)
+    assert code == 0, err
+    with open(os.path.join(out, "results.json")) as fh:
+        plain = json.load(fh)["reference"]
+    assert plain["key_hash"] != ref["key_hash"] and "compensate" not in plain["key"]
+    a = aic_cl.read_image(os.path.join(out, ref["path"]))[..., :3]
+    b = aic_cl.read_image(os.path.join(out, plain["path"]))[..., :3]
+    assert np.all(a >= b - 1e-6) and a.mean() > b.mean() * 1.001

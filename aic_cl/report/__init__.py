@@ -43,11 +43,13 @@ The modules, by role:
 
 from ..stages import CACHE, SHARED
 from . import run as _run
-from .plan import INSERTING_METHODS, CompareConfig, Plan, parse_crops, parse_number_list, prepare, reference_key
+from .plan import (INSERTING_METHODS, REFERENCE_COMPENSATE_PASSES, REFERENCE_COMPENSATE_SEED, CompareConfig, Plan,
+                   parse_crops, parse_number_list, prepare, reference_key)
 from .run import compare, run_comparison
 
 __all__ = ["CompareConfig", "Plan", "prepare", "run_comparison", "compare", "parse_number_list", "parse_crops",
-           "reference_key", "CACHE_STAGES", "SHARED_STAGES", "INSERTING_METHODS", "REFERENCE_RENDERS"]
+           "reference_key", "CACHE_STAGES", "SHARED_STAGES", "INSERTING_METHODS", "REFERENCE_RENDERS",
+           "REFERENCE_COMPENSATE_PASSES", "REFERENCE_COMPENSATE_SEED"]
 
 #: stages that build the cache (cache points, their distributions, the receivers' lookups and weights):
 #: the registry's ``cache`` group

@@ -109,6 +109,19 @@ class _Doc:
         return "\n".join(out) + "\n"
 
 
+def _convergence(st: dict) -> str:
+    """The settings' convergence options in words ("–" when none is on)."""
+    parts = ["consistent (a new VPL set every pass)"] if st.get("consistent") else []
+    comp = st.get("compensate") or {}
+    if comp.get("levels"):
+        parts.append(f"compensate {comp['levels']} ({comp['samples']} sample(s), {comp['vpls'] or 'all'} gather VPLs; "
+                     f"the reference averages {comp['reference_passes']} passes)")
+    imp = st.get("vpl_importance") or {}
+    if imp.get("factor"):
+        parts.append(f"vpl-importance {imp['factor']:g} in {imp['rounds']} round(s)")
+    return ", ".join(parts) or "–"
+
+
 def _write_report(plan: Plan, results: dict):
     c, st = plan.config, results["settings"]
     budgets, methods, base = plan.budgets, plan.methods, plan.baseline
@@ -129,12 +142,14 @@ def _write_report(plan: Plan, results: dict):
             ["geometry-term bound", f"{st['clamp']['mode']} {_g(st['clamp']['value'], 4)}"],
             ["sampler / MIS / delta / initial fraction",
              f"{st.get('sampler', 'techniques')} / {st['mis']} / {st['delta']:g} / {st['initial_fraction']:g}"],
+            ["convergence options", _convergence(st)],
             ["methods", ", ".join(methods)],
             ["time budgets (s)", ", ".join(f"{b:g}" for b in budgets)],
             ["seeds", ", ".join(map(str, st["seeds"]))],
             ["baseline of the ratios", base],
             ["reference", f"`{ref['path']}` ({'read from the cache' if ref['cached'] else 'rendered now'}; "
                           f"rendered in {_g(ref['time_s'], 4)} s, {ref['rays']:,} rays)"],
+            ["measured against", ref.get("measured_against", "the all-VPL reference")],
             ["ground truth", f"`{results['ground_truth']['path']}`" if results["ground_truth"] else "–"],
             ["device / threads", f"{st['device']} / {st['threads']}"],
             ["aic_cl", st["version"]],

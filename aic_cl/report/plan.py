@@ -18,12 +18,18 @@ from ..errors import SceneError, SettingsError
 from ..metrics import load_ground_truth
 
 __all__ = ["CompareConfig", "Plan", "prepare", "parse_number_list", "parse_crops", "reference_key",
-           "INSERTING_METHODS", "OVER_BUDGET"]
+           "INSERTING_METHODS", "OVER_BUDGET", "REFERENCE_COMPENSATE_PASSES", "REFERENCE_COMPENSATE_SEED"]
 
 #: methods with adaptive insertion, the ones the ``delta`` knob changes
 INSERTING_METHODS = ("aic", "aic-insert-only")
 #: a mean time above this many budgets is reported as over budget (not at equal time)
 OVER_BUDGET = 1.1
+#: with ``compensate``: the independent compensation passes the reference averages (its own
+#: compensation noise then a quarter of a timed render's single pass)
+REFERENCE_COMPENSATE_PASSES = 16
+#: with ``compensate``: the seed of the reference's compensation, one no timed render uses
+#: (they use seeds 0 .. seeds - 1)
+REFERENCE_COMPENSATE_SEED = (1 << 32) - 1
 
 
 @dataclass
@@ -65,6 +71,14 @@ class CompareConfig:
     consistent: bool = False                 # timed renders draw a new VPL set per pass (the reference stays fixed-set)
     mitsuba: bool | None = None              # Mitsuba's path tracer at the budgets, against the ground truth;
                                              # None: on when a ground truth is given and Mitsuba is installed
+    # the convergence options, as aic-render's; every timed render and the reference take them
+    compensate: int = 0                      # bias compensation levels (0: off)
+    compensate_samples: int = 1              # its BSDF rays per receiver and camera pass
+    compensate_vpls: int = 1024              # VPLs per gather (0: all)
+    reference_compensate_passes: int = REFERENCE_COMPENSATE_PASSES  # independent compensation passes the
+                                                                     # reference averages
+    vpl_importance: float = 0.0              # VPLs where the camera looks: candidate factor (0: off)
+    vpl_importance_rounds: int = 1           # ... in this many rounds
 
 
 @dataclass
@@ -191,8 +205,12 @@ def _digest_scene(scene) -> str:
     return h.hexdigest()
 
 
-def reference_key(scene_path: str, scene, resolved, params: dict) -> tuple[dict, str]:
-    """The cache key of a scene's all-VPL reference: ``(key material, short hash)``."""
+def reference_key(scene_path: str, scene, resolved, params: dict,
+                  compensate_passes: int = REFERENCE_COMPENSATE_PASSES) -> tuple[dict, str]:
+    """The cache key of a scene's all-VPL reference: ``(key material, short hash)``.  The
+    convergence options enter only when on (``compensate``: its levels, samples, VPLs and
+    the reference's ``compensate_passes``; ``vpl_importance``: the factor and rounds), so a
+    reference without them keeps its key."""
     with open(scene_path, "rb") as fh:
         file_hash = hashlib.sha256(fh.read()).hexdigest()
     key = {
@@ -203,6 +221,12 @@ def reference_key(scene_path: str, scene, resolved, params: dict) -> tuple[dict,
         "clamp_mode": resolved.clamp_mode, "clamp": resolved.clamp, "max_depth": scene.max_depth,
         "version": __version__,
     }
+    if resolved.compensate:
+        key["compensate"] = {"levels": resolved.compensate, "samples": resolved.compensate_samples,
+                             "vpls": resolved.compensate_vpls, "passes": int(compensate_passes),
+                             "seed": REFERENCE_COMPENSATE_SEED}
+    if resolved.vpl_importance:
+        key["vpl_importance"] = {"factor": resolved.vpl_importance, "rounds": resolved.vpl_importance_rounds}
     return key, hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -258,7 +282,13 @@ def prepare(config: CompareConfig, log=None) -> Plan:
     settings = RenderSettings(width=c.width, height=c.height, vpls=c.vpls, vpl_seed=c.vpl_seed,
                               cache_points=c.cache_points, clamp_mode=c.clamp_mode, clamp=c.clamp, mis=c.mis,
                               threads=c.threads, quiet=True, consistent=bool(c.consistent),
+                              compensate=c.compensate, compensate_samples=c.compensate_samples,
+                              compensate_vpls=c.compensate_vpls, vpl_importance=c.vpl_importance,
+                              vpl_importance_rounds=c.vpl_importance_rounds,
                               **({} if c.sampler is None else {"sampler": c.sampler}))
+    rcp = c.reference_compensate_passes
+    if isinstance(rcp, bool) or not isinstance(rcp, int) or not 1 <= rcp <= 1024:
+        raise SettingsError(f"--reference-compensate-passes {rcp!r} must be a whole number in [1, 1024]")
     if c.consistent and (c.scheduler is not None or c.workers is not None):
         raise SettingsError("--consistent renders run on this machine: no --scheduler / --workers")
     for cp in sweep_cp or ():
@@ -288,7 +318,7 @@ def prepare(config: CompareConfig, log=None) -> Plan:
                 raise SettingsError(f"--crops: region {x},{y},{w},{h} leaves the {resolved.width}x{resolved.height} image")
     gt = None if c.ground_truth is None else load_ground_truth(c.ground_truth, resolved.width, resolved.height)
     curve = _mitsuba_curve(c, scene_path, scene, resolved, budgets, log)
-    key, key_hash = reference_key(scene_path, scene, resolved, dict(c.params))
+    key, key_hash = reference_key(scene_path, scene, resolved, dict(c.params), rcp)
     baseline = c.baseline if c.baseline in methods else methods[0]
     c = CompareConfig(**{**c.__dict__, "sweep_cache_points": sweep_cp, "sweep_spp": sweep_spp,
                          "sweep_delta": sweep_delta, "crops": crops})

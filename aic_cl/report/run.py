@@ -21,7 +21,7 @@ from ..protocol import mean_interval, mse_ratio, tail_share
 from ..stages import CACHE
 from .document import _write_report
 from .figures import _pictures
-from .plan import INSERTING_METHODS, OVER_BUDGET, CompareConfig, Plan, _same, prepare
+from .plan import INSERTING_METHODS, OVER_BUDGET, REFERENCE_COMPENSATE_SEED, CompareConfig, Plan, _same, prepare
 
 __all__ = ["run_comparison", "compare", "REFERENCE_RENDERS"]
 
@@ -60,13 +60,53 @@ def _reference(plan: Plan, client=None):
         except (OSError, ValueError, KeyError, AicError):
             pass  # unreadable or stale: render it again
     _log(plan, f"rendering the reference ({plan.resolved.width}x{plan.resolved.height}, {plan.resolved.vpls} VPLs)")
-    # the reference is one VPL set's at pixel centres, also when the timed renders are consistent
-    r = render(plan.scene, method="reference", settings=plan.settings.replace(seed=0, consistent=False), client=client)
+    # the reference is one VPL set's at pixel centres, also when the timed renders are consistent; with
+    # vpl_importance the same kept set as every timed render's (a function of the VPL seed and the pixel centres)
+    settings = plan.settings.replace(seed=0, consistent=False, compensate=0)
+    r = render(plan.scene, method="reference", settings=settings, client=client)
+    image, stats = r.image, r.stats
+    if plan.resolved.compensate:
+        image, stats = _compensated(plan, image, stats)
     REFERENCE_RENDERS += 1
     os.makedirs(plan.cache_dir, exist_ok=True)
-    write_outputs(exr, r.image, {"key": plan.key, "stats": r.stats})
-    _log(plan, f"reference: {r.stats['time_s']:.2f} s, cached as {os.path.relpath(exr, plan.out)}")
-    return r.image, r.stats, exr, False
+    write_outputs(exr, image, {"key": plan.key, "stats": stats})
+    _log(plan, f"reference: {stats['time_s']:.2f} s, cached as {os.path.relpath(exr, plan.out)}")
+    return image, stats, exr, False
+
+
+def _compensated(plan: Plan, image: np.ndarray, stats: dict) -> tuple[np.ndarray, dict]:
+    """The reference ``image`` plus the bias compensation (:mod:`aic_cl.compensate`) with the
+    timed renders' levels, samples and gather VPLs, averaged over ``reference_compensate_passes``
+    independent passes (their own rays and gather subsets; seed ``REFERENCE_COMPENSATE_SEED``,
+    which no timed render uses), on the same shading points and VPL set; ``stats`` gains the
+    ``compensation`` record (with ``passes`` and ``seed``), its stage seconds and rays."""
+    from ..compensate import Compensation, compensation
+    from ..frame import prepare_frame
+
+    passes = plan.config.reference_compensate_passes
+    s = plan.settings.replace(seed=REFERENCE_COMPENSATE_SEED, consistent=False)
+    t0 = time.perf_counter()
+    frame = prepare_frame(plan.scene, s)  # the reference's shading points and VPL set again
+    try:
+        rec = Compensation(s.compensate, s.compensate_samples, s.compensate_vpls)
+        comp = np.zeros((len(frame.receivers), 3), np.float64)
+        if frame.vpls is not None:
+            for k in range(passes):
+                comp += compensation(frame, k, record=rec)
+        pixels = np.zeros((plan.resolved.width * plan.resolved.height, 3), np.float64)
+        np.add.at(pixels, frame.receivers.pixel, comp / passes)
+        seconds = dict(frame.instruments.seconds)
+        rays = dict(frame.tracer.rays)
+    finally:
+        frame.close()
+    stats = dict(stats)
+    stats["compensation"] = {**rec.stats(), "passes": passes, "seed": REFERENCE_COMPENSATE_SEED}
+    stats["features"] = {**stats["features"], "compensation": s.compensate}
+    stats["stages"] = {**stats["stages"], **{k: round(v, 6) for k, v in seconds.items() if k.startswith("compensate")}}
+    stats["rays"] = {**stats["rays"], **{k: v for k, v in rays.items() if k.startswith("compensate")}}
+    stats["time_s"] = stats["time_s"] + time.perf_counter() - t0
+    out = (image.astype(np.float64) + pixels.reshape(image.shape)).astype(np.float32)
+    return out, stats
 
 
 def _warm_up(plan: Plan, methods, client=None):
@@ -126,6 +166,10 @@ class _Runner:
                "max_sample_weight": st.get("max_sample_weight", 0.0),
                "stages": dict(st["stages"]), "rays": int(sum(st["rays"].values()))}
         rec.update({k: v for k, v in st.items() if k.startswith("aic_")})
+        rec["features"] = dict(st.get("features", {}))  # the optional paths the render ran (compensation, ...)
+        for k in ("compensation", "vpl_importance"):
+            if k in st:
+                rec[k] = st[k]
         if self.gt is not None:
             rec["rmse_gt"] = rmse(r.image, self.gt)
             rec["relmse_gt"] = rel_mse(r.image, self.gt)
@@ -297,6 +341,10 @@ def _run_comparison(plan: Plan, t_all: float, client) -> dict:
                      "clamp": {"mode": res.clamp_mode, "value": res.clamp}, "sampler": res.sampler, "mis": res.mis,
                      "delta": res.delta,
                      "consistent": res.consistent,
+                     "compensate": {"levels": res.compensate, "samples": res.compensate_samples,
+                                    "vpls": res.compensate_vpls,
+                                    "reference_passes": c.reference_compensate_passes if res.compensate else None},
+                     "vpl_importance": {"factor": res.vpl_importance, "rounds": res.vpl_importance_rounds},
                      "initial_fraction": res.initial_fraction, "crop_budget": plan.crop_budget,
                      "sweep_budget": plan.sweep_budget if c.sweep else None, "threads": res.threads,
                      "relmse_eps": RELMSE_EPS, "device": ref_stats.get("device"), "version": __version__},
@@ -304,7 +352,9 @@ def _run_comparison(plan: Plan, t_all: float, client) -> dict:
                        "cache_points": res.cache_points},
         "reference": {"path": os.path.relpath(ref_path, plan.out), "cached": cached, "key": plan.key,
                       "key_hash": plan.key_hash, "time_s": ref_stats.get("time_s"),
-                      "rays": int(sum(ref_stats.get("rays", {}).values()))},
+                      "rays": int(sum(ref_stats.get("rays", {}).values())),
+                      "features": ref_stats.get("features"), "compensation": ref_stats.get("compensation"),
+                      "vpl_importance": ref_stats.get("vpl_importance"), "measured_against": _reference_rule(res)},
         "ground_truth": gt_info,
         "mitsuba": mitsuba,
         "summary": {m: [{"budget": b, **summary[m][b]} for b in plan.budgets] for m in plan.methods},
@@ -316,6 +366,20 @@ def _run_comparison(plan: Plan, t_all: float, client) -> dict:
     _write_report(plan, results)
     _log(plan, f"done in {results['total_s']:.1f} s: {os.path.join(plan.out, 'report.md')}")
     return results
+
+
+def _reference_rule(res) -> str:
+    """What every run's error is measured against (DESIGN.md, "Comparing methods")."""
+    parts = ["the all-VPL sum of VPL set vpl_seed at pixel centres, with the same geometry-term bound"]
+    if res.vpl_importance:
+        parts.append(f"the same VPLs where the camera looks (factor {res.vpl_importance:g}, "
+                     f"{res.vpl_importance_rounds} round(s): the timed fixed-set renders' own kept set)")
+    if res.compensate:
+        parts.append(f"plus the same bias compensation ({res.compensate} level(s)), averaged over independent passes")
+    if res.consistent:
+        parts.append("one VPL set's, while the timed renders average new sets: their error includes the set's "
+                     "difference; against the truth see --ground-truth")
+    return "; ".join(parts)
 
 
 def _mitsuba_runs(plan: Plan, seeds: list) -> dict | None:
