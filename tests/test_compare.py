@@ -435,6 +435,7 @@ def test_convergence_options_reach_every_render_and_the_reference(tmp_path, caps
     assert ref["features"]["compensation"] == 1 and ref["features"]["vpl_importance"] == 2.0
     assert ref["compensation"]["passes"] == 4 and ref["compensation"]["seed"] == compare.REFERENCE_COMPENSATE_SEED
     assert ref["compensation"]["rays"] > 0 and "compensation" in ref["measured_against"]
+    assert all(run["vpl_importance"] == ref["vpl_importance"] for run in res["runs"])  # the same kept set
     with open(os.path.join(out, ref["path"][:-4] + ".json")) as fh:
         sidecar = json.load(fh)["stats"]
     assert sidecar["compensation"]["passes"] == 4 and sidecar["vpl_importance"]["rounds"] == 2
