@@ -53,8 +53,8 @@ from .rays import RayBuilder
 from .tiles import visible_pairs
 from .vpl import trace_vpls
 
-__all__ = ["importance_vpls", "accept", "candidate_light", "point_light", "relative_weight", "inclusion_probabilities",
-           "systematic_sample", "reweighted", "SAMPLE_POINTS", "FLOOR", "EPS"]
+__all__ = ["importance_vpls", "accept", "candidate_light", "point_light", "pair_light", "relative_weight",
+           "inclusion_probabilities", "systematic_sample", "reweighted", "SAMPLE_POINTS", "FLOOR", "EPS"]
 
 #: the camera's shading points each candidate's light is measured at
 SAMPLE_POINTS = 256
@@ -74,7 +74,7 @@ def candidate_light(frame, vpls: VPLs, points, point_weight: np.ndarray | None =
     out = np.zeros(len(vpls), np.float64)
     if not len(vpls) or not len(points):
         return out
-    for s, light in _pair_light(frame, vpls, points):
+    for s, light in pair_light(frame, vpls, points):
         if point_weight is None:
             out += light.sum(axis=0)
         else:
@@ -88,12 +88,12 @@ def point_light(frame, vpls: VPLs, points) -> np.ndarray:
     out = np.zeros(len(points), np.float64)
     if not len(vpls) or not len(points):
         return out
-    for s, light in _pair_light(frame, vpls, points):
+    for s, light in pair_light(frame, vpls, points):
         out[s:s + len(light)] = light.sum(axis=1)
     return out
 
 
-def _pair_light(frame, vpls: VPLs, points):
+def pair_light(frame, vpls: VPLs, points):
     """Yields ``(first row, (rows, len(vpls)) float64)``: the luminance of every (receiver,
     VPL) pair's bounded contribution times its visibility, in tiles of ``tile_entries``."""
     dv = DeviceVPLs(frame.queue, vpls, frame.clamp, frame.features.kernel)

@@ -191,7 +191,7 @@ def test_cli_vpl_importance_writes_its_record(tmp_path):
     from aic_cl.cli import render_main
     out = str(tmp_path / "cb.exr")
     assert render_main([aic_cl.bundled_scene(), "-o", out, "--width", "16", "--height", "16", "--vpls", "64",
-                        "--vpl-importance", "3", "-q"]) == 0
+                        "--vpl-importance", "3", "--vpl-importance-rounds", "2", "-q"]) == 0
     with open(str(tmp_path / "cb.json")) as fh:
         st = json.load(fh)
-    assert st["vpls"] == 64 and st["vpl_importance"]["candidates"] == 192
+    assert st["vpls"] == 64 and st["vpl_importance"]["candidates"] == 192 and st["vpl_importance"]["rounds"] == 2
