@@ -244,6 +244,7 @@ def render_main(argv: list[str] | None = None) -> int:
 def build_compare_parser() -> argparse.ArgumentParser:
     from .methods import method_names
     from .protocol import MIN_SEEDS
+    from .report.plan import REFERENCE_COMPENSATE_PASSES
     from .settings import SAMPLERS
 
     sampled = ", ".join(m for m in method_names() if m != "reference")
@@ -286,8 +287,9 @@ def build_compare_parser() -> argparse.ArgumentParser:
                    help="--compensate: BSDF rays per receiver and camera pass (default 1)")
     g.add_argument("--compensate-vpls", type=int, default=1024, metavar="N",
                    help="--compensate: VPLs each gather sums, a reweighted subset (default 1024; 0: all)")
-    g.add_argument("--reference-compensate-passes", type=int, default=16, metavar="P",
-                   help="--compensate: independent compensation passes the reference averages (default 16)")
+    g.add_argument("--reference-compensate-passes", type=int, default=REFERENCE_COMPENSATE_PASSES, metavar="P",
+                   help="--compensate: independent compensation passes the reference averages "
+                        f"(default {REFERENCE_COMPENSATE_PASSES})")
     g.add_argument("--vpl-importance", type=float, default=0.0, metavar="K",
                    help="VPLs where the camera looks: keep --vpls of K x --vpls candidates (default 0: off)")
     g.add_argument("--vpl-importance-rounds", type=int, default=1, metavar="R",

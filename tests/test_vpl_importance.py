@@ -195,3 +195,26 @@ def test_cli_vpl_importance_writes_its_record(tmp_path):
     with open(str(tmp_path / "cb.json")) as fh:
         st = json.load(fh)
     assert st["vpls"] == 64 and st["vpl_importance"]["candidates"] == 192 and st["vpl_importance"]["rounds"] == 2
+
+
+def test_spread_script_runs_and_counts_effective_vpls(tmp_path, capsys):
+    """scripts/vpl_spread.py on the Cornell box (its own reference as the truth): a plain set
+    and two rounds, every row with its errors and n_eff >= 1 (a lit pixel has one VPL at least)."""
+    import importlib.util
+    import os
+    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    spec = importlib.util.spec_from_file_location("vpl_spread", os.path.join(here, "scripts", "vpl_spread.py"))
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    truth = str(tmp_path / "t.exr")
+    aic_cl.write_image(truth, aic_cl.render(aic_cl.load_scene(aic_cl.bundled_scene()), width=16, height=16,
+                                            vpls=64).image)
+    out = str(tmp_path / "rows.json")
+    assert mod.main([aic_cl.bundled_scene(), truth, "--width", "16", "--height", "16", "--vpls", "64",
+                     "--rounds", "0,2", "--seeds", "0", "--stride", "2", "--box", "all=0:16,0:16", "--json", out]) == 0
+    with open(out) as fh:
+        rows = json.load(fh)
+    assert [r["rounds"] for r in rows] == [0, 2]
+    assert rows[0]["rmse"] < 1e-6 and abs(rows[0]["all"] - 1) < 1e-6  # the truth is the plain set's own image
+    assert all(r["lit"] > 0 and r["n_eff_p10"] >= 1 - 1e-9 and r["vpls"] == 64 for r in rows)
+    assert "n_eff median" in capsys.readouterr().out
