@@ -5,11 +5,14 @@
     results = run_comparison(plan)      # renders, then writes report.md/.html, results.json, pictures
 
 1. **Reference**: every pixel sums every VPL (method ``reference``).  It depends only on the
-   scene, the resolution, the VPL count and seed and the geometry-term bound, so it is
-   cached under ``OUT/cache/reference-<key>.exr`` (+ ``.json``, ``.png``), the key being a
-   hash of the scene file's bytes, the loaded scene's arrays (meshes and textures included),
-   the ``--set`` parameters, resolution, VPLs, VPL seed, clamp and the library version.
-   A second run with the same key reads it back instead of rendering it again.
+   scene, the resolution, the VPL count and seed, the geometry-term bound and the
+   convergence options (``vpl_importance``: the same kept VPL set as the timed renders;
+   ``compensate``: the same compensation averaged over ``reference_compensate_passes``
+   independent passes), so it is cached under ``OUT/cache/reference-<key>.exr`` (+ ``.json``,
+   ``.png``), the key being a hash of the scene file's bytes, the loaded scene's arrays
+   (meshes and textures included), the ``--set`` parameters, resolution, VPLs, VPL seed,
+   clamp, the options that are on and the library version.  A second run with the same key
+   reads it back instead of rendering it again.
 2. **Equal time**: each method at each time budget (``time_budget``: progressive passes
    until the wall time, cache generation included, is spent) with seeds ``0 .. seeds-1``;
    RMSE and relative MSE against the reference (and against an external ground truth
