@@ -43,10 +43,12 @@ import pyopencl as cl
 import pyopencl.array as cla
 
 from . import opencl
-from .cdf_table import CDF_INVALID, CDF_ZERO_MASS, CdfTable, cdf_steps_np, guide_size
+from .cdf_table import (CDF_INVALID, CDF_ZERO_MASS, TABLE16_BLOCK, TABLE16_COARSE_ONE, TABLE16_FINE_ONE, CdfTable,
+                        Table16, cdf_steps_np, guide_size, table16_blocks)
 
-__all__ = ["CdfTable", "build_cdfs", "cdf_steps_np", "guide_size", "guide_np", "build_cdfs_np", "sample_rows",
-           "sample_rows_np", "CDF_ZERO_MASS", "CDF_INVALID", "U_MAX", "WG_MAX"]
+__all__ = ["CdfTable", "Table16", "build_cdfs", "build_table16", "cdf_steps_np", "guide_size", "guide_np",
+           "build_cdfs_np", "build_table16_np", "sample_rows", "sample_rows_np", "CDF_ZERO_MASS", "CDF_INVALID", "U_MAX",
+           "WG_MAX"]
 
 U_MAX = np.float32(1.0 - 2.0**-24)  # 0x1.fffffep-1f, the largest u a search sees
 WG_MAX = 256  # CDF_WG_MAX of cl/cdf.cl: work-items per row in cdf_build_rows (8 blocks each)
@@ -150,6 +152,31 @@ def build_cdfs(queue: cl.CommandQueue, w, method: str | None = None, block: int 
     return t
 
 
+def build_table16(queue: cl.CommandQueue, w) -> Table16:
+    """The :class:`aic_cl.cdf_table.Table16` of the rows of ``w`` ((rows, n) float32, numpy or on
+    the device; the weights' conventions of :func:`build_cdfs`: invalid entries count as 0 and
+    flag their row), in one bank.  Enqueued on ``queue``; returns once the per-row mass and
+    flags are on the host."""
+    wd = _device_weights(queue, w)
+    rows, n = wd.shape
+    if n > 2**29 or rows >= 2**31:
+        raise ValueError(f"({rows}, {n}) does not fit the 16-bit table (n <= 2^29)")
+    nb = table16_blocks(n)
+    t = Table16(cache_points=rows, n=n, banks=[cla.zeros(queue, (max(rows * nb * TABLE16_BLOCK, 1),), np.uint16)],
+                bank_cache_points=max(rows, 1), coarse=cla.zeros(queue, (max(rows, 1), nb), np.uint32),
+                flags=np.full(rows, CDF_ZERO_MASS, np.uint8), mass=np.zeros(rows), queue=queue,
+                flags_dev=opencl.upload(queue, np.full(max(rows, 1), CDF_ZERO_MASS, np.uint8)))
+    if rows and n:
+        bsum = cla.empty(queue, (rows * nb,), np.float64)
+        bbad = cla.empty(queue, (rows * nb,), np.uint8)
+        mass = cla.empty(queue, (rows,), np.float64)
+        opencl.run(queue, "cdf", "cdf16_blocks", (nb, rows), n, nb, wd, t.banks[0], bsum, bbad, local=(8, 1))
+        opencl.run(queue, "cdf", "cdf16_coarse", rows, rows, nb, bsum, bbad, t.coarse, mass, t.flags_dev)
+        t.mass = mass.get()
+        t.flags = t.flags_dev.get()[:rows]
+    return t
+
+
 def sample_rows(queue: cl.CommandQueue, table: CdfTable, row, u):
     """One entry of row ``row[i]`` per uniform ``u[i]``: (index int32, pdf float32).
 
@@ -232,6 +259,43 @@ def build_cdfs_np(w, block: int | None = None):
     cdf = (prefix * inv).astype(np.float32)
     flags |= np.where(mass > 0, 0, CDF_ZERO_MASS).astype(np.uint8)
     return pdf, cdf, mass, flags
+
+
+def _round16_np(weights: np.ndarray, one: int) -> np.ndarray:
+    """Cumulative rounding with a floor along the last axis (cl/cdf.cl: ``cdf16_round``): the
+    integer CDF of each run of non-negative float64 ``weights``, steps summing to ``one``."""
+    pre = np.cumsum(weights, axis=-1)                   # sequential, as the kernels add
+    last = pre[..., -1:]
+    count = np.cumsum(weights > 0, axis=-1)
+    one_less_k = (one - count[..., -1:]).astype(np.float64)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = pre / last
+    y = one_less_k * t
+    out = count + np.floor(y + 0.5)
+    return np.where(last > 0, out, 0).astype(np.int64)
+
+
+def build_table16_np(w):
+    """Twin of :func:`build_table16`: (coarse (rows, nb) uint32, fine (rows, nb * TABLE16_BLOCK)
+    uint16, mass float64, flags uint8), the same integers as the kernels (float64 steps in
+    the kernels' order)."""
+    a = np.asarray(w, np.float32)
+    if a.ndim == 1:
+        a = a[None, :]
+    rows, n = a.shape
+    nb = table16_blocks(n)
+    with np.errstate(invalid="ignore"):
+        invalid = ~np.isfinite(a) | (a < 0)
+        c = np.where(np.isfinite(a) & (a > 0), a, np.float32(0)).astype(np.float64)
+    cp = np.zeros((rows, nb * TABLE16_BLOCK))
+    cp[:, :n] = c
+    blocks = cp.reshape(rows, nb, TABLE16_BLOCK)
+    fine = _round16_np(blocks, TABLE16_FINE_ONE).reshape(rows, nb * TABLE16_BLOCK).astype(np.uint16)
+    bsum = np.cumsum(blocks, axis=2)[:, :, -1]
+    coarse = _round16_np(bsum, TABLE16_COARSE_ONE).astype(np.uint32)
+    mass = np.cumsum(bsum, axis=1)[:, -1] if nb else np.zeros(rows)
+    flags = (np.where(invalid.any(axis=1), CDF_INVALID, 0) | np.where(mass > 0, 0, CDF_ZERO_MASS)).astype(np.uint8)
+    return coarse, fine, mass, flags
 
 
 def sample_rows_np(cdf, pdf, flags, row, u):

@@ -23,13 +23,15 @@ import pyopencl.array as cla
 
 from . import opencl
 from .cdf import CdfTable, cdf_steps_np
+from .cdf_table import TABLE16_BLOCK, Table16
 from .contrib import DeviceVPLs, contrib_rgb_np, point_args, vpl_term_np
 from .points import LUMINANCE, Receivers, VPLs
 from .rays import RayBatch, mapped_batch
 from .rng import rng_words_np, uniform_from_bits
 
-__all__ = ["Mixture", "mixture_flags", "sample_order", "mixture_to_host", "DeviceReceivers", "DeviceMixture", "sample_vpls",
-           "sample_pass", "SampledPass", "accumulate", "sample_vpls_np", "accumulate_np", "mixture_np", "cdf_search_np"]
+__all__ = ["Mixture", "SEARCHES", "mixture_flags", "sample_order", "mixture_to_host", "DeviceReceivers", "DeviceMixture", "sample_vpls",
+           "sample_pass", "SampledPass", "accumulate", "sample_vpls_np", "accumulate_np", "mixture_np", "cdf_search_np",
+           "table16_search_np"]
 
 
 #: work-group size of the sampling kernel (one work-item per receiver)
@@ -54,10 +56,19 @@ class DeviceReceivers:
         return f"DeviceReceivers(n={self.n}, glossy={self.glossy}, depth_limit={self.depth_limit})"
 
 
-def mixture_flags(m: int, t: int, balance: bool) -> tuple[str, ...]:
-    """The sampler's build flags for ``m`` cache points per receiver, ``t`` techniques and
-    the MIS heuristic (:attr:`Mixture.flags`; :mod:`aic_cl.kernel_builds` lists them all)."""
-    return (f"-DAIC_M={m}", f"-DAIC_T={t}") + (("-DAIC_MIS_BALANCE",) if balance else ())
+#: ``Mixture.search`` values: the float32 table's search (a 16-bit table has its own)
+SEARCHES = ("guided", "fixed")
+
+
+def mixture_flags(m: int, t: int, balance: bool, table: str = "float32", search: str = "guided") -> tuple[str, ...]:
+    """The sampler's build flags for ``m`` cache points per receiver, ``t`` techniques, the MIS
+    heuristic, the table's form (``"float32"``: :class:`aic_cl.cdf_table.CdfTable`,
+    ``"fixed16"``: :class:`aic_cl.cdf_table.Table16`) and the float32 table's search
+    (``"guided"`` or ``"fixed"``) (:attr:`Mixture.flags`; :mod:`aic_cl.kernel_builds` lists them all)."""
+    flags = (f"-DAIC_M={m}", f"-DAIC_T={t}") + (("-DAIC_MIS_BALANCE",) if balance else ())
+    if table == "fixed16":
+        return flags + ("-DAIC_TABLE16",)
+    return flags + (("-DAIC_SEARCH_FIXED",) if search == "fixed" else ())
 
 
 @dataclass(frozen=True, repr=False)
@@ -65,7 +76,7 @@ class Mixture:
     """Which distributions each receiver mixes, and how.
 
     table : the :class:`aic_cl.cdf_table.CdfTable` of ``cache points x techniques`` rows over the VPLs,
-        in either form
+        in either form, or a :class:`aic_cl.cdf_table.Table16` (one technique)
     techniques : T, number of techniques per cache point (the table's)
     rec : (n, M) int32 cache point of each receiver's k-th neighbour (-1: none)
     weight : (n, M) float32 interpolation weights (need not be normalised)
@@ -73,27 +84,33 @@ class Mixture:
         over the techniques it can use)
     alpha : (T,) confidence factors of the alpha-max heuristic
     balance : use the balance heuristic instead of alpha-max
+    search : how the kernel searches a float32 table (:data:`SEARCHES`): ``"guided"`` (the
+        guide tables) or ``"fixed"`` (a fixed-trip search of the whole row); the same draws
     """
 
-    table: CdfTable
+    table: CdfTable | Table16
     techniques: int
     rec: np.ndarray
     weight: np.ndarray
     fractions: np.ndarray
     alpha: np.ndarray
     balance: bool = False
+    search: str = "guided"
 
     def __post_init__(self):
+        if self.search not in SEARCHES:
+            raise ValueError(f"search {self.search!r} is not one of {', '.join(SEARCHES)}")
         if self.table.techniques != self.techniques:
             raise ValueError(f"a mixture of {self.techniques} techniques needs a table of as many, not {self.table!r}")
 
     def __repr__(self):
         return (f"Mixture(rows={self.table.rows}, T={self.techniques}, M={self.rec.shape[1]}, "
-                f"fractions={np.round(self.fractions, 3).tolist()}, {'balance' if self.balance else 'alpha-max'})")
+                f"fractions={np.round(self.fractions, 3).tolist()}, {'balance' if self.balance else 'alpha-max'}, "
+                f"{self.table.kind}, {self.search})")
 
     @property
     def flags(self) -> tuple[str, ...]:
-        return mixture_flags(self.rec.shape[1], self.techniques, self.balance)
+        return mixture_flags(self.rec.shape[1], self.techniques, self.balance, self.table.kind, self.search)
 
     def take(self, order: np.ndarray) -> "Mixture":
         """The same mixture for the receivers in ``order`` (their cache points and weights; the table is shared)."""
@@ -119,7 +136,7 @@ def mixture_to_host(mix: Mixture) -> Mixture:
     picklable, for other processes."""
     return Mixture(table=mix.table.to_host(), techniques=mix.techniques, rec=np.ascontiguousarray(mix.rec, np.int32),
                    weight=np.ascontiguousarray(mix.weight, np.float32), fractions=np.asarray(mix.fractions, np.float32),
-                   alpha=np.asarray(mix.alpha, np.float32), balance=mix.balance)
+                   alpha=np.asarray(mix.alpha, np.float32), balance=mix.balance, search=mix.search)
 
 
 class DeviceMixture:
@@ -249,11 +266,25 @@ def cdf_search_np(cdf_row: np.ndarray, u: float) -> int:
     return min(int(np.searchsorted(cdf_row, np.float32(u), side="right")), len(cdf_row) - 1)
 
 
-def sample_vpls_np(rec: Receivers, vpls: VPLs, mix: Mixture, cdf: np.ndarray, clamp,
+def table16_search_np(coarse_row: np.ndarray, fine_row: np.ndarray, wc: int, wf: int) -> int:
+    """Twin of ``cdf16_search`` (cl/cdf.h): the first block with coarse > wc >> 8, then the
+    first entry in it with fine > wf >> 17."""
+    b = min(int(np.searchsorted(coarse_row, int(wc) >> 8, side="right")), len(coarse_row) - 1)
+    block = fine_row[b * TABLE16_BLOCK:(b + 1) * TABLE16_BLOCK]
+    return b * TABLE16_BLOCK + min(int(np.searchsorted(block, int(wf) >> 17, side="right")), TABLE16_BLOCK - 1)
+
+
+def sample_vpls_np(rec: Receivers, vpls: VPLs, mix: Mixture, cdf: np.ndarray | None, clamp,
                    i0: int, count: int, samples: int, base: int, seed: int):
     """Twin of :func:`sample_vpls` (cdf: the table's (rows, nv) host CDFs, row-major; the pdf is
-    their float32 steps); float64 arithmetic."""
-    pdf = cdf_steps_np(cdf)
+    their float32 steps; for a :class:`aic_cl.cdf_table.Table16` it is not read: the twin
+    reads the table's levels and :meth:`~aic_cl.cdf_table.Table16.get`'s pdf); float64 arithmetic."""
+    table16 = isinstance(mix.table, Table16)
+    if table16:
+        pdf = mix.table.get()[0]
+        coarse, fine = mix.table.coarse_rows(), mix.table.fine_rows()
+    else:
+        pdf = cdf_steps_np(cdf)
     T, M = mix.techniques, mix.rec.shape[1]
     glossy = rec.glossy is not None or vpls.glossy is not None
     idx = np.arange(i0, i0 + count)
@@ -271,7 +302,8 @@ def sample_vpls_np(rec: Receivers, vpls: VPLs, mix: Mixture, cdf: np.ndarray, cl
 
     pix = np.repeat(rec.pixel[idx].astype(np.uint64), samples)
     smp = np.tile(np.arange(base, base + samples, dtype=np.uint64), count)
-    u = uniform_from_bits(rng_words_np(seed, pix, smp, 0)).astype(np.float64).reshape(count, samples, 4)
+    words = rng_words_np(seed, pix, smp, 0).reshape(count, samples, 4)
+    u = uniform_from_bits(words).astype(np.float64)
     out_j = np.full((count, samples), -1, np.int32)
     est = np.zeros((count, samples, 3))
     for a in range(count):
@@ -286,7 +318,10 @@ def sample_vpls_np(rec: Receivers, vpls: VPLs, mix: Mixture, cdf: np.ndarray, cl
             while wt[a, t, k] == 0:
                 k -= 1
             row = r[a, k] * T + t
-            j = cdf_search_np(cdf[row], u[a, s, 2])
+            if table16:
+                j = table16_search_np(coarse[row], fine[row], words[a, s, 2], words[a, s, 3])
+            else:
+                j = cdf_search_np(cdf[row], u[a, s, 2])
             p = np.array([sum(wt[a, q, m] * pdf[r[a, m] * T + q, j] for m in range(M) if wt[a, q, m] > 0)
                           for q in range(T)])
             if mix.balance:

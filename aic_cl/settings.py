@@ -36,6 +36,10 @@ MAX_COMPENSATE = 4
 MAX_VPL_IMPORTANCE = 64
 #: ``sampler`` values (see :class:`RenderSettings`)
 SAMPLERS = ("techniques", "mixture")
+#: ``table`` values (see :class:`RenderSettings`)
+TABLES = ("float32", "fixed16")
+#: ``search`` values (see :class:`RenderSettings`)
+SEARCH_SETTINGS = ("guided", "fixed")
 #: the most cache points a receiver may interpolate (``neighbours``, the kernels' AIC_M)
 MAX_NEIGHBOURS = 16
 #: aic's clustering stop rules (``cluster_stop``)
@@ -104,6 +108,12 @@ class RenderSettings:
         cache point, then a VPL, and ``mis`` weighs it); DESIGN.md, "The mixture sampler"
     mis : ``"alpha-max"`` or ``"balance"``, the MIS heuristic over techniques of the
         ``techniques`` sampler; None: alpha-max there, balance (the only one) for ``mixture``
+    table : the cache methods' table form (``TABLES``): ``"float32"`` (default) CDFs, or
+        ``"fixed16"``, the mixture sampler's two-level 16-bit table (about half the bytes;
+        ``sampler="mixture"`` only); DESIGN.md, "The 16-bit table"
+    search : how the sampling kernel searches a cache method's float32 table
+        (``SEARCH_SETTINGS``): ``"guided"`` (default, the guide tables) or ``"fixed"`` (a
+        branch-free search of the whole row, ceil(log2 VPLs) steps); the same draws
     technique_fractions : probability of drawing with F, U, B, C (renormalised per receiver)
     alpha : alpha-max confidence factors of F, U, B, C
     initial_fraction : aic: share of ``cache_points`` placed by clustering (the rest is inserted)
@@ -160,6 +170,8 @@ class RenderSettings:
     neighbours: int = 3
     sampler: str = "mixture"
     mis: str | None = None
+    table: str = "float32"
+    search: str = "guided"
     technique_fractions: tuple = (0.85, 0.05, 0.05, 0.05)
     alpha: tuple = (1.0, 1.0, 1.0, 1.0)
     initial_fraction: float = 0.6
@@ -231,6 +243,13 @@ class RenderSettings:
         if self.sampler == "mixture" and self.mis == "alpha-max":
             raise SettingsError("setting mis='alpha-max' needs sampler='techniques': the mixture sampler draws from "
                                 "one distribution per cache point, whose estimate is the balance heuristic")
+        if self.table not in TABLES:
+            raise SettingsError(f"setting table={self.table!r} is not one of {', '.join(TABLES)}")
+        if self.table == "fixed16" and self.sampler != "mixture":
+            raise SettingsError("setting table='fixed16' needs sampler='mixture': the 16-bit table holds one "
+                                "distribution per cache point")
+        if self.search not in SEARCH_SETTINGS:
+            raise SettingsError(f"setting search={self.search!r} is not one of {', '.join(SEARCH_SETTINGS)}")
         for name in ("technique_fractions", "alpha"):
             v = tuple(getattr(self, name))
             if len(v) != 4 or not all(isinstance(x, (int, float)) and math.isfinite(x) and x >= 0 for x in v) \

@@ -70,13 +70,24 @@
 #define RECEIVER_ARGS POINT_ARGS, __global const uint *restrict pixel
 
 // A CDF table of cache points x AIC_T techniques over the nv VPLs, interleaved (cl/sample.cl):
-// cache point r in bank r / bank_cache_points, each row's guide table of gsize entries, row flags
+// cache point r in bank r / bank_cache_points, each row's guide table of gsize entries, row flags.
+// AIC_TABLE16 (aic_cl/cdf_table.py: Table16, AIC_T = 1): the banks hold the fine uint16 CDFs
+// (nblocks * CDF16_BLOCK per row), coarse the uint32 block CDFs (nblocks per row)
+#ifdef AIC_TABLE16
+#define TABLE_ARGS                                                             \
+    __global const ushort *restrict bank0, __global const ushort *restrict bank1, \
+    __global const ushort *restrict bank2, __global const ushort *restrict bank3, \
+    const int bank_cache_points,                                               \
+    __global const uint *restrict coarse, const int nblocks,                   \
+    __global const uchar *restrict row_flags
+#else
 #define TABLE_ARGS                                                             \
     __global const float *restrict bank0, __global const float *restrict bank1, \
     __global const float *restrict bank2, __global const float *restrict bank3, \
     const int bank_cache_points,                                                    \
     __global const int *restrict guide, const int gsize,                       \
     __global const uchar *restrict row_flags
+#endif
 
 // Each receiver's AIC_M cache points and their weights, the table, and per technique its
 // fraction and alpha-max confidence

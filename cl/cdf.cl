@@ -238,3 +238,83 @@ __kernel void cdf_guide(const int rows, const int n, const int g, __global const
         out[k] = min(i, n - 1);
     }
 }
+
+// The 16-bit table of the rows of w (cdf.h, "The 16-bit table"), in two launches:
+//   cdf16_blocks   2-D (block b, row r): block b's fine values, written to
+//                  fine[(r * nb + b) * CDF16_BLOCK + e], its weight sum bsum[r * nb + b]
+//                  (double, sequential) and bbad (any invalid entry);
+//   cdf16_coarse   1-D (row r): the coarse values over the block sums, the row's mass (their
+//                  sequential sum) and flags, as cdf_block_offsets.
+// Both levels round cumulatively: floor(y + 0.5) with y = (ONE - K) * (P / P_last), each
+// operation its own statement (FP_CONTRACT is off as well), so the numpy twin's float64
+// steps give the same integers.
+inline uint cdf16_round(const double one_less_k, const double pre, const double last, const int count)
+{
+    const double t = pre / last;
+    const double y = one_less_k * t;
+    return (uint)count + (uint)floor(y + 0.5);
+}
+
+__kernel void cdf16_blocks(const int n, const int nb, __global const float *restrict w,
+                           __global ushort *restrict fine, __global double *restrict bsum,
+                           __global uchar *restrict bbad)
+{
+    const int b = get_global_id(0);
+    const int r = get_global_id(1);
+    if (b >= nb)
+        return;
+    __global const float *row = w + (size_t)r * n;
+    __global ushort *out = fine + ((size_t)r * nb + b) * CDF16_BLOCK;
+    const int lo = b * CDF16_BLOCK, hi = min(lo + CDF16_BLOCK, n);
+    // Sum the block's cleaned weights, count those > 0
+    double s = 0.0;
+    int k = 0, bad = 0;
+    for (int j = lo; j < hi; ++j) {
+        const float x = row[j];
+        const float c = cdf_clean_weight(x);
+        bad |= cdf_weight_invalid(x);
+        s += (double)c;
+        k += c > 0.0f;
+    }
+    // Round the prefix sums (the same sums again: pre == s from the last weight > 0 on)
+    const double one_less_k = (double)(CDF16_FINE_ONE - (uint)k);
+    double pre = 0.0;
+    int count = 0;
+    for (int e = 0; e < CDF16_BLOCK; ++e) {
+        const float c = lo + e < hi ? cdf_clean_weight(row[lo + e]) : 0.0f;
+        pre += (double)c;
+        count += c > 0.0f;
+        out[e] = s > 0.0 ? (ushort)cdf16_round(one_less_k, pre, s, count) : (ushort)0;
+    }
+    bsum[(size_t)r * nb + b] = s;
+    bbad[(size_t)r * nb + b] = (uchar)bad;
+}
+
+__kernel void cdf16_coarse(const int rows, const int nb, __global const double *restrict bsum,
+                           __global const uchar *restrict bbad, __global uint *restrict coarse,
+                           __global double *restrict mass, __global uchar *restrict flags)
+{
+    const int r = get_global_id(0);
+    if (r >= rows)
+        return;
+    __global const double *s = bsum + (size_t)r * nb;
+    __global const uchar *bb = bbad + (size_t)r * nb;
+    __global uint *out = coarse + (size_t)r * nb;
+    double m = 0.0;
+    int k = 0, bad = 0;
+    for (int b = 0; b < nb; ++b) {
+        m += s[b];
+        k += s[b] > 0.0;
+        bad |= bb[b];
+    }
+    const double one_less_k = (double)(CDF16_COARSE_ONE - (uint)k);
+    double pre = 0.0;
+    int count = 0;
+    for (int b = 0; b < nb; ++b) {
+        pre += s[b];
+        count += s[b] > 0.0;
+        out[b] = m > 0.0 ? cdf16_round(one_less_k, pre, m, count) : 0u;
+    }
+    mass[r] = m;
+    flags[r] = (uchar)((bad ? CDF_INVALID : 0) | (m > 0.0 ? 0 : CDF_ZERO_MASS));
+}

@@ -106,6 +106,22 @@ inline int cdf_search_guided(__global const float *cdf, __global const int *guid
     return cdf_search_guided_strided(cdf, 1, guide, g, n, u);
 }
 
+// The same search as cdf_search, written for SIMD (AIC_SEARCH_FIXED): no guide table, and a
+// branch-free binary search whose trip count, ceil(log2 n), is the same for every row and
+// every u.  The answer lies in [base, base + len] throughout; each step keeps the upper half
+// when its first entry is <= u (a select, not a branch).
+inline int cdf_search_fixed_strided(__global const float *cdf, const int stride, const int n, float u)
+{
+    u = cdf_clamp_u(u);
+    int base = 0;
+    for (int len = n; len > 1;) {
+        const int h = len >> 1;
+        base = cdf[(size_t)(base + h - 1) * stride] <= u ? base + h : base;
+        len -= h;
+    }
+    return aic_min(base + (cdf[(size_t)base * stride] <= u ? 1 : 0), n - 1);
+}
+
 // One draw from a row that is not flagged CDF_ZERO_MASS: the entry, and its stored pdf in *pdf_out.
 inline int cdf_sample_row(__global const float *cdf, __global const float *pdf, int n, float u, float *pdf_out)
 {
@@ -119,6 +135,57 @@ inline int cdf_sample_row(__global const float *cdf, __global const float *pdf, 
 inline float cdf_step_strided(__global const float *at, const int stride, const int j)
 {
     return j > 0 ? at[0] - at[-stride] : at[0];
+}
+
+// The 16-bit table (AIC_TABLE16; aic_cl/cdf_table.py: Table16, built by cl/cdf.cl: cdf16_blocks
+// and cdf16_coarse).  A row of n entries is cut into nb = ceil(n / CDF16_BLOCK) blocks:
+//   coarse[b]  uint CDF over the blocks, integer steps summing to CDF16_COARSE_ONE (2^24)
+//   fine[j]    ushort CDF within j's block, integer steps summing to CDF16_FINE_ONE (2^15)
+//              (entries past n pad the last block with zero steps)
+// Each level is the cumulative rounding of its weights with a floor: with K entries of
+// weight > 0 in a block (blocks of mass > 0 in a row) and prefix sums P in double,
+//   value = (entries > 0 so far) + floor((ONE - K) * (P / P_last) + 0.5)
+// so an entry of weight > 0 has a step >= 1, one of weight 0 a step of 0, and the last value
+// is ONE.  A draw takes xc = word_c >> 8 and xf = word_f >> 17 (uniform integers on
+// [0, 2^24) and [0, 2^15), from two independent random words), the block b with
+// coarse[b] > xc first, then the entry with fine[j] > xf first: it returns j with probability
+//   P(j) = step_c(b) * step_f(j) / 2^39    exactly,
+// which cdf16_pdf returns rounded once to float32 (the steps are exact in float32).
+#define CDF16_BLOCK 64
+#define CDF16_BLOCK_LOG2 6
+#define CDF16_COARSE_ONE 16777216u
+#define CDF16_FINE_ONE 32768u
+
+// The entry drawn from a row with mass (coarse, fine: the row's nb and nb * CDF16_BLOCK
+// values): fixed trip counts, ceil(log2 nb) and CDF16_BLOCK_LOG2, selects rather than branches.
+inline int cdf16_search(__global const uint *coarse, __global const ushort *fine, const int nb, const uint wc,
+                        const uint wf)
+{
+    const uint xc = wc >> 8, xf = wf >> 17;
+    // Find the block: the first coarse[b] > xc (coarse[nb - 1] = 2^24 > xc)
+    int b = 0;
+    for (int len = nb; len > 1;) {
+        const int h = len >> 1;
+        b = coarse[b + h - 1] <= xc ? b + h : b;
+        len -= h;
+    }
+    b = aic_min(b + (coarse[b] <= xc ? 1 : 0), nb - 1);
+    // Find the entry within it: the first fine[e] > xf (the block's last value is 2^15 > xf)
+    __global const ushort *f = fine + (size_t)b * CDF16_BLOCK;
+    int e = 0;
+    for (int h = CDF16_BLOCK / 2; h > 0; h >>= 1)
+        e += (uint)f[e + h - 1] <= xf ? h : 0;
+    return b * CDF16_BLOCK + e;
+}
+
+// P(j) of cdf16_search on this row, rounded once to float32 (0 for an entry of weight 0).
+inline float cdf16_pdf(__global const uint *coarse, __global const ushort *fine, const int j)
+{
+    const int b = j >> CDF16_BLOCK_LOG2;
+    const int first_b = b == 0, first_e = (j & (CDF16_BLOCK - 1)) == 0;
+    const uint cs = coarse[b] - (first_b ? 0u : coarse[b - 1 + first_b]);
+    const uint fs = (uint)fine[j] - (first_e ? 0u : (uint)fine[j - 1 + first_e]);
+    return (float)cs * (float)fs * 0x1p-39f;
 }
 
 #endif

@@ -31,6 +31,11 @@
 // sample_rays (cl/rays.cl) would write for out_j (cl/rays.h: from origin[i], the receivers'
 // ray origins, to target[j], eps short; tfar = -1 where out_j = -1), so a pass needs no
 // separate ray kernel and no round trip of out_j.  want_rays == 0: those buffers are not read.
+// The table (cl/args.h: TABLE_ARGS): float32 CDFs searched with their guide tables, or by a
+// fixed-trip search of the whole row under AIC_SEARCH_FIXED (cl/cdf.h: the same entry); or,
+// under AIC_TABLE16 (AIC_T = 1), the 16-bit two-level table, whose search takes u.z's random
+// word for the block and the fourth word for the entry and whose pdf is cdf16_pdf.
+//
 // The estimate's contribution is contrib_lum's (cl/contrib.cl), glossy lobes included under
 // AIC_GLOSSY (cl/geometry.h: VPL_WEIGHT, RECEIVER_BRDF) and the receiver's VPL depth limit
 // under AIC_DEPTH_LIMIT (DEPTH_CUT); a glossy build drops draws that fall outside both lobes,
@@ -46,6 +51,18 @@
 #endif
 #ifndef AIC_T
 #define AIC_T 1
+#endif
+
+// The table's entries and the entries of one row (cl/args.h: TABLE_ARGS)
+#ifdef AIC_TABLE16
+#if AIC_T != 1
+#error "the 16-bit table holds one technique per cache point"
+#endif
+#define TABLE_T ushort
+#define ROW_ENTRIES ((size_t)nblocks * CDF16_BLOCK)
+#else
+#define TABLE_T float
+#define ROW_ENTRIES ((size_t)nv)
 #endif
 
 __kernel void sample_vpls(
@@ -67,12 +84,12 @@ __kernel void sample_vpls(
     float c[AIC_T];
     float csum = 0.0f;
     // each cache point's interleaved rows: cache point r lives in bank r / bank_cache_points (CdfTable)
-    __global const float *tab[AIC_M];
+    __global const TABLE_T *tab[AIC_M];
     for (int k = 0; k < AIC_M; ++k) {
         r[k] = rec[i * AIC_M + k];
         const int b = r[k] >= 0 ? r[k] / bank_cache_points : 0;
-        __global const float *bank = b == 0 ? bank0 : b == 1 ? bank1 : b == 2 ? bank2 : bank3;
-        tab[k] = bank + (size_t)(r[k] >= 0 ? r[k] - b * bank_cache_points : 0) * nv * AIC_T;
+        __global const TABLE_T *bank = b == 0 ? bank0 : b == 1 ? bank1 : b == 2 ? bank2 : bank3;
+        tab[k] = bank + (size_t)(r[k] >= 0 ? r[k] - b * bank_cache_points : 0) * ROW_ENTRIES * AIC_T;
     }
     for (int t = 0; t < AIC_T; ++t) {
         float sum = 0.0f;
@@ -127,7 +144,14 @@ __kernel void sample_vpls(
     while (wt[t][k] == 0.0f)
         --k;
     const size_t rr = (size_t)r[k] * AIC_T + t;
+#if defined(AIC_TABLE16)
+    // two levels, two random words (cl/cdf.h: the 16-bit table); u.z's word is the coarse one
+    const int j = cdf16_search(coarse + rr * nblocks, tab[k], nblocks, words[2][s & 7], words[3][s & 7]);
+#elif defined(AIC_SEARCH_FIXED)
+    const int j = cdf_search_fixed_strided(tab[k] + t, AIC_T, nv, u.z);
+#else
     const int j = cdf_search_guided_strided(tab[k] + t, AIC_T, guide + rr * gsize, gsize, nv, u.z);
+#endif
 
     // Evaluate every technique's mixture pdf at j (a cache point's techniques side by side)
     float p[AIC_T];
@@ -136,10 +160,15 @@ __kernel void sample_vpls(
     for (int m = 0; m < AIC_M; ++m) {
         if (r[m] < 0)
             continue;
+#ifdef AIC_TABLE16
+        if (wt[0][m] > 0.0f)
+            p[0] += wt[0][m] * cdf16_pdf(coarse + (size_t)r[m] * nblocks, tab[m], j);
+#else
         __global const float *pv = tab[m] + (size_t)j * AIC_T;
         for (int q = 0; q < AIC_T; ++q)
             if (wt[q][m] > 0.0f)
                 p[q] += wt[q][m] * cdf_step_strided(pv + q, AIC_T, j);
+#endif
     }
     // p[t] > 0: j was drawn from a row where its CDF step is positive
     float factor;

@@ -23,7 +23,7 @@ import numpy as np
 
 from ..cache import (TECHNIQUES, CachePoints, alpha_max_mixture, alpha_max_premultiply, equal_weights,
                      nearest_cache_points, place_random, cache_point_radius, technique_weight_tiles)
-from ..cdf import CdfTable, build_cdfs
+from ..cdf import CdfTable, Table16, build_cdfs, build_table16
 from ..sample import Mixture
 from .base import Cache, SampledMethod
 
@@ -73,12 +73,18 @@ class ImportanceCaching(SampledMethod):
         """The CDF table of every cache point and of the fallback cache point, built a tile of
         cache points at a time, so memory holds the table and one tile: the techniques,
         alpha-max partitioned and interleaved (``sampler="techniques"``), or each cache point's
-        one mixture of them (``sampler="mixture"``)."""
+        one mixture of them (``sampler="mixture"``), as float32 CDFs or, with
+        ``table="fixed16"``, as a :class:`aic_cl.cdf_table.Table16`."""
         s = frame.settings
         v = frame.vpls
         R, T, m = len(cache_points), len(TECHNIQUES), len(v)
         mixture = s.sampler == "mixture"
-        table = CdfTable.allocate(frame.queue, R + 1, 1 if mixture else T, m)
+        table16 = mixture and s.table == "fixed16"
+        if table16:
+            table = Table16.allocate(frame.queue, R + 1, m)
+        else:
+            table = CdfTable.allocate(frame.queue, R + 1, 1 if mixture else T, m)
+        build = build_table16 if table16 else build_cdfs
         # compare sample densities alpha_t c_t p_t, as the kernel does at the receiver
         alpha = np.asarray(s.alpha) * np.asarray(s.technique_fractions)
 
@@ -88,7 +94,7 @@ class ImportanceCaching(SampledMethod):
                     rows = alpha_max_mixture(frame.queue, w, alpha, s.technique_fractions)
                 else:
                     rows = alpha_max_premultiply(frame.queue, w, alpha).reshape(len(w) * T, m)
-                table.set_cache_points(frame.queue, r0, build_cdfs(frame.queue, rows))
+                table.set_cache_points(frame.queue, r0, build(frame.queue, rows))
                 frame.instruments.count_bytes(w, w.nbytes // (T if mixture else 1))  # weights read, rows written
 
         for r0, w in technique_weight_tiles(frame, cache_points, fu):
@@ -114,14 +120,15 @@ class ImportanceCaching(SampledMethod):
             none = ~(w > 0).any(axis=1)
             rec[none, 0], w[none, 0] = len(cache_points), 1.0  # the fallback cache point
             frame.instruments.count_bytes(frame.receivers.position, frame.receivers.normal, rec, dist, w)
-        stats.update(cache_points_used=len(cache_points), fallback_receivers=int(none.sum()))
+        stats.update(cache_points_used=len(cache_points), fallback_receivers=int(none.sum()), table=table.kind,
+                     search=s.search)
         if table.techniques == 1:  # the mixture sampler: the fractions are in the table's rows
             mix = Mixture(table=table, techniques=1, rec=rec, weight=w, fractions=np.ones(1, np.float32),
-                          alpha=np.ones(1, np.float32))
+                          alpha=np.ones(1, np.float32), search=s.search)
         else:
             mix = Mixture(table=table, techniques=len(TECHNIQUES), rec=rec, weight=w,
                           fractions=np.asarray(s.technique_fractions, np.float32),
-                          alpha=np.asarray(s.alpha, np.float32), balance=(s.mis == "balance"))
+                          alpha=np.asarray(s.alpha, np.float32), balance=(s.mis == "balance"), search=s.search)
         return Cache(mix, cache_points, stats)
 
     def remix(self, frame, cache: Cache) -> Cache:
