@@ -460,3 +460,111 @@ def test_a_build_table_is_a_one_technique_table(ctx_factory):
         cdf.sample_rows(queue, host.to_device(queue), 0, np.zeros(4, np.float32))
 
 # }}}
+
+
+# {{{ the 16-bit table
+
+def _exact16(coarse, fine, n):
+    """The exact probability of each entry of 16-bit rows, as integers over 2^39 (int64)."""
+    rows, nb = coarse.shape
+    cs = np.diff(coarse.astype(np.int64), axis=1, prepend=0)
+    fs = np.diff(fine.astype(np.int64).reshape(rows, nb, cdf.TABLE16_BLOCK), axis=2, prepend=0)
+    return (cs[:, :, None] * fs).reshape(rows, -1)[:, :n]
+
+
+def _check_table16(queue, w):
+    """The kernels against the twin (the same integers, masses and flags), and the table's
+    conventions: each row with mass sums to 2^39 exactly, an entry has a step iff its
+    cleaned weight is > 0, zero rows are all 0, the float32 pdf is the exact value rounded once."""
+    t = cdf.build_table16(queue, w)
+    coarse, fine, mass, flags = cdf.build_table16_np(w)
+    np.testing.assert_array_equal(t.coarse_rows(), coarse)
+    np.testing.assert_array_equal(t.fine_rows(), fine)
+    np.testing.assert_array_equal(t.mass, mass)
+    np.testing.assert_array_equal(t.flags, flags)
+    np.testing.assert_array_equal(t.flags_dev.get()[: t.rows], flags)
+    a = np.asarray(w, np.float32).reshape(len(flags), -1)
+    n = a.shape[1]
+    with np.errstate(invalid="ignore"):
+        positive = np.isfinite(a) & (a > 0)
+    exact = _exact16(coarse, fine, n)
+    has = (flags & CDF_ZERO_MASS) == 0
+    np.testing.assert_array_equal(exact[has].sum(axis=1), 2**39)
+    np.testing.assert_array_equal(exact[has] > 0, positive[has])
+    assert (exact[~has] == 0).all() and (coarse[~has] == 0).all() and (fine[~has] == 0).all()
+    pdf = t.get()[0]
+    np.testing.assert_array_equal(pdf, (exact.astype(np.float64) * 2.0**-39).astype(np.float32))
+    return t, exact
+
+
+@pytest.mark.parametrize("rows", [1, 3, 257])
+@pytest.mark.parametrize("n", [1, 2, 63, 64, 65, 255, 1019, 4099])
+def test_table16_build_matches_twin_at_edges(ctx_factory, rows, n):
+    queue = cl.CommandQueue(ctx_factory())
+    w = _weights(rows, n, seed=rows * 7919 + n)
+    if rows > 1:
+        w[1] = 0  # a zero-mass row
+    _check_table16(queue, w)
+
+
+def test_table16_keeps_every_positive_weight_drawable_and_close(ctx_factory):
+    """Hard rows: one non-zero entry, a tiny mass next to a huge one, subnormal weights, 38
+    decades, invalid entries.  Every entry of weight > 0 keeps a probability > 0, and none
+    falls below (1 - 64 / 2^15) (1 - nb / 2^24) of its share of the float64 row: the floor
+    takes at most K steps of a level's total, the rounding never lowers a step below its
+    share of the rest (so no estimate's weight grows by more than 0.2 %)."""
+    queue = cl.CommandQueue(ctx_factory())
+    n = 1019
+    rng = np.random.default_rng(5)
+    w = np.zeros((8, n), np.float32)
+    w[0, 517] = 3.0                                      # one non-zero entry
+    w[1, [0, 1, 700]] = [1e-30, 1e30, 1e-38]             # tiny next to huge
+    w[2] = 10.0 ** rng.uniform(-38, 38, n)               # 76 decades
+    w[3, ::3] = np.float32(1e-45)                        # subnormal weights only
+    w[4] = rng.random(n)
+    w[4, 5], w[4, 9] = np.inf, -1.0                      # invalid entries: flagged, counted as 0
+    w[5, -1] = 1.0                                       # the last entry, in the padded block
+    w[6] = 1.0
+    w[6, 64:128] = 0                                     # a zero block between blocks with mass
+    w[7] = 0                                             # zero mass
+    t, exact = _check_table16(queue, w)
+    assert list(t.flags) == [0, 0, 0, 0, CDF_INVALID, 0, 0, CDF_ZERO_MASS]
+    assert exact[0, 517] == 2**39 and exact[5, -1] == 2**39
+    assert (exact[1, [0, 700]] > 0).all() and exact[1, 1] > 2**39 * (1 - 2 / 2**15)
+    c = np.where(np.isfinite(w) & (w > 0), w, 0).astype(np.float64)
+    share = c / c.sum(axis=1, keepdims=True).clip(1e-300)
+    nb = t.nblocks
+    floor = (1 - 64 / 2**15) * (1 - nb / 2**24)
+    ok = share > 0
+    assert (exact[ok] * 2.0**-39 >= floor * share[ok] * (1 - 1e-12)).all()
+
+
+def _draws16(t, row, wc, wf):
+    from aic_cl.sample import table16_search_np
+    return np.array([table16_search_np(t.coarse_rows()[row], t.fine_rows()[row], a, b) for a, b in zip(wc, wf)])
+
+
+def test_table16_draws_are_its_probabilities_exactly(ctx_factory):
+    """On a row of 3 blocks, every (block word, entry word) pair: the twin's search returns
+    each entry for exactly step_c * step_f of the 2^39 pairs (the search reads words >> 8 and
+    >> 17: one word per value of each), so the probability is exact, not approximate."""
+    queue = cl.CommandQueue(ctx_factory())
+    w = _weights(1, 150, seed=9, zeros=0.3)
+    t, exact = _check_table16(queue, w)
+    c, f = t.coarse_rows()[0].astype(np.int64), t.fine_rows()[0].astype(np.int64)
+    counts = np.zeros(150, np.int64)
+    for b in range(t.nblocks):
+        c_lo = c[b - 1] if b else 0
+        if c[b] == c_lo:
+            continue
+        # every fine value x in [0, 2^15): the entry with the first fine > x in block b
+        x = np.arange(2**15)
+        e = np.searchsorted(f[b * 64:(b + 1) * 64], x, side="right")
+        j = b * 64 + np.minimum(e, 63)
+        # the twin's search at the block's coarse values agrees with the block and entry
+        probe = _draws16(t, 0, [int(c_lo) << 8, (int(c[b]) - 1) << 8], [int(x[7]) << 17, int(x[-1]) << 17])
+        assert list(probe) == [j[7], j[-1]]
+        counts += np.bincount(j, minlength=150)[:150] * (c[b] - c_lo)
+    np.testing.assert_array_equal(counts, exact[0])
+
+# }}}

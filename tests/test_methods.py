@@ -21,7 +21,8 @@ def test_registry_and_unknown_method():
 
 @pytest.mark.parametrize("method, sampler", [("uniform", "techniques"), ("ic", "techniques"), ("aic", "techniques"),
                                              ("aic-insert-only", "techniques"), ("aic-weights-only", "techniques"),
-                                             ("ic", "mixture"), ("aic", "mixture")])
+                                             ("ic", "mixture"), ("aic", "mixture"), ("ic", "mixture:fixed16"),
+                                             ("aic", "mixture:fixed16")])
 def test_sampled_methods_are_unbiased(method, sampler):
     """The mean of 16 independent 16-spp renders matches the reference.
 
@@ -32,10 +33,11 @@ def test_sampled_methods_are_unbiased(method, sampler):
     probability ~3e-4 for an unbiased estimator.  The image mean agrees within 3 standard
     errors.
     """
+    sampler, _, table = sampler.partition(":")
     scene = occluded_scene(res=16)
     ref = aic_cl.render(scene, vpls=400).image
     imgs = np.stack([aic_cl.render(scene, method=method, vpls=400, cache_points=24, spp=16, seed=s,
-                                   sampler=sampler).image for s in range(16)])
+                                   sampler=sampler, table=table or "float32").image for s in range(16)])
     assert_mean_matches_reference(imgs, ref)
 
 
@@ -108,6 +110,31 @@ def test_sampler_settings():
     assert RenderSettings(sampler="mixture", mis="balance").resolve(scene).mis == "balance"
 
 
+def test_table_and_search_settings():
+    """The table is float32 or fixed16, the search guided or fixed; the 16-bit table holds
+    the mixture sampler's one row per cache point, so the techniques sampler cannot take it.
+    The sidecar says which table and search a cache method used."""
+    with pytest.raises(SettingsError, match="table='half' is not one of float32, fixed16"):
+        RenderSettings(table="half")
+    with pytest.raises(SettingsError, match="search='linear' is not one of guided, fixed"):
+        RenderSettings(search="linear")
+    with pytest.raises(SettingsError, match="table='fixed16' needs sampler='mixture'"):
+        RenderSettings(sampler="techniques", table="fixed16")
+    assert (RenderSettings().table, RenderSettings().search) == ("float32", "guided")
+    r = aic_cl.render(occluded_scene(res=8), method="ic", vpls=50, cache_points=8, spp=1, table="fixed16",
+                      search="fixed")
+    assert (r.stats["table"], r.stats["search"]) == ("fixed16", "fixed")
+
+
+@pytest.mark.parametrize("sampler", ["mixture", "techniques"])
+def test_fixed_search_renders_the_guided_searchs_image(sampler):
+    """The fixed-trip search returns the guided search's entry for every u, so the image is the same bits."""
+    scene = occluded_scene(res=12)
+    a, b = (aic_cl.render(scene, method="aic", vpls=300, cache_points=24, spp=8, seed=3, sampler=sampler,
+                          search=search).image for search in ("guided", "fixed"))
+    np.testing.assert_array_equal(a, b)
+
+
 def test_mixture_table_is_a_quarter_of_the_techniques_table():
     """One float32 CDF and one guide table per cache point instead of four."""
     from aic_cl.frame import prepare_frame
@@ -122,3 +149,22 @@ def test_mixture_table_is_a_quarter_of_the_techniques_table():
     t, m = tables["techniques"], tables["mixture"]
     assert (t.techniques, m.techniques) == (4, 1) and t.cache_points == m.cache_points == 13
     assert 3.9 < t.nbytes / m.nbytes <= 4.0
+
+
+def test_16_bit_table_is_about_half_the_float32_table():
+    """2 bytes per (cache point, VPL), plus 4 per block of 64 (the coarse level) and the last
+    block's padding, against 4 bytes and the guide table's 4 per 8 VPLs."""
+    from aic_cl.frame import prepare_frame
+    scene = occluded_scene(res=10)
+    tables = {}
+    for table in ("float32", "fixed16"):
+        frame = prepare_frame(scene, RenderSettings(vpls=1000, cache_points=12, spp=1, table=table))
+        try:
+            tables[table] = get_method("ic").cache(frame).mixture.table
+        finally:
+            frame.close()
+    f, h = tables["float32"], tables["fixed16"]
+    assert f.kind == "float32" and h.kind == "fixed16" and f.cache_points == h.cache_points == 13
+    nb = -(-h.n // 64)
+    assert h.n == f.n > 900 and sum(b.nbytes for b in h.banks) == 13 * nb * 64 * 2 and h.coarse.nbytes == 13 * nb * 4
+    assert 0.45 < h.nbytes / f.nbytes < 0.5

@@ -26,12 +26,13 @@ from _scenes import glossy_scene, ic_sampling, light_kinds_room, mitsuba_scene, 
 def prepared():
     """ic Mixtures for the occluded scene, built through the real stages: the techniques
     sampler with alpha-max (key False) and balance (True), and the mixture sampler
-    ("mixture"), all over the same cache points."""
+    ("mixture", and "fixed16" with the 16-bit table), all over the same cache points."""
     scene = occluded_scene(res=12)
     base = RenderSettings(vpls=300, cache_points=20, spp=1)
     jobs = {bal: prepare_frame(scene, base.replace(sampler="techniques", mis="balance" if bal else "alpha-max"))
             for bal in (False, True)}
     jobs["mixture"] = prepare_frame(scene, base.replace(sampler="mixture"))
+    jobs["fixed16"] = prepare_frame(scene, base.replace(sampler="mixture", table="fixed16"))
     mixes = {bal: get_method("ic").cache(job).mixture for bal, job in jobs.items()}
     yield jobs[False], mixes
     for job in jobs.values():
@@ -40,7 +41,7 @@ def prepared():
 
 # {{{ the kernel against its twin
 
-@pytest.mark.parametrize("balance", [False, True, "mixture"])
+@pytest.mark.parametrize("balance", [False, True, "mixture", "fixed16"])
 def test_sampling_kernel_matches_twin(prepared, balance):
     job, mixes = prepared
     mix = mixes[balance]
@@ -67,13 +68,16 @@ def wide():
         uniform = get_method("uniform").cache(job).mixture
         mixture_job = dataclasses.replace(job, settings=job.settings.replace(sampler="mixture", mis="balance"))
         mixed = get_method("ic").cache(mixture_job)
+        half_job = dataclasses.replace(job, settings=mixture_job.settings.replace(table="fixed16"))
+        half = get_method("ic").cache(half_job)
         yield job, {"ic": (mix, dm), "uniform": (uniform, DeviceMixture(job.queue, uniform)),
-                    "ic-mixture": (mixed.mixture, DeviceMixture(job.queue, mixed.mixture))}, dr
+                    "ic-mixture": (mixed.mixture, DeviceMixture(job.queue, mixed.mixture)),
+                    "ic-fixed16": (half.mixture, DeviceMixture(job.queue, half.mixture))}, dr
 
 
 @pytest.mark.parametrize("count, spp, i0", [(1, 8, 0), (255, 3, 7), (256, 1, 0), (257, 9, 100), (1019, 2, 3),
                                             (4099, 1, 126)])
-@pytest.mark.parametrize("method", ["ic", "uniform", "ic-mixture"])
+@pytest.mark.parametrize("method", ["ic", "uniform", "ic-mixture", "ic-fixed16"])
 def test_sampling_kernel_matches_twin_at_awkward_sizes(wide, count, spp, i0, method):
     """Receiver counts at work-group edges (the kernel's 64-wide groups), samples per receiver
     across the eight-lane random words; the same draws as the twin but for a rare flip of a
@@ -86,6 +90,24 @@ def test_sampling_kernel_matches_twin_at_awkward_sizes(wide, count, spp, i0, met
     same = j == j_np
     assert same.mean() > 0.98 and (j >= 0).any()
     np.testing.assert_allclose(est[same], est_np[same], rtol=1e-4, atol=1e-7 * np.abs(est_np).max())
+
+
+@pytest.mark.parametrize("method", ["ic", "ic-mixture"])
+def test_fixed_trip_search_draws_the_guided_searchs_samples(wide, method):
+    """The fixed-trip search (no guide table, ceil(log2 nv) steps for every u) returns the
+    guided search's entry: the same draws and estimates, bit for bit, for 4099 receivers at
+    work-group edges and for both samplers (interleaved and one-row tables); nv = 60 is no
+    power of two."""
+    job, mixes, dr = wide
+    mix, dm = mixes[method]
+    fixed = DeviceMixture(job.queue, dataclasses.replace(mix, search="fixed"))
+    assert "-DAIC_SEARCH_FIXED" in fixed.mix.flags and "-DAIC_SEARCH_FIXED" not in mix.flags
+    assert len(job.vpls) & (len(job.vpls) - 1)
+    for i0, count, spp in ((0, 1, 8), (126, 4099, 3), (7, 257, 9)):
+        a = sample_vpls(job.queue, dr, job.device_vpls, dm, i0, count, spp, base=5, seed=11)
+        b = sample_vpls(job.queue, dr, job.device_vpls, fixed, i0, count, spp, base=5, seed=11)
+        for x, y in zip(a, b):
+            np.testing.assert_array_equal(x, y)
 
 
 @pytest.mark.parametrize("make", [glossy_scene, mitsuba_scene], ids=["phong", "mitsuba"])
@@ -138,7 +160,7 @@ def test_accumulate_matches_twin(ctx_factory, n, spp):
 
 # {{{ MIS and the pdf of the draws
 
-@pytest.mark.parametrize("balance", [False, True, "mixture"])
+@pytest.mark.parametrize("balance", [False, True, "mixture", "fixed16"])
 def test_mis_weights_sum_to_one_where_a_vpl_is_drawable(prepared, balance):
     """For every receiver: every VPL is drawable (the conservative technique), and
     sum_t w_t(j) = 1 wherever some technique can draw j."""
@@ -193,12 +215,13 @@ def _frequency_test(job, mix, i, seed):
     return p_value, z
 
 
-@pytest.mark.parametrize("kind", ["alpha-max", "balance", "uniform", "mixture"])
+@pytest.mark.parametrize("kind", ["alpha-max", "balance", "uniform", "mixture", "fixed16"])
 def test_reported_pdf_is_the_frequency_of_each_draw(prepared, kind):
     """The pdf the kernel divides an estimate by is the probability that it draws that VPL
     with an estimate: alpha-max keeps a draw of VPL j only from j's winning technique t, so
     P = c_t p_t(j); balance keeps every draw, P = sum_t c_t p_t(j); uniform draws by power;
-    the mixture sampler draws a cache point, then VPL j from its one row, P = sum_k w_k p_k(j).
+    the mixture sampler draws a cache point, then VPL j from its one row, P = sum_k w_k p_k(j);
+    with the 16-bit table p_k(j) is its rows' exact step_c * step_f / 2^39.
 
     At three lit receivers, a first batch of 2^14 samples reads each drawn VPL's pdf off
     its estimates (pdf = Y(C_ij) / Y(est); every draw of a VPL must give the same), then an
@@ -212,7 +235,7 @@ def test_reported_pdf_is_the_frequency_of_each_draw(prepared, kind):
     (for uniform, whose one technique is F, the first), each with a pooled |z| of 9.6 to 188."""
     job, mixes = prepared
     mix = (get_method("uniform").cache(job).mixture if kind == "uniform"
-           else mixes["mixture"] if kind == "mixture" else mixes[kind == "balance"])
+           else mixes[kind] if kind in ("mixture", "fixed16") else mixes[kind == "balance"])
     if kind == "balance":
         assert mix.balance
     lum = contrib_lum_np(job.receivers, job.vpls, job.clamp)
@@ -268,15 +291,40 @@ def test_mixture_needs_a_table_of_its_techniques(prepared):
         np.testing.assert_array_equal(x, y)  # the host form draws bitwise as the device form
 
 
-def test_table_split_into_banks_gives_the_same_image(monkeypatch):
+@pytest.mark.parametrize("table", ["float32", "fixed16"])
+def test_table_split_into_banks_gives_the_same_image(monkeypatch, table):
     """A cache table larger than the device's largest buffer lives in several buffers; the
     sampler finds each cache point in its bank, so the image does not change."""
-    from aic_cl.cdf import CdfTable
+    from aic_cl.cdf import CdfTable, Table16
     scene = occluded_scene(res=10)
-    s = RenderSettings(vpls=200, cache_points=24, spp=4, quiet=True)
+    s = RenderSettings(vpls=200, cache_points=24, spp=4, quiet=True, table=table)
     one = aic_cl.render(scene, method="ic", settings=s)
     monkeypatch.setattr(CdfTable, "MAX_BUFFER", 7 * 4 * 200 * 4)  # 7 cache points per bank: 4 banks
+    monkeypatch.setattr(Table16, "MAX_BUFFER", 7 * 256 * 2)       # likewise (200 VPLs: 4 blocks of 64)
     banked = aic_cl.render(scene, method="ic", settings=s)
     np.testing.assert_array_equal(one.image, banked.image)
+
+
+def test_16_bit_table_host_and_device_forms(prepared):
+    """The 16-bit table goes to the host (picklable) and back, banked anew, and draws the same bits."""
+    import pickle
+
+    job, mixes = prepared
+    mix = mixes["fixed16"]
+    host = pickle.loads(pickle.dumps(mixture_to_host(mix)))
+    assert not host.table.on_device and host.table.kind == "fixed16" and host.table.to_host() is host.table
+    with pytest.raises(ValueError, match="to_device"):
+        host.table.args
+    q = job.queue
+    dr = DeviceReceivers(q, job.receivers)
+    a = sample_vpls(q, dr, job.device_vpls, DeviceMixture(q, mix), 0, 50, 4, base=0, seed=1)
+    banked = dataclasses.replace(host, table=host.table.to_device(q, max_buffer=6 * mix.table.row_entries * 2))
+    assert mix.table.cache_points == 21 and len(banked.table.banks) == 4 and banked.table.bank_cache_points == 6
+    for other in (host, banked):
+        b = sample_vpls(q, dr, job.device_vpls, DeviceMixture(q, other), 0, 50, 4, base=0, seed=1)
+        for x, y in zip(a, b):
+            np.testing.assert_array_equal(x, y)
+    for x, y in zip(mix.table.get(), banked.table.get()):
+        np.testing.assert_array_equal(x, y)
 
 # }}}

@@ -9,7 +9,8 @@ counts): the reference (cached as ``DIR/SCENE-WxH.npy``), a tiny render per vari
 kernels built), then ``--seeds`` renders of ``--method`` per variant, the variants in turn
 for each seed.  A variant is a sampler,
 ``techniques`` (with its default alpha-max heuristic), ``techniques-balance`` or
-``mixture``.  Printed per variant: the mean RMSE, the mean seconds of the passes
+``mixture``, or the mixture sampler with its 16-bit table (``mixture-fixed16``) or with
+the fixed-trip search (``mixture-fixed``).  Printed per variant: the mean RMSE, the mean seconds of the passes
 (``sampling`` + ``shadow_rays`` + ``accumulate``) and of the whole render, the passes'
 shadow rays; then, against the first variant, the ratio of the mean MSE at equal samples
 and of the mean MSE x passes' seconds (the MSE at equal passes' time, the error falling as
@@ -31,7 +32,8 @@ from _bench import parse_res, scene_path, smoke
 
 PASS_STAGES = ("sampling", "shadow_rays", "accumulate")
 VARIANTS = {"techniques": dict(sampler="techniques"), "techniques-balance": dict(sampler="techniques", mis="balance"),
-            "mixture": dict(sampler="mixture")}
+            "mixture": dict(sampler="mixture"), "mixture-fixed16": dict(sampler="mixture", table="fixed16"),
+            "mixture-fixed": dict(sampler="mixture", search="fixed")}
 
 
 def reference(scene, name: str, w: int, h: int, refs: str | None) -> np.ndarray:
@@ -80,7 +82,8 @@ def main(argv=None):
                 t_pass[v].append(sum(r.stats["stages"].get(k, 0.0) for k in PASS_STAGES))
                 t_all[v].append(r.stats["time_s"])
                 rays[v].append(r.stats["rays"].get("shadow", 0))
-        print(f"{label} {w}x{h}, {args.method}, {args.spp} spp, {args.seeds} seeds:")
+        print(f"{label} {w}x{h}, {args.method}, {args.spp} spp, {args.seeds} seeds "
+              f"(load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores):")
         for v in variants:
             print(f"  {v:18s} RMSE {np.mean(np.sqrt(mse[v])):.5f}  passes {np.mean(t_pass[v]):7.3f} s  "
                   f"render {np.mean(t_all[v]):7.3f} s  passes' rays {np.mean(rays[v]):,.0f}")
