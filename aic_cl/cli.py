@@ -38,7 +38,7 @@ class _Parser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     from .methods import method_names
-    from .settings import SAMPLERS
+    from .settings import SAMPLERS, SEARCH_SETTINGS, TABLES
 
     p = _Parser(prog="aic-render", description="Render a scene with many VPLs (adaptive importance caching).")
     p.add_argument("scene", nargs="?", default=None,
@@ -60,6 +60,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mis", choices=("alpha-max", "balance"), default=None,
                    help="MIS heuristic of --sampler techniques (default alpha-max); the mixture sampler's "
                         "estimate is the balance heuristic")
+    p.add_argument("--table", choices=TABLES, default=None,
+                   help="ic, aic: the table of the mixture sampler, float32 CDFs (the default) or the 16-bit "
+                        "two-level table (fixed16, about half the bytes)")
+    p.add_argument("--search", choices=SEARCH_SETTINGS, default=None,
+                   help="ic, aic: search the float32 table with its guide tables (guided, the default) or by a "
+                        "fixed-trip binary search (fixed); the same draws")
     p.add_argument("--delta", type=float, default=None, help="aic: insertion threshold (L1 in [0, 2], default 0.25)")
     p.add_argument("--initial-fraction", type=float, default=None,
                    help="aic: share of the cache points placed by clustering (default 0.6)")
@@ -194,7 +200,8 @@ def render_main(argv: list[str] | None = None) -> int:
             threads=args.threads, quiet=args.quiet, mis=args.mis, **_progressive_settings(args),
             **{k: v for k, v in (("delta", args.delta), ("initial_fraction", args.initial_fraction),
                                  ("cluster_stop", args.cluster_stop), ("d_max", args.d_max),
-                                 ("sampler", args.sampler)) if v is not None},
+                                 ("sampler", args.sampler), ("table", args.table), ("search", args.search))
+                 if v is not None},
         )
         if args.cache_viz:
             if not getattr(get_method(args.method), "uses_cache", False):

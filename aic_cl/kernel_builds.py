@@ -14,10 +14,12 @@ from three places, and this module spans each of them:
   the other clamps (20: its one selection on G is independent of the clamp's code), 74 in all;
 * the sampler (``sample``): the mixture's cache points per receiver ``AIC_M`` (1 ..
   :data:`aic_cl.settings.MAX_NEIGHBOURS`), its techniques ``AIC_T`` (1 for ``uniform`` and
-  for the cache methods' mixture sampler, 4 for their techniques sampler) and the MIS
-  heuristic: each mixture kind with every feature combination, and every ``AIC_M`` with the
-  techniques sampler (with and without the balance heuristic) and the mixture sampler under
-  the empty and the full feature set (the cache points per receiver size arrays, they select no code);
+  for the cache methods' mixture sampler, 4 for their techniques sampler), the MIS
+  heuristic, the table (``AIC_TABLE16``, the mixture sampler's 16-bit table) and the search
+  (``AIC_SEARCH_FIXED``): each mixture kind (:data:`MIXTURE_KINDS`) with every feature
+  combination, and every ``AIC_M`` with the techniques sampler (with and without the
+  balance heuristic) and the mixture sampler (each table) under the empty and the full
+  feature set (the cache points per receiver size arrays, they select no code);
 * ``weights``: every ``AIC_M``; ``cdf``, ``cluster``, ``distributions``, ``rng``: no flags.
 
 A non-empty log is a defect even when the build succeeds: on another CPU the same
@@ -39,10 +41,19 @@ from .points import Clamp
 from .sample import mixture_flags
 from .settings import MAX_NEIGHBOURS
 
-__all__ = ["vpl_feature_sets", "all_builds", "check_builds", "main"]
+__all__ = ["vpl_feature_sets", "all_builds", "check_builds", "main", "MIXTURE_KINDS"]
 
 #: every stem of cl/ with a kernel
 STEMS = ("cdf", "cluster", "contrib", "distributions", "rays", "rng", "sample", "weights")
+
+_T = len(TECHNIQUES)
+#: the sampler's kinds (the arguments of :func:`aic_cl.sample.mixture_flags` but M = 3): uniform;
+#: the cache methods' mixture sampler, its 16-bit table and its fixed-trip search; their
+#: techniques sampler with alpha-max and balance, and with alpha-max and the fixed-trip search
+MIXTURE_KINDS = [(1, 1, False), (3, 1, False), (3, 1, False, "fixed16"), (3, 1, False, "float32", "fixed"),
+                 (3, _T, False), (3, _T, True), (3, _T, False, "float32", "fixed")]
+#: the kinds each AIC_M is built with: (T, balance, table) of the techniques sampler and the mixture sampler
+_PER_M = ((_T, False), (_T, True), (1, False), (1, False, "fixed16"))
 
 
 def vpl_feature_sets() -> list[dict]:
@@ -67,21 +78,17 @@ def vpl_feature_sets() -> list[dict]:
 
 def all_builds() -> list[tuple[str, tuple[str, ...]]]:
     """(stem, flags) of every build the renderer can ask for, each once."""
-    t = len(TECHNIQUES)
     feature_sets = vpl_feature_sets()
     builds = [("cdf", ()), ("cluster", ()), ("distributions", ()), ("rng", ())]
     builds += [("weights", (f"-DAIC_M={m}",)) for m in range(1, MAX_NEIGHBOURS + 1)]
     builds += [("rays", ()), ("rays", ("-DAIC_DIRECTIONAL_VPLS",))]
-    # uniform; the cache methods' mixture sampler, and their techniques sampler with alpha-max and balance
-    kinds = [(1, 1, False), (3, 1, False), (3, t, False), (3, t, True)]
     for feats in feature_sets:
         flags = opencl.flags_from_features(feats)
         builds.append(("contrib", flags))
-        builds += [("sample", flags + mixture_flags(*k)) for k in kinds]
+        builds += [("sample", flags + mixture_flags(*k)) for k in MIXTURE_KINDS]
     for feats in (feature_sets[0], feature_sets[-1]):  # rmin with nothing, and everything with no clamp
         flags = opencl.flags_from_features(feats)
-        builds += [("sample", flags + mixture_flags(m, tk, b)) for m in range(1, MAX_NEIGHBOURS + 1)
-                   for tk, b in ((t, False), (t, True), (1, False))]
+        builds += [("sample", flags + mixture_flags(m, *k)) for m in range(1, MAX_NEIGHBOURS + 1) for k in _PER_M]
     return list(dict.fromkeys(builds))
 
 
@@ -91,9 +98,8 @@ def covering_builds() -> list[tuple[str, tuple[str, ...]]]:
     sets, in turn) and ``AIC_M`` at 1, 3 and its largest: a third of the builds and a quarter of
     the sampler's (its builds cost the most), for the
     default test run; the slow test and ``python -m aic_cl.kernel_builds`` build them all."""
-    t = len(TECHNIQUES)
     feature_sets = vpl_feature_sets()
-    kinds = [(1, 1, False), (3, 1, False), (3, t, False), (3, t, True)]
+    kinds = MIXTURE_KINDS
     builds = [b for b in all_builds() if b[0] not in ("contrib", "sample", "weights")]
     builds += [("weights", (f"-DAIC_M={m}",)) for m in (1, 3, MAX_NEIGHBOURS)]
     for i, feats in enumerate(feature_sets):
@@ -101,8 +107,7 @@ def covering_builds() -> list[tuple[str, tuple[str, ...]]]:
         builds += [("contrib", flags), ("sample", flags + mixture_flags(*kinds[i % len(kinds)]))]
     for feats in (feature_sets[0], feature_sets[-1]):
         flags = opencl.flags_from_features(feats)
-        builds += [("sample", flags + mixture_flags(m, tk, b)) for m in (1, 3, MAX_NEIGHBOURS)
-                   for tk, b in ((t, False), (t, True), (1, False))]
+        builds += [("sample", flags + mixture_flags(m, *k)) for m in (1, 3, MAX_NEIGHBOURS) for k in _PER_M]
     full = set(all_builds())
     assert all(b in full for b in builds)
     return list(dict.fromkeys(builds))

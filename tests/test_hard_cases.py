@@ -14,11 +14,12 @@ from aic_cl.scene import Camera, Material, PointLight
 from _scenes import closed_box, lookat, make_scene, occluded_scene, quad
 from _specular_scenes import camera_in_glass, glass_room, mirror_scenes
 
-METHODS = ["reference", "uniform", "ic", "aic", "ic-techniques", "aic-techniques", "aic:thresholds"]
+METHODS = ["reference", "uniform", "ic", "aic", "ic-techniques", "aic-techniques", "aic:thresholds", "aic:fixed16"]
 #: the cache methods with the techniques sampler (``ic`` and ``aic`` take the default, the mixture sampler)
 TECHNIQUES = {"ic-techniques": "ic", "aic-techniques": "aic"}
 #: method variants: a method name and the settings it takes here
-VARIANTS = {"aic:thresholds": ("aic", dict(cluster_stop="thresholds"))}
+VARIANTS = {"aic:thresholds": ("aic", dict(cluster_stop="thresholds")), "aic:fixed16": ("aic", dict(table="fixed16")),
+            "ic:fixed16": ("ic", dict(table="fixed16"))}
 GREY = Material("grey", reflectance=np.full(3, 0.7), twosided=True)
 DARK = Material("dark", reflectance=np.zeros(3))
 
@@ -273,6 +274,23 @@ def test_hard_cases_stay_unbiased(case, method):
 @pytest.mark.parametrize("method", ["ic-techniques", "aic-techniques"])
 def test_hard_cases_stay_unbiased_with_the_techniques_sampler(case, method):
     _assert_unbiased(case, method)
+
+
+@pytest.mark.parametrize("case", [c if c in TECHNIQUES_DEFAULT_CASES else pytest.param(c, marks=pytest.mark.slow)
+                                  for c in UNBIASED_CASES])
+@pytest.mark.parametrize("method", ["aic:fixed16", pytest.param("ic:fixed16", marks=pytest.mark.slow)])
+def test_hard_cases_stay_unbiased_with_the_16_bit_table(case, method):
+    """The 16-bit table's floor keeps every VPL of the rows drawable: zero-mass F rows beside
+    lit ones, VPLs on the receivers, grazing light."""
+    _assert_unbiased(case, method)
+
+
+@pytest.mark.parametrize("case", ["occluded_cache_points", "light_on_surface", "grazing_light", "light_in_crease"])
+@pytest.mark.parametrize("sampler", ["mixture", "techniques"])
+def test_hard_cases_render_the_same_bits_with_the_fixed_trip_search(case, sampler):
+    scene = CASES[case]()
+    a, b = (_render(scene, "aic", sampler=sampler, search=search).image for search in ("guided", "fixed"))
+    np.testing.assert_array_equal(a, b)
 
 
 @pytest.mark.parametrize("case", ["light_in_crease", "occluded_cache_points", "thin_wall", "degenerate_triangles"])
