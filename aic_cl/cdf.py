@@ -32,6 +32,9 @@ Conventions (the same as the header of ``cl/cdf.h``):
   returned.  An entry whose weight is below about 2^-149 of its row's mass has pdf 0 in
   float32 and (almost always) no CDF step; that is the one limit of the float32 table.
 
+* :func:`build_table16` makes the mixture sampler's 16-bit two-level table of the same
+  weights (:class:`aic_cl.cdf_table.Table16`; its conventions are at the end of ``cl/cdf.h``).
+
 Launchers take a queue and numpy or pyopencl arrays; the table stays on the device.  Each
 has a float64-reasoned numpy twin (``*_np``); tests compare them.
 """

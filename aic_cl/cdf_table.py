@@ -19,6 +19,9 @@ sampling kernel reads, in a host form and a device form.
 * A table from :func:`aic_cl.cdf.build_cdfs` also keeps what its build wrote on the device:
   the stored pdf (``pdf``, what :func:`aic_cl.cdf.sample_rows` returns), the masses in both
   precisions and its block size; the host form carries what the sampler reads only.
+* :class:`Table16` is the mixture sampler's other form (``RenderSettings.table="fixed16"``):
+  one row per cache point in two levels, a uint32 CDF over blocks of 64 entries and a uint16
+  CDF within each block, with the same banks, forms and flags.
 """
 
 from __future__ import annotations
