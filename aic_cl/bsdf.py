@@ -31,8 +31,13 @@ The BRDF towards the other direction ``v`` (unit, the same hemisphere test as Mi
 
 The microfacet lobe is ``D(h) G1(w, h) G1(v, h) F / (4 cos_w cos_v)`` with
 ``h = normalize(w + v)``, Mitsuba's GGX or Beckmann ``D`` and its Smith ``G1`` (Beckmann's
-rational approximation).  Isotropic: an anisotropic ``alpha_u, alpha_v`` is simulated with
-``sqrt(alpha_u alpha_v)`` (the loader warns).
+rational approximation).  An anisotropic ``roughconductor`` (``alpha_u != alpha_v``; the row's
+``ALPHA_V`` slot non-zero, ``PARAM`` holding alpha_u) evaluates Mitsuba's anisotropic ``D`` and
+its ``G1`` of the projected roughness in the point's shading frame ``(s, t, n)``: ``s`` the
+point's unit *tangent* (the mesh's dp/du made orthogonal to ``n``, as Mitsuba's
+``SurfaceInteraction``), ``t = n x s``; the functions take it as ``tangent`` (None: every
+row isotropic, the anisotropic ones at alpha_u).  Only ``s`` up to its sign matters (D and G1
+are even in both tangent coordinates).  Isotropic rows keep ``ALPHA_V = 0``.
 """
 
 from __future__ import annotations
@@ -45,7 +50,8 @@ __all__ = ["ROW", "TRANSMITTANCE_RES", "LOBE_NONE", "LOBE_PHONG", "LOBE_GGX", "L
            "material_row", "fresnel_dielectric", "fresnel_conductor", "fresnel_diffuse_reflectance",
            "microfacet_d", "smith_g1", "rough_reflectance", "rough_transmittance", "coat_transmittance", "diffuse_albedo", "bsdf_eval",
            "lobe_eval", "sample_bsdf", "bsdf_pdf", "lobe_bound", "internal_reflectance", "delta_reflectance",
-           "sample_dielectric", "glass_of", "needs_row"]
+           "sample_dielectric", "glass_of", "needs_row", "ALPHA_V", "microfacet_d_aniso", "smith_g1_aniso",
+           "is_anisotropic", "is_anisotropic_row", "lobe_max_aniso"]
 
 #: floats per material table row (cl/bsdf.h: AIC_MAT_ROW)
 ROW = 80
@@ -53,6 +59,8 @@ ROW = 80
 TRANSMITTANCE_RES = 64
 # row layout (cl/bsdf.h spells the same offsets)
 LOBE, PARAM, FRESNEL, ETA, CETA, CK, COAT, FMAX, TMAX, FDR, DELTA, TABLE = 0, 1, 2, 3, 4, 7, 10, 11, 12, 13, 14, 16
+#: alpha_v of an anisotropic microfacet row (PARAM then holds alpha_u); 0 for every other row
+ALPHA_V = 15
 LOBE_NONE, LOBE_PHONG, LOBE_GGX, LOBE_BECKMANN = 0, 1, 2, 3
 FRESNEL_ONE, FRESNEL_DIELECTRIC, FRESNEL_CONDUCTOR = 0, 1, 2
 COAT_NONE, COAT_SMOOTH, COAT_TABLE = 0, 1, 2
@@ -278,6 +286,9 @@ def material_row(m) -> np.ndarray:
     if kind.startswith("rough"):
         row[LOBE], row[PARAM] = (LOBE_BECKMANN if beck else LOBE_GGX), m.alpha
         row[FMAX] = _lobe_max(m.alpha, beck)
+        if getattr(m, "alpha_v", None) is not None:
+            row[ALPHA_V] = m.alpha_v
+            row[FMAX] = lobe_max_aniso(m.alpha, m.alpha_v, beck)
     if kind.endswith("plastic"):
         row[FRESNEL], row[ETA] = FRESNEL_DIELECTRIC, m.eta
         row[FDR] = internal_reflectance(m)
@@ -351,9 +362,10 @@ def diffuse_albedo(m, albedo, cos_own, table_row=None) -> np.ndarray:
     return d / (m.eta * m.eta) * coat_transmittance(row, cos_own)[:, None]
 
 
-def lobe_eval(table, mat, n, w, v) -> np.ndarray:
+def lobe_eval(table, mat, n, w, v, tangent=None) -> np.ndarray:
     """The specular lobe (..., 3) of rows ``mat`` (...,) at unit normals ``n``, own directions
-    ``w`` and other directions ``v`` (..., 3), without the specular colour."""
+    ``w`` and other directions ``v`` (..., 3), without the specular colour; ``tangent`` (..., 3):
+    the points' shading-frame ``s`` for anisotropic rows (module docstring)."""
     table = np.asarray(table, np.float64)
     mat = np.asarray(mat)
     idx = np.maximum(mat, 0)
@@ -374,6 +386,8 @@ def lobe_eval(table, mat, n, w, v) -> np.ndarray:
     alpha = np.where(lobe >= LOBE_GGX, par, 1.0)
     d = microfacet_d(ch, alpha, beck)
     g = smith_g1(cw, wh, alpha, beck) * smith_g1(cv, vh, alpha, beck)
+    if tangent is not None:
+        d, g = _anisotropic_terms(table, mat, n, tangent, h, w, v, d, g)
     ok = (cw > 0) & (cv > 0) & (hl[..., 0] > 0)
     with np.errstate(divide="ignore", invalid="ignore"):
         micro = np.where(ok, d * g / (4 * np.where(ok, cw * cv, 1.0)), 0.0)
@@ -399,11 +413,13 @@ def _transmittance(table, mat, cos):
     return out
 
 
-def bsdf_eval(table, mat, n, w, v, base, spec) -> np.ndarray:
-    """f(w, v) (..., 3) = base T(cos_v) + spec lobe(w, v), the module docstring's model."""
+def bsdf_eval(table, mat, n, w, v, base, spec, tangent=None) -> np.ndarray:
+    """f(w, v) (..., 3) = base T(cos_v) + spec lobe(w, v), the module docstring's model
+    (``tangent``: as :func:`lobe_eval`)."""
     cv = np.einsum("...k,...k->...", v, n)
     t = _transmittance(table, mat, cv)
-    return np.asarray(base, np.float64) * t[..., None] + np.asarray(spec, np.float64) * lobe_eval(table, mat, n, w, v)
+    return np.asarray(base, np.float64) * t[..., None] + np.asarray(spec, np.float64) * lobe_eval(table, mat, n, w, v,
+                                                                                                   tangent)
 
 
 def lobe_bound(table, mat) -> np.ndarray:
@@ -447,8 +463,8 @@ def _spec_prob(table, mat, cos_w, base, spec):
     return np.where((mat >= 0) & (row[:, LOBE] != LOBE_NONE), ps, 0.0)
 
 
-def bsdf_pdf(table, mat, n, w, v, base, spec) -> np.ndarray:
-    """Solid-angle pdf (n,) of :func:`sample_bsdf`'s direction ``v``."""
+def bsdf_pdf(table, mat, n, w, v, base, spec, tangent=None) -> np.ndarray:
+    """Solid-angle pdf (n,) of :func:`sample_bsdf`'s direction ``v`` (``tangent``: as :func:`lobe_eval`)."""
     table = np.asarray(table, np.float64)
     row = table[np.maximum(mat, 0)]
     lobe = np.where(mat >= 0, row[:, LOBE], LOBE_NONE)
@@ -468,17 +484,21 @@ def bsdf_pdf(table, mat, n, w, v, base, spec) -> np.ndarray:
     vh = np.einsum("ij,ij->i", v, h)
     alpha = np.where(lobe >= LOBE_GGX, par, 1.0)
     with np.errstate(divide="ignore", invalid="ignore"):
-        pdf_m = np.where((vh > 0) & (ch > 0), microfacet_d(ch, alpha, lobe == LOBE_BECKMANN) * ch
-                         / (4 * np.where(vh > 0, vh, 1)), 0.0)
+        dm = microfacet_d(ch, alpha, lobe == LOBE_BECKMANN)
+        if tangent is not None:
+            dm, _ = _anisotropic_terms(table, mat, n, tangent, h, w, v, dm, None)
+        pdf_m = np.where((vh > 0) & (ch > 0), dm * ch / (4 * np.where(vh > 0, vh, 1)), 0.0)
     pdf_s = np.where(lobe == LOBE_PHONG, pdf_phong, np.where(lobe >= LOBE_GGX, pdf_m, 0.0))
     return np.where(cv > 0, (1 - ps) * pdf_d + ps * pdf_s, 0.0)
 
 
-def sample_bsdf(rng, table, mat, n, w, base, spec):
+def sample_bsdf(rng, table, mat, n, w, base, spec, tangent=None):
     """Directions (k, 3) by one-sample MIS over the diffuse part (cosine about ``n``) and the
     lobe (Phong about the mirror direction, or microfacet normals drawn from D cos_h and
     reflected), the lobe chosen with :func:`_spec_prob`; and the weights f cos / pdf (k, 3)
-    with pdf the mixture's (:func:`bsdf_pdf`).  Directions below the surface weigh 0."""
+    with pdf the mixture's (:func:`bsdf_pdf`).  Directions below the surface weigh 0.
+    Anisotropic rows (with ``tangent``, as :func:`lobe_eval`) draw their normals from their
+    anisotropic D cos_h (:func:`_sample_normals_aniso`)."""
     k = len(n)
     table = np.asarray(table, np.float64)
     row = table[np.maximum(mat, 0)]
@@ -504,16 +524,155 @@ def sample_bsdf(rng, table, mat, n, w, base, spec):
     cm = 1 / np.sqrt(1 + tan2)
     sm = np.sqrt(np.maximum(0.0, 1 - cm * cm))
     m = _to_world(np.stack([sm * np.cos(phi), sm * np.sin(phi), cm], axis=1), n)
+    if tangent is not None:
+        m = _sample_normals_aniso(table, mat, n, tangent, u1, u2, m)
     mref = 2 * np.einsum("ij,ij->i", w, m)[:, None] * m - w
     d_d = _to_world(dloc, n)
     d_p = _to_world(ploc, mirror / np.maximum(np.linalg.norm(mirror, axis=1, keepdims=True), 1e-300))
     d_s = np.where((lobe == LOBE_PHONG)[:, None], d_p, mref)
     d = np.where(use_s[:, None], d_s, d_d)
-    pdf = bsdf_pdf(table, mat, n, w, d, base, spec)
-    f = bsdf_eval(table, mat, n, w, d, base, spec)
+    pdf = bsdf_pdf(table, mat, n, w, d, base, spec, tangent)
+    f = bsdf_eval(table, mat, n, w, d, base, spec, tangent)
     cos = np.einsum("ij,ij->i", d, n)
     ok = (cos > 0) & (pdf > 0)
     thr = np.where(ok[:, None], f * (np.where(ok, cos, 0.0) / np.where(ok, pdf, 1.0))[:, None], 0.0)
     return d, thr
+
+# }}}
+
+
+# {{{ anisotropic microfacet lobes (Mitsuba 3: include/mitsuba/render/microfacet.h)
+
+def microfacet_d_aniso(m, alpha_u, alpha_v, beckmann):
+    """Anisotropic D at microfacet normals ``m`` (..., 3) in the shading frame (s, t, n):
+    Beckmann ``exp(-((x / au)^2 + (y / av)^2) / z^2) / (pi au av z^4)``, GGX
+    ``1 / (pi au av ((x / au)^2 + (y / av)^2 + z^2)^2)``; 0 where ``D cos`` <= 1e-20."""
+    m = np.asarray(m, np.float64)
+    x, y, z = m[..., 0], m[..., 1], m[..., 2]
+    au, av = np.asarray(alpha_u, np.float64), np.asarray(alpha_v, np.float64)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        e = (x / au) ** 2 + (y / av) ** 2
+        z2 = z * z
+        dbk = np.exp(-e / z2) / (np.pi * au * av * z2 * z2)
+        dggx = 1 / (np.pi * au * av * (e + z2) ** 2)
+    d = np.where(beckmann, dbk, dggx)
+    return np.where((z > 0) & (d * z > 1e-20) & np.isfinite(d), d, 0.0)
+
+
+def smith_g1_aniso(v, cos_vm, alpha_u, alpha_v, beckmann):
+    """Smith's G1 of directions ``v`` (..., 3) in the shading frame with the projected
+    roughness: ``tan^2 alpha^2 = ((au x)^2 + (av y)^2) / z^2``, then the isotropic forms
+    (Beckmann's rational approximation); 1 at the normal, 0 where ``cos_vm`` (v . m) and z
+    differ in sign."""
+    v = np.asarray(v, np.float64)
+    z = v[..., 2]
+    xy = (np.asarray(alpha_u) * v[..., 0]) ** 2 + (np.asarray(alpha_v) * v[..., 1]) ** 2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tan2a2 = xy / (z * z)
+        a = 1 / np.sqrt(tan2a2)
+        gb = np.where(a >= 1.6, 1.0, (3.535 * a + 2.181 * a * a) / (1 + 2.276 * a + 2.577 * a * a))
+        gg = 2 / (1 + np.sqrt(1 + tan2a2))
+    g = np.where(beckmann, gb, gg)
+    g = np.where(xy == 0, 1.0, g)
+    return np.where((np.asarray(cos_vm) * z > 0) & np.isfinite(g), g, 0.0)
+
+
+def is_anisotropic(table) -> bool:
+    """True when the material table has an anisotropic microfacet row (feature ``anisotropic``)."""
+    table = np.asarray(table)
+    return bool(np.any((table[:, LOBE] >= LOBE_GGX) & (table[:, ALPHA_V] > 0)))
+
+
+def is_anisotropic_row(table, mat) -> np.ndarray:
+    """(...) bool: rows ``mat`` (-1: diffuse) are anisotropic microfacet rows."""
+    table = np.asarray(table)
+    mat = np.asarray(mat)
+    row = table[np.maximum(mat, 0)]
+    return (mat >= 0) & (row[..., LOBE] >= LOBE_GGX) & (row[..., ALPHA_V] > 0)
+
+
+def _d_max(a: float, beckmann: bool) -> float:
+    """The largest isotropic D of roughness ``a`` (as :func:`_lobe_max`)."""
+    if beckmann:
+        return 1 / (np.pi * a * a) if 2 * a * a <= 1 else 4 * math.exp(1 / (a * a) - 2) / np.pi
+    t = min(1.0, 1 / (a * a))
+    return 1 / (np.pi * a * a * t * t)
+
+
+def _g1_over_cos_max(a: float, beckmann: bool) -> float:
+    """A bound of the isotropic G1 / cos of roughness ``a`` (as :func:`_lobe_max`)."""
+    return 3.535 * math.sqrt(1 + 2.56 * a * a) / a if beckmann else 2 / min(a, 1.0)
+
+
+def lobe_max_aniso(alpha_u: float, alpha_v: float, beckmann: bool) -> float:
+    """An upper bound of D G1 G1 / (4 cos_w cos_v) of an anisotropic lobe over all direction
+    pairs (F <= 1): with ``a1 = max``, ``a0 = min`` of the roughnesses, ``D <= a1^2 / (au av)
+    D_iso(a1)`` (both exponents / denominators are bounded by the isotropic ones of a1) and
+    G1 decreases with the projected roughness, which is at least a0, so ``G1 / cos <=
+    (G1 / cos)_iso(a0)``; the isotropic bound when they are equal."""
+    a0, a1 = min(alpha_u, alpha_v), max(alpha_u, alpha_v)
+    g = _g1_over_cos_max(a0, beckmann)
+    return float(a1 * a1 / (alpha_u * alpha_v) * _d_max(a1, beckmann) * g * g / 4)
+
+
+def _shading_frame(n, tangent):
+    """``(s, t)`` of unit normals ``n`` and tangents (made orthogonal to ``n`` again, float64)."""
+    n = np.asarray(n, np.float64)
+    s = np.asarray(tangent, np.float64)
+    s = s - n * np.einsum("...k,...k->...", n, s)[..., None]
+    ls = np.linalg.norm(s, axis=-1, keepdims=True)
+    s = s / np.where(ls > 0, ls, 1.0)
+    return s, np.cross(n, s)
+
+
+def _local(a, s, t, n):
+    return np.stack([np.einsum("...k,...k->...", a, s), np.einsum("...k,...k->...", a, t),
+                     np.einsum("...k,...k->...", a, n)], axis=-1)
+
+
+def _anisotropic_terms(table, mat, n, tangent, h, w, v, d, g):
+    """D (and G1(w) G1(v) unless ``g`` is None) with the anisotropic ones where a row is
+    anisotropic, the isotropic ``d``, ``g`` elsewhere."""
+    table = np.asarray(table, np.float64)
+    mat = np.asarray(mat)
+    row = table[np.maximum(mat, 0)]
+    an = (mat >= 0) & (row[..., LOBE] >= LOBE_GGX) & (row[..., ALPHA_V] > 0)
+    if not np.any(an):
+        return d, g
+    au, av = row[..., PARAM], np.where(an, row[..., ALPHA_V], 1.0)
+    beck = row[..., LOBE] == LOBE_BECKMANN
+    s, t = _shading_frame(np.broadcast_to(n, np.broadcast_shapes(np.shape(n), np.shape(h))), tangent)
+    nn = np.broadcast_to(n, s.shape)
+    da = microfacet_d_aniso(_local(h, s, t, nn), au, av, beck)
+    d = np.where(an, da, d)
+    if g is not None:
+        wh = np.einsum("...k,...k->...", w, h)
+        vh = np.einsum("...k,...k->...", v, h)
+        ga = smith_g1_aniso(_local(w, s, t, nn), wh, au, av, beck) * smith_g1_aniso(_local(v, s, t, nn), vh, au,
+                                                                                     av, beck)
+        g = np.where(an, ga, g)
+    return d, g
+
+
+def _sample_normals_aniso(table, mat, n, tangent, u1, u2, m):
+    """Microfacet normals (k, 3) drawn from anisotropic rows' D cos_m (Mitsuba's non-visible
+    sampling: ``phi = atan(av / au tan(pi + 2 pi u2)) + pi floor(2 u2 + 1/2)``, ``1 / alpha^2
+    = cos^2 phi / au^2 + sin^2 phi / av^2``, then tan^2 theta as isotropic); ``m`` elsewhere."""
+    table = np.asarray(table, np.float64)
+    row = table[np.maximum(mat, 0)]
+    an = (mat >= 0) & (row[:, LOBE] >= LOBE_GGX) & (row[:, ALPHA_V] > 0)
+    if not an.any():
+        return m
+    au, av = row[:, PARAM], np.where(an, row[:, ALPHA_V], 1.0)
+    phi = np.arctan(av / au * np.tan(np.pi + 2 * np.pi * u2)) + np.pi * np.floor(2 * u2 + 0.5)
+    cp, sp = np.cos(phi), np.sin(phi)
+    a2 = 1 / ((cp / au) ** 2 + (sp / av) ** 2)
+    with np.errstate(divide="ignore"):
+        tan2 = np.where(row[:, LOBE] == LOBE_BECKMANN, -a2 * np.log1p(-u1), a2 * u1 / np.maximum(1 - u1, 1e-300))
+    cm = 1 / np.sqrt(1 + tan2)
+    sm = np.sqrt(np.maximum(0.0, 1 - cm * cm))
+    s, t = _shading_frame(n, tangent)
+    ma = (sm * cp)[:, None] * s + (sm * sp)[:, None] * t + cm[:, None] * np.asarray(n, np.float64)
+    return np.where(an[:, None], ma, m)
 
 # }}}

@@ -185,7 +185,8 @@ def _level(frame, gather, rng, pts: Receivers, lim, levels: int, record: Compens
         else:
             g = pts.glossy
             d, thr = sample_bsdf(rng, g.table, g.material[live], n, g.w[live].astype(np.float64),
-                                 pts.brdf[live].astype(np.float64), g.spec[live].astype(np.float64))
+                                 pts.brdf[live].astype(np.float64), g.spec[live].astype(np.float64),
+                                 None if g.tangent is None else g.tangent[live].astype(np.float64))
         # above the geometric surface (the shading normal's hemisphere may reach below it)
         ng = pts.ray_origin[live].astype(np.float64) - pts.position[live]
         ok = np.any(thr > 0, axis=1) & (np.einsum("ij,ij->i", d, ng) > 0)

@@ -38,7 +38,7 @@ from .bsdf import bsdf_eval, lobe_bound
 from .opencl import columns
 from .points import LUMINANCE, Clamp, Lobes, Receivers, VPLs
 
-__all__ = ["DeviceVPLs", "kernel_features", "needs_microfacet", "lobes_for", "point_args", "vpl_args", "contrib_rgb_np", "contrib_lum",
+__all__ = ["DeviceVPLs", "kernel_features", "needs_microfacet", "needs_anisotropic", "lobes_for", "point_args", "vpl_args", "contrib_rgb_np", "contrib_lum",
            "contrib_visible_sum", "contrib_bound_lum", "contrib_lum_np", "contrib_visible_sum_np",
            "contrib_bound_lum_np", "depth_mask_np", "geometry_term_np", "vpl_term_np", "vpl_dir_np", "spot_falloff_np", "LUMINANCE"]
 
@@ -49,8 +49,11 @@ def kernel_features(clamp: Clamp, vpls: VPLs) -> dict:
     ``glossy`` when it carries lobes, ``microfacet`` when their material table has Mitsuba 3
     models (the driver passes the scene's instead)."""
     micro = vpls.glossy is not None and needs_microfacet(vpls.glossy)
-    return {**clamp.features, "glossy": vpls.glossy is not None, "microfacet": micro, "omni_vpls": vpls.has_omni,
-            "spot_vpls": vpls.has_spot, "directional_vpls": vpls.has_directional}
+    feats = {**clamp.features, "glossy": vpls.glossy is not None, "microfacet": micro, "omni_vpls": vpls.has_omni,
+             "spot_vpls": vpls.has_spot, "directional_vpls": vpls.has_directional}
+    if needs_anisotropic(vpls.glossy):
+        feats["anisotropic"] = True
+    return feats
 
 
 def needs_microfacet(lobes: Lobes | None) -> bool:
@@ -60,6 +63,26 @@ def needs_microfacet(lobes: Lobes | None) -> bool:
         return False
     t = lobes.table
     return bool(np.any((t[:, bsdf.LOBE] >= bsdf.LOBE_GGX) | (t[:, bsdf.COAT] != 0) | (t[:, bsdf.FRESNEL] != 0)))
+
+
+def needs_anisotropic(lobes: Lobes | None) -> bool:
+    """True when ``lobes``' material table has an anisotropic row: kernels then need the
+    ``anisotropic`` feature and the points' tangents."""
+    return lobes is not None and bsdf.is_anisotropic(lobes.table)
+
+
+def _tangent_args(lobes: Lobes | None, aniso: bool) -> list:
+    """``ANISO_POINT_ARGS`` / ``ANISO_VPL_ARGS`` (cl/args.h): the tangent columns in an
+    ``anisotropic`` build (zeros for points without tangents: no anisotropic row reads them)."""
+    if not aniso:
+        return []
+    if lobes is None or lobes.tangent is None:
+        if lobes is not None and lobes.material.size and needs_anisotropic(lobes) and \
+                np.any(bsdf.is_anisotropic_row(lobes.table, lobes.material)):
+            raise ValueError("points with anisotropic lobes need their tangents")
+        n = 0 if lobes is None else len(lobes)
+        return [np.zeros(n, np.float32)] * 3
+    return [*columns(lobes.tangent)]
 
 
 def lobes_for(pts, glossy: bool) -> Lobes | None:
@@ -96,21 +119,24 @@ def depth_limits_for(pts: Receivers, depth_limit: bool) -> list:
     return []
 
 
-def point_args(pts: Receivers, glossy: bool, depth_limit: bool = False) -> list:
+def point_args(pts: Receivers, glossy: bool, depth_limit: bool = False, aniso: bool = False) -> list:
     """``POINT_ARGS`` (cl/args.h) of receivers as host arrays: their count, position, normal and
-    BRDF columns, in a ``glossy`` build their lobes, in a ``depth_limit`` build their VPL depth
-    limits."""
+    BRDF columns, in a ``glossy`` build their lobes, in an ``anisotropic`` build their
+    tangents, in a ``depth_limit`` build their VPL depth limits."""
+    lobes = lobes_for(pts, glossy)
     return [len(pts), *columns(pts.position), *columns(pts.normal), *columns(pts.brdf),
-            *_lobe_args(lobes_for(pts, glossy)), *depth_limits_for(pts, depth_limit)]
+            *_lobe_args(lobes), *_tangent_args(lobes, aniso), *depth_limits_for(pts, depth_limit)]
 
 
-def vpl_args(vpls: VPLs, glossy: bool, depth_limit: bool = False) -> list:
+def vpl_args(vpls: VPLs, glossy: bool, depth_limit: bool = False, aniso: bool = False) -> list:
     """``VPL_ARGS`` (cl/args.h) of VPLs as host arrays: their count, position, normal and weight
     columns, kind bytes, spot cones (one zero cone without spot VPLs), in a ``glossy``
-    build their lobes, in a ``depth_limit`` build their depths (int8)."""
+    build their lobes, in an ``anisotropic`` build their tangents, in a ``depth_limit``
+    build their depths (int8)."""
     cone = vpls.spot.reshape(-1) if vpls.has_spot else np.zeros(4, np.float32)
+    lobes = lobes_for(vpls, glossy)
     return [len(vpls), *columns(vpls.position), *columns(vpls.normal), *columns(vpls.weight), vpls.kind, cone,
-            *_lobe_args(lobes_for(vpls, glossy)), *([vpls.depth] if depth_limit else [])]
+            *_lobe_args(lobes), *_tangent_args(lobes, aniso), *([vpls.depth] if depth_limit else [])]
 
 
 class DeviceVPLs:
@@ -133,6 +159,7 @@ class DeviceVPLs:
         self.clamp = clamp
         feats = dict(features) if features is not None else kernel_features(clamp, vpls)
         for need, name, what in ((needs_microfacet(vpls.glossy), "microfacet", "Mitsuba-material"),
+                                 (needs_anisotropic(vpls.glossy), "anisotropic", "anisotropic-material"),
                                  (vpls.has_omni, "omni_vpls", "point- and spot-light"),
                                  (vpls.has_spot, "spot_vpls", "spot-light"),
                                  (vpls.has_directional, "directional_vpls", "directional and environment")):
@@ -141,8 +168,9 @@ class DeviceVPLs:
         self.features = feats
         self.glossy = bool(feats.get("glossy"))
         self.depth_limit = bool(feats.get("depth_limit"))
+        self.aniso = bool(feats.get("anisotropic"))
         self.flags = opencl.flags_from_features(feats)
-        self.args = opencl.device_args(queue, vpl_args(vpls, self.glossy, self.depth_limit))
+        self.args = opencl.device_args(queue, vpl_args(vpls, self.glossy, self.depth_limit, self.aniso))
 
     def __repr__(self):
         return f"DeviceVPLs(n={self.n}, flags={' '.join(self.flags)})"
@@ -166,6 +194,8 @@ def _quad(dv: DeviceVPLs, quad: bool | None) -> bool:
 def _check_build(pts: Receivers, dv: DeviceVPLs):
     if needs_microfacet(pts.glossy) and not dv.features.get("microfacet"):
         raise ValueError("receivers with Mitsuba-material lobes need a build with the 'microfacet' feature")
+    if needs_anisotropic(pts.glossy) and not dv.aniso:
+        raise ValueError("receivers with anisotropic lobes need a build with the 'anisotropic' feature")
 
 
 def contrib_lum(queue: cl.CommandQueue, pts: Receivers, dv: DeviceVPLs, quad: bool | None = None) -> np.ndarray:
@@ -177,7 +207,7 @@ def contrib_lum(queue: cl.CommandQueue, pts: Receivers, dv: DeviceVPLs, quad: bo
     n, m = len(pts), dv.n
     out = cla.empty(queue, (n, m), np.float32)
     name, size = ("contrib_lum4", (-(-m // 4), n)) if _quad(dv, quad) else ("contrib_lum", (m, n))
-    opencl.run(queue, ("contrib", dv.flags), name, size, *point_args(pts, dv.glossy, dv.depth_limit), *dv.args, out)
+    opencl.run(queue, ("contrib", dv.flags), name, size, *point_args(pts, dv.glossy, dv.depth_limit, dv.aniso), *dv.args, out)
     return out.get()
 
 
@@ -190,7 +220,7 @@ def contrib_visible_sum(queue: cl.CommandQueue, pts: Receivers, dv: DeviceVPLs, 
     if not (n and m):
         return np.zeros((n, 3), np.float32)
     out = cla.empty(queue, (n, 3), np.float32)
-    opencl.run(queue, ("contrib", dv.flags), "contrib_visible_sum", n, *point_args(pts, dv.glossy, dv.depth_limit), *dv.args, vis,
+    opencl.run(queue, ("contrib", dv.flags), "contrib_visible_sum", n, *point_args(pts, dv.glossy, dv.depth_limit, dv.aniso), *dv.args, vis,
                out)
     return out.get()
 
@@ -219,7 +249,7 @@ def contrib_bound_lum(queue: cl.CommandQueue, pts: Receivers, radius: np.ndarray
     n, m = len(pts), dv.n
     out = cla.empty(queue, (n, m), np.float32)
     name, size = ("contrib_bound_lum4", (-(-m // 4), n)) if _quad(dv, quad) else ("contrib_bound_lum", (m, n))
-    opencl.run(queue, ("contrib", dv.flags), name, size, *point_args(pts, dv.glossy, dv.depth_limit), *dv.args,
+    opencl.run(queue, ("contrib", dv.flags), name, size, *point_args(pts, dv.glossy, dv.depth_limit, dv.aniso), *dv.args,
                radius, bound_floor2(dv.clamp, radius), out)
     return out.get()
 
@@ -285,7 +315,7 @@ def _brdf_np(lobes: Lobes, base, n, v):
     shape = np.broadcast_shapes(v.shape[:-1], (len(lobes),))
     bc = lambda a: np.broadcast_to(np.asarray(a, np.float64), shape + (3,))
     return bsdf_eval(lobes.table, np.broadcast_to(lobes.material, shape), bc(n), bc(lobes.w), v, bc(base),
-                     bc(lobes.spec))
+                     bc(lobes.spec), None if lobes.tangent is None else bc(lobes.tangent))
 
 
 def depth_mask_np(pts: Receivers, vpls: VPLs) -> np.ndarray:

@@ -17,6 +17,10 @@ glossy            some material is not diffuse           BSDF lobes at receivers
 microfacet        some material is a Mitsuba 3 model     coat transmittance, GGX / Beckmann lobes and
                   (plastic, roughplastic, conductor,     conductor Fresnel (``AIC_MICROFACET``); implies
                   roughconductor)                        ``glossy``
+anisotropic       some roughconductor is anisotropic     the anisotropic D and G1 in each point's
+                  (``alpha_u != alpha_v``)               shading frame, and the points' tangents
+                                                         (``AIC_ANISOTROPIC``, ``bsdf_f_t``);
+                                                         implies ``microfacet``
 omni_vpls         the scene has point or spot lights     VPLs without a cosine (``cl/geometry.h``)
 spot_vpls         the scene has spot lights              the spot falloff (``vpl_term``, the bound)
 directional_vpls  directional or environment lights     VPLs at infinity: ``G = max(0, n.m)`` and
@@ -31,7 +35,7 @@ depth_limit       a specular chain (below) and           per-receiver VPL depth 
 Glossy lobes and light kinds combine freely: emission VPLs (every light kind) carry no lobe,
 a glossy receiver evaluates its lobe towards every kind (towards the light's direction for
 VPLs at infinity, ``vpl_dir`` in ``cl/geometry.h``).  ``spot_vpls`` implies ``omni_vpls``,
-``microfacet`` implies ``glossy``.  ``depth_limit`` is off at ``max_depth`` <= 2 and for
+``anisotropic`` implies ``microfacet``, which implies ``glossy``.  ``depth_limit`` is off at ``max_depth`` <= 2 and for
 unbounded depth: every shading point the chain keeps then takes every VPL (at ``max_depth``
 2 only direct hits are kept, and they take the emission VPLs, all there are).
 
@@ -70,7 +74,7 @@ from .scene import Scene
 __all__ = ["Features", "scene_features", "KERNEL_FEATURES", "FORCE_ENV"]
 
 #: kernel features a scene may call for (besides the clamp), in flag order
-KERNEL_FEATURES = ("glossy", "microfacet", "omni_vpls", "spot_vpls", "directional_vpls", "depth_limit")
+KERNEL_FEATURES = ("glossy", "microfacet", "anisotropic", "omni_vpls", "spot_vpls", "directional_vpls", "depth_limit")
 #: material kinds whose evaluation needs the ``microfacet`` feature (glass is a delta lobe only:
 #: black in every gather, so ``glossy`` suffices)
 MICROFACET_KINDS = ("plastic", "roughplastic", "conductor", "roughconductor")
@@ -139,6 +143,7 @@ class Features:
             "bump": self.bump,
             "specular_chain": self.specular_chain,
             "depth_limit": bool(self.kernel.get("depth_limit")),
+            "anisotropic": bool(self.kernel.get("anisotropic")),
         }
 
 
@@ -149,14 +154,15 @@ def scene_features(scene: Scene, clamp: Clamp, force: tuple[str, ...] | None = N
     """
     force = forced_features() if force is None else tuple(force)
     glossy = any(m.glossy for m in scene.materials)
-    microfacet = any(m.kind in MICROFACET_KINDS for m in scene.materials) or "microfacet" in force
+    aniso = any(getattr(m, "alpha_v", None) is not None for m in scene.materials) or "anisotropic" in force
+    microfacet = any(m.kind in MICROFACET_KINDS for m in scene.materials) or "microfacet" in force or aniso
     point, spot = bool(scene.point_lights), bool(scene.spot_lights)
     env = scene.environment
     directional = bool(scene.directional_lights) or env is not None
     spot_on = spot or "spot_vpls" in force
     chain = any(m.delta_bsdf is not None for m in scene.materials)
     kernel = {**clamp.features, "glossy": glossy or "glossy" in force or microfacet, "microfacet": microfacet,
-              "omni_vpls": point or spot_on or "omni_vpls" in force,  # spot VPLs are omni VPLs with a falloff
+              "anisotropic": aniso, "omni_vpls": point or spot_on or "omni_vpls" in force,  # spot VPLs are omni VPLs with a falloff
               "spot_vpls": spot_on, "directional_vpls": directional or "directional_vpls" in force,
               "depth_limit": (chain and needs_depth_limit(scene.max_depth)) or "depth_limit" in force}
     return Features(

@@ -8,10 +8,10 @@ from three places, and this module spans each of them:
 
 * the VPL kernels (``contrib``, ``sample``, ``rays``): the scene's kernel features
   (:data:`aic_cl.features.KERNEL_FEATURES`, ``spot_vpls`` implying ``omni_vpls``,
-  ``microfacet`` implying ``glossy``) and the
-  clamp (``rmin``, ``gmax`` or none): every combination without ``depth_limit`` (54), and
+  ``anisotropic`` implying ``microfacet``, ``microfacet`` implying ``glossy``) and the
+  clamp (``rmin``, ``gmax`` or none): every combination without ``depth_limit`` (72), and
   ``depth_limit`` with every lobe and light set under ``rmin`` and with the full set under
-  the other clamps (20: its one selection on G is independent of the clamp's code), 74 in all;
+  the other clamps (26: its one selection on G is independent of the clamp's code), 98 in all;
 * the sampler (``sample``): the mixture's cache points per receiver ``AIC_M`` (1 ..
   :data:`aic_cl.settings.MAX_NEIGHBOURS`), its techniques ``AIC_T`` (1 for ``uniform`` and
   for the cache methods' mixture sampler, 4 for their techniques sampler) and the MIS
@@ -46,19 +46,21 @@ STEMS = ("cdf", "cluster", "contrib", "distributions", "rays", "rng", "sample", 
 
 
 def vpl_feature_sets() -> list[dict]:
-    """Every kernel-feature dict a scene can produce (clamp included): 3 clamps x 3 lobe sets x 3 x 2
-    without ``depth_limit``, then with it 3 lobe sets x 3 x 2 under ``rmin`` and the full set
+    """Every kernel-feature dict a scene can produce (clamp included): 3 clamps x 4 lobe sets x 3 x 2
+    without ``depth_limit``, then with it 4 lobe sets x 3 x 2 under ``rmin`` and the full set
     under ``gmax`` and no clamp."""
-    assert KERNEL_FEATURES == ("glossy", "microfacet", "omni_vpls", "spot_vpls", "directional_vpls",
+    assert KERNEL_FEATURES == ("glossy", "microfacet", "anisotropic", "omni_vpls", "spot_vpls", "directional_vpls",
                                "depth_limit"), \
         "a new kernel feature must join vpl_feature_sets"
     clamps = (Clamp("rmin", 0.1), Clamp("gmax", 5.0), Clamp("none"))
     lights = ((False, False), (True, False), (True, True))  # (omni, spot): spot implies omni
-    lobes = ((False, False), (True, False), (True, True))  # (glossy, microfacet): microfacet implies glossy
+    # (glossy, microfacet, anisotropic): anisotropic implies microfacet, microfacet implies glossy
+    lobes = ((False, False, False), (True, False, False), (True, True, False), (True, True, True))
     out = []
-    for clamp, (glossy, micro), (omni, spot), directional in itertools.product(clamps, lobes, lights, (False, True)):
-        out.append({**clamp.features, "glossy": glossy, "microfacet": micro, "omni_vpls": omni, "spot_vpls": spot,
-                    "directional_vpls": directional})
+    for clamp, (glossy, micro, aniso), (omni, spot), directional in itertools.product(clamps, lobes, lights,
+                                                                                       (False, True)):
+        out.append({**clamp.features, "glossy": glossy, "microfacet": micro, "anisotropic": aniso, "omni_vpls": omni,
+                    "spot_vpls": spot, "directional_vpls": directional})
     limited = [{**f, "depth_limit": True} for f in out if "clamp_rmin" in f]
     full = {k: v for k, v in out[-1].items() if k != "clamp_rmin"}  # every lobe and light, no clamp key
     limited += [{**f, **full, "depth_limit": True} for f in (Clamp("gmax", 5.0).features, {})]

@@ -223,12 +223,15 @@ class Lobes:
         paths); 0 for diffuse points
     material : (n,) int32 row of ``table`` (-1: diffuse, no lobe and no coating)
     table : (M, :data:`aic_cl.bsdf.ROW`) float32 the scene's material table
+    tangent : (n, 3) float32 unit tangents, the shading frame's ``s`` (orthogonal to the
+        point's normal) where the table has an anisotropic row, else None
     """
 
     w: np.ndarray
     spec: np.ndarray
     material: np.ndarray
     table: np.ndarray = None
+    tangent: np.ndarray | None = None
 
     def __post_init__(self):
         from .bsdf import ROW
@@ -238,6 +241,10 @@ class Lobes:
         table = np.zeros((1, ROW), np.float32) if self.table is None else self.table
         table = np.ascontiguousarray(table, dtype=np.float32).reshape(-1, ROW)
         object.__setattr__(self, "table", table)
+        if self.tangent is not None:
+            object.__setattr__(self, "tangent", _f32(self.tangent, (3,)))
+            if len(self.tangent) != len(self.w):
+                raise ValueError(f"{len(self.tangent)} tangents for {len(self.w)} lobes")
         if self.material.size and self.material.max() >= len(table):
             raise ValueError(f"material rows up to {int(self.material.max())} for a table of {len(table)}")
 
@@ -250,10 +257,11 @@ class Lobes:
     @property
     def nbytes(self) -> int:
         """Bytes of the per-point arrays (the shared table left out)."""
-        return _nbytes(self.w, self.spec, self.material)
+        return _nbytes(self.w, self.spec, self.material) + (0 if self.tangent is None else _nbytes(self.tangent))
 
     def take(self, idx) -> "Lobes":
-        return Lobes(self.w[idx], self.spec[idx], self.material[idx], self.table)
+        return Lobes(self.w[idx], self.spec[idx], self.material[idx], self.table,
+                     None if self.tangent is None else self.tangent[idx])
 
     @classmethod
     def zeros(cls, n: int) -> "Lobes":

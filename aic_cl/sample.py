@@ -23,7 +23,7 @@ import pyopencl.array as cla
 
 from . import opencl
 from .cdf import CdfTable, cdf_steps_np
-from .contrib import DeviceVPLs, contrib_rgb_np, point_args, vpl_term_np
+from .contrib import DeviceVPLs, contrib_rgb_np, needs_anisotropic, point_args, vpl_term_np
 from .points import LUMINANCE, Receivers, VPLs
 from .rays import RayBatch, mapped_batch
 from .rng import rng_words_np, uniform_from_bits
@@ -39,15 +39,17 @@ _WG = 64
 class DeviceReceivers:
     """Receiver arrays on the device (uploaded once per render); ``glossy``: the build has the
     glossy feature (None: when the receivers carry lobes), so their lobes are uploaded too;
-    ``depth_limit`` likewise for their VPL depth limits (None: when they have some).
-    ``args``: the sampling kernel's ``RECEIVER_ARGS`` (cl/args.h)."""
+    ``depth_limit`` likewise for their VPL depth limits (None: when they have some), ``aniso``
+    for their tangents (the ``anisotropic`` feature; None: when their table has an
+    anisotropic row).  ``args``: the sampling kernel's ``RECEIVER_ARGS`` (cl/args.h)."""
 
     def __init__(self, queue: cl.CommandQueue, rec: Receivers, glossy: bool | None = None,
-                 depth_limit: bool | None = None):
+                 depth_limit: bool | None = None, aniso: bool | None = None):
         self.n = len(rec)
         self.glossy = rec.glossy is not None if glossy is None else bool(glossy)
         self.depth_limit = rec.vpl_depth_max is not None if depth_limit is None else bool(depth_limit)
-        self.args = opencl.device_args(queue, point_args(rec, self.glossy, self.depth_limit)
+        self.aniso = needs_anisotropic(rec.glossy) if aniso is None else bool(aniso)
+        self.args = opencl.device_args(queue, point_args(rec, self.glossy, self.depth_limit, self.aniso)
                                        + [rec.pixel.astype(np.uint32)])
 
     def __repr__(self):
@@ -156,6 +158,8 @@ def _launch_sampling(queue, dr: DeviceReceivers, dv: DeviceVPLs, dm: DeviceMixtu
             raise ValueError("receivers and VPLs were uploaded for different builds (glossy feature)")
         if dr.depth_limit != dv.depth_limit:
             raise ValueError("receivers and VPLs were uploaded for different builds (depth_limit feature)")
+        if dr.aniso != dv.aniso:
+            raise ValueError("receivers and VPLs were uploaded for different builds (anisotropic feature)")
         flags = dv.flags + dm.mix.flags
         directional = _DIRECTIONAL in flags
         if rays is not None:

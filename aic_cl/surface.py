@@ -16,12 +16,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .bsdf import diffuse_albedo, glass_of, material_table
+from .bsdf import diffuse_albedo, glass_of, is_anisotropic, material_table
 from .points import Lobes, Receivers
 from .scene import Scene
 
 __all__ = ["SurfaceCache", "SurfaceHits", "surface_at", "camera_samples", "camera_rays", "shading_points",
-           "receiver_lobes"]
+           "receiver_lobes", "triangle_dp_du", "shading_tangents"]
 
 #: the Philox key word that tells camera jitter apart from every other stream ('CAMJ')
 _CAMERA_STREAM = 0x43414D4A
@@ -60,6 +60,11 @@ class SurfaceCache:
             self.coated = np.flatnonzero([m.kind not in ("diffuse", "phong") for m in scene.materials])
             #: materials with a delta reflection (plastic's coat, the smooth conductor)
             self.is_delta = np.array([m.delta for m in scene.materials])
+        #: an anisotropic lobe in the scene (feature ``anisotropic``): hits carry tangents, from
+        #: each triangle's dp/du (T, 3)
+        self.aniso = self.glossy and is_anisotropic(self.table)
+        if self.aniso:
+            self.dp_du = triangle_dp_du(scene, self.e1, self.e2, self.ng)
 
 
 @dataclass(frozen=True, repr=False)
@@ -74,7 +79,8 @@ class SurfaceHits:
     has no glossy material.  For coated materials albedo is the effective diffuse albedo
     towards the ray's origin (:func:`aic_cl.bsdf.diffuse_albedo`), zero for conductors and
     glass; front (n,): the ray arrived on the front side (the geometric normal's), glossy
-    scenes only.
+    scenes only; tangent (n, 3): the shading frame's unit ``s`` (:func:`shading_tangents`),
+    scenes with an anisotropic lobe only.
     """
 
     position: np.ndarray
@@ -85,6 +91,7 @@ class SurfaceHits:
     spec: np.ndarray | None = None
     material: np.ndarray | None = None
     front: np.ndarray | None = None
+    tangent: np.ndarray | None = None
 
     def __repr__(self):
         return f"SurfaceHits(n={len(self.position)})"
@@ -147,7 +154,47 @@ def surface_at(cache: SurfaceCache, prim: np.ndarray, u: np.ndarray, v: np.ndarr
                 if sel.size:
                     albedo[sel] = diffuse_albedo(scene.materials[mi], albedo[sel], cos_own[sel],
                                                  cache.table[cache.row[mi]])
-    return SurfaceHits(pos, ng * sign, ns * sign, albedo, emission, spec, row, front if cache.glossy else None)
+    tangent = shading_tangents(cache.dp_du.take(prim, axis=0), ns) if cache.aniso else None
+    return SurfaceHits(pos, ng * sign, ns * sign, albedo, emission, spec, row, front if cache.glossy else None,
+                       tangent)
+
+
+def _coordinate_s(n: np.ndarray) -> np.ndarray:
+    """The first axis (n, 3) of Mitsuba's ``coordinate_system(n)`` (Duff et al.'s branchless frame)."""
+    sign = np.where(n[:, 2] >= 0, 1.0, -1.0)
+    a = -1.0 / (sign + n[:, 2])
+    b = n[:, 0] * n[:, 1] * a
+    return np.stack([1 + sign * n[:, 0] ** 2 * a, sign * b, -sign * n[:, 0]], axis=1)
+
+
+def triangle_dp_du(scene: Scene, e1: np.ndarray, e2: np.ndarray, ng: np.ndarray) -> np.ndarray:
+    """dp/du (T, 3) float64 of each triangle as Mitsuba 3's mesh computes it: from the edges
+    and the uv differences, ``(duv2.v e1 - duv1.v e2) / det``; where the uv determinant is 0
+    (no uvs, which the scene stores as zeros, or degenerate ones) the first axis of
+    ``coordinate_system`` of the face normal."""
+    tri = scene.triangles
+    uv = scene.uvs.astype(np.float64)
+    d1, d2 = uv[tri[:, 1]] - uv[tri[:, 0]], uv[tri[:, 2]] - uv[tri[:, 0]]
+    det = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
+    ok = det != 0
+    out = (d2[:, 1:2] * e1 - d1[:, 1:2] * e2) / np.where(ok, det, 1.0)[:, None]
+    if not ok.all():
+        out[~ok] = _coordinate_s(ng[~ok])
+    return out
+
+
+def shading_tangents(dp_du: np.ndarray, ns: np.ndarray) -> np.ndarray:
+    """The shading frame's ``s`` (n, 3): ``dp/du - ns (ns . dp/du)`` normalised (Mitsuba's
+    ``SurfaceInteraction::initialize_sh_frame``; a normal map's frame alike), at unit shading
+    normals ``ns``; ``coordinate_system(ns)``'s first axis where dp/du is along ``ns`` or zero.
+    Bump maps: the unperturbed dp/du (Mitsuba's bumpmap tilts dp/du along the normal first)."""
+    s = dp_du - ns * np.einsum("ij,ij->i", ns, dp_du)[:, None]
+    ls = np.linalg.norm(s, axis=1)
+    bad = ~(ls > 1e-12 * np.maximum(np.linalg.norm(dp_du, axis=1), 1e-300))
+    s = s / np.where(bad, 1.0, ls)[:, None]
+    if bad.any():
+        s[bad] = _coordinate_s(ns[bad])
+    return s
 
 
 def _uv_frame(cache: SurfaceCache, prim: np.ndarray, u: np.ndarray, v: np.ndarray):
@@ -253,7 +300,7 @@ def receiver_lobes(cache: SurfaceCache, w: np.ndarray, s: SurfaceHits, scale: np
     (towards the viewer), their weight times ``scale`` (n, 3) where given (a specular
     chain's throughput)."""
     spec = s.spec if scale is None else s.spec * scale
-    return Lobes(w, spec, s.material, cache.table)
+    return Lobes(w, spec, s.material, cache.table, s.tangent)
 
 
 def camera_samples(camera, pass_index: int = 0, seed: int = 0, jitter: bool = False) -> np.ndarray:
@@ -356,6 +403,8 @@ def _receiver_chunks(tracer, cache: SurfaceCache, hits, idx: np.ndarray, d: np.n
     if cache.glossy:
         out.update(w=np.empty((n, 3), np.float32), spec=np.empty((n, 3), np.float32),
                    material=np.empty(n, np.int32))
+    if cache.aniso:
+        out["tangent"] = np.empty((n, 3), np.float32)
     eps = tracer.eps
 
     def run(sl):
@@ -370,8 +419,10 @@ def _receiver_chunks(tracer, cache: SurfaceCache, hits, idx: np.ndarray, d: np.n
             out["w"][sl] = -d[i]
             out["spec"][sl] = s.spec
             out["material"][sl] = s.material
+        if cache.aniso:
+            out["tangent"][sl] = s.tangent
 
     tracer.map_chunks(run, n)
-    lobes = Lobes(out["w"], out["spec"], out["material"], cache.table) if cache.glossy else None
+    lobes = Lobes(out["w"], out["spec"], out["material"], cache.table, out.get("tangent")) if cache.glossy else None
     return Receivers(position=out["position"], normal=out["normal"], ray_origin=out["ray_origin"], brdf=out["brdf"],
                      pixel=idx, glossy=lobes)

@@ -70,7 +70,8 @@ class TileWork:
         """Put on the device what the sampled passes read: the receivers, the
         :class:`aic_cl.sample.Mixture` ``mix`` and the receivers' ray origins."""
         self.device_receivers = DeviceReceivers(self.queue, self.receivers, glossy=self.device_vpls.glossy,
-                                                depth_limit=self.device_vpls.depth_limit)
+                                                depth_limit=self.device_vpls.depth_limit,
+                                                aniso=self.device_vpls.aniso)
         self.device_mixture = DeviceMixture(self.queue, mix)
         self.rays.set_origins(self.receivers.ray_origin)
 

@@ -141,7 +141,7 @@ def sample_glossy(rng, ns, wi, kd, ks, exponent):
     thr = np.where(ok[:, None], f * (np.where(ok, cos, 0.0) / np.where(ok, pdf, 1.0))[:, None], 0.0)
     return d, thr
 
-def _continue_glossy(rng, table, mat, ns, wi, alb, ks, front=None):
+def _continue_glossy(rng, table, mat, ns, wi, alb, ks, front=None, tangent=None):
     """The next direction (k, 3) and throughput factor (k, 3) of light paths at glossy-scene
     hits: rows with a delta reflection (plastic's coat, the smooth conductor) reflect
     specularly or (plastic) enter the diffuse base; the others sample their BSDF by
@@ -153,8 +153,9 @@ def _continue_glossy(rng, table, mat, ns, wi, alb, ks, front=None):
     ``albedo T(cos_o) / (1 - ps)`` (albedo already holds the arrival side's transmittance).
     The smooth conductor reflects with weight ``F ks``; glass reflects or passes
     (:func:`aic_cl.bsdf.sample_dielectric`; ``front``: the side of arrival).  Returns the
-    directions, the weights and which paths passed through glass (k,)."""
-    d, thr = bsdf.sample_bsdf(rng, table, mat, ns, wi, alb / np.pi, ks)
+    directions, the weights and which paths passed through glass (k,).  ``tangent``: the hits'
+    shading-frame ``s`` (scenes with an anisotropic lobe)."""
+    d, thr = bsdf.sample_bsdf(rng, table, mat, ns, wi, alb / np.pi, ks, tangent)
     kind = np.where(mat >= 0, table[np.maximum(mat, 0), bsdf.DELTA], bsdf.DELTA_NONE)
     through = np.zeros(len(mat), bool)
     gl = np.flatnonzero(kind >= bsdf.DELTA_DIELECTRIC)
@@ -288,6 +289,7 @@ def trace_vpls(scene: Scene, tracer, count: int, seed: int = 0, cache: SurfaceCa
 
     eps = tracer.eps
     glossy = cache.glossy
+    aniso = cache.aniso
     chunks = []  # (path_id, depth, pos, normal, target, weight, omni, spot, directional[, lobe w, spec, exponent])
     n_have, paths_started, batch = 0, 0, int(count)
     while n_have < count:
@@ -367,7 +369,8 @@ def trace_vpls(scene: Scene, tracer, count: int, seed: int = 0, cache: SurfaceCa
         omni = (group == 1) | (group == 2)
         # emission VPLs are never glossy (zero lobes)
         chunks.append((pid, np.zeros(b, np.int8), pos, nrm, target, w, omni, spot, group >= 3)
-                      + ((nrm, np.zeros((b, 3)), np.full(b, -1, np.int32)) if glossy else ()))
+                      + ((nrm, np.zeros((b, 3)), np.full(b, -1, np.int32)) if glossy else ())
+                      + ((np.zeros((b, 3)),) if aniso else ()))
         n_have += b
 
         # Bounces
@@ -401,10 +404,12 @@ def trace_vpls(scene: Scene, tracer, count: int, seed: int = 0, cache: SurfaceCa
             if glossy:
                 # A glossy VPL keeps its lobe (weight beta ks, its own direction the arrival direction)
                 ks, mat, wi, front = s.spec[lit], s.material[lit], -d, s.front[lit]
+                tan = s.tangent[lit] if aniso else None
                 st = np.flatnonzero(store)
                 chunks.append((pid[alive[st]], np.full(st.size, depth, np.int8), s_pos[st], s_ns[st],
                                s_pos[st] + eps * s_ng[st], wv[st], np.zeros(st.size, bool), np.zeros((st.size, 4)),
-                               np.zeros(st.size, bool), wi[st], beta[st] * spec_in[st], mat[st]))
+                               np.zeros(st.size, bool), wi[st], beta[st] * spec_in[st], mat[st])
+                              + ((tan[st],) if aniso else ()))
                 n_have += st.size
             else:
                 v_nrm, shading = s_ns, None
@@ -418,7 +423,7 @@ def trace_vpls(scene: Scene, tracer, count: int, seed: int = 0, cache: SurfaceCa
                 break
             side = np.ones(alive.size)
             if glossy:
-                d, thr, through = _continue_glossy(rng, cache.table, mat, s_ns, wi, alb, ks, front)
+                d, thr, through = _continue_glossy(rng, cache.table, mat, s_ns, wi, alb, ks, front, tan)
                 # paths through glass continue on its other side
                 side = np.where(through, -1.0, 1.0)
                 above = (np.einsum("ij,ij->i", d, s_ng) * side > 0) & np.any(thr > 0, axis=1)
@@ -450,7 +455,7 @@ def trace_vpls(scene: Scene, tracer, count: int, seed: int = 0, cache: SurfaceCa
     order = np.lexsort((dep, pid))[:count]
     cols = [np.concatenate([c[i] for c in chunks])[order] for i in range(2, len(chunks[0]))]
     paths = int(pid[order].max()) + 1
-    lobes = Lobes(cols[7], cols[8] / paths, cols[9], cache.table) if glossy else None
+    lobes = Lobes(cols[7], cols[8] / paths, cols[9], cache.table, cols[10] if aniso else None) if glossy else None
     return VPLs(position=cols[0], normal=cols[1], ray_target=cols[2], weight=cols[3] / paths,
                 omni=cols[4], depth=dep[order], paths=paths, spot=cols[5], directional=cols[6], radius=radius,
                 glossy=lobes)

@@ -114,7 +114,7 @@ def reweighted(vpls: VPLs, keep: np.ndarray, p: np.ndarray) -> VPLs:
     inv = (1.0 / p[keep])[:, None]
     glossy = sub.glossy
     if glossy is not None:
-        glossy = Lobes(glossy.w, glossy.spec * inv, glossy.material, glossy.table)
+        glossy = Lobes(glossy.w, glossy.spec * inv, glossy.material, glossy.table, glossy.tangent)
     return dataclasses.replace(sub, weight=sub.weight * inv, glossy=glossy)
 
 

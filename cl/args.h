@@ -32,6 +32,20 @@
 #define GLOSSY_VPL_ARGS
 #endif
 
+// Anisotropic builds (AIC_ANISOTROPIC, scenes with an anisotropic roughconductor): each
+// receiver's (pt*) and VPL's (vt*) unit tangent, the shading frame's s (cl/bsdf.h: bsdf_f_t)
+#ifdef AIC_ANISOTROPIC
+#define ANISO_POINT_ARGS                                                       \
+    , __global const float *restrict ptx, __global const float *restrict pty,  \
+    __global const float *restrict ptz
+#define ANISO_VPL_ARGS                                                         \
+    , __global const float *restrict vtx, __global const float *restrict vty,  \
+    __global const float *restrict vtz
+#else
+#define ANISO_POINT_ARGS
+#define ANISO_VPL_ARGS
+#endif
+
 // Per-receiver VPL depth limit (AIC_DEPTH_LIMIT, only for scenes with a specular camera chain
 // and a bounded max_depth): each receiver's largest VPL depth pdmax, each VPL's depth vdepth
 // (0: emission, k: k-th bounce); cl/geometry.h: DEPTH_OK
@@ -43,7 +57,8 @@
 #define DEPTH_VPL_ARGS
 #endif
 
-// np receivers: position p, unit normal n, diffuse BRDF f (then the lobes and the depth limit)
+// np receivers: position p, unit normal n, diffuse BRDF f (then the lobes, the tangents and the
+// depth limit)
 #define POINT_ARGS                                                             \
     const int np,                                                              \
     __global const float *restrict px, __global const float *restrict py,      \
@@ -51,10 +66,10 @@
     __global const float *restrict nx, __global const float *restrict ny,      \
     __global const float *restrict nz,                                         \
     __global const float *restrict fr, __global const float *restrict fg,      \
-    __global const float *restrict fb GLOSSY_POINT_ARGS DEPTH_POINT_ARGS
+    __global const float *restrict fb GLOSSY_POINT_ARGS ANISO_POINT_ARGS DEPTH_POINT_ARGS
 
 // nv VPLs: position q, unit normal m, weight W, kind byte (AIC_VPL_*), spot cone (then the
-// lobes and the depths)
+// lobes, the tangents and the depths)
 #define VPL_ARGS                                                               \
     const int nv,                                                              \
     __global const float *restrict qx, __global const float *restrict qy,      \
@@ -64,7 +79,7 @@
     __global const float *restrict wr, __global const float *restrict wg,      \
     __global const float *restrict wb,                                         \
     __global const uchar *restrict vomni,                                      \
-    __global const float4 *restrict vcone GLOSSY_VPL_ARGS DEPTH_VPL_ARGS
+    __global const float4 *restrict vcone GLOSSY_VPL_ARGS ANISO_VPL_ARGS DEPTH_VPL_ARGS
 
 // The sampler's receivers: the points and each one's pixel (its random numbers' key)
 #define RECEIVER_ARGS POINT_ARGS, __global const uint *restrict pixel

@@ -12,6 +12,9 @@
 // Row layout (floats, aic_cl/bsdf.py): the offsets below.  The coatings, microfacet lobes
 // and conductor Fresnel are compiled only with AIC_MICROFACET (scenes with Mitsuba 3's
 // plastic / conductor families); without it a row is a Phong lobe or nothing.
+// Anisotropic roughconductors (AIC_ANISOTROPIC, implies AIC_MICROFACET): rows with alpha_v > 0
+// (PARAM holds alpha_u) evaluate the anisotropic D and G1 in the point's shading frame
+// (s, n x s, n), s the point's unit tangent (bsdf_f_t); every other row as bsdf_f.
 #ifndef AIC_BSDF_H
 #define AIC_BSDF_H
 
@@ -27,6 +30,7 @@
 #define AIC_MAT_COAT 10      // 0 none, 1 smooth (1 - F), 2 table
 #define AIC_MAT_FMAX 11      // bound of the lobe over all direction pairs
 #define AIC_MAT_TMAX 12      // bound of T
+#define AIC_MAT_ALPHA_V 15   // alpha_v of an anisotropic row, else 0
 #define AIC_MAT_TABLE 16     // the transmittance table
 #define AIC_TRANSMITTANCE_RES 64
 
@@ -175,5 +179,83 @@ inline float3 bsdf_f_bound(__global const float *tab, int mat, float3 base, floa
     __global const float *r = tab + (size_t)mat * AIC_MAT_ROW;
     return base * r[AIC_MAT_TMAX] + spec * r[AIC_MAT_FMAX];
 }
+
+#ifdef AIC_ANISOTROPIC
+// {{{ anisotropic microfacet lobes (aic_cl/bsdf.py: microfacet_d_aniso, smith_g1_aniso)
+// D at the microfacet normal m given in the shading frame (x along s, y along t, z along n)
+inline float microfacet_d_aniso(float3 m, float au, float av, int beckmann)
+{
+    if (!(m.z > 0.0f))
+        return 0.0f;
+    const float x = m.x / au, y = m.y / av, e = x * x + y * y, z2 = m.z * m.z;
+    float d;
+    if (beckmann) {
+        d = exp(-e / z2) / (M_PI_F * au * av * z2 * z2);
+    } else {
+        const float t = e + z2;
+        d = 1.0f / (M_PI_F * au * av * t * t);
+    }
+    return (d * m.z > 1e-20f && isfinite(d)) ? d : 0.0f;
+}
+
+// Smith G1 of the local direction v (cvm: its cosine to the microfacet normal), projected roughness
+inline float smith_g1_aniso(float3 v, float cvm, float au, float av, int beckmann)
+{
+    if (!(cvm * v.z > 0.0f))
+        return 0.0f;
+    const float xy = au * v.x * au * v.x + av * v.y * av * v.y;
+    if (xy == 0.0f)
+        return 1.0f;
+    const float tan2a2 = xy / (v.z * v.z);
+    if (beckmann) {
+        const float a = rsqrt(tan2a2);
+        return a >= 1.6f ? 1.0f : (3.535f * a + 2.181f * a * a) / (1.0f + 2.276f * a + 2.577f * a * a);
+    }
+    return 2.0f / (1.0f + sqrt(1.0f + tan2a2));
+}
+
+// The lobe of row r at a point with normal n and tangent s (bsdf_lobe for isotropic rows)
+inline float3 bsdf_lobe_t(__global const float *r, float3 n, float3 s, float3 w, float3 v)
+{
+    const float av = r[AIC_MAT_ALPHA_V];
+    if (!(av > 0.0f) || (int)r[AIC_MAT_LOBE] < 2)
+        return bsdf_lobe(r, n, w, v);
+    const float cw = dot(w, n), cv = dot(v, n);
+    float3 h = w + v;
+    const float hl = length(h);
+    if (!(cw > 0.0f && cv > 0.0f && hl > 0.0f))
+        return (float3)(0.0f);
+    h = h / hl;
+    // Shading frame: s made orthogonal to n, t = n x s
+    s = normalize(s - n * dot(n, s));
+    const float3 t = cross(n, s);
+    const float au = r[AIC_MAT_PARAM];
+    const int beck = (int)r[AIC_MAT_LOBE] == 3;
+    const float wh = dot(w, h);
+    const float d = microfacet_d_aniso((float3)(dot(h, s), dot(h, t), dot(h, n)), au, av, beck);
+    const float g = smith_g1_aniso((float3)(dot(w, s), dot(w, t), cw), wh, au, av, beck)
+                    * smith_g1_aniso((float3)(dot(v, s), dot(v, t), cv), dot(v, h), au, av, beck);
+    const float mf = d * g / (4.0f * cw * cv);
+    if ((int)r[AIC_MAT_FRESNEL] == 2)
+        return mf * (float3)(fresnel_conductor(wh, r[AIC_MAT_CETA], r[AIC_MAT_CK]),
+                             fresnel_conductor(wh, r[AIC_MAT_CETA + 1], r[AIC_MAT_CK + 1]),
+                             fresnel_conductor(wh, r[AIC_MAT_CETA + 2], r[AIC_MAT_CK + 2]));
+    return (float3)(mf);
+}
+
+// bsdf_f of a point with tangent s
+inline float3 bsdf_f_t(__global const float *tab, int mat, float3 base, float3 spec, float3 w, float3 n, float3 s,
+                       float3 v)
+{
+    if (mat < 0)
+        return base;
+    __global const float *r = tab + (size_t)mat * AIC_MAT_ROW;
+    float3 f = ((int)r[AIC_MAT_COAT] == 0) ? base : base * coat_transmittance(r, dot(v, n));
+    if (!(spec.x > 0.0f || spec.y > 0.0f || spec.z > 0.0f))
+        return f;
+    return f + spec * bsdf_lobe_t(r, n, s, w, v);
+}
+// }}}
+#endif
 
 #endif

@@ -155,12 +155,23 @@ inline float3 vpl_dir(float3 p, float3 q, float3 m, int kind)
 
 // F_i and W'_j for a unit direction dhat from receiver i (normal n) to VPL j, for kernels
 // with the arguments POINT_ARGS and VPL_ARGS (cl/args.h)
+// (anisotropic builds: with each point's tangent, bsdf_f_t)
+#ifdef AIC_ANISOTROPIC
+#define RECEIVER_BRDF(i, n, dhat)                                                              \
+    bsdf_f_t(ptab, pmat[i], (float3)(fr[i], fg[i], fb[i]), (float3)(psr[i], psg[i], psb[i]),   \
+             (float3)(pwx[i], pwy[i], pwz[i]), (n), (float3)(ptx[i], pty[i], ptz[i]), (dhat))
+#define VPL_WEIGHT(j, dhat)                                                                    \
+    bsdf_f_t(vtab, vmat[j], (float3)(wr[j], wg[j], wb[j]), (float3)(vsr[j], vsg[j], vsb[j]),   \
+             (float3)(vwx[j], vwy[j], vwz[j]), (float3)(mx[j], my[j], mz[j]),                 \
+             (float3)(vtx[j], vty[j], vtz[j]), -(dhat))
+#else
 #define RECEIVER_BRDF(i, n, dhat)                                                              \
     bsdf_f(ptab, pmat[i], (float3)(fr[i], fg[i], fb[i]), (float3)(psr[i], psg[i], psb[i]),     \
            (float3)(pwx[i], pwy[i], pwz[i]), (n), (dhat))
 #define VPL_WEIGHT(j, dhat)                                                                    \
     bsdf_f(vtab, vmat[j], (float3)(wr[j], wg[j], wb[j]), (float3)(vsr[j], vsg[j], vsb[j]),     \
            (float3)(vwx[j], vwy[j], vwz[j]), (float3)(mx[j], my[j], mz[j]), -(dhat))
+#endif
 // Their bounds over every direction (the bound kernel)
 #define RECEIVER_BRDF_BOUND(i) \
     bsdf_f_bound(ptab, pmat[i], (float3)(fr[i], fg[i], fb[i]), (float3)(psr[i], psg[i], psb[i]))

@@ -174,7 +174,8 @@ def ic_sampling(scene, **settings):
         mix = get_method("ic").cache(job).mixture
         q = job.queue
         yield job, mix, DeviceReceivers(q, job.receivers, glossy=job.device_vpls.glossy,
-                                          depth_limit=job.device_vpls.depth_limit), DeviceMixture(q, mix)
+                                          depth_limit=job.device_vpls.depth_limit,
+                                          aniso=job.device_vpls.aniso), DeviceMixture(q, mix)
     finally:
         job.tracer.close()
 

@@ -471,8 +471,8 @@ def _load(tmp_path, bsdf_xml):
 
 def test_loader_keeps_mitsubas_parameters(tmp_path):
     """Mitsuba 3's names, defaults and presets reach the materials: ior names, nonlinear,
-    distribution and alpha, conductor presets (default: a perfect mirror), anisotropy with
-    a warning."""
+    distribution and alpha, conductor presets (default: a perfect mirror), a roughconductor's
+    anisotropy (alpha_u, alpha_v; no warning), a roughplastic's geometric mean (warned)."""
     s = _load(tmp_path, '<bsdf type="roughplastic" id="m"><string name="int_ior" value="bk7"/>'
                         '<boolean name="nonlinear" value="true"/><string name="distribution" value="ggx"/>'
                         '<float name="alpha" value="0.3"/></bsdf>')
@@ -482,8 +482,15 @@ def test_loader_keeps_mitsubas_parameters(tmp_path):
     s = _load(tmp_path, '<bsdf type="roughconductor" id="m"><float name="alpha_u" value="0.1"/>'
                         '<float name="alpha_v" value="0.4"/><string name="material" value="Au"/></bsdf>')
     m = next(x for x in s.materials if x.name == "m")
-    assert m.alpha == pytest.approx(0.2) and m.distribution == "beckmann"
-    assert np.allclose(m.cond_eta, AU[0]) and any("anisotropic" in w for w in s.warnings)
+    assert (m.alpha, m.alpha_v, m.distribution) == (pytest.approx(0.1), pytest.approx(0.4), "beckmann")
+    assert np.allclose(m.cond_eta, AU[0]) and not any("anisotropic" in w for w in s.warnings)
+    s = _load(tmp_path, '<bsdf type="roughplastic" id="m"><float name="alpha_u" value="0.1"/>'
+                        '<float name="alpha_v" value="0.4"/></bsdf>')
+    m = next(x for x in s.materials if x.name == "m")
+    assert m.alpha == pytest.approx(0.2) and m.alpha_v is None and any("anisotropic" in w for w in s.warnings)
+    s = _load(tmp_path, '<bsdf type="roughconductor" id="m"><float name="alpha_u" value="0.2"/>'
+                        '<float name="alpha_v" value="0.2"/></bsdf>')
+    assert next(x for x in s.materials if x.name == "m").alpha_v is None  # equal: isotropic
     m = next(x for x in _load(tmp_path, '<bsdf type="conductor" id="m"/>').materials if x.name == "m")
     assert m.kind == "conductor" and np.allclose(m.cond_eta, 0) and np.allclose(m.cond_k, 1)
 

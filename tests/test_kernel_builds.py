@@ -30,7 +30,7 @@ def test_a_covering_set_of_builds_has_an_empty_log():
     matrix (the slow test below builds it all)."""
     builds = kernel_builds.covering_builds()
     full = kernel_builds.all_builds()
-    assert len(kernel_builds.vpl_feature_sets()) == 74
+    assert len(kernel_builds.vpl_feature_sets()) == 98
     sets = {opencl.flags_from_features(f) for f in kernel_builds.vpl_feature_sets()}
     assert {f for s, f in builds if s == "contrib"} == sets  # every feature set in both kernels
     assert all(any(s == "sample" and f[:len(fs)] == fs for s, f in builds) for fs in sets)

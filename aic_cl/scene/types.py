@@ -104,6 +104,8 @@ class Material:
       reflection of colour ``specular``;
     * ``"conductor"`` / ``"roughconductor"``: a delta or microfacet reflection with the
       conductor Fresnel of the complex ior ``cond_eta + i cond_k`` (3,) times ``specular``;
+      a roughconductor with ``alpha_v`` is anisotropic: ``alpha`` along the shading frame's
+      ``s`` (the mesh's dp/du), ``alpha_v`` along ``t``;
     * ``"dielectric"`` / ``"thindielectric"``: Mitsuba's smooth glass of relative ior ``eta``
       (interior over exterior): delta reflection (``specular``) and refraction
       (``transmittance``), Fresnel-weighted; the thin sheet transmits straight through.
@@ -121,6 +123,9 @@ class Material:
     specular: np.ndarray = field(default_factory=lambda: np.zeros(3, np.float32))
     exponent: float = 0.0
     alpha: float = 0.1
+    #: roughconductor's alpha along the shading frame's t (``alpha`` is then alpha_u, along s);
+    #: None: isotropic
+    alpha_v: float | None = None
     distribution: str = "beckmann"
     eta: float = 1.49 / 1.000277
     nonlinear: bool = False
@@ -140,6 +145,8 @@ class Material:
         object.__setattr__(self, "specular", ks)
         object.__setattr__(self, "exponent", float(self.exponent))
         object.__setattr__(self, "alpha", float(self.alpha))
+        if self.alpha_v is not None:
+            object.__setattr__(self, "alpha_v", float(self.alpha_v))
         object.__setattr__(self, "eta", float(self.eta))
         object.__setattr__(self, "cond_eta", np.asarray(self.cond_eta, np.float64).reshape(3))
         object.__setattr__(self, "cond_k", np.asarray(self.cond_k, np.float64).reshape(3))
@@ -153,6 +160,10 @@ class Material:
                              f"{self.exponent} in [0, {MAX_PHONG_EXPONENT}]")
         if self.kind.startswith("rough") and not (self.alpha > 0 and np.isfinite(self.alpha)):
             raise ValueError(f"material {self.name!r}: roughness alpha {self.alpha} must be positive")
+        if self.alpha_v is not None and not (self.kind == "roughconductor" and self.alpha_v > 0
+                                             and np.isfinite(self.alpha_v)):
+            raise ValueError(f"material {self.name!r}: alpha_v {self.alpha_v} needs a roughconductor and a "
+                             "positive value")
         if self.distribution not in ("beckmann", "ggx"):
             raise ValueError(f"material {self.name!r}: distribution {self.distribution!r} (beckmann, ggx)")
         if self.kind.endswith("plastic") and not (self.eta > 0 and self.eta != 1):
@@ -183,6 +194,8 @@ class Material:
             extra = f", specular={np.round(self.specular, 4).tolist()}"
             if self.kind.startswith("rough"):
                 extra += f", {self.distribution} alpha={self.alpha:g}"
+                if self.alpha_v is not None:
+                    extra += f" alpha_v={self.alpha_v:g}"
             if self.kind.endswith("plastic"):
                 extra += f", eta={self.eta:.4g}" + (", nonlinear" if self.nonlinear else "")
             elif self.kind.endswith("dielectric"):

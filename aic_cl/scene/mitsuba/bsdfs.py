@@ -262,8 +262,9 @@ def _ior(ps: Parser, el, p, name, default: str) -> float:
     return v
 
 
-def _roughness(ps: Parser, el, p) -> dict:
-    """``distribution`` and ``alpha`` (``alpha_u`` / ``alpha_v``: their geometric mean, with a warning)."""
+def _roughness(ps: Parser, el, p, anisotropic: bool = False) -> dict:
+    """``distribution`` and ``alpha``; ``alpha_u`` / ``alpha_v``: with ``anisotropic`` (roughconductor)
+    ``alpha`` = alpha_u and ``alpha_v`` where they differ, else their geometric mean, with a warning."""
     dist = ps.get_str(p, "distribution", "beckmann").strip().lower()
     if dist not in ("beckmann", "ggx"):
         ps.fail(p["distribution"], f"microfacet distribution {dist!r} is not simulated (beckmann, ggx)")
@@ -271,6 +272,10 @@ def _roughness(ps: Parser, el, p) -> dict:
         au, av = ps.get_float(p, "alpha_u", 0.1), ps.get_float(p, "alpha_v", 0.1)
         if not (au > 0 and av > 0):
             ps.fail(el, f"roughness alpha_u {au}, alpha_v {av} must be positive")
+        if anisotropic and au != av:
+            if not (np.isfinite(au) and np.isfinite(av)):
+                ps.fail(el, f"roughness alpha_u {au}, alpha_v {av} must be finite")
+            return {"distribution": dist, "alpha": float(au), "alpha_v": float(av)}
         alpha = float(np.sqrt(au * av))
         if au != av:
             ps.warn(f"{ps.where(el)}: anisotropic roughness alpha_u {au:g}, alpha_v {av:g} is simulated as "
@@ -296,9 +301,9 @@ def _mitsuba_model(ps: Parser, el, t, p, name) -> _Bsdf:
     """A plastic / conductor plugin with its Mitsuba 3 parameters (defaults as Mitsuba's).
     A rough one of ``alpha`` at most :data:`NEAR_MIRROR_ALPHA` is simulated as the smooth
     plugin (its lobe followed as a mirror by the camera chain), with a warning."""
-    params = _roughness(ps, el, p) if t.startswith("rough") else {}
-    if params and params["alpha"] <= NEAR_MIRROR_ALPHA:
-        ps.warn(f"{ps.where(el)}: {t} alpha {params['alpha']:g} (at most {NEAR_MIRROR_ALPHA:g}) is simulated as "
+    params = _roughness(ps, el, p, anisotropic=t == "roughconductor") if t.startswith("rough") else {}
+    if params and max(params["alpha"], params.get("alpha_v", 0.0)) <= NEAR_MIRROR_ALPHA:
+        ps.warn(f"{ps.where(el)}: {t} alpha {max(params['alpha'], params.get('alpha_v', 0.0)):g} (at most {NEAR_MIRROR_ALPHA:g}) is simulated as "
                 f"{t[5:]}: camera rays follow its reflection as a mirror (point VPLs cannot carry a lobe this "
                 f"narrow: an area light's reflection in it would be a scatter of spikes)", key=("nearmirror", t))
         t, params = t[5:], {}
