@@ -170,8 +170,9 @@ def _coordinate_s(n: np.ndarray) -> np.ndarray:
 def triangle_dp_du(scene: Scene, e1: np.ndarray, e2: np.ndarray, ng: np.ndarray) -> np.ndarray:
     """dp/du (T, 3) float64 of each triangle as Mitsuba 3's mesh computes it: from the edges
     and the uv differences, ``(duv2.v e1 - duv1.v e2) / det``; where the uv determinant is 0
-    (no uvs, which the scene stores as zeros, or degenerate ones) the first axis of
-    ``coordinate_system`` of the face normal."""
+    (degenerate uvs) the first axis of ``coordinate_system`` of the face normal; a triangle
+    without uvs (all three zero, as the scene stores a shape without them) takes the
+    barycentric parametrisation, dp/du = e1 (Mitsuba 3.9's meshes without texcoords)."""
     tri = scene.triangles
     uv = scene.uvs.astype(np.float64)
     d1, d2 = uv[tri[:, 1]] - uv[tri[:, 0]], uv[tri[:, 2]] - uv[tri[:, 0]]
@@ -180,6 +181,8 @@ def triangle_dp_du(scene: Scene, e1: np.ndarray, e2: np.ndarray, ng: np.ndarray)
     out = (d2[:, 1:2] * e1 - d1[:, 1:2] * e2) / np.where(ok, det, 1.0)[:, None]
     if not ok.all():
         out[~ok] = _coordinate_s(ng[~ok])
+        none = ~np.any(uv[tri] != 0, axis=(1, 2))
+        out[none] = e1[none]
     return out
 
 

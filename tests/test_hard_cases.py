@@ -187,10 +187,35 @@ def occluded_glossy_cache_points():
     return base.replace(materials=tuple(mats), tri_material=np.array([0, 0, 2, 1, 4, 4], np.int32))
 
 
+def anisotropic_extremes():
+    """Anisotropic roughconductors at their extremes: a GGX floor of alpha_u 1e-3 along its
+    uvs' u with alpha_v 0.8, a Beckmann wall of alpha_u 0.9, alpha_v 2e-3 without uvs (the
+    tangent along a triangle edge), a diffuse block; seen at grazing
+    angles, lit by a point light lying on the floor (VPLs on the receivers) and one a hair
+    above the wall."""
+    from aic_cl.scene.mitsuba.bsdfs import CONDUCTOR_PRESETS
+    au = CONDUCTOR_PRESETS["Au"]
+    floor = quad((0, 0, 0), (2, 0, 0), (0, 2, 0))
+    wall = quad((-1, 0, 1), (0, 0, 1), (0, 2, 0))
+    block = quad((0.5, 0.5, 0.3), (0.3, 0, 0), (0, 0.3, 0))
+    mats = [Material("brushed", np.zeros(3), kind="roughconductor", specular=np.ones(3), alpha=1e-3, alpha_v=0.8,
+                     distribution="ggx", cond_eta=au[0], cond_k=au[1], twosided=True),
+            Material("satin", np.zeros(3), kind="roughconductor", specular=np.ones(3), alpha=0.9, alpha_v=2e-3,
+                     cond_eta=au[0], cond_k=au[1], twosided=True), GREY]
+    lights = [PointLight((0.3, 0.0, 0.0), (5, 5, 5)), PointLight((-0.999, 0.2, 0.8), (5, 5, 5))]
+    scene = make_scene(np.concatenate([floor, wall, block]), mats, [0, 0, 1, 1, 2, 2], point_lights=lights,
+                       camera=_cam((2.5, -2, 0.05), (0, 0, 0.02)), max_depth=4)
+    uvs = scene.uvs.copy()
+    c, s_ = np.cos(0.5), np.sin(0.5)  # the floor's u axis turned 0.5 rad from x
+    xy = scene.positions[:6, :2].astype(np.float64)
+    uvs[:6] = np.stack([c * xy[:, 0] + s_ * xy[:, 1], -s_ * xy[:, 0] + c * xy[:, 1]], axis=1)
+    return scene.replace(uvs=uvs)
+
+
 CASES = {f.__name__: f for f in (light_on_surface, light_in_crease, grazing_light, occluded_cache_points, thin_wall,
                                  degenerate_triangles, camera_inside_geometry, glass_box, camera_in_glass,
                                  index_matched_glass, depth_limited_glass, grazing_mirror, masked_leaf, near_mirror_microfacets,
-                                 occluded_glossy_cache_points, bumped_grazing)}
+                                 occluded_glossy_cache_points, bumped_grazing, anisotropic_extremes)}
 
 
 def _render(scene, method, **kw):
@@ -256,7 +281,7 @@ def test_camera_inside_a_closed_box_sees_black():
 
 UNBIASED_CASES = ["light_in_crease", "occluded_cache_points", "thin_wall", "degenerate_triangles", "camera_in_glass",
                   "masked_leaf", "occluded_glossy_cache_points", "depth_limited_glass", "light_on_surface",
-                  "grazing_light"]
+                  "grazing_light", "anisotropic_extremes"]
 #: the techniques sampler's share of the default run: zero-mass rows, VPLs on the receiver, grazing light
 TECHNIQUES_DEFAULT_CASES = {"light_in_crease", "occluded_cache_points", "occluded_glossy_cache_points",
                             "light_on_surface", "grazing_light"}
