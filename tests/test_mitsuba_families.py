@@ -58,6 +58,7 @@ CASES = {
     "roughplastic_ggx": (8192, 1024, None),
     "roughplastic_beckmann": (8192, 1024, None),
     "roughconductor": (8192, 2048, None),
+    "roughconductor_aniso": (8192, 2048, None),
     "conductor": (8192, 1024, "2 to 4 % below Mitsuba: light the mirror reflects onto the room (caustics) "
                               "is missing"),
     "dielectric": (8192, 1024, "one of 16 blocks 1.8 % below Mitsuba (window 1.6 %), the mean within its window"),

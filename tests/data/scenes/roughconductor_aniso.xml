@@ -1,7 +1,7 @@
 <!--
   roughconductor_aniso: anisotropic rough gold (GGX, alpha_u 0.08 along dp/du, alpha_v 0.4) on a
   UV-mapped mesh floor whose u axis is turned 30 degrees from its edges, and a Beckmann one
-  (alpha_u 0.4, alpha_v 0.1) on the sphere (u along its longitude), a diffuse box, under an area light.
+  (alpha_u 0.5, alpha_v 0.2) on the sphere (u along its longitude), a diffuse box, under an area light.
   A small open box (floor, back and side walls, ceiling) for the Mitsuba comparison in
   tests/test_mitsuba_families.py; both renderers load this file as it is.
   Parameters: resx, resy, max_depth (Mitsuba's meaning: 2 = direct light only), spp.
@@ -36,8 +36,8 @@
     </bsdf>
     <bsdf type="roughconductor" id="satin">
         <string name="distribution" value="beckmann"/>
-        <float name="alpha_u" value="0.4"/>
-        <float name="alpha_v" value="0.1"/>
+        <float name="alpha_u" value="0.5"/>
+        <float name="alpha_v" value="0.2"/>
         <string name="material" value="Cu"/>
     </bsdf>
     <bsdf type="diffuse" id="white"><rgb name="reflectance" value="0.6, 0.6, 0.6"/></bsdf>
