@@ -351,3 +351,30 @@ def test_isotropic_rows_ignore_the_tangent():
     a = bsdf.sample_bsdf(np.random.default_rng(1), table, mat, n, w, base, spec)
     b = bsdf.sample_bsdf(np.random.default_rng(1), table, mat, n, w, base, spec, s)
     assert all(np.array_equal(x, y) for x, y in zip(a, b))
+
+
+def test_the_feature_follows_the_scene():
+    """Only a scene with an anisotropic roughconductor turns ``anisotropic`` on (kernel flag,
+    the sidecar's ``features``, tangents on its receivers and VPLs); the isotropic family
+    scene does not."""
+    import os
+
+    import aic_cl
+    from aic_cl.features import scene_features
+    from aic_cl.frame import prepare_frame
+    from aic_cl.settings import RenderSettings
+
+    here = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "scenes")
+    for name, on in (("roughconductor_aniso", True), ("roughconductor", False)):
+        scene = aic_cl.load_scene(os.path.join(here, name + ".xml"), resx=8, resy=8)
+        f = scene_features(scene, Clamp("none"))
+        assert f.kernel["anisotropic"] is on and f.stats()["anisotropic"] is on
+        assert ("-DAIC_ANISOTROPIC" in f.flags) is on
+        frame = prepare_frame(scene, RenderSettings(vpls=64, quiet=True))
+        try:
+            for lobes in (frame.receivers.glossy, frame.vpls.glossy):
+                assert (lobes.tangent is not None) is on
+                if on:
+                    assert np.allclose(np.linalg.norm(lobes.tangent[lobes.material >= 0], axis=1), 1, atol=1e-5)
+        finally:
+            frame.close()

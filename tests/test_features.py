@@ -76,13 +76,16 @@ def test_general_build_renders_a_diffuse_scene_bitwise_as_the_specialised_one(mo
 
 def test_forced_features_are_checked(monkeypatch):
     monkeypatch.setenv(FORCE_ENV, "glossy, sparkles")
-    with pytest.raises(SettingsError, match=f"{FORCE_ENV}.*sparkles.*known: glossy, microfacet, omni_vpls"):
+    with pytest.raises(SettingsError, match=f"{FORCE_ENV}.*sparkles.*known: glossy, microfacet, anisotropic, omni_vpls"):
         aic_cl.render(occluded_scene(res=4), vpls=10)
     monkeypatch.setenv(FORCE_ENV, "glossy")
     f = scene_features(occluded_scene(res=4), Clamp("none"))
-    assert f.kernel == {"glossy": True, "microfacet": False, "omni_vpls": False, "spot_vpls": False,
-                        "directional_vpls": False, "depth_limit": False}
+    assert f.kernel == {"glossy": True, "microfacet": False, "anisotropic": False, "omni_vpls": False,
+                        "spot_vpls": False, "directional_vpls": False, "depth_limit": False}
     assert f.flags == ("-DAIC_GLOSSY",)
+    monkeypatch.setenv(FORCE_ENV, "anisotropic")  # anisotropic lobes are microfacet lobes
+    assert scene_features(occluded_scene(res=4), Clamp("none")).flags == ("-DAIC_ANISOTROPIC", "-DAIC_GLOSSY",
+                                                                          "-DAIC_MICROFACET")
     monkeypatch.setenv(FORCE_ENV, "spot_vpls")  # spot VPLs are omni VPLs with a falloff
     assert scene_features(occluded_scene(res=4), Clamp("none")).flags == ("-DAIC_OMNI_VPLS", "-DAIC_SPOT_VPLS")
 
