@@ -80,7 +80,8 @@ class SurfaceHits:
     towards the ray's origin (:func:`aic_cl.bsdf.diffuse_albedo`), zero for conductors and
     glass; front (n,): the ray arrived on the front side (the geometric normal's), glossy
     scenes only; tangent (n, 3): the shading frame's unit ``s`` (:func:`shading_tangents`),
-    scenes with an anisotropic lobe only.
+    scenes with an anisotropic lobe only; ns_base (n, 3): the shading normal before the bump
+    or normal map (on the same side as ``ns``), scenes with one only.
     """
 
     position: np.ndarray
@@ -92,6 +93,7 @@ class SurfaceHits:
     material: np.ndarray | None = None
     front: np.ndarray | None = None
     tangent: np.ndarray | None = None
+    ns_base: np.ndarray | None = None
 
     def __repr__(self):
         return f"SurfaceHits(n={len(self.position)})"
@@ -121,7 +123,9 @@ def surface_at(cache: SurfaceCache, prim: np.ndarray, u: np.ndarray, v: np.ndarr
     bad = ~(ns_len > 1e-12)
     ns = np.where(bad[:, None], ng, ns / np.where(bad, 1.0, ns_len)[:, None])
     ns = np.where((np.einsum("ij,ij->i", ns, ng) < 0)[:, None], -ns, ns)
+    ns_base = None
     if cache.bumped:
+        ns_base = ns
         ns = perturbed_normals(cache, prim, u[:, 0], v[:, 0], ns, ng)
 
     front = np.einsum("ij,ij->i", ng, np.asarray(direction, np.float64)) < 0
@@ -156,7 +160,7 @@ def surface_at(cache: SurfaceCache, prim: np.ndarray, u: np.ndarray, v: np.ndarr
                                                  cache.table[cache.row[mi]])
     tangent = shading_tangents(cache.dp_du.take(prim, axis=0), ns) if cache.aniso else None
     return SurfaceHits(pos, ng * sign, ns * sign, albedo, emission, spec, row, front if cache.glossy else None,
-                       tangent)
+                       tangent, None if ns_base is None else ns_base * sign)
 
 
 def _coordinate_s(n: np.ndarray) -> np.ndarray:

@@ -248,18 +248,30 @@ def light_table(scene: Scene, cache: SurfaceCache, env_sampler=None):
     return tri_ids, np.arange(len(scene.point_lights)), power / total
 
 
-def _bumped_vpls(cache: SurfaceCache, prim: np.ndarray, d: np.ndarray, ns: np.ndarray, ng: np.ndarray):
+def _bumped_vpls(cache: SurfaceCache, prim: np.ndarray, d: np.ndarray, ns: np.ndarray, ng: np.ndarray,
+                 ns_base: np.ndarray):
     """Bounce VPLs on bump- or normal-mapped surfaces, as Mitsuba's camera paths weigh them:
     the shading normal ``ns`` (perturbed) sets the cosine towards the light, the geometric
     ``ng`` the cosine towards the receiver (the area measure at the VPL).  Returns the VPL
     normals (``ng`` on bumped hits, else ``ns``) and ``(f_in, bumped)``: the weight factor
-    ``max(0, ns . wi) / (ng . wi)`` for light arriving along ``d`` (1 elsewhere) and the
-    bumped mask; the path's next bounce (cosine about ``ns``) takes ``f_in (ng . wo) / (ns . wo)``
-    (Veach's adjoint factor for shading normals)."""
+    ``max(0, ns . wi) S / (ng . wi)`` for light arriving along ``d`` (1 elsewhere), as
+    Mitsuba 3's ``bumpmap`` / ``normalmap`` (src/bsdfs/perturbed.h) evaluate the nested
+    BSDF towards ``wi``: 0 where the unperturbed shading normal ``ns_base`` has ``wi`` below
+    it (they keep only directions on the same side of both normals), and ``S``, Estevez et
+    al.'s shadow-terminator term ``2 / (1 + sqrt(1 + a2 tan^2 theta_wi))``, ``a2 = min(1,
+    tan^2 theta_ns / 8)``, both angles from ``ns_base``; and the bumped mask.  The path's next
+    bounce (cosine about ``ns``) takes ``f_in (ng . wo) / (ns . wo)`` (Veach's adjoint
+    factor for shading normals)."""
     bumped = cache.is_bumped[cache.scene.tri_material[prim]]
     cos_s = -np.einsum("ij,ij->i", ns, d)
     cos_g = -np.einsum("ij,ij->i", ng, d)
-    f_in = np.where(bumped, np.maximum(cos_s, 0.0) / np.where(cos_g > 0, cos_g, 1.0), 1.0)
+    c_wi = -np.einsum("ij,ij->i", ns_base, d)
+    c_n = np.einsum("ij,ij->i", ns_base, ns)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a2 = np.minimum(0.125 * np.maximum(1 - c_n * c_n, 0.0) / (c_n * c_n), 1.0)
+        shadow = 2 / (1 + np.sqrt(1 + a2 * np.maximum(1 - c_wi * c_wi, 0.0) / (c_wi * c_wi)))
+    shadow = np.where((c_wi > 0) & np.isfinite(shadow), shadow, 0.0)
+    f_in = np.where(bumped, np.maximum(cos_s, 0.0) * shadow / np.where(cos_g > 0, cos_g, 1.0), 1.0)
     return np.where(bumped[:, None], ng, ns), (f_in, bumped)
 
 
@@ -414,7 +426,7 @@ def trace_vpls(scene: Scene, tracer, count: int, seed: int = 0, cache: SurfaceCa
             else:
                 v_nrm, shading = s_ns, None
                 if cache.bumped:
-                    v_nrm, shading = _bumped_vpls(cache, hits.prim[keep][lit], d, s_ns, s_ng)
+                    v_nrm, shading = _bumped_vpls(cache, hits.prim[keep][lit], d, s_ns, s_ng, s.ns_base[lit])
                     wv = wv * shading[0][:, None]
                 chunks.append((pid[alive], np.full(alive.size, depth, np.int8), s_pos, v_nrm, s_pos + eps * s_ng, wv,
                                np.zeros(alive.size, bool), np.zeros((alive.size, 4)), np.zeros(alive.size, bool)))

@@ -88,7 +88,8 @@ def test_vpls_on_a_bumped_floor_weigh_as_mitsubas_camera_paths():
     """Bounce VPLs on a bumped floor carry the geometric normal (their cosine towards a
     receiver converts its solid angle to the floor's area) and the weight of a flat floor's
     VPL times max(0, n . wi) / (ng . wi), n the bumped normal and wi towards the light (the
-    cosine Mitsuba's camera path takes at the floor, in the perturbed frame)."""
+    cosine Mitsuba's camera path takes at the floor, in the perturbed frame) times Mitsuba's
+    shadow-terminator term."""
     normals = NormalPerturbation("bumpmap", ramp_texture(0.3, 0.0), 2.0)
     scene = bumped_floor(normals)
     tracer = Tracer(scene.positions, scene.triangles, threads=1)
@@ -101,8 +102,11 @@ def test_vpls_on_a_bumped_floor_weigh_as_mitsubas_camera_paths():
     n /= np.linalg.norm(n)
     wi = np.array([0.0, 0.0, 1.0]) - v.position[bounce]
     wi /= np.linalg.norm(wi, axis=1)[:, None]
-    # emission VPL: I / pmf; its path carries 4 pi I / pmf, the floor VPL beta rho / pi f_in
-    expect = 4 * 0.5 * np.maximum(wi @ n, 0.0) / wi[:, 2]
+    # emission VPL: I / pmf; its path carries 4 pi I / pmf, the floor VPL beta rho / pi f_in,
+    # f_in with Mitsuba's shadow-terminator term of the bumped normal's tilt
+    a2 = min(0.125 * (1 - n[2] ** 2) / n[2] ** 2, 1.0)
+    shadow = 2 / (1 + np.sqrt(1 + a2 * (1 - wi[:, 2] ** 2) / wi[:, 2] ** 2))
+    expect = 4 * 0.5 * np.maximum(wi @ n, 0.0) * shadow / wi[:, 2]
     assert np.ptp(expect) > 0.1  # the factor varies over the floor
     np.testing.assert_allclose(v.weight[bounce] / v.weight[bounce - 1], np.repeat(expect[:, None], 3, axis=1),
                                rtol=1e-4)
@@ -145,3 +149,64 @@ def test_mitsuba_bumpmap_and_normalmap_load(tmp_path):
 def test_perturbation_kind_is_checked():
     with pytest.raises(ValueError, match="bumpmap, normalmap"):
         NormalPerturbation("bump", ramp_texture())
+
+
+def test_bumped_vpl_weight_is_mitsubas_eval():
+    """The factor a bounce VPL on a bumped surface takes for light arriving from ``wi``
+    (``aic_cl.vpl._bumped_vpls``: ``f_in (ng . wi)``) is Mitsuba 3's ``bumpmap`` eval over
+    a white diffuse x pi (the height map and scale of ``tests/data/scenes/bumpmap.xml``), on
+    a floor whose vertex normals lean 31 degrees off the geometric normal: the perturbed
+    cosine, and 0 where ``wi`` lies below the unperturbed shading normal though above the
+    perturbed one (Mitsuba's ``cos_theta(wo) cos_theta(perturbed_wo) > 0``), at 60 points x
+    200 directions."""
+    mi = pytest.importorskip("mitsuba")
+    import drjit as dr
+    from aic_cl.vpl import _bumped_vpls
+    mi.set_variant("scalar_rgb")
+    import os
+    path = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "scenes", "bumpmap.xml")
+    bumps = next(m.normals for m in aic_cl.load_scene(path, resx=4, resy=4).materials if m.normals is not None)
+    floor = np.array(quad((0, 0, 0), (1, 0, 0), (0, 1, 0)))
+    scene = make_scene(floor, [Material("floor", reflectance=np.ones(3), normals=bumps)],
+                       [0, 0], point_lights=[PointLight((0, 0, 1.0), (1, 1, 1))],
+                       camera=Camera(lookat((0, 0, 3.0), (0, 0, 0), (0, 1, 0)), fov_x=60.0, width=4, height=4))
+    lean = np.array([0.6, 0.0, 1.0]) / np.linalg.norm([0.6, 0.0, 1.0])
+    p = scene.positions.astype(np.float64)
+    uv = (p[:, :2] + 1) / 2
+    scene = scene.replace(normals=np.tile(lean, (len(p), 1)).astype(np.float32), uvs=uv.astype(np.float32))
+    bump = mi.load_dict({"type": "bumpmap", "scale": bumps.scale,
+                         "arbitrary": {"type": "bitmap", "raw": True,
+                                       "filename": os.path.join(os.path.dirname(path), "textures", "ridges_height.png")},
+                         "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": [1.0, 1.0, 1.0]}}})
+    props = mi.Properties()
+    props["bsdf"] = bump
+    mesh = mi.Mesh("floor", len(p), 2, props, has_vertex_normals=True, has_vertex_texcoords=True)
+    prm = mi.traverse(mesh)
+    prm["vertex_positions"] = dr.scalar.ArrayXf(scene.positions.ravel())
+    prm["vertex_normals"] = dr.scalar.ArrayXf(scene.normals.ravel())
+    prm["vertex_texcoords"] = dr.scalar.ArrayXf(np.stack([uv[:, 0], 1 - uv[:, 1]], 1).astype(np.float32).ravel())
+    prm["faces"] = dr.scalar.ArrayXu(scene.triangles.astype(np.uint32).ravel())
+    prm.update()
+    mscene = mi.load_dict({"type": "scene", "floor": mesh})
+    cache = SurfaceCache(scene)
+    rng = np.random.default_rng(6)
+    rule = 0
+    for x, y in rng.uniform(-0.8, 0.8, (60, 2)):
+        ray = mi.Ray3f(mi.Point3f(x, y, 1.0), mi.Vector3f(0, 0, -1))
+        pi = mscene.ray_intersect_preliminary(ray)
+        si = pi.compute_surface_interaction(ray)
+        si.wi = si.to_local(mi.Vector3f(0, 0, 1))
+        k = 200
+        wi = rng.standard_normal((k, 3))
+        wi /= np.linalg.norm(wi, axis=1)[:, None]
+        wi[:, 2] = np.abs(wi[:, 2])
+        ref = np.array([np.pi * bump.eval(mi.BSDFContext(), si, si.to_local(mi.Vector3f(*w)))[0] for w in wi])
+        prim = np.full(k, int(pi.prim_index))
+        s = surface_at(cache, prim, np.full(k, float(pi.prim_uv[0]), np.float32),
+                       np.full(k, float(pi.prim_uv[1]), np.float32), np.tile([0, 0, -1.0], (k, 1)))
+        _, (f_in, bumped) = _bumped_vpls(cache, prim, -wi, s.ns, s.ng, s.ns_base)
+        assert bumped.all()
+        got = f_in * np.einsum("ij,ij->i", s.ng, wi)
+        rule += int(((wi @ lean <= 0) & (np.einsum("ij,ij->i", s.ns, wi) > 0)).sum())
+        np.testing.assert_allclose(got, ref, atol=2e-4)
+    assert rule > 20  # directions where only the unperturbed normal's side test zeroes them
