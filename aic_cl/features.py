@@ -35,9 +35,10 @@ depth_limit       a specular chain (below) and           per-receiver VPL depth 
 Glossy lobes and light kinds combine freely: emission VPLs (every light kind) carry no lobe,
 a glossy receiver evaluates its lobe towards every kind (towards the light's direction for
 VPLs at infinity, ``vpl_dir`` in ``cl/geometry.h``).  ``spot_vpls`` implies ``omni_vpls``,
-``anisotropic`` implies ``microfacet``, which implies ``glossy``.  ``depth_limit`` is off at ``max_depth`` <= 2 and for
-unbounded depth: every shading point the chain keeps then takes every VPL (at ``max_depth``
-2 only direct hits are kept, and they take the emission VPLs, all there are).
+``anisotropic`` implies ``microfacet``, which implies ``glossy``.  ``depth_limit`` is off at
+``max_depth`` <= 2 and for unbounded depth: every shading point the chain keeps then takes
+every VPL (at ``max_depth`` 2 only direct hits are kept, and they take the emission VPLs,
+all there are).
 
 Host features (no kernel flag; the host code runs only when they are on, listed in the
 sidecar's ``features``):
