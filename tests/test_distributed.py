@@ -59,11 +59,11 @@ def test_point_lights_and_another_seed(client):
         assert np.array_equal(a.image, b.image) and a.image.max() > 0
 
 
-@pytest.mark.parametrize("case", ["masked_leaf", "glass_box", "depth_limited_glass"])
+@pytest.mark.parametrize("case", ["masked_leaf", "glass_box", "depth_limited_glass", "anisotropic_extremes"])
 def test_masks_and_glass_render_the_local_bits(client, case):
     """The workers' tracers pass the same cut-outs (the mask travels with the scattered
     inputs), several shading points per pixel assemble as locally, and the receivers' VPL
-    depth limits travel with them."""
+    depth limits and the points' tangents (anisotropic lobes) travel with them."""
     from test_hard_cases import CASES
     scene = CASES[case]()
     a = aic_cl.render(scene, "aic", vpls=64, spp=10, cache_points=12, seed=2)
