@@ -47,7 +47,8 @@ def kernel_features(clamp: Clamp, vpls: VPLs) -> dict:
     """The kernel features a VPL set needs by itself: the clamp, ``omni_vpls`` when some VPL is
     a point or spot light, ``spot_vpls`` / ``directional_vpls`` for spot VPLs / VPLs at infinity,
     ``glossy`` when it carries lobes, ``microfacet`` when their material table has Mitsuba 3
-    models (the driver passes the scene's instead)."""
+    models, ``anisotropic`` when it has an anisotropic row (the driver passes the scene's
+    instead)."""
     micro = vpls.glossy is not None and needs_microfacet(vpls.glossy)
     feats = {**clamp.features, "glossy": vpls.glossy is not None, "microfacet": micro, "omni_vpls": vpls.has_omni,
              "spot_vpls": vpls.has_spot, "directional_vpls": vpls.has_directional}
