@@ -141,7 +141,7 @@ def sample_glossy(rng, ns, wi, kd, ks, exponent):
     thr = np.where(ok[:, None], f * (np.where(ok, cos, 0.0) / np.where(ok, pdf, 1.0))[:, None], 0.0)
     return d, thr
 
-def _continue_glossy(rng, table, mat, ns, wi, alb, ks, front=None):
+def _continue_glossy(rng, table, mat, ns, wi, alb, ks, front=None, tangent=None):
     """The next direction (k, 3) and throughput factor (k, 3) of light paths at glossy-scene
     hits: rows with a delta reflection (plastic's coat, the smooth conductor) reflect
     specularly or (plastic) enter the diffuse base; the others sample their BSDF by
@@ -153,8 +153,9 @@ def _continue_glossy(rng, table, mat, ns, wi, alb, ks, front=None):
     ``albedo T(cos_o) / (1 - ps)`` (albedo already holds the arrival side's transmittance).
     The smooth conductor reflects with weight ``F ks``; glass reflects or passes
     (:func:`aic_cl.bsdf.sample_dielectric`; ``front``: the side of arrival).  Returns the
-    directions, the weights and which paths passed through glass (k,)."""
-    d, thr = bsdf.sample_bsdf(rng, table, mat, ns, wi, alb / np.pi, ks)
+    directions, the weights and which paths passed through glass (k,).  ``tangent``: the hits'
+    shading-frame ``s`` (scenes with an anisotropic lobe)."""
+    d, thr = bsdf.sample_bsdf(rng, table, mat, ns, wi, alb / np.pi, ks, tangent)
     kind = np.where(mat >= 0, table[np.maximum(mat, 0), bsdf.DELTA], bsdf.DELTA_NONE)
     through = np.zeros(len(mat), bool)
     gl = np.flatnonzero(kind >= bsdf.DELTA_DIELECTRIC)
@@ -247,18 +248,30 @@ def light_table(scene: Scene, cache: SurfaceCache, env_sampler=None):
     return tri_ids, np.arange(len(scene.point_lights)), power / total
 
 
-def _bumped_vpls(cache: SurfaceCache, prim: np.ndarray, d: np.ndarray, ns: np.ndarray, ng: np.ndarray):
+def _bumped_vpls(cache: SurfaceCache, prim: np.ndarray, d: np.ndarray, ns: np.ndarray, ng: np.ndarray,
+                 ns_base: np.ndarray):
     """Bounce VPLs on bump- or normal-mapped surfaces, as Mitsuba's camera paths weigh them:
     the shading normal ``ns`` (perturbed) sets the cosine towards the light, the geometric
     ``ng`` the cosine towards the receiver (the area measure at the VPL).  Returns the VPL
     normals (``ng`` on bumped hits, else ``ns``) and ``(f_in, bumped)``: the weight factor
-    ``max(0, ns . wi) / (ng . wi)`` for light arriving along ``d`` (1 elsewhere) and the
-    bumped mask; the path's next bounce (cosine about ``ns``) takes ``f_in (ng . wo) / (ns . wo)``
-    (Veach's adjoint factor for shading normals)."""
+    ``max(0, ns . wi) S / (ng . wi)`` for light arriving along ``d`` (1 elsewhere), as
+    Mitsuba 3's ``bumpmap`` / ``normalmap`` (src/bsdfs/perturbed.h) evaluate the nested
+    BSDF towards ``wi``: 0 where the unperturbed shading normal ``ns_base`` has ``wi`` below
+    it (they keep only directions on the same side of both normals), and ``S``, Estevez et
+    al.'s shadow-terminator term ``2 / (1 + sqrt(1 + a2 tan^2 theta_wi))``, ``a2 = min(1,
+    tan^2 theta_ns / 8)``, both angles from ``ns_base``; and the bumped mask.  The path's next
+    bounce (cosine about ``ns``) takes ``f_in (ng . wo) / (ns . wo)`` (Veach's adjoint
+    factor for shading normals)."""
     bumped = cache.is_bumped[cache.scene.tri_material[prim]]
     cos_s = -np.einsum("ij,ij->i", ns, d)
     cos_g = -np.einsum("ij,ij->i", ng, d)
-    f_in = np.where(bumped, np.maximum(cos_s, 0.0) / np.where(cos_g > 0, cos_g, 1.0), 1.0)
+    c_wi = -np.einsum("ij,ij->i", ns_base, d)
+    c_n = np.einsum("ij,ij->i", ns_base, ns)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a2 = np.minimum(0.125 * np.maximum(1 - c_n * c_n, 0.0) / (c_n * c_n), 1.0)
+        shadow = 2 / (1 + np.sqrt(1 + a2 * np.maximum(1 - c_wi * c_wi, 0.0) / (c_wi * c_wi)))
+    shadow = np.where((c_wi > 0) & np.isfinite(shadow), shadow, 0.0)
+    f_in = np.where(bumped, np.maximum(cos_s, 0.0) * shadow / np.where(cos_g > 0, cos_g, 1.0), 1.0)
     return np.where(bumped[:, None], ng, ns), (f_in, bumped)
 
 
@@ -288,6 +301,7 @@ def trace_vpls(scene: Scene, tracer, count: int, seed: int = 0, cache: SurfaceCa
 
     eps = tracer.eps
     glossy = cache.glossy
+    aniso = cache.aniso
     chunks = []  # (path_id, depth, pos, normal, target, weight, omni, spot, directional[, lobe w, spec, exponent])
     n_have, paths_started, batch = 0, 0, int(count)
     while n_have < count:
@@ -367,7 +381,8 @@ def trace_vpls(scene: Scene, tracer, count: int, seed: int = 0, cache: SurfaceCa
         omni = (group == 1) | (group == 2)
         # emission VPLs are never glossy (zero lobes)
         chunks.append((pid, np.zeros(b, np.int8), pos, nrm, target, w, omni, spot, group >= 3)
-                      + ((nrm, np.zeros((b, 3)), np.full(b, -1, np.int32)) if glossy else ()))
+                      + ((nrm, np.zeros((b, 3)), np.full(b, -1, np.int32)) if glossy else ())
+                      + ((np.zeros((b, 3)),) if aniso else ()))
         n_have += b
 
         # Bounces
@@ -401,15 +416,17 @@ def trace_vpls(scene: Scene, tracer, count: int, seed: int = 0, cache: SurfaceCa
             if glossy:
                 # A glossy VPL keeps its lobe (weight beta ks, its own direction the arrival direction)
                 ks, mat, wi, front = s.spec[lit], s.material[lit], -d, s.front[lit]
+                tan = s.tangent[lit] if aniso else None
                 st = np.flatnonzero(store)
                 chunks.append((pid[alive[st]], np.full(st.size, depth, np.int8), s_pos[st], s_ns[st],
                                s_pos[st] + eps * s_ng[st], wv[st], np.zeros(st.size, bool), np.zeros((st.size, 4)),
-                               np.zeros(st.size, bool), wi[st], beta[st] * spec_in[st], mat[st]))
+                               np.zeros(st.size, bool), wi[st], beta[st] * spec_in[st], mat[st])
+                              + ((tan[st],) if aniso else ()))
                 n_have += st.size
             else:
                 v_nrm, shading = s_ns, None
                 if cache.bumped:
-                    v_nrm, shading = _bumped_vpls(cache, hits.prim[keep][lit], d, s_ns, s_ng)
+                    v_nrm, shading = _bumped_vpls(cache, hits.prim[keep][lit], d, s_ns, s_ng, s.ns_base[lit])
                     wv = wv * shading[0][:, None]
                 chunks.append((pid[alive], np.full(alive.size, depth, np.int8), s_pos, v_nrm, s_pos + eps * s_ng, wv,
                                np.zeros(alive.size, bool), np.zeros((alive.size, 4)), np.zeros(alive.size, bool)))
@@ -418,7 +435,7 @@ def trace_vpls(scene: Scene, tracer, count: int, seed: int = 0, cache: SurfaceCa
                 break
             side = np.ones(alive.size)
             if glossy:
-                d, thr, through = _continue_glossy(rng, cache.table, mat, s_ns, wi, alb, ks, front)
+                d, thr, through = _continue_glossy(rng, cache.table, mat, s_ns, wi, alb, ks, front, tan)
                 # paths through glass continue on its other side
                 side = np.where(through, -1.0, 1.0)
                 above = (np.einsum("ij,ij->i", d, s_ng) * side > 0) & np.any(thr > 0, axis=1)
@@ -450,7 +467,7 @@ def trace_vpls(scene: Scene, tracer, count: int, seed: int = 0, cache: SurfaceCa
     order = np.lexsort((dep, pid))[:count]
     cols = [np.concatenate([c[i] for c in chunks])[order] for i in range(2, len(chunks[0]))]
     paths = int(pid[order].max()) + 1
-    lobes = Lobes(cols[7], cols[8] / paths, cols[9], cache.table) if glossy else None
+    lobes = Lobes(cols[7], cols[8] / paths, cols[9], cache.table, cols[10] if aniso else None) if glossy else None
     return VPLs(position=cols[0], normal=cols[1], ray_target=cols[2], weight=cols[3] / paths,
                 omni=cols[4], depth=dep[order], paths=paths, spot=cols[5], directional=cols[6], radius=radius,
                 glossy=lobes)
