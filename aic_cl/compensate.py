@@ -40,6 +40,7 @@ from .bsdf import sample_bsdf
 from .contrib import DeviceVPLs, contrib_lum, contrib_visible_sum
 from .points import Clamp, Receivers
 from .surface import receiver_lobes, surface_at
+from .mask import crossing_budget
 from .tiles import visible_pairs
 
 __all__ = ["Compensation", "compensation", "cut_fraction", "MAX_LEVELS"]
@@ -117,9 +118,10 @@ class _Gather:
                 self.sets[limit] = (sub, None, None)
         return self.sets[limit]
 
-    def __call__(self, pts: Receivers, limit, record: Compensation) -> np.ndarray:
+    def __call__(self, pts: Receivers, limit, record: Compensation, limits=None) -> np.ndarray:
         """(len(pts), 3) float64: every VPL of depth <= ``limit`` summed at ``pts`` (bounded,
-        with a shadow ray each)."""
+        with a shadow ray each); ``limits`` (len(pts),) the points' own VPL depth limits,
+        which bound the mask layers their shadow rays pass (None: no limit)."""
         f = self.frame
         out = np.zeros((len(pts), 3), np.float64)
         vpls, dv, rb = self._vpls(limit)
@@ -129,7 +131,8 @@ class _Gather:
         for s in range(0, len(pts), rows):
             tile = pts.take(slice(s, s + rows))
             lum = contrib_lum(f.queue, tile, dv)
-            vis = visible_pairs(f.tracer, rb, tile.ray_origin, lum, kind="compensate")
+            vis = visible_pairs(f.tracer, rb, tile.ray_origin, lum, kind="compensate",
+                                layers=None if limits is None else crossing_budget(limits[s:s + len(tile)], vpls.depth))
             record.shadow_rays += int((lum > 0).sum())
             out[s:s + len(tile)] = contrib_visible_sum(f.queue, tile, dv, vis)
         return out
@@ -194,25 +197,32 @@ def _level(frame, gather, rng, pts: Receivers, lim, levels: int, record: Compens
         record.rays += len(live)
         h = np.flatnonzero(hits.hit)
         live, d, thr, n = live[h], d[h], thr[h], n[h]
+        crossed = np.zeros(h.size, np.int32) if hits.crossed is None else hits.crossed[h]
         sy = surface_at(frame.surfaces, hits.prim[h], hits.u[h], hits.v[h], d)
         r2 = np.einsum("ij,ij->i", sy.position - pts.position[live], sy.position - pts.position[live])
         cut = cut_fraction(frame.clamp, r2, np.einsum("ij,ij->i", n, d), -np.einsum("ij,ij->i", sy.ns, d))
         c = np.flatnonzero(cut > 0)
     if not c.size:
         return out
-    live, d, thr, cut, sy = live[c], d[c], thr[c], cut[c], sy.take(c)
+    live, d, thr, cut, sy, crossed = live[c], d[c], thr[c], cut[c], sy.take(c), crossed[c]
     with frame.stage("compensate_gather"):
         radiance = sy.emission.astype(np.float64).copy()
-        y_lim = None if lim is None else lim[live] - 1
+        # mask layers crossed on the way to y are path segments (aic_cl.mask)
+        y_lim = None if lim is None else lim[live] - 1 - crossed
+        if y_lim is not None:
+            radiance[y_lim < -1] = 0.0  # y's emission reaches the camera within max_depth
         ys = Receivers(position=sy.position, normal=sy.ns, ray_origin=sy.position + frame.tracer.eps * sy.ng,
                        brdf=sy.albedo / np.pi, pixel=pts.pixel[live],
                        glossy=receiver_lobes(frame.surfaces, -d, sy) if frame.surfaces.glossy else None,
                        vpl_depth_max=y_lim if frame.device_vpls.depth_limit else None)
         record.gathers += len(ys)
+        mask_lim = None if frame.tracer.mask is None else y_lim
         if frame.device_vpls.depth_limit or y_lim is None:
-            radiance += gather(ys, None, record)
-        else:  # one limit for every receiver (no specular chain): the VPLs of that depth
-            radiance += gather(ys, int(y_lim[0]), record)
+            radiance += gather(ys, None, record, mask_lim)
+        else:  # no specular chain: the VPLs of each point's depth limit
+            for u in np.unique(y_lim):
+                sel = np.flatnonzero(y_lim == u)
+                radiance[sel] += gather(ys.take(sel), int(u), record, None if mask_lim is None else mask_lim[sel])
     if levels > 1:
         radiance += _level(frame, gather, rng, ys, y_lim, levels - 1, record)
     out[live] = thr * cut[:, None] * radiance

@@ -18,6 +18,11 @@ miss or ``MASK_LAYERS`` layers.  Occlusion queries use two more BVHs: the unmask
 triangles answer first, and only the rays they leave free walk the masked triangles'
 layers (closest hits on that small BVH, each tested with the mask).  The extra rays are
 counted in ``rays["mask"]``.  Without a mask, none of this runs.
+
+A crossing is a path vertex, as in Mitsuba 3.9's path tracer (a mask's null transmission
+counts towards ``max_depth``, and its next-event rays stop at masks): closest hits report
+the layers each ray passed (``Hits.crossed``), and occlusion queries take the layers each
+ray may pass (``layers``; one more blocks it).
 """
 
 from __future__ import annotations
@@ -60,12 +65,15 @@ def offset_eps(lo: np.ndarray, hi: np.ndarray) -> float:
 @dataclass(frozen=True, repr=False)
 class Hits:
     """Closest hits of a batch: ``prim`` (n,) int32 triangle index or -1 for a miss,
-    barycentrics ``u, v`` (n,) float32 (p = (1-u-v) p0 + u p1 + v p2), distance ``t`` (n,) float32."""
+    barycentrics ``u, v`` (n,) float32 (p = (1-u-v) p0 + u p1 + v p2), distance ``t`` (n,) float32;
+    ``crossed`` (n,) int32 the transparent mask layers each ray passed (None: a tracer without
+    a mask)."""
 
     prim: np.ndarray
     u: np.ndarray
     v: np.ndarray
     t: np.ndarray
+    crossed: np.ndarray | None = None
 
     def __repr__(self):
         return f"Hits(n={self.prim.size}, hit={int((self.prim >= 0).sum())})"
@@ -135,6 +143,7 @@ class Tracer:
         u = np.empty(n, np.float32)
         v = np.empty(n, np.float32)
         t = np.empty(n, np.float32)
+        crossed = None if self.mask is None else np.zeros(n, np.int32)
         far = None if tfar is None else _buf(tfar, n)
 
         def run(s):
@@ -143,7 +152,8 @@ class Tracer:
             prim[s] = np.where(r["geomID"] >= 0, r["primID"], -1)
             u[s], v[s], t[s] = r["u"], r["v"], r["tfar"]
             if self.mask is not None:
-                self._through_masks(o[s], d[s], None if far is None else far[s], prim[s], u[s], v[s], t[s])
+                self._through_masks(o[s], d[s], None if far is None else far[s], prim[s], u[s], v[s], t[s],
+                                    crossed[s])
 
         t0 = time.perf_counter()
         if n:
@@ -153,24 +163,28 @@ class Tracer:
         if self.instruments is not None:
             self.instruments.count_rays(n)
             self.instruments.traced("closest", o, d, far, n, time.perf_counter() - t0)
-        return Hits(prim, u, v, t)
+        return Hits(prim, u, v, t, crossed)
 
     def occluded(self, origins: np.ndarray, directions: np.ndarray, tfar: np.ndarray, kind: str = "shadow",
-                 count: int | None = None) -> np.ndarray:
+                 count: int | None = None, layers: np.ndarray | None = None) -> np.ndarray:
         """(n,) bool: whether anything lies on ``origins + t * directions`` for 0 < t < tfar.
 
         A ray with ``tfar < 0`` is rejected by Embree before traversal and reported free.
         ``kind`` names the ray count this batch adds to (``rays[kind]``); ``count`` is the
         number to add (default: every ray of the batch; batches built by
-        :class:`aic_cl.rays.RayBuilder` count only the rays that stand for a pair)."""
+        :class:`aic_cl.rays.RayBuilder` count only the rays that stand for a pair).
+        ``layers`` (n,) int: the most transparent mask layers each ray may pass (a path's
+        segments left for crossings; None: up to ``MASK_LAYERS``); ignored without a mask."""
         o, d = _buf(origins), _buf(directions)
         n = o.shape[0]
         far = _buf(tfar, n)
         out = np.empty(n, bool)
+        if self.mask is not None and layers is not None:
+            layers = np.broadcast_to(np.asarray(layers, np.int32).reshape(-1), (n,))
 
         def run(s):
             if self.mask is not None:
-                out[s] = self._occluded_through_masks(o[s], d[s], far[s])
+                out[s] = self._occluded_through_masks(o[s], d[s], far[s], None if layers is None else layers[s])
                 return
             # embreex answers -1 where the ray is free, 0 where something blocks it
             out[s] = self._scene.run(o[s], d[s], dists=far[s], query="OCCLUDED") != -1
@@ -227,9 +241,10 @@ class Tracer:
         with self._lock:
             self.rays["mask"] += int(n)
 
-    def _through_masks(self, o, d, far, prim, u, v, t):
+    def _through_masks(self, o, d, far, prim, u, v, t, crossed):
         """Continue the closest hits ``prim, u, v, t`` (views, updated in place) of rays
-        ``o + t d`` past the hits the mask makes transparent."""
+        ``o + t d`` past the hits the mask makes transparent, counting the layers passed
+        into ``crossed``."""
         mask = self.mask
         todo = np.flatnonzero(prim >= 0)
         todo = todo[mask.masked[prim[todo]]]
@@ -239,6 +254,7 @@ class Tracer:
             todo = todo[mask.transparent(prim[todo], u[todo], v[todo], d[todo])]
             if todo.size == 0:
                 return
+            crossed[todo] += 1
             dn = d[todo]
             start = self._past_layer(o[todo], dn, t[todo], prim[todo])
             o2 = _buf(o[todo] + start[:, None] * dn)
@@ -280,9 +296,10 @@ class Tracer:
         TriangleMesh(sc, pos, np.ascontiguousarray(tri, np.int32))
         return sc
 
-    def _occluded_through_masks(self, o, d, far):
+    def _occluded_through_masks(self, o, d, far, layers=None):
         """(n,) bool: whether an unmasked triangle, or a masked one that its mask makes
-        opaque for this ray, lies on ``o + t d`` for 0 < t < far."""
+        opaque for this ray, lies on ``o + t d`` for 0 < t < far; with ``layers`` (n,), also
+        a transparent layer past the ray's ``layers`` first ones."""
         n = len(o)
         blocked = np.zeros(n, bool)
         if self._opaque is not None:
@@ -292,7 +309,7 @@ class Tracer:
         idx = np.flatnonzero(~blocked & (far > 0))
         oi, di, fi = _buf(o[idx]), _buf(d[idx]), _buf(far[idx])
         mask = self.mask
-        for _ in range(MASK_LAYERS):
+        for passed in range(MASK_LAYERS):
             if idx.size == 0:
                 return blocked
             r = self._masked.run(oi, di, dists=fi.copy(), output=1)  # run() overwrites dists
@@ -301,6 +318,8 @@ class Tracer:
             h = np.flatnonzero(hit)
             prim = self._masked_ids[r["primID"][h]]
             through = mask.transparent(prim, np.asarray(r["u"])[h], np.asarray(r["v"])[h], di[h])
+            if layers is not None:  # no segment left for this crossing
+                through &= layers[idx[h]] > passed
             blocked[idx[h[~through]]] = True
             go = h[through]
             start = self._past_layer(oi[go], di[go], np.asarray(r["tfar"])[go], prim[through])

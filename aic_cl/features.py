@@ -21,10 +21,11 @@ omni_vpls         the scene has point or spot lights     VPLs without a cosine (
 spot_vpls         the scene has spot lights              the spot falloff (``vpl_term``, the bound)
 directional_vpls  directional or environment lights     VPLs at infinity: ``G = max(0, n.m)`` and
                                                          shadow rays along ``m`` (``cl/rays.cl``)
-depth_limit       a specular chain (below) and           per-receiver VPL depth limits
-                  ``max_depth >= 3``                     (``Receivers.vpl_depth_max``): ``G = 0`` for
+depth_limit       a specular chain or a mask (below)     per-receiver VPL depth limits
+                  and ``max_depth >= 3``                 (``Receivers.vpl_depth_max``): ``G = 0`` for
                                                          VPLs deeper than ``max_depth - k - 1`` at a
-                                                         point behind k camera segments
+                                                         point behind k camera segments (mask
+                                                         crossings count, ``aic_cl.mask``)
                                                          (``DEPTH_CUT``, ``cl/geometry.h``)
 ================  =====================================  ============================================
 
@@ -155,10 +156,11 @@ def scene_features(scene: Scene, clamp: Clamp, force: tuple[str, ...] | None = N
     directional = bool(scene.directional_lights) or env is not None
     spot_on = spot or "spot_vpls" in force
     chain = any(m.delta_bsdf is not None for m in scene.materials)
+    mask = any(m.mask is not None for m in scene.materials)
     kernel = {**clamp.features, "glossy": glossy or "glossy" in force or microfacet, "microfacet": microfacet,
               "omni_vpls": point or spot_on or "omni_vpls" in force,  # spot VPLs are omni VPLs with a falloff
               "spot_vpls": spot_on, "directional_vpls": directional or "directional_vpls" in force,
-              "depth_limit": (chain and needs_depth_limit(scene.max_depth)) or "depth_limit" in force}
+              "depth_limit": ((chain or mask) and needs_depth_limit(scene.max_depth)) or "depth_limit" in force}
     return Features(
         materials=tuple(sorted({m.kind if m.glossy else "diffuse" for m in scene.materials})),
         textures=any(m.texture is not None for m in scene.materials),
@@ -172,7 +174,7 @@ def scene_features(scene: Scene, clamp: Clamp, force: tuple[str, ...] | None = N
         clamp=clamp,
         forced=tuple(force),
         kernel=kernel,
-        mask=any(m.mask is not None for m in scene.materials),
+        mask=mask,
         bump=any(m.normals is not None for m in scene.materials),
         specular_chain=chain,
     )

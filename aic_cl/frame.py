@@ -22,7 +22,7 @@ from .contrib import DeviceVPLs
 from .embree import Tracer
 from .features import Features, scene_features
 from .instruments import Instruments
-from .mask import SurfaceMask
+from .mask import SurfaceMask, crossing_budget, receiver_limits
 from .points import Clamp, VPLs
 from .rays import RayBuilder
 from .scene import Scene
@@ -73,7 +73,8 @@ class Frame:
     def visibility(self, tile, lum: np.ndarray, kind: str = "shadow") -> np.ndarray:
         """(len(tile), n_vpls) uint8: 1 where receiver and VPL see each other, traced only for
         the pairs with a positive unoccluded contribution ``lum`` (0 for the others)."""
-        return visible_pairs(self.tracer, self.rays, tile.ray_origin, lum, kind=kind)
+        return visible_pairs(self.tracer, self.rays, tile.ray_origin, lum, kind=kind,
+                             layers=crossing_budget(receiver_limits(self.tracer.mask, tile), self.vpls.depth))
 
     def tile_work(self, mix=None, receivers=None) -> TileWork:
         """This frame's :class:`aic_cl.tiles.TileWork` (``mix``: a sampled method's mixture,

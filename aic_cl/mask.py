@@ -8,6 +8,13 @@ a hash of the hit (triangle, barycentrics) and the ray's direction, so it is fix
 ray: a render does not depend on batch, chunk or tile splits, and a binary cut-out
 (opacity 0 or 1) is deterministic.  Each ray draws its own coin, so the expected
 transmission of a partly opaque surface is ``1 - opacity`` (unbiased).
+
+A crossing is a path vertex, as in Mitsuba 3.9's ``path`` integrator (its null
+transmission counts towards ``max_depth``; its next-event rays stop at a mask): a camera
+ray or light path that passes k layers is k segments longer, and a shadow ray from a
+receiver that takes VPLs of depth up to ``lim`` to a VPL of depth ``d`` may pass at most
+``lim - d`` layers (:func:`crossing_budget`).  At ``max_depth`` 2 shadow rays therefore
+stop at masks; with an unbounded ``max_depth`` nothing is limited.
 """
 
 from __future__ import annotations
@@ -16,7 +23,7 @@ import numpy as np
 
 from .scene import Scene
 
-__all__ = ["SurfaceMask", "hash_uniform"]
+__all__ = ["SurfaceMask", "hash_uniform", "crossing_budget", "receiver_limits"]
 
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
 _M2 = np.uint64(0x94D049BB133111EB)
@@ -48,6 +55,8 @@ class SurfaceMask:
 
     def __init__(self, scene: Scene):
         mats = scene.materials
+        #: the scene's max_depth (-1: unbounded), which bounds the layers a path may pass
+        self.max_depth = int(scene.max_depth)
         self._ops = {i: m.mask for i, m in enumerate(mats) if m.mask is not None}
         has = np.zeros(max(len(mats), 1), bool)
         has[list(self._ops)] = True
@@ -87,3 +96,24 @@ class SurfaceMask:
         coin = hash_uniform(prim.astype(np.int32), u.astype(np.float32), v.astype(np.float32),
                             d[:, 0], d[:, 1], d[:, 2])
         return coin >= self.opacity(prim, u, v)
+
+
+def receiver_limits(mask: "SurfaceMask | None", pts) -> np.ndarray | None:
+    """(n,) int32: the deepest VPL each of the :class:`aic_cl.points.Receivers` ``pts`` takes
+    (its ``vpl_depth_max``, else ``max_depth - 2``), or None where no crossing is limited (no
+    mask, or an unbounded ``max_depth``)."""
+    if mask is None or mask.max_depth < 0:
+        return None
+    if pts.vpl_depth_max is not None:
+        return np.asarray(pts.vpl_depth_max, np.int32)
+    return np.full(len(pts), mask.max_depth - 2, np.int32)
+
+
+def crossing_budget(limits: np.ndarray | None, vpl_depth: np.ndarray) -> np.ndarray | None:
+    """(n, m) int32: the mask layers a shadow ray from receiver i (VPL depth limit
+    ``limits[i]``, :func:`receiver_limits`) to VPL j (depth ``vpl_depth[j]``) may pass,
+    ``limits[i] - vpl_depth[j]`` (negative: none, and the pair takes no light anyway), or
+    None where ``limits`` is None."""
+    if limits is None:
+        return None
+    return np.asarray(limits, np.int32)[:, None] - np.asarray(vpl_depth, np.int32)[None, :]

@@ -213,24 +213,34 @@ def specular_chain(scene, tracer, cache, origin: np.ndarray, direction: np.ndarr
     o, d, f, pix = origin, direction, far, np.asarray(pixel, np.int64)
     thr = np.ones((len(pix), 3))
     env = scene.environment
+    # mask layers a ray crossed count as segments (aic_cl.mask) where max_depth is bounded
+    crossing = getattr(tracer, "mask", None) is not None and md >= 0
+    extra = np.zeros(len(pix), np.int64)
     for seg in range(1, last + 1):
         if len(pix) == 0:
             break
         hits = tracer.intersect(o, d, f)
+        if crossing:
+            extra = extra + hits.crossed
+        k = seg + extra  # the segments of each ray so far
         miss = np.flatnonzero(~hits.hit)
         if env is not None and miss.size:
-            np.add.at(emitted, pix[miss], thr[miss] * env.eval(d[miss]))
+            seen = (k[miss] <= md)[:, None] if crossing else 1.0
+            np.add.at(emitted, pix[miss], thr[miss] * env.eval(d[miss]) * seen)
         idx = np.flatnonzero(hits.hit)
         if idx.size == 0:
             break
         s = surface_fn(hits.prim[idx], hits.u[idx], hits.v[idx], d[idx])
-        np.add.at(emitted, pix[idx], thr[idx] * s.emission)
+        np.add.at(emitted, pix[idx], thr[idx] * s.emission * ((k[idx] <= md)[:, None] if crossing else 1.0))
         mat = scene.tri_material[hits.prim[idx]]
         delta = table.is_delta[mat]
         # Non-delta hits and coatings' bases: shading points (their direct light within
         # max_depth past the first segment)
         keep = np.flatnonzero(~delta | table.shaded[mat])
-        if seg > 1 and md >= 0 and seg + 1 > md:
+        if crossing:
+            kk = k[idx[keep]]
+            keep = keep[(kk == 1) | (kk + 1 <= md)]
+        elif seg > 1 and md >= 0 and seg + 1 > md:
             keep = keep[:0]
         if keep.size:
             ki, t = idx[keep], thr[idx[keep]]
@@ -238,7 +248,7 @@ def specular_chain(scene, tracer, cache, origin: np.ndarray, direction: np.ndarr
             if cache.glossy:  # a coating's lobe is its delta reflection, followed here instead
                 lobes = lobes_fn(-d[ki], s, keep, np.where(table.shaded[mat[keep]][:, None], 0.0, t))
             # camera - seg segments - point - VPL of depth d - ... - light: seg + 1 + d <= md
-            limit = np.full(keep.size, md - seg - 1, np.int32) if limited else None
+            limit = (md - k[ki] - 1).astype(np.int32) if limited else None
             parts.append(Receivers(position=s.position[keep], normal=s.ns[keep],
                                    ray_origin=s.position[keep] + tracer.eps * s.ng[keep],
                                    brdf=s.albedo[keep] / np.pi * t, pixel=pix[ki], glossy=lobes,
@@ -285,8 +295,10 @@ def specular_chain(scene, tracer, cache, origin: np.ndarray, direction: np.ndarr
                 has[faint] = live
                 w[faint] = np.where(live[:, None], w[faint] / np.where(q > 0, q, 1.0)[:, None], 0.0)
         pos = s.position[di]
-        new_o, new_d, new_w, new_p = [], [], [], []
+        new_o, new_d, new_w, new_p, new_x = [], [], [], [], []
         for has, w, nd in ((has_r, w_r, d_r), (has_t, w_t, d_t)):
+            if crossing:  # a ray with no segment left ends
+                has = has & (k[hi] < md)
             j = np.flatnonzero(has)
             if not j.size:
                 continue
@@ -295,9 +307,10 @@ def specular_chain(scene, tracer, cache, origin: np.ndarray, direction: np.ndarr
             new_d.append(nd[j] / np.linalg.norm(nd[j], axis=1)[:, None])
             new_w.append(w[j])
             new_p.append(pix[hi][j])
+            new_x.append(extra[hi][j])
         if not new_o:
             break
-        o, d, thr, pix = (np.concatenate(x) for x in (new_o, new_d, new_w, new_p))
+        o, d, thr, pix, extra = (np.concatenate(x) for x in (new_o, new_d, new_w, new_p, new_x))
         f = None
     if not parts:
         empty = np.zeros((0, 3))

@@ -11,8 +11,7 @@ rays.
 
 from __future__ import annotations
 
-import dataclasses
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -337,10 +336,31 @@ def shading_points(scene: Scene, tracer, cache: SurfaceCache | None = None, film
         miss = np.flatnonzero(~hits.hit)
         emitted[miss] = scene.environment.eval(d[miss])
     idx = np.flatnonzero(hits.hit)
+    md = scene.max_depth
+    crossing = hits.crossed is not None and md >= 0
     if idx.size == 0:
         return Receivers(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0),
-                         Lobes.zeros(0) if cache.glossy else None), emitted
-    return _receiver_chunks(tracer, cache, hits, idx, d, emitted), emitted
+                         Lobes.zeros(0) if cache.glossy else None,
+                         np.zeros(0, np.int32) if crossing and md >= 3 else None), emitted
+    rec = _receiver_chunks(tracer, cache, hits, idx, d, emitted)
+    if crossing:
+        rec = _behind_masks(rec, 1 + hits.crossed[idx], md, emitted, idx)
+    return rec, emitted
+
+
+def _behind_masks(rec: Receivers, seg: np.ndarray, md: int, emitted: np.ndarray, idx: np.ndarray) -> Receivers:
+    """The camera's shading points ``rec`` of a scene with masks at a bounded ``max_depth``
+    ``md``, ``seg`` (n,) camera segments each (1 + the mask layers its ray crossed, which
+    are path vertices, :mod:`aic_cl.mask`): emission seen past ``md`` segments is dropped from
+    ``emitted`` (rows ``idx``), points whose direct light is past ``md`` are dropped, and at
+    ``md >= 3`` every point takes the VPLs of depth up to ``md - seg - 1``."""
+    emitted[idx[seg > md]] = 0.0
+    keep = np.flatnonzero((seg == 1) | (seg + 1 <= md))
+    if keep.size < len(rec):
+        rec, seg = rec.take(keep), seg[keep]
+    if md >= 3:
+        rec = replace(rec, vpl_depth_max=(md - seg - 1).astype(np.int32))
+    return rec
 
 
 def _receiver_chunks(tracer, cache: SurfaceCache, hits, idx: np.ndarray, d: np.ndarray,

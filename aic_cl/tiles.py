@@ -22,6 +22,7 @@ import numpy as np
 
 from .contrib import contrib_lum, contrib_visible_sum
 from .instruments import Instruments
+from .mask import crossing_budget, receiver_limits
 from .sample import DeviceMixture, DeviceReceivers, accumulate, sample_pass
 
 __all__ = ["TileWork", "visible_pairs", "reference_tile", "sampled_tile", "pass_plan"]
@@ -75,11 +76,15 @@ class TileWork:
         self.rays.set_origins(self.receivers.ray_origin)
 
 
-def visible_pairs(tracer, rays, origins: np.ndarray, lum: np.ndarray, kind: str = "shadow") -> np.ndarray:
+def visible_pairs(tracer, rays, origins: np.ndarray, lum: np.ndarray, kind: str = "shadow",
+                  layers: np.ndarray | None = None) -> np.ndarray:
     """(n, m) uint8: 1 where ``origins[i]`` and the ``rays`` builder's target j see each other,
-    traced only for the pairs with a positive unoccluded contribution ``lum`` (0 for the others)."""
+    traced only for the pairs with a positive unoccluded contribution ``lum`` (0 for the others).
+    ``layers`` (n, m): the mask layers each pair's ray may pass (:func:`aic_cl.mask.crossing_budget`;
+    None: no limit)."""
     b = rays.pairs(origins, lum)
-    blocked = tracer.occluded(b.origin, b.direction, b.tfar, kind=kind, count=np.count_nonzero(b.wanted))
+    blocked = tracer.occluded(b.origin, b.direction, b.tfar, kind=kind, count=np.count_nonzero(b.wanted),
+                              layers=layers)
     return (b.wanted & ~blocked).view(np.uint8).reshape(lum.shape)
 
 
@@ -98,7 +103,8 @@ def reference_tile(w: TileWork, i0: int, count: int) -> tuple[np.ndarray, int]:
         with w.stage("contributions"):
             lum = contrib_lum(w.queue, tile, w.device_vpls)
         with w.stage("shadow_rays"):
-            vis = visible_pairs(w.tracer, w.rays, tile.ray_origin, lum)
+            vis = visible_pairs(w.tracer, w.rays, tile.ray_origin, lum,
+                                layers=crossing_budget(receiver_limits(getattr(w.tracer, "mask", None), tile), w.vpls.depth))
             rays += int((lum > 0).sum())
         with w.stage("accumulate"):
             out[s - i0:s - i0 + len(tile)] = contrib_visible_sum(w.queue, tile, w.device_vpls, vis)
@@ -120,6 +126,7 @@ def sampled_tile(w: TileWork, i0: int, count: int, passes) -> tuple[np.ndarray, 
     pass after pass, whatever the launches' split (``tile_entries`` pairs at most)."""
     total, rays = np.zeros((count, 3), np.float64), 0
     peak = np.zeros(count, np.float32)
+    limits = receiver_limits(getattr(w.tracer, "mask", None), w.receivers)
     for base, k in passes:
         rows = max(1, w.tile_entries // k)
         for s in range(i0, i0 + count, rows):
@@ -131,7 +138,10 @@ def sampled_tile(w: TileWork, i0: int, count: int, passes) -> tuple[np.ndarray, 
             with p, w.stage("shadow_rays"):
                 b = p.rays
                 wanted = int(np.count_nonzero(b.wanted))
-                vis = (b.wanted & ~w.tracer.occluded(b.origin, b.direction, b.tfar, count=wanted)).reshape(p.j.shape)
+                layers = None if limits is None else \
+                    limits[s:s + cnt, None] - w.vpls.depth.astype(np.int32)[np.maximum(p.j, 0)]
+                vis = (b.wanted & ~w.tracer.occluded(b.origin, b.direction, b.tfar, count=wanted,
+                                                     layers=layers)).reshape(p.j.shape)
                 rays += wanted
             with w.stage("accumulate"):
                 sums, pk = accumulate(w.queue, vis, p.est, peak=True)

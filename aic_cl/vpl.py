@@ -370,14 +370,19 @@ def trace_vpls(scene: Scene, tracer, count: int, seed: int = 0, cache: SurfaceCa
                       + ((nrm, np.zeros((b, 3)), np.full(b, -1, np.int32)) if glossy else ()))
         n_have += b
 
-        # Bounces
+        # Bounces (a path's depth: its bounces, plus the mask layers it crossed where
+        # max_depth is bounded, which are path vertices as in Mitsuba: aic_cl.mask)
         alive = np.arange(b)
+        crossed = np.zeros(b, np.int32)
         for depth in range(1, depth_cap + 1):
             if alive.size == 0:
                 break
             hits = tracer.intersect(origin, d)
             keep = hits.hit
-            alive, d, beta = alive[keep], d[keep], beta[keep]
+            if hits.crossed is not None and scene.max_depth >= 0:
+                crossed = crossed + hits.crossed
+                keep = keep & (depth + crossed <= depth_cap)
+            alive, d, beta, crossed = alive[keep], d[keep], beta[keep], crossed[keep]
             if alive.size == 0:
                 break
             s = surface_at(cache, hits.prim[keep], hits.u[keep], hits.v[keep], d)
@@ -393,8 +398,9 @@ def trace_vpls(scene: Scene, tracer, count: int, seed: int = 0, cache: SurfaceCa
                 spec_in = spec_in[lit]
             else:
                 lit = np.any(s.albedo > 0, axis=1)
-            alive, d, beta, s_pos, s_ns, s_ng, alb = (alive[lit], d[lit], beta[lit], s.position[lit],
-                                                      s.ns[lit], s.ng[lit], s.albedo[lit])
+            alive, d, beta, s_pos, s_ns, s_ng, alb, crossed = (alive[lit], d[lit], beta[lit], s.position[lit],
+                                                               s.ns[lit], s.ng[lit], s.albedo[lit], crossed[lit])
+            vdepth = (depth + crossed).astype(np.int8)
             if alive.size == 0:
                 break
             wv = beta * alb / np.pi
@@ -402,7 +408,7 @@ def trace_vpls(scene: Scene, tracer, count: int, seed: int = 0, cache: SurfaceCa
                 # A glossy VPL keeps its lobe (weight beta ks, its own direction the arrival direction)
                 ks, mat, wi, front = s.spec[lit], s.material[lit], -d, s.front[lit]
                 st = np.flatnonzero(store)
-                chunks.append((pid[alive[st]], np.full(st.size, depth, np.int8), s_pos[st], s_ns[st],
+                chunks.append((pid[alive[st]], vdepth[st], s_pos[st], s_ns[st],
                                s_pos[st] + eps * s_ng[st], wv[st], np.zeros(st.size, bool), np.zeros((st.size, 4)),
                                np.zeros(st.size, bool), wi[st], beta[st] * spec_in[st], mat[st]))
                 n_have += st.size
@@ -411,7 +417,7 @@ def trace_vpls(scene: Scene, tracer, count: int, seed: int = 0, cache: SurfaceCa
                 if cache.bumped:
                     v_nrm, shading = _bumped_vpls(cache, hits.prim[keep][lit], d, s_ns, s_ng)
                     wv = wv * shading[0][:, None]
-                chunks.append((pid[alive], np.full(alive.size, depth, np.int8), s_pos, v_nrm, s_pos + eps * s_ng, wv,
+                chunks.append((pid[alive], vdepth, s_pos, v_nrm, s_pos + eps * s_ng, wv,
                                np.zeros(alive.size, bool), np.zeros((alive.size, 4)), np.zeros(alive.size, bool)))
                 n_have += alive.size
             if depth == depth_cap:
@@ -439,7 +445,8 @@ def trace_vpls(scene: Scene, tracer, count: int, seed: int = 0, cache: SurfaceCa
                 q = np.minimum(0.95, refl.max(axis=1))
                 above &= rng.random(alive.size) < q
                 beta = beta / np.where(q > 0, q, 1.0)[:, None]
-            alive, d, beta = alive[above], d[above], beta[above]
+            above &= depth + crossed < depth_cap
+            alive, d, beta, crossed = alive[above], d[above], beta[above], crossed[above]
             origin = s_pos[above] + eps * s_ng[above] * side[above, None]
         # Size the next batch from the VPLs per path seen so far
         per_path = n_have / paths_started

@@ -35,6 +35,7 @@ import numpy as np
 from .contrib import DeviceVPLs, contrib_lum
 from .points import Lobes, VPLs
 from .rays import RayBuilder
+from .mask import crossing_budget, receiver_limits
 from .tiles import visible_pairs
 from .vpl import trace_vpls
 
@@ -61,7 +62,8 @@ def candidate_light(frame, vpls: VPLs, points) -> np.ndarray:
     for s in range(0, len(points), rows):
         tile = points.take(slice(s, s + rows))
         lum = contrib_lum(frame.queue, tile, dv)
-        vis = visible_pairs(frame.tracer, rb, tile.ray_origin, lum, kind="importance")
+        vis = visible_pairs(frame.tracer, rb, tile.ray_origin, lum, kind="importance",
+                            layers=crossing_budget(receiver_limits(frame.tracer.mask, tile), vpls.depth))
         out += (lum.astype(np.float64) * vis).sum(axis=0)
     return out
 

@@ -1,6 +1,7 @@
 """Cut-out masks (aic_cl.mask, the re-trace loop of aic_cl.embree.Tracer): camera rays,
-shadow rays and light paths pass through the transparent parts, and a partial opacity
-lets each ray through with probability 1 - opacity."""
+shadow rays and light paths pass through the transparent parts, a partial opacity lets
+each ray through with probability 1 - opacity, and a crossing is a path vertex towards
+max_depth."""
 
 import numpy as np
 import pytest
@@ -180,21 +181,77 @@ def test_the_camera_sees_through_the_cut_outs():
     assert np.all(np.abs(xy[on_leaf]) <= 1 + 1e-6)
 
 
+def _bare(scene, max_depth):
+    """``scene`` (a :func:`masked_scene`) without its leaf."""
+    return make_scene(scene.positions[:6].reshape(2, 3, 3), scene.materials[:1], [0, 0],
+                      point_lights=scene.point_lights, camera=scene.camera, max_depth=max_depth)
+
+
 def test_light_paths_pass_a_transparent_mask():
-    """With opacity 0 the leaf is invisible to light paths: the VPLs are those of the scene
-    without it (same count and places)."""
-    clear = masked_scene(0.0)
+    """With opacity 0 and an unbounded max_depth the leaf is invisible to light paths: the
+    VPLs are those of the scene without it (same count and places)."""
+    clear = masked_scene(0.0).replace(max_depth=-1)
     tracer = _tracer(clear)
     v = trace_vpls(clear, tracer, 400, seed=4)
     tracer.close()
-    bare = make_scene(clear.positions[:6].reshape(2, 3, 3), clear.materials[:1], [0, 0],
-                      point_lights=clear.point_lights, camera=clear.camera, max_depth=3)
+    bare = _bare(clear, -1)
     t2 = Tracer(bare.positions, bare.triangles, threads=1)
     w = trace_vpls(bare, t2, 400, seed=4)
     t2.close()
     assert len(v) == len(w) and np.array_equal(v.depth, w.depth)
     np.testing.assert_allclose(v.position, w.position, atol=1e-4)
     np.testing.assert_allclose(v.weight, w.weight, rtol=1e-4)
+
+
+def test_a_light_path_crossing_a_mask_is_a_bounce_deeper():
+    """At a bounded max_depth a crossing is a path vertex (Mitsuba 3.9's path tracer): at
+    max_depth 3 (VPLs of depth 1 at most) no first-bounce VPL lies where the light's ray to
+    it crosses the leaf, at max_depth 4 those lie there with depth 2."""
+    def first_bounce_through(md):
+        scene = masked_scene(0.0).replace(max_depth=md)
+        tracer = _tracer(scene)
+        v = trace_vpls(scene, tracer, 2000, seed=4)
+        tracer.close()
+        x = v.position[:, :2] * 0.75  # where the segment from the light at z = 2 crosses z = 0.5
+        through = (np.abs(x) < 0.98).all(axis=1) & (v.position[:, 2] < 0.25)
+        inside = (np.abs(x) < 1.02).all(axis=1) & (v.position[:, 2] < 0.25)
+        return v.depth[through], v.depth[~inside & (v.position[:, 2] < 0.25)]
+    d3, out3 = first_bounce_through(3)
+    d4, out4 = first_bounce_through(4)
+    assert d3.size == 0 and np.all(out3 == 1)
+    assert d4.size > 100 and np.all(d4 == 2) and np.all(out4 == 1)
+
+
+@pytest.mark.parametrize("md", [2, 3, 4])
+def test_a_mask_crossing_is_a_path_vertex_for_camera_and_shadow_rays(md):
+    """Through a leaf of opacity 0, as in Mitsuba 3.9 (a crossing counts towards max_depth,
+    next-event rays stop at masks): the floor seen through it is black at max_depth 2 and 3
+    (its direct light is a path of 4 segments) and lit as without the leaf at 4; the ring of
+    floor seen beside it, whose light crosses it, is black at max_depth 2 and lit as without
+    the leaf at 3."""
+    res = 24
+    clear = masked_scene(0.0, res=res, light_z=1.0).replace(max_depth=md)
+    img = aic_cl.render(clear, method="reference", vpls=64).image.reshape(-1, 3)
+    bare = aic_cl.render(_bare(clear, 2), method="reference", vpls=64).image.reshape(-1, 3)
+    cam = clear.camera
+    py, px = np.mgrid[0:res, 0:res]
+    d = cam.ray_directions(px.ravel() + 0.5, py.ravel() + 0.5)
+    leaf = cam.origin + d * ((0.5 - 3.0) / d[:, 2])[:, None]  # the camera ray at the leaf's plane
+    floor = cam.origin + d * ((0.0 - 3.0) / d[:, 2])[:, None]
+    seen = (np.abs(leaf[:, :2]) < 0.95).all(axis=1)
+    clear_of = (np.abs(leaf[:, :2]) > 1.05).any(axis=1)
+    # its light (from z = 1) crosses the leaf at half its distance from the axis
+    ring = clear_of & (np.abs(floor[:, :2] * 0.5) < 0.95).all(axis=1)
+    assert seen.sum() > 100 and ring.sum() > 100
+    assert bare[seen].min() > 0 and bare[ring].min() > 0
+    if md == 4:
+        np.testing.assert_allclose(img, bare, rtol=1e-5, atol=1e-7)
+        return
+    assert np.all(img[seen] == 0)
+    if md == 2:
+        assert np.all(img[ring] == 0)
+    else:
+        np.testing.assert_allclose(img[ring], bare[ring], rtol=1e-5)
 
 
 def test_renders_through_a_mask_and_lists_the_feature():
