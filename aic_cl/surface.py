@@ -11,7 +11,8 @@ rays.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+import dataclasses
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -359,7 +360,7 @@ def _behind_masks(rec: Receivers, seg: np.ndarray, md: int, emitted: np.ndarray,
     if keep.size < len(rec):
         rec, seg = rec.take(keep), seg[keep]
     if md >= 3:
-        rec = replace(rec, vpl_depth_max=(md - seg - 1).astype(np.int32))
+        rec = dataclasses.replace(rec, vpl_depth_max=(md - seg - 1).astype(np.int32))
     return rec
 
 
