@@ -138,6 +138,14 @@ def masked_leaf():
     return masked_scene(checker(), res=16)
 
 
+def depth_limited_mask():
+    """The cut-out leaf at max_depth 4 with the light 0.5 above it: camera rays, light paths
+    and shadow rays cross it with 0, 1 or 2 segments to spare (a crossing is a path vertex),
+    so receivers behind it take fewer VPLs and pairs pass fewer layers."""
+    from test_mask import checker, masked_scene
+    return masked_scene(checker(), res=16, light_z=1.0).replace(max_depth=4)
+
+
 def bumped_grazing():
     """A bump-mapped floor lit by a point light 1e-3 above it at its edge: light reaches the
     bounce VPLs at grazing angles, where their weight takes max(0, ns . wi) / (ng . wi)."""
@@ -190,7 +198,7 @@ def occluded_glossy_cache_points():
 CASES = {f.__name__: f for f in (light_on_surface, light_in_crease, grazing_light, occluded_cache_points, thin_wall,
                                  degenerate_triangles, camera_inside_geometry, glass_box, camera_in_glass,
                                  index_matched_glass, depth_limited_glass, grazing_mirror, masked_leaf, near_mirror_microfacets,
-                                 occluded_glossy_cache_points, bumped_grazing)}
+                                 occluded_glossy_cache_points, bumped_grazing, depth_limited_mask)}
 
 
 def _render(scene, method, **kw):
@@ -256,7 +264,7 @@ def test_camera_inside_a_closed_box_sees_black():
 
 UNBIASED_CASES = ["light_in_crease", "occluded_cache_points", "thin_wall", "degenerate_triangles", "camera_in_glass",
                   "masked_leaf", "occluded_glossy_cache_points", "depth_limited_glass", "light_on_surface",
-                  "grazing_light"]
+                  "grazing_light", "depth_limited_mask"]
 #: the techniques sampler's share of the default run: zero-mass rows, VPLs on the receiver, grazing light
 TECHNIQUES_DEFAULT_CASES = {"light_in_crease", "occluded_cache_points", "occluded_glossy_cache_points",
                             "light_on_surface", "grazing_light"}
@@ -316,7 +324,8 @@ def test_images_do_not_depend_on_the_scene_scale(scale, method):
     assert abs(a.mean() - b.mean()) <= 0.01 * a.mean()
 
 
-@pytest.mark.parametrize("case", ["occluded_cache_points", "glass_box", "masked_leaf", "depth_limited_glass"])
+@pytest.mark.parametrize("case", ["occluded_cache_points", "glass_box", "masked_leaf", "depth_limited_glass",
+                                  "depth_limited_mask"])
 @pytest.mark.parametrize("method", METHODS)
 def test_result_does_not_depend_on_tiling(method, case):
     scene = CASES[case]()
