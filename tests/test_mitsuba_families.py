@@ -61,8 +61,9 @@ CASES = {
     "conductor": (8192, 1024, "2 to 4 % below Mitsuba: light the mirror reflects onto the room (caustics) "
                               "is missing"),
     "dielectric": (8192, 1024, "one of 16 blocks 1.8 % below Mitsuba (window 1.6 %), the mean within its window"),
-    "mask": (8192, 1024, "aic_cl +4.4 / +1.6 / +0.1 % (R, G, B), in part because Mitsuba's path "
-                         "tracer counts a pass through a cut-out as a path segment and aic_cl does not"),
+    "mask": (8192, 1024, "aic_cl +1.0 / -1.8 / -3.1 % (R, G, B), 3 of 16 blocks outside (worst 0.93): a "
+                         "colour-dependent gap not yet traced (both count a pass through a cut-out as a path "
+                         "segment)"),
     "bumpmap": (8192, 1024, None),
 }
 PASSING = [c for c, (_, _, why) in CASES.items() if why is None]
