@@ -24,8 +24,9 @@ recursion finite: with a fraction c of the light cut at every gather, one level 
 loss of order c^2 instead of c.  ``levels`` k pays back k gathers deep (c^(k + 1)).
 
 Depth: y is one segment further from the camera than x, so it takes VPLs one bounce less
-deep than x (``max_depth`` D: x takes VPLs of depth <= D - 2, y of depth <= D - 3); its
-emission counts when x takes any VPL.  Light lost to the bound from point and spot lights
+deep than x (``max_depth`` D: x takes VPLs of depth <= D - 2, y of depth <= D - 3; one less
+per mask layer the ray to y crossed, :mod:`aic_cl.mask`); its emission counts when x takes
+any VPL.  Light lost to the bound from point and spot lights
 (``omni`` VPLs) has no surface to gather from and is not paid back; VPLs at infinity are
 never bounded.  Random numbers: a Philox stream keyed by ``(seed, pass index, sample)``.
 """
