@@ -339,6 +339,8 @@ def shading_points(scene: Scene, tracer, cache: SurfaceCache | None = None, film
     idx = np.flatnonzero(hits.hit)
     md = scene.max_depth
     crossing = hits.crossed is not None and md >= 0
+    if crossing:  # the environment seen past max_depth segments (mask layers count)
+        emitted[np.flatnonzero(~hits.hit & (1 + hits.crossed > md))] = 0.0
     if idx.size == 0:
         return Receivers(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0),
                          Lobes.zeros(0) if cache.glossy else None,
