@@ -9,7 +9,10 @@ per-pixel variance ``.var.exr`` and ``.json`` holding spp, seconds and variant; 
 with the same or fewer spp reads them back), render aic_cl's reference with ``--vpls``
 VPLs and ``--passes`` camera passes jittered within the pixel and box-filtered like
 Mitsuba's film (1: pixel centres, which weigh edges one or two pixels wide unlike
-Mitsuba's area-averaged pixels), leave out the pixels that see an emitter (nonzero in Mitsuba's max_depth 1 image,
+Mitsuba's area-averaged pixels) and the bound's loss paid back by ``--compensate`` levels
+of gathering (default 1 under a bound: the validation asks how close the reference comes
+to the scene's solution, and the bound's loss is a bias by design; docs/DESIGN.md,
+"Ground truth"), leave out the pixels that see an emitter (nonzero in Mitsuba's max_depth 1 image,
 dilated by one pixel), and print one table row per depth: the mean radiance ratio aic_cl /
 Mitsuba per channel, and the 10th / 50th / 90th percentile of the 8 x 8 block luminance
 ratios (blocks at least half kept).  Also printed: Mitsuba's relative s.e. of the mean.
@@ -41,8 +44,10 @@ def scene_name(path: str) -> str:
 
 def run(path: str, depths, width: int, height: int, spp: int, truth_dir: str, vpls: int = 4000,
         vpl_seed: int = 0, variant: str | None = None, save: str | None = None, log=print,
-        clamp_mode: str = "rmin", passes: int = 4, compensate: int = 0):
+        clamp_mode: str = "rmin", passes: int = 4, compensate: int | None = None):
     from aic_cl import groundtruth as gt
+    if compensate is None:  # the bound's loss paid back one level deep, where there is a bound
+        compensate = 0 if clamp_mode == "none" else 1
     mi, variant = gt.setup_mitsuba(variant)
     name = scene_name(path)
     folder = os.path.join(truth_dir, name)
@@ -96,9 +101,9 @@ def main(argv=None) -> int:
                          "(default 4; 1: pixel centres)")
     ap.add_argument("--clamp-mode", default="rmin", choices=("rmin", "gmax", "none"),
                     help="aic_cl's geometry-term bound (default rmin, the renderer's default)")
-    ap.add_argument("--compensate", type=int, default=0, metavar="K",
+    ap.add_argument("--compensate", type=int, default=None, metavar="K",
                     help="aic_cl pays the bound's loss back by K levels of gathering (aic-render --compensate; "
-                         "default 0: off)")
+                         "default 1 under a bound, 0 with --clamp-mode none; 0: off)")
     ap.add_argument("--variant", default=None, help="Mitsuba variant (default llvm_ad_rgb, else scalar_rgb)")
     ap.add_argument("--save", default=None, help="folder for aic_cl's images")
     ap.add_argument("--json", default=None, help="append the rows to this file as JSON lines")
