@@ -50,6 +50,7 @@ import numpy as np
 from .contrib import DeviceVPLs, contrib_lum
 from .points import Lobes, VPLs
 from .rays import RayBuilder
+from .mask import crossing_budget, receiver_limits
 from .tiles import visible_pairs
 from .vpl import trace_vpls
 
@@ -102,7 +103,8 @@ def pair_light(frame, vpls: VPLs, points):
     for s in range(0, len(points), rows):
         tile = points.take(slice(s, s + rows))
         lum = contrib_lum(frame.queue, tile, dv)
-        vis = visible_pairs(frame.tracer, rb, tile.ray_origin, lum, kind="importance")
+        vis = visible_pairs(frame.tracer, rb, tile.ray_origin, lum, kind="importance",
+                            layers=crossing_budget(receiver_limits(frame.tracer.mask, tile), vpls.depth))
         yield s, lum.astype(np.float64) * vis
 
 
