@@ -12,8 +12,8 @@ from pyopencl.tools import pytest_generate_tests_for_pyopencl as pytest_generate
 import aic_cl
 from aic_cl.cache import cluster_keys, cluster_labels, cluster_points, cluster_points_thresholds, one_per_cluster
 from aic_cl.errors import SettingsError
-from aic_cl.cache.weights import (clarberg_weights, clarberg_weights_np, interpolation_l1, interpolation_l1_np,
-                                  w_floor)
+from aic_cl.cache.weights import (clarberg_weights, clarberg_weights_np, defensive_weights, interpolation_l1,
+                                  interpolation_l1_np, w_floor)
 from aic_cl.points import Receivers
 from aic_cl.scene import Material
 
@@ -359,5 +359,62 @@ def test_aic_uses_the_same_budget_as_ic():
     i = aic_cl.render(scene, method="ic", vpls=200, cache_points=50, spp=1)
     assert a.stats["cache_points_used"] == i.stats["cache_points_used"] == 50
     assert a.stats["rays"]["cache"] <= i.stats["rays"]["cache"] * 1.5  # contributions once per cache point
+
+# }}}
+
+
+# {{{ aic+: defensive weights
+
+
+def test_defensive_weights_move_from_given_to_equal_with_the_disagreement():
+    """eps = min(1, max_k d[rec_k] / 2): agreeing cache points keep the given weights, a cache
+    point that differs wholly (d = 2) gives equal weights, in between the mix is linear; the
+    weights sum to one over the found cache points and are 0 on empty slots."""
+    rng = np.random.default_rng(5)
+    n, M, R = 1019, 3, 40
+    rec = rng.integers(0, R, (n, M)).astype(np.int32)
+    rec[:7, 2] = -1                                   # fewer cache points found
+    w = rng.random((n, M)).astype(np.float32) * (rec >= 0)
+    w[10] = 0                                         # a receiver whose given weights are all zero
+    w[10, 0] = 1
+    for d_val, eps in ((0.0, 0.0), (2.0, 1.0), (3.0, 1.0), (0.5, 0.25)):
+        out = defensive_weights(w, rec, np.full(R, d_val, np.float32))
+        found = rec >= 0
+        eq = found / found.sum(axis=1, keepdims=True)
+        wn = w / w.sum(axis=1, keepdims=True)
+        np.testing.assert_allclose(out, (1 - eps) * wn + eps * eq, atol=1e-6)
+        np.testing.assert_allclose(out.sum(axis=1), 1.0, atol=1e-6)
+        assert np.all(out[~found] == 0) and np.all(out >= 0)
+    # the share is the largest disagreement among the receiver's own cache points
+    d = np.zeros(R, np.float32)
+    d[rec[0, 1]] = 1.0
+    out = defensive_weights(w, rec, d)
+    others = ~np.isin(rec, [rec[0, 1]]).any(axis=1)
+    np.testing.assert_allclose(out[others], (w / w.sum(axis=1, keepdims=True))[others], atol=1e-6)
+    wn0 = w[0] / w[0].sum()
+    np.testing.assert_allclose(out[0], 0.5 * wn0 + 0.5 * (rec[0] >= 0) / (rec[0] >= 0).sum(), atol=1e-6)
+
+
+def test_aic_plus_keeps_aics_cache_points_and_table():
+    """aic+ changes the interpolation only: the same cache points, the same table rows, and
+    weights that equal aic's where the cache points agree; its disagreement is the insertion
+    criterion over the final cache points (in [0, 2])."""
+    from aic_cl.frame import prepare_frame
+    from aic_cl.methods import get_method
+    from aic_cl.settings import RenderSettings
+
+    frame = prepare_frame(occluded_scene(res=24), RenderSettings(vpls=200, cache_points=40, spp=1, seed=3))
+    try:
+        a, p = get_method("aic").cache(frame), get_method("aic+").cache(frame)
+    finally:
+        frame.close()
+    np.testing.assert_array_equal(a.cache_points.index, p.cache_points.index)
+    np.testing.assert_array_equal(a.mixture.rec, p.mixture.rec)
+    np.testing.assert_array_equal(a.mixture.table.get()[1], p.mixture.table.get()[1])
+    d = p.cache_points.disagreement
+    assert d.shape == (40,) and np.all((d >= 0) & (d <= 2 + 1e-5)) and d.max() > 0.1  # the umbra's edge disagrees
+    assert a.cache_points.disagreement is None
+    np.testing.assert_allclose(p.mixture.weight, defensive_weights(a.mixture.weight, a.mixture.rec, d), atol=1e-6)
+    assert not np.allclose(p.mixture.weight, a.mixture.weight)
 
 # }}}

@@ -14,7 +14,7 @@ from aic_cl.scene import Camera, Material, PointLight
 from _scenes import closed_box, lookat, make_scene, occluded_scene, quad
 from _specular_scenes import camera_in_glass, glass_room, mirror_scenes
 
-METHODS = ["reference", "uniform", "ic", "aic", "ic-techniques", "aic-techniques", "aic:thresholds"]
+METHODS = ["reference", "uniform", "ic", "aic", "aic+", "ic-techniques", "aic-techniques", "aic:thresholds"]
 #: the cache methods with the techniques sampler (``ic`` and ``aic`` take the default, the mixture sampler)
 TECHNIQUES = {"ic-techniques": "ic", "aic-techniques": "aic"}
 #: method variants: a method name and the settings it takes here
@@ -263,7 +263,7 @@ TECHNIQUES_DEFAULT_CASES = {"light_in_crease", "occluded_cache_points", "occlude
 
 
 @pytest.mark.parametrize("case", UNBIASED_CASES)
-@pytest.mark.parametrize("method", ["ic", "aic"])
+@pytest.mark.parametrize("method", ["ic", "aic", "aic+"])
 def test_hard_cases_stay_unbiased(case, method):
     _assert_unbiased(case, method)
 

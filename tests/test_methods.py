@@ -21,7 +21,8 @@ def test_registry_and_unknown_method():
 
 @pytest.mark.parametrize("method, sampler", [("uniform", "techniques"), ("ic", "techniques"), ("aic", "techniques"),
                                              ("aic-insert-only", "techniques"), ("aic-weights-only", "techniques"),
-                                             ("ic", "mixture"), ("aic", "mixture")])
+                                             ("ic", "mixture"), ("aic", "mixture"), ("aic+", "mixture"),
+                                             ("aic+", "techniques")])
 def test_sampled_methods_are_unbiased(method, sampler):
     """The mean of 16 independent 16-spp renders matches the reference.
 

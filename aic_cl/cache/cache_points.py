@@ -20,12 +20,16 @@ class CachePoints:
     receivers : the cache points' own shading points (``receivers.take(index)``)
     radius : (R,) float64 radius of each cache point's region (for the bounded distribution B)
     inserted : (R,) bool, True for cache points added by adaptive insertion
+    disagreement : (R,) float32 L1 distance in [0, 2] of each cache point's normalised F from
+        the one interpolated from its neighbours (``aic+``'s defensive weights), None for the
+        methods that do not use it
     """
 
     index: np.ndarray
     receivers: Receivers
     radius: np.ndarray
     inserted: np.ndarray
+    disagreement: np.ndarray | None = None
 
     def __len__(self):
         return int(self.index.size)

@@ -21,7 +21,7 @@ from ..opencl import columns
 from ..points import Receivers
 
 __all__ = ["THETA_MAX", "LAMBDA", "clarberg_weights", "clarberg_weights_np", "interpolation_l1",
-           "interpolation_l1_np", "w_floor"]
+           "interpolation_l1_np", "w_floor", "defensive_weights"]
 
 THETA_MAX = math.pi / 6
 LAMBDA = 5.0
@@ -94,3 +94,25 @@ def interpolation_l1_np(pdf: np.ndarray, nb: np.ndarray, nw: np.ndarray) -> np.n
     w = np.where(nb >= 0, nw, 0.0)
     interp = np.einsum("rk,rkj->rj", w, pdf[np.maximum(nb, 0)])
     return np.abs(pdf - interp).sum(axis=1)
+
+
+def defensive_weights(weights: np.ndarray, rec: np.ndarray, disagreement: np.ndarray) -> np.ndarray:
+    """``aic+``'s interpolation: each receiver's ``weights`` (n, M) of its cache points ``rec``
+    (n, M; -1: none) mixed with equal weights over them, in the share
+    ``eps = min(1, max_k disagreement[rec_k] / 2)``; ``disagreement`` (R,) the L1 distance in
+    [0, 2] of each cache point's normalised F from the one interpolated from its neighbours
+    (:func:`interpolation_l1`).  Where the cache points agree, the weights stay as given;
+    where one of them differs wholly from its neighbours, they are equal weights, so no cache
+    point's distribution decides a receiver's pdf alone where its neighbours' tell otherwise.
+    (n, M) float32, normalised over the found cache points (the equal part covers every found
+    one, so a receiver with a found cache point keeps a positive sum)."""
+    w = np.asarray(weights, np.float64)
+    found = rec >= 0
+    d = np.asarray(disagreement, np.float64)
+    dk = np.where(found, d[np.clip(rec, 0, max(len(d) - 1, 0))] if len(d) else 0.0, 0.0)
+    eps = np.clip(dk.max(axis=1, keepdims=True) / 2.0, 0.0, 1.0) if w.shape[1] else np.zeros((len(w), 1))
+    s = w.sum(axis=1, keepdims=True)
+    wn = np.where(s > 0, w / np.where(s > 0, s, 1.0), 0.0)
+    cnt = found.sum(axis=1, keepdims=True)
+    eq = np.where(found, 1.0 / np.maximum(cnt, 1), 0.0)
+    return ((1.0 - eps) * wn + eps * eq).astype(np.float32)

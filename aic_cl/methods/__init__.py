@@ -10,7 +10,7 @@ cache from the render's :class:`aic_cl.frame.Frame` (``cache(frame) -> Cache``, 
 from __future__ import annotations
 
 from ..errors import SettingsError
-from .aic import AdaptiveImportanceCaching, AicInsertOnly, AicWeightsOnly
+from .aic import AdaptiveImportanceCaching, AicInsertOnly, AicPlus, AicWeightsOnly
 from .ic import ImportanceCaching
 from .reference import Reference
 from .uniform import UniformMethod
@@ -18,7 +18,7 @@ from .uniform import UniformMethod
 __all__ = ["METHODS", "get_method", "method_names"]
 
 METHODS = {cls.name: cls for cls in (Reference, UniformMethod, ImportanceCaching, AdaptiveImportanceCaching,
-                                     AicInsertOnly, AicWeightsOnly)}
+                                     AicInsertOnly, AicWeightsOnly, AicPlus)}
 
 
 def method_names() -> list[str]:

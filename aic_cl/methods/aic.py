@@ -21,9 +21,17 @@ so that the budget is spent; the delta reached is reported (``aic_delta``).
 
 Ablations (the paper's section 5): ``aic-insert-only`` (clusters + insertion, equal weights)
 and ``aic-weights-only`` (random cache points as ``ic``, Clarberg weights).
+
+``aic+`` (beyond the paper): aic's cache points and table, and *defensive* interpolation
+weights (:func:`aic_cl.cache.weights.defensive_weights`): each receiver mixes the Clarberg
+weights with equal weights in a share that grows with how much its cache points disagree
+with their neighbours (the insertion criterion's L1 distance, once more over the final
+cache points).  docs/DESIGN.md, "aic+", says why.
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 import pyopencl as cl
@@ -33,10 +41,10 @@ from ..cache import (cluster_keys, cluster_labels, cluster_order, nearest_cache_
                      cache_point_contributions)
 from ..cache.lookup import equal_weights
 from ..cache.cache_points import cache_point_radius
-from ..cache.weights import clarberg_weights, interpolation_l1
+from ..cache.weights import clarberg_weights, defensive_weights, interpolation_l1
 from .ic import ImportanceCaching, Placement
 
-__all__ = ["AdaptiveImportanceCaching", "AicInsertOnly", "AicWeightsOnly", "default_dmax"]
+__all__ = ["AdaptiveImportanceCaching", "AicInsertOnly", "AicWeightsOnly", "AicPlus", "default_dmax"]
 
 
 def default_dmax(cache_points_position: np.ndarray, neighbours: int, extent: float) -> float:
@@ -186,3 +194,33 @@ class AicWeightsOnly(AdaptiveImportanceCaching):
 
     name = "aic-weights-only"
     insert = False
+
+
+class AicPlus(AdaptiveImportanceCaching):
+    """aic's placement and table; interpolation weights that fall back towards equal weights
+    where a receiver's cache points disagree with their neighbours (defensive weights)."""
+
+    name = "aic+"
+
+    def cache(self, frame):
+        placed = self.place(frame)
+        cp = placed.cache_points
+        f = placed.fu[0] if placed.fu is not None else None
+        with frame.stage("weights"):
+            if len(cp) > 1 and f is not None and f.shape[1]:
+                nb, nw = self._neighbour_weights(frame, cp.receivers)
+                d = interpolation_l1(frame.queue, _normalise_rows(f), nb, nw)
+            else:  # one cache point (or none): nothing to disagree with
+                d = np.zeros(len(cp), np.float32)
+        cp = dataclasses.replace(cp, disagreement=np.asarray(d, np.float32))
+        table = self.tables(frame, cp, fu=placed.fu)
+        stats = dict(placed.stats, aic_disagreement_median=float(np.median(d)) if len(d) else 0.0)
+        return self.lookup(frame, cp, table, stats)
+
+    def interpolation_weights(self, frame, cache_points, rec, key_dist, stats):
+        w = super().interpolation_weights(frame, cache_points, rec, key_dist, stats)
+        d = cache_points.disagreement
+        if d is None:
+            d = np.zeros(len(cache_points), np.float32)
+        with frame.stage("weights"):
+            return defensive_weights(w, rec, d)
