@@ -4,7 +4,7 @@
     python scripts/sweep_aic.py SCENE [--width W --height H] [--vpls N] [--cache-points C]
         [--spp S | --budget SECONDS] [--seeds 8] [--methods aic,aic-insert-only,aic-weights-only]
         [--sweep initial_fraction=0.3,0.6,0.9] [--sweep delta=0.1,0.25,0.5] [--sweep neighbours=2,3,5]
-        [--sweep d_max=0.5,1,2] [--clamps 0.03,0.01,0.003] [--json OUT.json]
+        [--sweep d_max=0.5,1,2] [--clamps 0.03,0.01,0.003] [--json OUT.json] [--maps DIR]
 
 Every row is one configuration of one method, rendered with ``--seeds`` seeds (cache placement
 and pixel sampling; the VPL set is fixed) and compared with ``ic`` rendered with the same seeds
@@ -12,8 +12,9 @@ and settings (``ic`` is rendered once per clamp: the swept knobs are aic's own).
 against the all-VPL reference of the same VPL set and clamp.  A row reports the mean MSE over
 seeds, the ratio mean MSE(method) / mean MSE(ic) with its 95 % bootstrap interval
 (:func:`aic_cl.protocol.mse_ratio`; "decided" when it excludes 1), the share of the squared
-error in the worst 0.1 % of pixels, the largest sample weight, and the mean time per render
-with the cache's share.
+error in the worst 0.1 % of pixels, the largest sample weight, the mean samples per pixel
+and the mean time per render with the cache's share.  Within each seed the configurations
+(``ic`` first) render one after another, so a change in the machine's load touches them alike.
 
 ``--spp`` compares at equal samples (quality per sample), ``--budget`` at equal wall time
 (cost included; each configuration's kernels are built by a 1-spp render first, outside the
@@ -22,7 +23,9 @@ timed renders).  ``--clamps`` gives r_min as fractions of the scene's diagonal (
 the default search range (twice the median M-th neighbour distance of the cache points);
 ``cluster_count`` and ``cluster_extent`` rows use ``cluster_stop=thresholds``, the rule they belong to.
 ``--sweep`` names a setting of :class:`aic_cl.settings.RenderSettings`; ``default`` rows use
-the renderer's defaults.
+the renderer's defaults.  ``--maps`` writes, per row, the per-pixel MSE of the method minus
+``ic``'s over the seeds (:func:`aic_cl.protocol.mse_difference`; negative where the method
+wins) as ``DIR/<clamp>_<method>_<setting>_minus_ic.npy``.
 """
 
 from __future__ import annotations
@@ -86,12 +89,13 @@ def main(argv=None) -> int:
     ap.add_argument("--sweep", action="append", default=[], type=parse_sweep)
     ap.add_argument("--clamps", default="0.03", help="r_min / scene diagonal, comma-separated")
     ap.add_argument("--json", help="write every row here")
+    ap.add_argument("--maps", help="write each row's per-pixel MSE difference to ic here (.npy)")
     args = ap.parse_args(argv)
     if args.seeds < 2:
         raise SystemExit("sweep_aic: --seeds must be at least 2 for an interval (8 to decide)")
     warnings.simplefilter("ignore")
     import aic_cl
-    from aic_cl.protocol import mse_ratio, tail_share
+    from aic_cl.protocol import mse_difference, mse_ratio, tail_share
 
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     clamps = [float(c) for c in args.clamps.split(",")]
@@ -101,25 +105,33 @@ def main(argv=None) -> int:
     budget = dict(time_budget=args.budget) if args.budget else dict(spp=args.spp or 16)
     rows = []
 
-    def runs(method, reference, **changes):
+    def runs(configs, reference):
+        """Every configuration ``(method, changes)`` at every seed, the configurations alternating
+        within a seed, so that a change of the machine's load touches all of them alike."""
         # kernels are built per clamp and method (the bound is a build flag): build them outside
         # the timed renders, so a time budget buys samples, not compilation
-        aic_cl.render(scene, method=method, seed=0, **base, spp=1, **changes)
-        errs, tails, peaks, times, cache = [], [], [], [], []
+        for method, changes in configs:
+            aic_cl.render(scene, method=method, seed=0, **base, spp=1, **changes)
+        out = [dict(mse=[], tail=[], peak=[], time_s=[], cache_s=[], spp=[], images=[]) for _ in configs]
         for seed in range(args.seeds):
-            r = aic_cl.render(scene, method=method, seed=seed, **base, **budget, **changes)
-            errs.append(mse(r.image, reference))
-            tails.append(tail_share(r.image, reference))
-            peaks.append(float(r.stats.get("max_sample_weight") or 0.0))
-            times.append(float(r.stats["time_s"]))
-            cache.append(sum(float(r.stats["stages"].get(k, 0.0)) for k in CACHE_STAGES))
-        return dict(mse=errs, tail=float(np.mean(tails)), peak=float(np.max(peaks)), time_s=float(np.mean(times)),
-                    cache_s=float(np.mean(cache)), spp=r.stats.get("spp"))
+            for (method, changes), acc in zip(configs, out):
+                r = aic_cl.render(scene, method=method, seed=seed, **base, **budget, **changes)
+                acc["mse"].append(mse(r.image, reference))
+                if args.maps:
+                    acc["images"].append(r.image)
+                acc["tail"].append(tail_share(r.image, reference))
+                acc["peak"].append(float(r.stats.get("max_sample_weight") or 0.0))
+                acc["time_s"].append(float(r.stats["time_s"]))
+                acc["cache_s"].append(sum(float(r.stats["stages"].get(k, 0.0)) for k in CACHE_STAGES))
+                acc["spp"].append(float(r.stats.get("spp") or 0))
+        return [dict(mse=a["mse"], tail=float(np.mean(a["tail"])), peak=float(np.max(a["peak"])),
+                     time_s=float(np.mean(a["time_s"])), cache_s=float(np.mean(a["cache_s"])),
+                     spp=float(np.mean(a["spp"])), images=a["images"]) for a in out]
 
     print(f"# {os.path.basename(os.path.dirname(scene_file(args.scene)))}  {len(scene.triangles)} triangles, "
           f"{args.seeds} seeds, {'budget %g s' % args.budget if args.budget else 'spp %d' % budget['spp']}")
     header = ("| clamp | method | setting | MSE | ratio to ic [95 %] | decided | tail 0.1 % | peak weight "
-              "| time s | cache s |")
+              "| mean spp | time s | cache s |")
     print(header)
     print("|---" * (header.count("|") - 1) + "|")
     for c in clamps:
@@ -127,7 +139,6 @@ def main(argv=None) -> int:
         t0 = time.perf_counter()
         ref = aic_cl.render(scene, method="reference", **base, **clamp).image.astype(np.float64)
         t_ref = time.perf_counter() - t0
-        ic = runs("ic", ref, **clamp)
         configs = [(m, "default", {}) for m in methods]
         for name, vals in args.sweep:
             for v in vals:
@@ -138,7 +149,7 @@ def main(argv=None) -> int:
                     ch["cluster_stop"] = "thresholds"
                 label = f"{name}={v}" if isinstance(v, str) else f"{name}={v:g}"
                 configs += [(m, label, ch) for m in methods]
-        results = [("ic", "default", ic)]
+        runs_of = [("ic", dict(clamp))]
         for m, label, ch in configs:
             ch = dict(ch)
             scale = ch.pop("_dmax_scale", None)
@@ -146,15 +157,23 @@ def main(argv=None) -> int:
                 # the default range of this method's cache points (seed 0), scaled
                 probe = aic_cl.render(scene, method=m, seed=0, **base, spp=1, **clamp)
                 ch["d_max"] = scale * float(probe.stats.get("aic_d_max") or scene.extent)
-            results.append((m, label, runs(m, ref, **clamp, **ch)))
+            runs_of.append((m, {**clamp, **ch}))
+        measured = runs(runs_of, ref)
+        ic = measured[0]
+        results = [("ic", "default", ic)] + [(m, label, res) for (m, label, _), res in zip(configs, measured[1:])]
         for m, label, res in results:
             r = mse_ratio(res["mse"], ic["mse"])
             row = dict(clamp=c, method=m, setting=label, mse=float(np.mean(res["mse"])), ratio=r.as_dict(),
                        tail=res["tail"], peak=res["peak"], time_s=res["time_s"], cache_s=res["cache_s"],
                        spp=res["spp"], reference_s=t_ref, mse_seeds=res["mse"])
             rows.append(row)
+            if args.maps and m != "ic":
+                os.makedirs(args.maps, exist_ok=True)
+                name = f"{c:g}_{m}_{label}_minus_ic.npy".replace("=", "-").replace("+", "plus")
+                np.save(os.path.join(args.maps, name), mse_difference(res["images"], ic["images"], ref))
             print(f"| {c:g} | {m} | {label} | {row['mse']:.4g} | {r} | {'yes' if r.decided else 'no'} | "
-                  f"{res['tail']:.2f} | {res['peak']:.3g} | {res['time_s']:.2f} | {res['cache_s']:.2f} |", flush=True)
+                  f"{res['tail']:.2f} | {res['peak']:.3g} | {res['spp']:.0f} | {res['time_s']:.2f} | "
+                  f"{res['cache_s']:.2f} |", flush=True)
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(dict(command=" ".join(sys.argv), rows=rows), fh, indent=1)
