@@ -90,6 +90,29 @@ def served(mix, count: int) -> np.ndarray:
     return out[:count]
 
 
+def figure(path: str, diffs: dict, pixel: np.ndarray, w: int, h: int, spp: int, title: str) -> None:
+    """Each map of ``diffs`` (per receiver) as an image, blue where the method wins against ic,
+    red where it loses, on one symmetric scale (the 99.5th percentile of |difference|)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    imgs = {}
+    for m, d in diffs.items():
+        img = np.zeros(h * w)
+        np.add.at(img, pixel, d / spp)
+        imgs[m] = img.reshape(h, w)
+    vmax = max(float(np.percentile(np.abs(np.concatenate([i.ravel() for i in imgs.values()])), 99.5)), 1e-30)
+    fig, axes = plt.subplots(1, len(imgs), figsize=(3.2 * len(imgs), 2.9), squeeze=False)
+    for ax, (m, img) in zip(axes[0], imgs.items()):
+        im = ax.imshow(img, cmap="RdBu_r", vmin=-vmax, vmax=vmax)
+        ax.set_title(f"{m} minus ic", fontsize=9)
+        ax.axis("off")
+    fig.colorbar(im, ax=axes[0].tolist(), shrink=0.8, label=f"expected MSE at {spp} spp (luminance)")
+    fig.suptitle(f"{title}: per-pixel expected MSE difference (blue: the method wins)", fontsize=9)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("scene")
@@ -103,6 +126,7 @@ def main(argv=None) -> int:
     ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                     help="a RenderSettings field for every method (e.g. neighbours=5)")
     ap.add_argument("--out", help="folder for the per-pixel maps (.npy)")
+    ap.add_argument("--figure", help="a PNG of the difference maps (each method's expected MSE minus ic's)")
     ap.add_argument("--contributions", help="an .npy file keeping the (receivers, VPLs) contributions between runs "
                     "(written when absent; the same scene, size and VPL count are the caller's to keep)")
     args = ap.parse_args(argv)
@@ -196,6 +220,9 @@ def main(argv=None) -> int:
                     all_.append(ins[r0].any(axis=1).mean())
                 print(f"  share of those receivers with an inserted cache point among their M: {np.mean(fr):.2f} "
                       f"(all receivers: {np.mean(all_):.2f})")
+    if args.figure and "ic" in res and len(res) > 1:
+        figure(args.figure, {m: Vmean[m] - Vmean["ic"] for m in res if m != "ic"}, frame.receivers.pixel,
+               args.width, args.height, args.spp, args.scene)
     if args.out:
         os.makedirs(args.out, exist_ok=True)
         h, w = args.height, args.width
