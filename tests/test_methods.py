@@ -22,7 +22,7 @@ def test_registry_and_unknown_method():
 @pytest.mark.parametrize("method, sampler", [("uniform", "techniques"), ("ic", "techniques"), ("aic", "techniques"),
                                              ("aic-insert-only", "techniques"), ("aic-weights-only", "techniques"),
                                              ("ic", "mixture"), ("aic", "mixture"), ("ic", "mixture:fixed16"),
-                                             ("aic", "mixture:fixed16")])
+                                             ("aic", "mixture:fixed16"), ("aic+", "mixture"), ("aic+", "techniques")])
 def test_sampled_methods_are_unbiased(method, sampler):
     """The mean of 16 independent 16-spp renders matches the reference.
 
