@@ -21,7 +21,7 @@ __all__ = ["CompareConfig", "Plan", "prepare", "parse_number_list", "parse_crops
            "INSERTING_METHODS", "OVER_BUDGET", "REFERENCE_COMPENSATE_PASSES", "REFERENCE_COMPENSATE_SEED"]
 
 #: methods with adaptive insertion, the ones the ``delta`` knob changes
-INSERTING_METHODS = ("aic", "aic-insert-only")
+INSERTING_METHODS = ("aic", "aic+", "aic-insert-only")
 #: a mean time above this many budgets is reported as over budget (not at equal time)
 OVER_BUDGET = 1.1
 #: with ``compensate``: the independent compensation passes the reference averages (its own
