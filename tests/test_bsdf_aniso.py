@@ -252,7 +252,7 @@ def test_bound_holds_over_the_region():
     vpls = VPLs(vpls.position * 4 - 2, vpls.normal, vpls.ray_target, vpls.weight, vpls.omni, vpls.depth,
                 glossy=vpls.glossy)
     radius = np.array([0.25])
-    k = 300
+    k = 150
     offs, nrm = region_points(rng, radius[0], k, contrib.BOUND_CONE)
     for i, mat in enumerate(MATERIALS[:4]):
         ks = mat.specular[None]

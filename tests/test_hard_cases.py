@@ -228,6 +228,19 @@ CASES = {f.__name__: f for f in (light_on_surface, light_in_crease, grazing_ligh
                                  occluded_glossy_cache_points, bumped_grazing, anisotropic_extremes,
                                  depth_limited_mask)}
 
+#: the techniques sampler's share of the default run: zero-mass rows, VPLs on the receiver, grazing light
+TECHNIQUES_DEFAULT_CASES = {"light_in_crease", "occluded_cache_points", "occluded_glossy_cache_points",
+                            "light_on_surface", "grazing_light"}
+#: the sampler, clustering and weighting variants share every other stage with ic and aic
+#: (aic+ is aic with other interpolation weights): by default they render the cases that can
+#: break a sampler or a weight (above); the other cases are slow for them
+VARIANT_METHODS = set(TECHNIQUES) | set(VARIANTS) | {"aic+"}
+
+
+def _method_grid(cases):
+    return [pytest.param(c, m, marks=pytest.mark.slow) if m in VARIANT_METHODS and c not in TECHNIQUES_DEFAULT_CASES
+            else (c, m) for m in METHODS for c in cases]
+
 
 def _render(scene, method, **kw):
     method, extra = VARIANTS.get(method, (method, {}))
@@ -241,8 +254,7 @@ def _render(scene, method, **kw):
     return aic_cl.render(scene, method=method, **kw)
 
 
-@pytest.mark.parametrize("case", sorted(CASES))
-@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("case, method", _method_grid(sorted(CASES)))
 def test_images_are_finite_and_non_negative(case, method):
     img = _render(CASES[case](), method).image
     assert np.isfinite(img).all(), f"{case}/{method}: NaN or Inf pixels"
@@ -293,15 +305,20 @@ def test_camera_inside_a_closed_box_sees_black():
 UNBIASED_CASES = ["light_in_crease", "occluded_cache_points", "thin_wall", "degenerate_triangles", "camera_in_glass",
                   "masked_leaf", "occluded_glossy_cache_points", "depth_limited_glass", "light_on_surface",
                   "grazing_light", "anisotropic_extremes", "depth_limited_mask"]
-#: the techniques sampler's share of the default run: zero-mass rows, VPLs on the receiver, grazing light
-TECHNIQUES_DEFAULT_CASES = {"light_in_crease", "occluded_cache_points", "occluded_glossy_cache_points",
-                            "light_on_surface", "grazing_light"}
 
 
 @pytest.mark.parametrize("case", UNBIASED_CASES)
-@pytest.mark.parametrize("method", ["ic", "aic", "aic+"])
+@pytest.mark.parametrize("method", ["ic", "aic"])
 def test_hard_cases_stay_unbiased(case, method):
     _assert_unbiased(case, method)
+
+
+@pytest.mark.parametrize("case", [c if c in TECHNIQUES_DEFAULT_CASES else pytest.param(c, marks=pytest.mark.slow)
+                                  for c in UNBIASED_CASES])
+def test_hard_cases_stay_unbiased_with_aic_plus_weights(case):
+    """aic+ mixes equal weights in where the cache points disagree: zero-mass rows, VPLs on
+    the receivers and grazing light are where such weights could lose a VPL's probability."""
+    _assert_unbiased(case, "aic+")
 
 
 @pytest.mark.parametrize("case", [c if c in TECHNIQUES_DEFAULT_CASES else pytest.param(c, marks=pytest.mark.slow)
@@ -371,7 +388,8 @@ def test_images_do_not_depend_on_the_scene_scale(scale, method):
 
 @pytest.mark.parametrize("case", ["occluded_cache_points", "glass_box", "masked_leaf", "depth_limited_glass",
                                   "depth_limited_mask"])
-@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("method", [m for m in METHODS if m not in VARIANT_METHODS]
+                         + [pytest.param(m, marks=pytest.mark.slow) for m in METHODS if m in VARIANT_METHODS])
 def test_result_does_not_depend_on_tiling(method, case):
     scene = CASES[case]()
     a = _render(scene, method, seed=3).image
@@ -454,8 +472,7 @@ def test_importance_kept_sets_stay_unbiased(case, rounds):
 PROGRESSIVE = dict(consistent=True, pixel_filter="gaussian", clamp_fade=0.45)
 
 
-@pytest.mark.parametrize("case", sorted(CASES))
-@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("case, method", _method_grid(sorted(CASES)))
 def test_progressive_images_are_finite_and_non_negative(case, method):
     """Every hard case rendered with jittered gaussian-filtered pixels and a VPL set per pass
     (two passes: two sets, two bounds)."""

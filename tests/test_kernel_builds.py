@@ -15,10 +15,31 @@ from aic_cl import kernel_builds, opencl
 from aic_cl.errors import KernelBuildError
 
 
+_CHILD = ("import json, sys\n"
+          "from aic_cl import kernel_builds\n"
+          "builds = [(s, tuple(f)) for s, f in json.load(sys.stdin)]\n"
+          "print(json.dumps(kernel_builds.check_builds(None, builds)))\n")
+
+
+def _check_builds(ctx, builds):
+    """check_builds, half of the builds in a child process at the same time on a machine with
+    two cores or more (PoCL's compiler is single-threaded; the logs are the same either way)."""
+    if (os.cpu_count() or 1) < 2 or len(builds) < 8:
+        return kernel_builds.check_builds(ctx, builds)
+    child = subprocess.Popen([sys.executable, "-c", _CHILD], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    child.stdin.write(json.dumps(builds[::2]))
+    child.stdin.close()
+    bad = kernel_builds.check_builds(ctx, builds[1::2])
+    with child.stdout:
+        out = child.stdout.read()
+    assert child.wait() == 0, "the child's builds failed"
+    return bad + [tuple(b) for b in json.loads(out.strip().splitlines()[-1])]
+
+
 def _check(builds):
     ctx = opencl.get_context()
     assert {s for s, _ in builds} == set(kernel_builds.STEMS)
-    bad = kernel_builds.check_builds(ctx, builds)
+    bad = _check_builds(ctx, builds)
     assert not bad, "compiler output:\n" + "\n".join(f"cl/{s}.cl {' '.join(f)}:\n{log}" for s, f, log in bad)
     for stem, flags in builds:
         assert opencl.build_program(ctx, stem, flags).get_info(cl.program_info.NUM_KERNELS) >= 1
