@@ -160,12 +160,19 @@ def smith_g1(cos_v, cos_vh, alpha, beckmann):
     s2 = np.maximum(1 - c * c, 0.0)
     with np.errstate(divide="ignore", invalid="ignore"):
         tan2a2 = a * a * s2 / (c * c)
+    return _smith_g1_of(tan2a2, s2 == 0, np.asarray(cos_vh) * c > 0, beckmann)
+
+
+def _smith_g1_of(tan2a2, at_normal, same_side, beckmann) -> np.ndarray:
+    """Smith's G1 of ``tan2a2`` = (alpha tan theta)^2 (GGX exact, Beckmann's rational
+    approximation): 1 where ``at_normal``, 0 where not ``same_side`` or not finite."""
+    with np.errstate(divide="ignore", invalid="ignore"):
         x = 1 / np.sqrt(tan2a2)
         gb = np.where(x >= 1.6, 1.0, (3.535 * x + 2.181 * x * x) / (1 + 2.276 * x + 2.577 * x * x))
         gg = 2 / (1 + np.sqrt(1 + tan2a2))
     g = np.where(beckmann, gb, gg)
-    g = np.where(s2 == 0, 1.0, g)
-    return np.where((np.asarray(cos_vh) * c > 0) & np.isfinite(g), g, 0.0)
+    g = np.where(at_normal, 1.0, g)
+    return np.where(same_side & np.isfinite(g), g, 0.0)
 
 
 def _lobe_max(alpha: float, beckmann: bool) -> float:
@@ -569,12 +576,7 @@ def smith_g1_aniso(v, cos_vm, alpha_u, alpha_v, beckmann):
     xy = (np.asarray(alpha_u) * v[..., 0]) ** 2 + (np.asarray(alpha_v) * v[..., 1]) ** 2
     with np.errstate(divide="ignore", invalid="ignore"):
         tan2a2 = xy / (z * z)
-        a = 1 / np.sqrt(tan2a2)
-        gb = np.where(a >= 1.6, 1.0, (3.535 * a + 2.181 * a * a) / (1 + 2.276 * a + 2.577 * a * a))
-        gg = 2 / (1 + np.sqrt(1 + tan2a2))
-    g = np.where(beckmann, gb, gg)
-    g = np.where(xy == 0, 1.0, g)
-    return np.where((np.asarray(cos_vm) * z > 0) & np.isfinite(g), g, 0.0)
+    return _smith_g1_of(tan2a2, xy == 0, np.asarray(cos_vm) * z > 0, beckmann)
 
 
 def is_anisotropic(table) -> bool:
