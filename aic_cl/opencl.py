@@ -19,7 +19,10 @@ CPU (``tests/test_kernel_builds.py``).  A build that fails raises
 :class:`aic_cl.errors.KernelBuildError` naming the file, the flags and the log.
 
 By default the context is PoCL's CPU device (the ``Portable Computing Language``
-platform).  ``PYOPENCL_CTX`` chooses another one, as in pyopencl.
+platform) that can compile: each candidate builds a one-line probe kernel first, so a PoCL
+whose LLVM does not know the CPU ("unknown target CPU 'generic'") is passed over for another
+PoCL installed beside it (:func:`default_device`).  ``PYOPENCL_CTX`` chooses another device,
+as in pyopencl.
 """
 
 from __future__ import annotations
@@ -42,7 +45,7 @@ import pyopencl.array as cla
 
 from .errors import AicError, KernelBuildError
 
-__all__ = ["cl_dir", "get_context", "get_queue", "build_program", "build_log", "kernel", "flags_from_features",
+__all__ = ["cl_dir", "default_device", "pyopencl_test_selector", "get_context", "get_queue", "build_program", "build_log", "kernel", "flags_from_features",
            "launch", "run", "upload", "device_args", "columns"]
 
 _POCL = "Portable Computing Language"
@@ -59,23 +62,81 @@ def cl_dir() -> str:
         return os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "cl")
 
 
+#: the smallest kernel: a device that cannot build it cannot build any of aic_cl's
+_PROBE = "__kernel void aic_probe(__global float *a) { a[get_global_id(0)] *= 2.0f; }"
+
+#: what to do when no PoCL device can compile (the message of :func:`default_device`)
+_NO_COMPILER_HINT = (
+    "the PoCL that pip installs (3.0, LLVM 14) does not know CPUs newer than LLVM 14, such as AMD's "
+    "family 1Ah (Zen 5); install a newer PoCL beside it, e.g. Debian's `apt install pocl-opencl-icd` "
+    "(PoCL 3.1, LLVM 15), which aic_cl then picks on its own, or name a device with PYOPENCL_CTX")
+
+
+def _probe_failure(dev: cl.Device) -> str | None:
+    """None when ``dev`` builds :data:`_PROBE`, else the compiler's reason (its first line that
+    says ``error``, or the exception's last line)."""
+    with _stderr_captured() as chatter, warnings.catch_warnings():
+        warnings.simplefilter("ignore", cl.CompilerWarning)
+        try:
+            cl.Program(cl.Context([dev]), _PROBE).build()
+            return None
+        except cl.Error as exc:
+            text = f"{exc}\n{chatter()}"
+    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
+    return next((ln for ln in lines if "error" in ln.lower() and "clBuildProgram" not in ln), lines[-1] if lines else "")
+
+
+def _candidates(platforms) -> list:
+    """Every device of ``platforms`` in the order :func:`default_device` tries them: PoCL's,
+    then other platforms' CPUs, then the rest."""
+    pocl = [d for p in platforms if _POCL in p.name for d in p.get_devices()]
+    cpus = [d for p in platforms if _POCL not in p.name for d in p.get_devices(device_type=cl.device_type.CPU)]
+    rest = [d for p in platforms if _POCL not in p.name for d in p.get_devices() if d not in cpus]
+    return pocl + cpus + rest
+
+
 @functools.lru_cache(maxsize=None)
-def get_context() -> cl.Context:
-    """The process-wide OpenCL context: PoCL's CPU device unless ``PYOPENCL_CTX`` says otherwise."""
-    if os.environ.get("PYOPENCL_CTX"):
-        return cl.create_some_context(interactive=False)
+def default_device() -> cl.Device:
+    """The device aic_cl renders on: the first PoCL device (in the ICD loader's platform order)
+    that compiles a kernel, else the first other CPU device that does, else any device that does.
+
+    A device that fails the probe build is passed over: two PoCL installations can sit side by
+    side (pip's and the system's), and one may not know the CPU.  Raises :class:`AicError`
+    naming each device's reason when none compiles, and when there is no platform or device."""
     try:
         platforms = cl.get_platforms()
     except cl.Error as exc:  # no ICD loader / no platform
         raise AicError(f"no OpenCL platform found ({exc}); install PoCL with `pip install pyopencl[pocl]`") from None
-    for p in platforms:
-        if _POCL in p.name and p.get_devices():
-            return cl.Context(p.get_devices()[:1])
-    for p in platforms:
-        devs = p.get_devices(device_type=cl.device_type.CPU) or p.get_devices()
-        if devs:
-            return cl.Context(devs[:1])
-    raise AicError("no OpenCL device found; install PoCL with `pip install pyopencl[pocl]`")
+    failures = []
+    for dev in _candidates(platforms):
+        why = _probe_failure(dev)
+        if why is None:
+            if failures:
+                _log.debug("passed over %s", "; ".join(failures))
+            return dev
+        failures.append(f"{' '.join(dev.platform.version.split()[2:4]) if _POCL in dev.platform.name else dev.platform.name} "
+                        f"{dev.name!r}: {why}")
+    if not failures:
+        raise AicError("no OpenCL device found; install PoCL with `pip install pyopencl[pocl]`")
+    raise AicError("no OpenCL device here can compile kernels (" + "; ".join(failures) + "): " + _NO_COMPILER_HINT)
+
+
+def pyopencl_test_selector() -> str:
+    """``PYOPENCL_TEST``'s form (``"platform:device"``, as indices) of :func:`default_device`,
+    so that pyopencl's test fixtures run the kernel tests on the device the renderer uses."""
+    dev = default_device()
+    platforms = cl.get_platforms()
+    pi = next(i for i, p in enumerate(platforms) if p.int_ptr == dev.platform.int_ptr)
+    di = next(i for i, d in enumerate(platforms[pi].get_devices()) if d.int_ptr == dev.int_ptr)
+    return f"{pi}:{di}"
+
+
+@functools.lru_cache(maxsize=None)
+def get_context() -> cl.Context:
+    """The process-wide OpenCL context: :func:`default_device` unless ``PYOPENCL_CTX`` says otherwise."""
+    if os.environ.get("PYOPENCL_CTX"):
+        return cl.create_some_context(interactive=False)
+    return cl.Context([default_device()])
 
 
 @functools.lru_cache(maxsize=None)

@@ -2,7 +2,7 @@
 """Reproduce the paper's equal-time comparison (Yoshida et al., section 5, Table 1, figs. 4-9).
 
     python scripts/reproduce_paper.py [--quick] [--scenes sibenik,sponza,conference] [--out DIR]
-        [--methods ic,aic,aic-insert-only] [--seeds N] [--budgets T,T,...] [--sweep]
+        [--methods ic,aic,aic+,aic-insert-only] [--seeds N] [--budgets T,T,...] [--sweep]
 
 For each scene (a name under ``scenes/NAME/scene.xml``, or a path to a scene file) this runs
 :mod:`aic_cl.report` (the ``aic-compare`` report, in ``DIR/NAME/``) and then writes
@@ -80,6 +80,16 @@ def _pair(a, b, digits=3):
     return f"{_g(a, digits)} / {_g(b, digits)}"
 
 
+def _mean(values):
+    values = [float(v) for v in values or ()]
+    return sum(values) / len(values) if values else None
+
+
+def _spread_mean(spread, key="mean"):
+    """The ``key`` (mean, max, ...) of a summary's spread entry (None when absent)."""
+    return spread.get(key) if isinstance(spread, dict) else None
+
+
 def main(argv=None) -> int:
     from aic_cl.report import CompareConfig, prepare, run_comparison
     from aic_cl.report.plan import _scene_name
@@ -91,7 +101,7 @@ def main(argv=None) -> int:
     ap.add_argument("--scenes", default="sibenik,sponza,conference",
                     help="comma-separated scene names (scenes/NAME/scene.xml) or scene files")
     ap.add_argument("--out", default="paper-reproduction", help="output folder (default paper-reproduction)")
-    ap.add_argument("--methods", default="ic,aic,aic-insert-only", help="must include ic and aic")
+    ap.add_argument("--methods", default="ic,aic,aic+,aic-insert-only", help="must include ic and aic")
     ap.add_argument("--seeds", type=int, default=8, help="seeds per method and budget (default 8: fewer decide nothing)")
     ap.add_argument("--budgets", default=None, help="override the budgets (seconds, comma-separated)")
     ap.add_argument("--width", type=int, default=None)
@@ -200,6 +210,22 @@ def _table(rows, args, res, methods) -> str:
                      f"{_g(a['rmse']['std'], 2)} / {_g(pa.get('rmse'))} | {_g(i['rmse']['mean'])} ± "
                      f"{_g(i['rmse']['std'], 2)} / {_g(pi.get('rmse'))} | {ratio:.3f} | {_g(p.get('ratio'), 3)} | "
                      f"{ins_txt} |")
+    lines += ["", "MSE against the all-VPL reference at the compared budget, mean over seeds, and its ratio to "
+              "IC's with the 95 % bootstrap interval over seeds (decided: the interval excludes 1); tail: the "
+              "share of the squared error in the worst 0.1 % of pixels; peak: the largest sample weight drawn.", "",
+              "| scene | budget s | method | MSE | MSE / IC [95 %] | decided | tail 0.1 % | peak weight | spp |",
+              "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        if "results" not in r:
+            continue
+        for m in methods:
+            x = r["summary"][m]
+            q = x.get("mse_ratio") or {}
+            ci = f"{q['ratio']:.3f} [{q['lo']:.3f}, {q['hi']:.3f}]" if q else "–"
+            lines.append(f"| {r['name']} | {r['at']:g} | {m} | {_g(_mean(x.get('mse_values')))} | {ci} | "
+                         f"{('yes' if q.get('decided') else 'no') if m != 'ic' else ''} | "
+                         f"{_g(_spread_mean(x.get('tail_share')), 2)} | {_g(_spread_mean(x.get('max_sample_weight'), 'max'), 3)} | "
+                         f"{_g(_spread_mean(x.get('spp')), 3)} |")
     lines += ["", "Ratio RMSE(ours) / RMSE(IC) at every budget (here):", "",
               "| scene | " + " | ".join("budget s: ratio" for _ in range(1)) + " |", "|---|---|"]
     for r in rows:

@@ -5,6 +5,7 @@
         [--spp S | --budget SECONDS] [--seeds 8] [--methods aic,aic-insert-only,aic-weights-only]
         [--sweep initial_fraction=0.3,0.6,0.9] [--sweep delta=0.1,0.25,0.5] [--sweep neighbours=2,3,5]
         [--sweep d_max=0.5,1,2] [--clamps 0.03,0.01,0.003] [--json OUT.json] [--maps DIR]
+        [--reference-cache DIR]
 
 Every row is one configuration of one method, rendered with ``--seeds`` seeds (cache placement
 and pixel sampling; the VPL set is fixed) and compared with ``ic`` rendered with the same seeds
@@ -25,7 +26,10 @@ the default search range (twice the median M-th neighbour distance of the cache 
 ``--sweep`` names a setting of :class:`aic_cl.settings.RenderSettings`; ``default`` rows use
 the renderer's defaults.  ``--maps`` writes, per row, the per-pixel MSE of the method minus
 ``ic``'s over the seeds (:func:`aic_cl.protocol.mse_difference`; negative where the method
-wins) as ``DIR/<clamp>_<method>_<setting>_minus_ic.npy``.
+wins) as ``DIR/<clamp>_<method>_<setting>_minus_ic.npy``.  ``--reference-cache`` keeps each
+reference in ``DIR`` (a ``.npy`` with a ``.json`` holding its key: the scene file, its size and
+modification time, the resolution, the VPL count and the clamp), so an equal-samples run and an
+equal-time run of the same scene render it once; a file whose key differs is rendered again.
 """
 
 from __future__ import annotations
@@ -74,6 +78,34 @@ def mse(image, reference) -> float:
     return float(np.mean((np.asarray(image, np.float64) - reference) ** 2))
 
 
+def reference(aic_cl, scene, args, base, clamp) -> tuple[np.ndarray, float]:
+    """The all-VPL reference of ``scene`` at ``base`` and ``clamp`` (float64), and the seconds it
+    took to render (read from ``--reference-cache`` when a file there has the same key)."""
+    path = scene_file(args.scene)
+    st = os.stat(path)
+    key = dict(scene=os.path.abspath(path), size=st.st_size, mtime=st.st_mtime, width=args.width or scene.camera.width,
+               height=args.height or scene.camera.height, vpls=args.vpls, clamp=clamp["clamp"])
+    if args.reference_cache:
+        stem = os.path.join(args.reference_cache, "reference-%s-%dx%d-%s-%.6g" % (
+            os.path.basename(os.path.dirname(path)), key["width"], key["height"], args.vpls or "default", clamp["clamp"]))
+        try:
+            with open(stem + ".json") as fh:
+                doc = json.load(fh)
+            if doc["key"] == key:
+                return np.load(stem + ".npy").astype(np.float64), float(doc["seconds"])
+        except (OSError, ValueError, KeyError):
+            pass  # absent, unreadable or stale: render it
+    t0 = time.perf_counter()
+    ref = aic_cl.render(scene, method="reference", **base, **clamp).image.astype(np.float32)
+    seconds = time.perf_counter() - t0
+    if args.reference_cache:
+        os.makedirs(args.reference_cache, exist_ok=True)
+        np.save(stem + ".npy", ref)
+        with open(stem + ".json", "w") as fh:  # the key last: a half-written cache entry is never read
+            json.dump(dict(key=key, seconds=seconds), fh)
+    return ref.astype(np.float64), seconds
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("scene")
@@ -90,6 +122,7 @@ def main(argv=None) -> int:
     ap.add_argument("--clamps", default="0.03", help="r_min / scene diagonal, comma-separated")
     ap.add_argument("--json", help="write every row here")
     ap.add_argument("--maps", help="write each row's per-pixel MSE difference to ic here (.npy)")
+    ap.add_argument("--reference-cache", metavar="DIR", help="keep the all-VPL references here and reuse them")
     args = ap.parse_args(argv)
     if args.seeds < 2:
         raise SystemExit("sweep_aic: --seeds must be at least 2 for an interval (8 to decide)")
@@ -136,9 +169,7 @@ def main(argv=None) -> int:
     print("|---" * (header.count("|") - 1) + "|")
     for c in clamps:
         clamp = dict(clamp_mode="rmin", clamp=c * scene.extent)
-        t0 = time.perf_counter()
-        ref = aic_cl.render(scene, method="reference", **base, **clamp).image.astype(np.float64)
-        t_ref = time.perf_counter() - t0
+        ref, t_ref = reference(aic_cl, scene, args, base, clamp)
         configs = [(m, "default", {}) for m in methods]
         for name, vals in args.sweep:
             for v in vals:

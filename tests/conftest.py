@@ -1,6 +1,17 @@
 import os
 import sys
 
-# Kernel tests run on PoCL's CPU device (pyopencl's test parametrisation reads this)
-os.environ.setdefault("PYOPENCL_TEST", "portable")
+
+def _pyopencl_test_device() -> str:
+    """Kernel tests run on the device the renderer picks (pyopencl's test parametrisation reads
+    ``PYOPENCL_TEST``): the first PoCL device that compiles, which need not be the first PoCL
+    platform when two PoCL installations sit side by side."""
+    try:
+        from aic_cl.opencl import pyopencl_test_selector
+        return pyopencl_test_selector()
+    except Exception:  # noqa: BLE001 - no usable device: the kernel tests fail with aic_cl's message
+        return "portable"
+
+
+os.environ.setdefault("PYOPENCL_TEST", _pyopencl_test_device())
 sys.path.insert(0, os.path.dirname(__file__))

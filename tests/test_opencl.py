@@ -150,3 +150,56 @@ def test_run_refuses_what_the_kernel_does_not_take(ctx_factory):
         opencl.run(queue, "rng", "rng_fill", 1, -1, 2, 1, one, one, out)
     with pytest.raises(TypeError, match="uint32 elements, not a float32 array"):
         opencl.run(queue, "rng", "rng_fill", 1, 1, 2, 1, cla.zeros(queue, 1, np.float32), one, out)
+
+
+_REAL_PROBE = opencl._probe_failure
+
+
+def _fresh_default_device(monkeypatch, failing):
+    """:func:`opencl.default_device` computed again with the probe build failing on ``failing``
+    (a predicate of the device); the memo is restored afterwards by monkeypatch."""
+    real = _REAL_PROBE
+    monkeypatch.setattr(opencl, "_probe_failure",
+                        lambda dev: "error: unknown target CPU 'generic'" if failing(dev) else real(dev))
+    opencl.default_device.cache_clear()
+    try:
+        return opencl.default_device()
+    finally:
+        opencl.default_device.cache_clear()
+
+
+def test_a_device_that_cannot_compile_is_passed_over(monkeypatch):
+    candidates = opencl._candidates(cl.get_platforms())
+    first = candidates[0]
+    others = [d for d in candidates[1:] if _REAL_PROBE(d) is None]
+    failing_first = lambda dev: dev.int_ptr == first.int_ptr  # noqa: E731
+    if others:
+        assert _fresh_default_device(monkeypatch, failing_first).int_ptr == others[0].int_ptr
+    else:
+        with pytest.raises(aic_cl.AicError):
+            _fresh_default_device(monkeypatch, failing_first)
+    # with no failure forced, the renderer's device is the first candidate that really compiles
+    works = [d for d in candidates if _REAL_PROBE(d) is None]
+    assert _fresh_default_device(monkeypatch, lambda dev: False).int_ptr == works[0].int_ptr
+
+
+def test_no_device_that_compiles_is_one_clear_error(monkeypatch):
+    with pytest.raises(aic_cl.AicError) as err:
+        _fresh_default_device(monkeypatch, lambda dev: True)
+    text = str(err.value)
+    assert "can compile" in text and "unknown target CPU 'generic'" in text
+    assert "pocl-opencl-icd" in text and "PYOPENCL_CTX" in text
+
+
+def test_the_probe_reports_the_compilers_reason():
+    dev = opencl.default_device()
+    assert opencl._probe_failure(dev) is None
+    ctx = cl.Context([dev])
+    with pytest.raises(cl.Error):
+        cl.Program(ctx, "__kernel void f(__global float *a) { a[0] = undeclared; }").build()
+
+
+def test_kernel_tests_run_on_the_renderers_device():
+    # conftest sets PYOPENCL_TEST from the renderer's choice, so the twins are tested where the renderer runs
+    pi, di = (int(x) for x in os.environ["PYOPENCL_TEST"].split(":"))
+    assert cl.get_platforms()[pi].get_devices()[di].int_ptr == opencl.default_device().int_ptr
