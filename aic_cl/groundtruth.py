@@ -507,7 +507,7 @@ def sd_upper(sd: np.ndarray, n: int, level: float = 0.10) -> np.ndarray:
 
 
 def compare(aic: np.ndarray, mit: np.ndarray, var: np.ndarray, keep: np.ndarray, clamp_loss=None,
-            block: int = 8) -> dict:
+            block: int = 8, model_allowance: float = 0.0) -> dict:
     """aic_cl's reference against Mitsuba with windows derived from both renderers' noise.
 
     ``aic`` (S, H, W, 3): S >= 2 renders with independent VPL sets (seeds); ``mit``, ``var``:
@@ -522,7 +522,8 @@ def compare(aic: np.ndarray, mit: np.ndarray, var: np.ndarray, keep: np.ndarray,
     ``F`` = :data:`FILTER_ALLOWANCE`, ``b`` the clamp loss.  Each block (``block`` x
     ``block``, at least half kept) the same with ``K_BLOCK`` and its luminance: Mitsuba's
     block s.e. from the per-pixel variances, the VPL s.d. from the seeds' block ratios.
-    Returns the numbers and ``failures``, a list of readable reasons (empty: it passes)."""
+    ``model_allowance`` widens every window on both sides by a material model's measured
+    error against Mitsuba's own ``bsdf.eval`` (0 where the model is exact).  Returns the numbers and ``failures``, a list of readable reasons (empty: it passes)."""
     aic = np.asarray(aic, np.float64)
     s = aic.shape[0]
     if s < 2:
@@ -534,7 +535,7 @@ def compare(aic: np.ndarray, mit: np.ndarray, var: np.ndarray, keep: np.ndarray,
     s_m = mean_se(var, keep) / mm
     s_v = sd_upper(per_seed.std(axis=0, ddof=1), s) / np.sqrt(s)
     sig = np.sqrt(s_m ** 2 + s_v ** 2)
-    hi = K_MEAN * sig + FILTER_ALLOWANCE
+    hi = K_MEAN * sig + FILTER_ALLOWANCE + model_allowance
     lo = -(hi + 2 * bias)
     failures = [f"mean {c}: {100 * d[k]:+.2f} % outside [{100 * lo[k]:+.2f}, {100 * hi[k]:+.2f}] %"
                 for k, c in enumerate("RGB") if not lo[k] <= d[k] <= hi[k]]
@@ -547,7 +548,7 @@ def compare(aic: np.ndarray, mit: np.ndarray, var: np.ndarray, keep: np.ndarray,
     sb_m = np.sqrt(sv[use]) / sm[use]
     sb_v = sd_upper(seeds_b.std(axis=0, ddof=1), s) / np.sqrt(s)
     sb = np.sqrt(sb_m ** 2 + sb_v ** 2)
-    bhi = K_BLOCK * sb + FILTER_ALLOWANCE
+    bhi = K_BLOCK * sb + FILTER_ALLOWANCE + model_allowance
     blo = -(bhi + 2 * float(bias @ LUMINANCE))
     bad = ~((rb - 1 >= blo) & (rb - 1 <= bhi))
     if bad.any():

@@ -1,19 +1,36 @@
 """Statistical checks shared by the unbiasedness tests of the sampled methods."""
 
 import numpy as np
+from scipy import stats
+
+#: false-alarm rate of one call of :func:`assert_mean_matches_reference` for an unbiased
+#: estimator with normal block means (both of its checks together: 2 x ``ALPHA / 2``)
+ALPHA = 1e-3
 
 
-def assert_mean_matches_reference(imgs, ref, block=4, z_max=4.5, min_lit=30, mean_se=3.0):
+def t_threshold(k: int, tests: int, alpha: float = ALPHA / 2) -> float:
+    """The |t| that ``tests`` Student-t statistics of ``k`` samples each (k - 1 degrees of
+    freedom) all stay under with probability ``1 - alpha`` (Bonferroni, two-sided)."""
+    return float(stats.t.ppf(1.0 - alpha / (2.0 * max(1, tests)), k - 1))
+
+
+def assert_mean_matches_reference(imgs, ref, block=4, min_lit=30):
     """The mean of independent renders ``imgs`` (k, H, W, 3) against the ``ref`` image (H, W, 3):
-    per ``block`` x ``block`` pixel block and channel, |mean - ref| / standard error < ``z_max``
-    (single pixels are too heavy-tailed for a z-test at small sample counts), over at least
-    ``min_lit`` blocks with a spread; and the image mean within ``mean_se`` standard errors."""
+    per ``block`` x ``block`` pixel block and channel, |mean - ref| / standard error under the
+    Student-t threshold of k - 1 degrees of freedom that all the lit blocks pass together with
+    probability 1 - ALPHA / 2 (single pixels are too heavy-tailed for this test at small sample
+    counts), over at least ``min_lit`` blocks with a spread; and the image mean within its own
+    t threshold (probability ALPHA / 2).  The statistics are t, not z: with 16 renders, a
+    z-threshold of 4.5 over 48 block-channels fails an unbiased estimator in 2 % of calls, so a
+    new float realisation (another CPU or compiler) could fail it."""
     k, h, w, _ = imgs.shape
     blocks = imgs.reshape(k, h // block, block, w // block, block, 3).mean(axis=(2, 4))
     ref_b = ref.reshape(h // block, block, w // block, block, 3).mean(axis=(1, 3))
     se = blocks.std(axis=0, ddof=1) / np.sqrt(k)
     lit = se > 1e-6 * ref.max()
-    z = (blocks.mean(axis=0) - ref_b)[lit] / se[lit]
-    assert lit.sum() >= min_lit and np.abs(z).max() < z_max, np.abs(z).max()
+    t = (blocks.mean(axis=0) - ref_b)[lit] / se[lit]
+    limit = t_threshold(k, int(lit.sum()))
+    assert lit.sum() >= min_lit and np.abs(t).max() < limit, (np.abs(t).max(), limit)
     img_means = imgs.mean(axis=(1, 2, 3))
-    assert abs(img_means.mean() - ref.mean()) < mean_se * img_means.std(ddof=1) / np.sqrt(k)
+    t_mean = abs(img_means.mean() - ref.mean()) / (img_means.std(ddof=1) / np.sqrt(k))
+    assert t_mean < t_threshold(k, 1), (t_mean, t_threshold(k, 1))

@@ -449,7 +449,7 @@ def test_scene_lists_its_material_families(mitsuba_reference):
 @pytest.mark.parametrize("method", ["uniform", "ic", "aic"])
 def test_sampled_methods_are_unbiased_on_a_mitsuba_material_scene(mitsuba_reference, method):
     """As the glossy scene's test: the mean of 16 independent 64-spp renders matches the
-    all-VPL reference (|z| < 4.5 per 4x4 block and channel, image mean within 3 s.e.)."""
+    all-VPL reference (the t test of tests/_stats.py per 4x4 block and channel, and of the image mean)."""
     scene, ref = mitsuba_reference
     imgs = np.stack([aic_cl.render(scene, method=method, vpls=400, cache_points=24, spp=64, seed=s).image
                      for s in range(16)])

@@ -351,8 +351,8 @@ def test_glossy_scene_builds_glossy_kernels_and_says_so(glossy_reference):
 @pytest.mark.parametrize("method", ["uniform", "ic", "aic"])
 def test_sampled_methods_are_unbiased_on_a_glossy_scene(glossy_reference, method):
     """As test_methods.test_sampled_methods_are_unbiased, on the glossy scene: the mean of 16
-    independent 64-spp renders matches the all-VPL reference, |z| < 4.5 per 4x4 block and
-    channel (16 x 3 tests: probability ~3e-4 of a false alarm), image mean within 3 s.e.
+    independent 64-spp renders matches the all-VPL reference per 4x4 block and channel and in
+    the image mean (the t test of tests/_stats.py: a false alarm with probability 1e-3).
 
     Lobes make the per-render block means heavy-tailed (lobe-only VPLs and sharp
     highlights are drawn rarely and weigh much), so the z-test needs more samples than on

@@ -322,8 +322,8 @@ def test_window_room_sun_patch():
 @pytest.mark.parametrize("method", ["uniform", "aic"])
 def test_sampled_methods_are_unbiased_in_the_window_room(method):
     """Sun and sky through a window with one bounce: the mean of 16 independent renders matches
-    the reference within 4.5 standard errors per 4x4 block of pixels (as in test_methods), and
-    the image mean within 3."""
+    the reference per 4x4 block of pixels and in the image mean (the t test of tests/_stats.py,
+    as in test_methods)."""
     scene = window_room(res=16, max_depth=3, sun=DirectionalLight((0.3, 0.2, -1), (3, 3, 3)),
                         environment=EnvironmentLight(image=random_envmap(h=6, w=12)))
     ref = aic_cl.render(scene, vpls=300).image

@@ -28,10 +28,10 @@ def test_sampled_methods_are_unbiased(method, sampler):
 
     Tolerance: the deviation of the mean from the reference in units of its standard error
     over the 16 renders, per 4x4 block of pixels (single pixels in the penumbra are too
-    heavy-tailed for a z-test at this sample count: a pixel lit by a few VPLs that a render
-    draws rarely has a badly estimated spread); 16 blocks x 3 channels, so |z| > 4.5 has
-    probability ~3e-4 for an unbiased estimator.  The image mean agrees within 3 standard
-    errors.
+    heavy-tailed for a t-test at this sample count: a pixel lit by a few VPLs that a render
+    draws rarely has a badly estimated spread): every block-channel's |t| (15 degrees of
+    freedom) stays under the Bonferroni threshold that an unbiased estimator passes with
+    probability 0.9995, and so does the image mean's (tests/_stats.py).
     """
     sampler, _, table = sampler.partition(":")
     scene = occluded_scene(res=16)

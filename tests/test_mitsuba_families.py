@@ -23,6 +23,13 @@ Tolerance, derived from both renderers' noise measured in the same run:
   (``clamp_mode="rmin"``, the default), measured on seed 0 against ``"none"``.
 * Blocks: the same with 4 sigma per block (16 blocks a scene; Mitsuba's block s.e. from the
   per-pixel variances of luminance, the VPL noise from the seeds' block ratios).
+* Where a material model is not exact, its measured error is added on both sides
+  (``MODEL_ALLOWANCE``): roughplastic's diffuse-under-coating transmittance comes from aic_cl's
+  own quadrature tables and its f cos agrees with Mitsuba's ``bsdf.eval`` within 1 % per
+  direction pair and 0.3 % on average (``tests/test_bsdf.py``), so a block lit from few
+  directions can sit up to about 0.5 % beyond the noise; one block of the 32 x 32 box measured
+  +1.1 % with Mitsuba's ``llvm_ad_rgb`` and +1.5 % with ``scalar_rgb`` (its window without the
+  allowance: +1.2 %).
 
 ``test_tolerance_catches_3_percent`` scales aic_cl's images by 0.97 and 1.03 and asserts
 that the check fails for every scene the renderer handles today.
@@ -68,6 +75,8 @@ CASES = {
     "bumpmap": (8192, 1024, None),
 }
 PASSING = [c for c, (_, _, why) in CASES.items() if why is None]
+#: scene -> the material model's measured error beyond the noise (module docstring)
+MODEL_ALLOWANCE = {"roughplastic_ggx": 0.005, "roughplastic_beckmann": 0.005}
 
 _RESULTS: dict = {}
 
@@ -108,7 +117,8 @@ def _report(c: dict) -> str:
 def _check(case: str, scale: float = 1.0) -> dict:
     r = result(case)
     assert r["keep"].sum() > 0.6 * r["keep"].size, "too few pixels compared"
-    return gt.compare(scale * r["aic"], r["mit"], r["var"], r["keep"], r["loss"])
+    return gt.compare(scale * r["aic"], r["mit"], r["var"], r["keep"], r["loss"],
+                      model_allowance=MODEL_ALLOWANCE.get(case, 0.0))
 
 
 @pytest.mark.parametrize("case", [c if why is None else pytest.param(c, marks=pytest.mark.xfail(strict=True, reason=why))

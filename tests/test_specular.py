@@ -242,8 +242,8 @@ def test_film_adds_every_shading_point_of_a_pixel():
 @pytest.mark.parametrize("method", ["uniform", "ic", "aic"])
 def test_sampled_methods_are_unbiased_behind_glass(method, max_depth):
     """A glass box in the occluded room, several shading points per pixel: the mean of 16
-    renders matches the reference within 4.5 standard errors per 4x4 block, the image mean
-    within 3 (as test_methods).  At max_depth 4 the points behind the glass have VPL depth
+    renders matches the reference per 4x4 block and in the image mean (the t test of
+    tests/_stats.py, as test_methods).  At max_depth 4 the points behind the glass have VPL depth
     limits (feature depth_limit): the cache points' rows use their own limits, the estimates
     the receivers'; the reference applies them too."""
     scene = glass_room(res=16, max_depth=max_depth)
