@@ -86,18 +86,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="bound of the geometry term (default rmin)")
     p.add_argument("--clamp", type=float, default=None,
                    help="r_min in scene units (rmin; default 0.03 x scene diagonal) or g_max (gmax)")
-    p.add_argument("--compensate", type=int, default=0, metavar="K",
-                   help="pay back the light the bound removes by gathering, K gathers deep (default 0: off)")
-    p.add_argument("--compensate-samples", type=int, default=1, metavar="S",
-                   help="--compensate: BSDF rays per receiver and camera pass (default 1)")
-    p.add_argument("--compensate-vpls", type=int, default=1024, metavar="N",
-                   help="--compensate: VPLs each gather sums, a reweighted subset (default 1024; 0: all)")
-    p.add_argument("--vpl-importance", type=float, default=0.0, metavar="K",
-                   help="VPLs where the camera looks: keep --vpls of K x --vpls candidates by their light at "
-                        "sampled shading points, reweighted (unbiased; default 0: off)")
-    p.add_argument("--vpl-importance-rounds", type=int, default=1, metavar="R",
-                   help="--vpl-importance in R rounds, each weighing a candidate's light relative to what the "
-                        "earlier rounds' VPLs bring there (default 1)")
+    _convergence_args(p)
     _progressive_args(p)
     p.add_argument("--tile-entries", type=int, default=1 << 20, help="receiver x VPL pairs per tile (memory bound)")
     p.add_argument("--threads", type=int, default=None, help="Embree threads (default: every core)")
@@ -105,6 +94,35 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bars or summary")
     p.add_argument("--version", action="version", version=f"aic_cl {__version__}")
     return p
+
+
+def _convergence_args(p, reference_passes: int | None = None):
+    """The convergence options (--compensate, --vpl-importance and their knobs), one declaration
+    for aic-render and aic-compare, into parser or group ``p``; with ``reference_passes``
+    (aic-compare) also --reference-compensate-passes, of that default."""
+    p.add_argument("--compensate", type=int, default=0, metavar="K",
+                   help="pay back the light the bound removes by gathering, K gathers deep (default 0: off)")
+    p.add_argument("--compensate-samples", type=int, default=1, metavar="S",
+                   help="--compensate: BSDF rays per receiver and camera pass (default 1)")
+    p.add_argument("--compensate-vpls", type=int, default=1024, metavar="N",
+                   help="--compensate: VPLs each gather sums, a reweighted subset (default 1024; 0: all)")
+    if reference_passes is not None:
+        p.add_argument("--reference-compensate-passes", type=int, default=reference_passes, metavar="P",
+                       help="--compensate: independent compensation passes the reference averages "
+                            f"(default {reference_passes})")
+    p.add_argument("--vpl-importance", type=float, default=0.0, metavar="K",
+                   help="VPLs where the camera looks: keep --vpls of K x --vpls candidates by their light at "
+                        "sampled shading points, reweighted (unbiased; default 0: off)")
+    p.add_argument("--vpl-importance-rounds", type=int, default=1, metavar="R",
+                   help="--vpl-importance in R rounds, each weighing a candidate's light relative to what the "
+                        "earlier rounds' VPLs bring there (default 1)")
+
+
+def _convergence_settings(args) -> dict:
+    """The settings of :func:`_convergence_args`' options that aic-render and aic-compare share."""
+    return dict(compensate=args.compensate, compensate_samples=args.compensate_samples,
+                compensate_vpls=args.compensate_vpls, vpl_importance=args.vpl_importance,
+                vpl_importance_rounds=args.vpl_importance_rounds)
 
 
 def _progressive_args(p):
@@ -197,10 +215,8 @@ def render_main(argv: list[str] | None = None) -> int:
         settings = RenderSettings(
             width=args.width, height=args.height, vpls=args.vpls, vpl_seed=args.vpl_seed, seed=args.seed,
             cache_points=args.cache_points, spp=args.spp, time_budget=args.time_budget,
-            clamp_mode=args.clamp_mode, clamp=args.clamp, tile_entries=args.tile_entries, compensate=args.compensate,
-            compensate_samples=args.compensate_samples, compensate_vpls=args.compensate_vpls,
-            vpl_importance=args.vpl_importance, vpl_importance_rounds=args.vpl_importance_rounds,
-            threads=args.threads, quiet=args.quiet, mis=args.mis, **_progressive_settings(args),
+            clamp_mode=args.clamp_mode, clamp=args.clamp, tile_entries=args.tile_entries, threads=args.threads,
+            quiet=args.quiet, mis=args.mis, **_convergence_settings(args), **_progressive_settings(args),
             **{k: v for k, v in (("delta", args.delta), ("initial_fraction", args.initial_fraction),
                                  ("cluster_stop", args.cluster_stop), ("d_max", args.d_max),
                                  ("sampler", args.sampler), ("table", args.table), ("search", args.search))
@@ -288,19 +304,7 @@ def build_compare_parser() -> argparse.ArgumentParser:
                         "one VPL set's; compare against --ground-truth)")
     g = p.add_argument_group("convergence options (as aic-render's; every timed render and the reference take them: "
                              "docs/DESIGN.md, \"Comparing methods\")")
-    g.add_argument("--compensate", type=int, default=0, metavar="K",
-                   help="pay back the light the bound removes by gathering, K gathers deep (default 0: off)")
-    g.add_argument("--compensate-samples", type=int, default=1, metavar="S",
-                   help="--compensate: BSDF rays per receiver and camera pass (default 1)")
-    g.add_argument("--compensate-vpls", type=int, default=1024, metavar="N",
-                   help="--compensate: VPLs each gather sums, a reweighted subset (default 1024; 0: all)")
-    g.add_argument("--reference-compensate-passes", type=int, default=REFERENCE_COMPENSATE_PASSES, metavar="P",
-                   help="--compensate: independent compensation passes the reference averages "
-                        f"(default {REFERENCE_COMPENSATE_PASSES})")
-    g.add_argument("--vpl-importance", type=float, default=0.0, metavar="K",
-                   help="VPLs where the camera looks: keep --vpls of K x --vpls candidates (default 0: off)")
-    g.add_argument("--vpl-importance-rounds", type=int, default=1, metavar="R",
-                   help="--vpl-importance in R rounds (default 1)")
+    _convergence_args(g, reference_passes=REFERENCE_COMPENSATE_PASSES)
     p.add_argument("--baseline", default="ic", help="denominator of the ratios (default ic; the first method if absent)")
     p.add_argument("--ground-truth", metavar="FILE.exr", default=None,
                    help="an external ground truth of the same size (e.g. converged path tracing): errors against it "
@@ -349,10 +353,8 @@ def compare_main(argv: list[str] | None = None) -> int:
             sweep_cache_points=args.sweep_cache_points, sweep_spp=args.sweep_spp, sweep_delta=args.sweep_delta,
             crop_budget=args.crop_budget, crops=args.crops, baseline=args.baseline, cache_dir=args.cache_dir,
             threads=args.threads, quiet=args.quiet, scheduler=args.scheduler, workers=args.workers,
-            consistent=args.consistent, mitsuba=args.mitsuba, compensate=args.compensate,
-            compensate_samples=args.compensate_samples, compensate_vpls=args.compensate_vpls,
-            reference_compensate_passes=args.reference_compensate_passes, vpl_importance=args.vpl_importance,
-            vpl_importance_rounds=args.vpl_importance_rounds,
+            consistent=args.consistent, mitsuba=args.mitsuba,
+            reference_compensate_passes=args.reference_compensate_passes, **_convergence_settings(args),
             command=" ".join(["aic-compare"] + [shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv)]))
         plan = prepare(config)  # every check, before any work or any file
         if args.scheduler is not None or args.workers is not None:
