@@ -54,8 +54,42 @@ def cdf_steps_np(cdf) -> np.ndarray:
     return out
 
 
+class _DeviceForm:
+    """The host-to-device conversion :class:`CdfTable` and :class:`Table16` share.  A table's host
+    form holds its per-cache-point values in one flat bank (:attr:`_cache_point_values` a cache
+    point); the device form splits them over the banks of a fresh table (:meth:`_allocate_like`),
+    then takes the rows' lookup (:meth:`_upload_lookup`: the guide tables or the coarse level),
+    flags and masses."""
+
+    @property
+    def on_device(self) -> bool:
+        return self.queue is not None
+
+    def to_device(self, queue, max_buffer: int | None = None):
+        """The device form on ``queue``'s context, banked for its device; the table itself when it
+        is one there already."""
+        if self.on_device:
+            if self.queue.context.int_ptr == queue.context.int_ptr:
+                return self
+            return self.to_host().to_device(queue, max_buffer)
+        out = self._allocate_like(queue, max_buffer)
+        per_bank = out.bank_cache_points * self._cache_point_values
+        flat = np.ascontiguousarray(self.banks[0], out.banks[0].dtype).reshape(-1)
+        for b, buf in enumerate(out.banks):
+            part = flat[b * per_bank:(b + 1) * per_bank]
+            if part.size:
+                buf[: part.size].set(part)
+        if self.rows:
+            self._upload_lookup(out)
+        out.flags = np.asarray(self.flags, np.uint8).copy()
+        out.mass = np.asarray(self.mass, np.float64).copy()
+        if self.rows:
+            out.flags_dev.set(out.flags)
+        return out
+
+
 @dataclass(eq=False, repr=False, kw_only=True)
-class CdfTable:
+class CdfTable(_DeviceForm):
     """``cache points x techniques`` distributions over ``n`` entries (layout and forms: module doc).
 
     banks : the interleaved CDF, float32; device: 1 to :attr:`BANKS` arrays, cache point r in bank
@@ -155,10 +189,6 @@ class CdfTable:
 
     # {{{ the two forms
 
-    @property
-    def on_device(self) -> bool:
-        return self.queue is not None
-
     def to_host(self) -> "CdfTable":
         """The host form: what the sampler reads (CDF, guide tables, flags, masses) as numpy
         arrays; the table itself when it is one."""
@@ -169,27 +199,16 @@ class CdfTable:
                         bank_cache_points=R, guide=self.guide.get()[: self.rows], flags=self.flags.copy(),
                         mass=np.asarray(self.mass, np.float64).copy())
 
-    def to_device(self, queue, max_buffer: int | None = None) -> "CdfTable":
-        """The device form on ``queue``'s context, banked for its device; the table itself when it
-        is one there already."""
-        if self.on_device:
-            if self.queue.context.int_ptr == queue.context.int_ptr:
-                return self
-            return self.to_host().to_device(queue, max_buffer)
-        out = CdfTable.allocate(queue, self.cache_points, self.techniques, self.n, max_buffer)
-        per_bank = out.bank_cache_points * self.n * self.techniques
-        flat = np.ascontiguousarray(self.banks[0], np.float32).reshape(-1)
-        for b, buf in enumerate(out.banks):
-            part = flat[b * per_bank:(b + 1) * per_bank]
-            if part.size:
-                buf[: part.size].set(part)
-        if self.rows and len(self.guide):
+    def _allocate_like(self, queue, max_buffer):
+        return CdfTable.allocate(queue, self.cache_points, self.techniques, self.n, max_buffer)
+
+    @property
+    def _cache_point_values(self) -> int:
+        return self.n * self.techniques
+
+    def _upload_lookup(self, out: "CdfTable"):
+        if len(self.guide):
             out.guide[: self.rows].set(np.ascontiguousarray(self.guide, np.int32))
-        out.flags = np.asarray(self.flags, np.uint8).copy()
-        out.mass = np.asarray(self.mass, np.float64).copy()
-        if self.rows:
-            out.flags_dev.set(out.flags)
-        return out
 
     # }}}
 
@@ -273,7 +292,7 @@ def table16_pdf_np(coarse: np.ndarray, fine: np.ndarray, n: int) -> np.ndarray:
 
 
 @dataclass(eq=False, repr=False, kw_only=True)
-class Table16:
+class Table16(_DeviceForm):
     """The mixture sampler's table in 16-bit form: one distribution over ``n`` entries per
     cache point (T = 1), each row a coarse CDF over blocks of :data:`TABLE16_BLOCK` entries
     (uint32, integer steps summing to 2^24) and a fine CDF within each block (uint16, steps
@@ -317,10 +336,6 @@ class Table16:
     @property
     def rows(self) -> int:
         return self.cache_points
-
-    @property
-    def on_device(self) -> bool:
-        return self.queue is not None
 
     @classmethod
     def allocate(cls, queue, cache_points: int, n: int, max_buffer: int | None = None) -> "Table16":
@@ -387,26 +402,15 @@ class Table16:
                        bank_cache_points=max(self.cache_points, 1), coarse=self.coarse_rows(),
                        flags=self.flags.copy(), mass=np.asarray(self.mass, np.float64).copy())
 
-    def to_device(self, queue, max_buffer: int | None = None) -> "Table16":
-        """The device form on ``queue``'s context, banked for its device; the table itself when it
-        is one there already."""
-        if self.on_device:
-            if self.queue.context.int_ptr == queue.context.int_ptr:
-                return self
-            return self.to_host().to_device(queue, max_buffer)
-        out = Table16.allocate(queue, self.cache_points, self.n, max_buffer)
-        per_bank = out.bank_cache_points * self.row_entries
-        flat = np.ascontiguousarray(self.banks[0], np.uint16).reshape(-1)
-        for b, buf in enumerate(out.banks):
-            part = flat[b * per_bank:(b + 1) * per_bank]
-            if part.size:
-                buf[: part.size].set(part)
-        if self.rows:
-            out.coarse[: self.rows].set(np.ascontiguousarray(self.coarse, np.uint32).reshape(self.rows, -1))
-            out.flags = np.asarray(self.flags, np.uint8).copy()
-            out.flags_dev.set(out.flags)
-        out.mass = np.asarray(self.mass, np.float64).copy()
-        return out
+    def _allocate_like(self, queue, max_buffer):
+        return Table16.allocate(queue, self.cache_points, self.n, max_buffer)
+
+    @property
+    def _cache_point_values(self) -> int:
+        return self.row_entries
+
+    def _upload_lookup(self, out: "Table16"):
+        out.coarse[: self.rows].set(np.ascontiguousarray(self.coarse, np.uint32).reshape(self.rows, -1))
 
     def __repr__(self):
         form = f"banks={len(self.banks)}" if self.on_device else "host"
