@@ -114,6 +114,35 @@ inline float coat_transmittance(__global const float *r, float c)
     return (1.0f - w1) * r[AIC_MAT_TABLE + i] + w1 * r[AIC_MAT_TABLE + i + 1];
 }
 
+// The microfacet lobe's half-vector h of own direction w and other v, and their cosines cw, cv
+// to the normal n; 0 where the lobe is 0 (w or v not above the surface, or v = -w)
+inline int microfacet_half(float3 n, float3 w, float3 v, float *cw, float *cv, float3 *h)
+{
+    *cw = dot(w, n);
+    *cv = dot(v, n);
+    *h = w + v;
+    const float hl = length(*h);
+    if (!(*cw > 0.0f && *cv > 0.0f && hl > 0.0f))
+        return 0;
+    *h = *h / hl;
+    return 1;
+}
+
+// The microfacet lobe mf = D G1 G1 / (4 cos_w cos_v) of row r times its Fresnel reflectance Fr
+// at wh, the cosine of the own direction to the half-vector (dielectric, conductor per channel,
+// or one)
+inline float3 microfacet_fresnel(__global const float *r, float mf, float wh)
+{
+    const int fres = (int)r[AIC_MAT_FRESNEL];
+    if (fres == 1)
+        return (float3)(mf * fresnel_dielectric(fmax(wh, 0.0f), r[AIC_MAT_ETA]));
+    if (fres == 2)
+        return mf * (float3)(fresnel_conductor(wh, r[AIC_MAT_CETA], r[AIC_MAT_CK]),
+                             fresnel_conductor(wh, r[AIC_MAT_CETA + 1], r[AIC_MAT_CK + 1]),
+                             fresnel_conductor(wh, r[AIC_MAT_CETA + 2], r[AIC_MAT_CK + 2]));
+    return (float3)(mf);
+}
+
 // }}}
 #endif
 
@@ -128,27 +157,15 @@ inline float3 bsdf_lobe(__global const float *r, float3 n, float3 w, float3 v)
         return (float3)((par + 2.0f) * (0.5f * M_1_PI_F) * pow(fmax(dot(m, v), 0.0f), par));
     }
 #ifdef AIC_MICROFACET
-    if (lobe < 2)
+    float cw, cv;
+    float3 h;
+    if (lobe < 2 || !microfacet_half(n, w, v, &cw, &cv, &h))
         return (float3)(0.0f);
-    const float cw = dot(w, n), cv = dot(v, n);
-    float3 h = w + v;
-    const float hl = length(h);
-    if (!(cw > 0.0f && cv > 0.0f && hl > 0.0f))
-        return (float3)(0.0f);
-    h = h / hl;
     const int beck = lobe == 3;
     const float wh = dot(w, h);
     const float d = microfacet_d(dot(h, n), par, beck);
     const float g = smith_g1(cw, wh, par, beck) * smith_g1(cv, dot(v, h), par, beck);
-    const float mf = d * g / (4.0f * cw * cv);
-    const int fres = (int)r[AIC_MAT_FRESNEL];
-    if (fres == 1)
-        return (float3)(mf * fresnel_dielectric(fmax(wh, 0.0f), r[AIC_MAT_ETA]));
-    if (fres == 2)
-        return mf * (float3)(fresnel_conductor(wh, r[AIC_MAT_CETA], r[AIC_MAT_CK]),
-                             fresnel_conductor(wh, r[AIC_MAT_CETA + 1], r[AIC_MAT_CK + 1]),
-                             fresnel_conductor(wh, r[AIC_MAT_CETA + 2], r[AIC_MAT_CK + 2]));
-    return (float3)(mf);
+    return microfacet_fresnel(r, d * g / (4.0f * cw * cv), wh);
 #else
     return (float3)(0.0f);
 #endif
@@ -220,12 +237,10 @@ inline float3 bsdf_lobe_t(__global const float *r, float3 n, float3 s, float3 w,
     const float av = r[AIC_MAT_ALPHA_V];
     if (!(av > 0.0f) || (int)r[AIC_MAT_LOBE] < 2)
         return bsdf_lobe(r, n, w, v);
-    const float cw = dot(w, n), cv = dot(v, n);
-    float3 h = w + v;
-    const float hl = length(h);
-    if (!(cw > 0.0f && cv > 0.0f && hl > 0.0f))
+    float cw, cv;
+    float3 h;
+    if (!microfacet_half(n, w, v, &cw, &cv, &h))
         return (float3)(0.0f);
-    h = h / hl;
     // Shading frame: s made orthogonal to n, t = n x s
     s = normalize(s - n * dot(n, s));
     const float3 t = cross(n, s);
@@ -235,12 +250,7 @@ inline float3 bsdf_lobe_t(__global const float *r, float3 n, float3 s, float3 w,
     const float d = microfacet_d_aniso((float3)(dot(h, s), dot(h, t), dot(h, n)), au, av, beck);
     const float g = smith_g1_aniso((float3)(dot(w, s), dot(w, t), cw), wh, au, av, beck)
                     * smith_g1_aniso((float3)(dot(v, s), dot(v, t), cv), dot(v, h), au, av, beck);
-    const float mf = d * g / (4.0f * cw * cv);
-    if ((int)r[AIC_MAT_FRESNEL] == 2)
-        return mf * (float3)(fresnel_conductor(wh, r[AIC_MAT_CETA], r[AIC_MAT_CK]),
-                             fresnel_conductor(wh, r[AIC_MAT_CETA + 1], r[AIC_MAT_CK + 1]),
-                             fresnel_conductor(wh, r[AIC_MAT_CETA + 2], r[AIC_MAT_CK + 2]));
-    return (float3)(mf);
+    return microfacet_fresnel(r, d * g / (4.0f * cw * cv), wh);
 }
 
 // bsdf_f of a point with tangent s
