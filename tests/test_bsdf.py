@@ -18,6 +18,7 @@ from aic_cl.vpl import _continue_glossy
 
 from _scenes import mitsuba_scene, region_points
 from _stats import assert_mean_matches_reference
+from _twins import assert_kernels_match_twins
 
 pytest_generate_tests = pytest_generate_tests_for_pyopencl  # the ctx_factory fixture
 
@@ -157,24 +158,8 @@ def test_kernels_match_twins(ctx_factory, n, m, clamp):
     near the lobes' cut-offs), every value finite and non-negative."""
     queue = cl.CommandQueue(ctx_factory())
     pts, vpls = _sets(n, m, seed=n * 17 + m)
-    dv = contrib.DeviceVPLs(queue, vpls, clamp)
-    assert {"-DAIC_GLOSSY", "-DAIC_MICROFACET"} <= set(dv.flags)
-    lum = contrib.contrib_lum(queue, pts, dv)
-    lum_np = contrib.contrib_lum_np(pts, vpls, clamp)
-    assert np.all(np.isfinite(lum)) and lum.min() >= 0
-    close = np.abs(lum - lum_np) <= 1e-4 * lum_np + 1e-30
-    assert close.mean() >= (0.999 if n * m > 1000 else 1.0)
-    assert (lum > 0).mean() > 0.05 or n * m < 10
-    vis = np.random.default_rng(m).random((n, m)) < 0.6
-    s = contrib.contrib_visible_sum(queue, pts, dv, vis)
-    s_np = contrib.contrib_visible_sum_np(pts, vpls, clamp, vis)
-    scale = np.einsum("ijc,ij->ic", np.abs(contrib.contrib_rgb_np(pts, vpls, clamp)), vis) + 1e-30
-    assert np.all(np.abs(s - s_np) <= 1e-3 * scale)
     radius = np.random.default_rng(n).uniform(0, 0.2, n)
-    b = contrib.contrib_bound_lum(queue, pts, radius, dv)
-    b_np = contrib.contrib_bound_lum_np(pts, radius, vpls, clamp)
-    assert np.all(np.isfinite(b)) and b.min() >= 0
-    assert (np.abs(b - b_np) <= 1e-4 * np.maximum(b, b_np) + 1e-30).mean() > 0.999
+    assert_kernels_match_twins(queue, pts, vpls, clamp, radius, flags=("-DAIC_GLOSSY", "-DAIC_MICROFACET"))
 
 
 def test_phong_build_refuses_mitsuba_lobes(ctx_factory):

@@ -17,6 +17,7 @@ from aic_cl.scene.mitsuba.bsdfs import CONDUCTOR_PRESETS
 from aic_cl.surface import shading_tangents, triangle_dp_du
 
 from _scenes import region_points
+from _twins import assert_kernels_match_twins
 
 pytest_generate_tests = pytest_generate_tests_for_pyopencl  # the ctx_factory fixture
 
@@ -178,22 +179,7 @@ def test_kernels_match_twins(ctx_factory, n, m, clamp):
     lobes), every value finite and non-negative; the bound holds at the point itself."""
     queue = cl.CommandQueue(ctx_factory())
     pts, vpls = _sets(n, m, seed=n * 31 + m)
-    dv = contrib.DeviceVPLs(queue, vpls, clamp)
-    assert "-DAIC_ANISOTROPIC" in dv.flags
-    lum = contrib.contrib_lum(queue, pts, dv)
-    lum_np = contrib.contrib_lum_np(pts, vpls, clamp)
-    assert np.all(np.isfinite(lum)) and lum.min() >= 0
-    close = np.abs(lum - lum_np) <= 1e-4 * lum_np + 1e-30
-    assert close.mean() >= (0.999 if n * m > 1000 else 1.0)
-    assert (lum > 0).mean() > 0.05 or n * m < 10
-    vis = np.random.default_rng(m).random((n, m)) < 0.6
-    s = contrib.contrib_visible_sum(queue, pts, dv, vis)
-    s_np = contrib.contrib_visible_sum_np(pts, vpls, clamp, vis)
-    scale = np.einsum("ijc,ij->ic", np.abs(contrib.contrib_rgb_np(pts, vpls, clamp)), vis) + 1e-30
-    assert np.all(np.abs(s - s_np) <= 1e-3 * scale)
-    b = contrib.contrib_bound_lum(queue, pts, np.zeros(n), dv)
-    b_np = contrib.contrib_bound_lum_np(pts, np.zeros(n), vpls, clamp)
-    assert np.all(np.isfinite(b)) and (np.abs(b - b_np) <= 1e-4 * np.maximum(b, b_np) + 1e-30).mean() > 0.999
+    lum_np, b_np = assert_kernels_match_twins(queue, pts, vpls, clamp, np.zeros(n), flags=("-DAIC_ANISOTROPIC",))
     assert np.all(lum_np <= b_np * (1 + 1e-9) + 1e-30)
 
 
