@@ -135,18 +135,20 @@ def test_fixed_search_renders_the_guided_searchs_image(sampler):
     np.testing.assert_array_equal(a, b)
 
 
+def _ic_table(scene, **settings):
+    """The mixture table of ic's cache of 12 cache points for ``scene`` with ``settings``."""
+    from aic_cl.frame import prepare_frame
+    frame = prepare_frame(scene, RenderSettings(cache_points=12, spp=1, **settings))
+    try:
+        return get_method("ic").cache(frame).mixture.table
+    finally:
+        frame.close()
+
+
 def test_mixture_table_is_a_quarter_of_the_techniques_table():
     """One float32 CDF and one guide table per cache point instead of four."""
-    from aic_cl.frame import prepare_frame
     scene = occluded_scene(res=10)
-    tables = {}
-    for sampler in ("techniques", "mixture"):
-        frame = prepare_frame(scene, RenderSettings(vpls=200, cache_points=12, spp=1, sampler=sampler))
-        try:
-            tables[sampler] = get_method("ic").cache(frame).mixture.table
-        finally:
-            frame.close()
-    t, m = tables["techniques"], tables["mixture"]
+    t, m = (_ic_table(scene, vpls=200, sampler=sampler) for sampler in ("techniques", "mixture"))
     assert (t.techniques, m.techniques) == (4, 1) and t.cache_points == m.cache_points == 13
     assert 3.9 < t.nbytes / m.nbytes <= 4.0
 
@@ -154,16 +156,8 @@ def test_mixture_table_is_a_quarter_of_the_techniques_table():
 def test_16_bit_table_is_about_half_the_float32_table():
     """2 bytes per (cache point, VPL), plus 4 per block of 64 (the coarse level) and the last
     block's padding, against 4 bytes and the guide table's 4 per 8 VPLs."""
-    from aic_cl.frame import prepare_frame
     scene = occluded_scene(res=10)
-    tables = {}
-    for table in ("float32", "fixed16"):
-        frame = prepare_frame(scene, RenderSettings(vpls=1000, cache_points=12, spp=1, table=table))
-        try:
-            tables[table] = get_method("ic").cache(frame).mixture.table
-        finally:
-            frame.close()
-    f, h = tables["float32"], tables["fixed16"]
+    f, h = (_ic_table(scene, vpls=1000, table=table) for table in ("float32", "fixed16"))
     assert f.kind == "float32" and h.kind == "fixed16" and f.cache_points == h.cache_points == 13
     nb = -(-h.n // 64)
     assert h.n == f.n > 900 and sum(b.nbytes for b in h.banks) == 13 * nb * 64 * 2 and h.coarse.nbytes == 13 * nb * 4
