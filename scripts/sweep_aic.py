@@ -132,7 +132,8 @@ def main(argv=None) -> int:
 
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     clamps = [float(c) for c in args.clamps.split(",")]
-    scene = aic_cl.load_scene(scene_file(args.scene), resx=args.width, resy=args.height)
+    size = {k: v for k, v in dict(resx=args.width, resy=args.height).items() if v is not None}
+    scene = aic_cl.load_scene(scene_file(args.scene), **size)
     base = {k: v for k, v in dict(width=args.width, height=args.height, vpls=args.vpls,
                                   cache_points=args.cache_points).items() if v is not None}
     budget = dict(time_budget=args.budget) if args.budget else dict(spp=args.spp or 16)
