@@ -384,7 +384,7 @@ class MitsubaCurve:
 
 
 def aic_reference(path: str, vpls: int, vpl_seed: int = 0, clamp_mode: str = "rmin", passes: int = 1,
-                  compensate: int = 0, **params):
+                  compensate: int = 0, camera_seed: int = 0, **params):
     """aic_cl's all-VPL reference of ``path`` (``params``: the loader's ``$name`` values):
     ``(image (H, W, 3) float64, stats)``.
 
@@ -392,12 +392,15 @@ def aic_reference(path: str, vpls: int, vpl_seed: int = 0, clamp_mode: str = "rm
     jittered within the pixel and splatted with the scene film's filter (the box of a
     staged scene, :func:`edit_xml`), so each pixel is the area average Mitsuba's film
     computes: thin features (edges one or two pixels wide) then weigh as in Mitsuba.
-    The VPL set is the same every pass; the cost grows with ``passes``.  ``compensate`` K > 0
-    pays the bound's loss back by K levels of gathering (``RenderSettings.compensate``).
+    The VPL set is the same every pass; the cost grows with ``passes``.  ``camera_seed``
+    decides the jitter (``RenderSettings.camera_seed``): renders that should have
+    independent jitter, e.g. one per VPL seed whose spread measures the noise, give
+    different ones.  ``compensate`` K > 0 pays the bound's loss back by K levels of
+    gathering (``RenderSettings.compensate``).
     """
     import aic_cl
     scene = aic_cl.load_scene(path, **params)
-    film = {} if passes == 1 else {"pixel_filter": "scene", "spp": passes}
+    film = {} if passes == 1 else {"pixel_filter": "scene", "spp": passes, "camera_seed": camera_seed}
     if compensate:
         film["compensate"] = compensate
     r = aic_cl.render(scene, method="reference", vpls=vpls, vpl_seed=vpl_seed, clamp_mode=clamp_mode,

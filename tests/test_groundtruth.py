@@ -161,3 +161,15 @@ def test_render_rounds_stops_at_the_samples_or_before_passing_the_budget(monkeyp
     assert info["rounds"] == 1  # at least one round, even over the budget
     with pytest.raises(ValueError):
         gt.render_rounds(mi, None)
+
+
+def test_aic_reference_camera_seed_decides_the_jitter():
+    """Box-filtered passes: camera seed 0 is the default; another seed jitters other rays
+    (the striped cut-out of the mask scene changes pixels), with the same VPL set."""
+    path = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "scenes", "mask.xml")
+    kw = dict(vpls=64, vpl_seed=0, clamp_mode="none", passes=2, resx=8, resy=8, max_depth=2)
+    default, _ = gt.aic_reference(path, **kw)
+    seed0, _ = gt.aic_reference(path, camera_seed=0, **kw)
+    seed1, _ = gt.aic_reference(path, camera_seed=1, **kw)
+    assert np.array_equal(default, seed0)
+    assert np.abs(seed1 - seed0).max() > 0.1 * seed0.max()
