@@ -68,15 +68,21 @@ SEEDS = 6
 CASES = {
     "diffuse_area": (8192, 1024, None),
     "point_spot": (16384, 2048, None),
-    "plastic": (8192, 1024, "2 of 16 blocks 4.8 % below Mitsuba (window 3.5 %), the mean within its window; "
-                            "not yet traced (light the smooth coat reflects onto them is a caustic VPLs miss)"),
+    "plastic": (8192, 1024, "2 of 16 blocks 4.8 and about 3.4 % below Mitsuba (windows 3.5 %), the mean within its "
+                            "window: the first, the floor beside the box's and the sphere's base, is lit by light their "
+                            "smooth coat reflects, a caustic VPLs miss (with that coat's specular_reflectance 0 in "
+                            "both renderers it is 1.01); the other is 0.965 at max_depth 2 already and 0.983 with "
+                            "16 box-filtered passes (the pixel footprint)"),
     "roughplastic_ggx": (8192, 1024, None),
     "roughplastic_beckmann": (8192, 1024, None),
     "roughconductor": (8192, 2048, None),
     "roughconductor_aniso": (8192, 2048, None),
     "conductor": (8192, 1024, "2 to 4 % below Mitsuba: light the mirror reflects onto the room (caustics) "
                               "is missing"),
-    "dielectric": (8192, 1024, "one of 16 blocks 1.8 % below Mitsuba (window 1.6 %), the mean within its window"),
+    "dielectric": (8192, 1024, "one of 16 blocks 1.8 % below Mitsuba (window 1.6 %), the mean within its window; "
+                               "0.997 with 16 box-filtered passes (the pixel footprint of what the glass shows), but "
+                               "the jitter's noise widens the windows of the blocks seen through the glass to 6-8 % "
+                               "(8 passes), where two stay 2 % low (0.979 with 16), so passes would hide them"),
     "mask": (8192, 1024, None),
     "bumpmap": (8192, 1024, None),
 }
