@@ -106,13 +106,19 @@ def defensive_weights(weights: np.ndarray, rec: np.ndarray, disagreement: np.nda
     point's distribution decides a receiver's pdf alone where its neighbours' tell otherwise.
     (n, M) float32, normalised over the found cache points (the equal part covers every found
     one, so a receiver with a found cache point keeps a positive sum)."""
-    w = np.asarray(weights, np.float64)
+    # float32 with few full-size temporaries: at 786,432 receivers a float64 version spent
+    # 0.3-1 s (most of it faulting in fresh pages), a visible share of an equal-time budget
+    w = np.asarray(weights, np.float32)
+    n, m = w.shape
     found = rec >= 0
-    d = np.asarray(disagreement, np.float64)
-    dk = np.where(found, d[np.clip(rec, 0, max(len(d) - 1, 0))] if len(d) else 0.0, 0.0)
-    eps = np.clip(dk.max(axis=1, keepdims=True) / 2.0, 0.0, 1.0) if w.shape[1] else np.zeros((len(w), 1))
+    d = np.asarray(disagreement, np.float32)
+    if m == 0 or not len(d):
+        eps = np.zeros((n, 1), np.float32)
+    else:
+        dk = d[np.clip(rec, 0, len(d) - 1)]
+        dk[~found] = 0
+        eps = np.minimum(dk.max(axis=1, keepdims=True) * np.float32(0.5), np.float32(1))
     s = w.sum(axis=1, keepdims=True)
-    wn = np.where(s > 0, w / np.where(s > 0, s, 1.0), 0.0)
-    cnt = found.sum(axis=1, keepdims=True)
-    eq = np.where(found, 1.0 / np.maximum(cnt, 1), 0.0)
-    return ((1.0 - eps) * wn + eps * eq).astype(np.float32)
+    out = w * np.divide(1 - eps, s, out=np.zeros_like(s), where=s > 0)
+    out += np.where(found, eps / np.maximum(found.sum(axis=1, keepdims=True), 1).astype(np.float32), np.float32(0))
+    return out
