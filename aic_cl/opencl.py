@@ -86,19 +86,37 @@ def _probe_failure(dev: cl.Device) -> str | None:
     return next((ln for ln in lines if "error" in ln.lower() and "clBuildProgram" not in ln), lines[-1] if lines else "")
 
 
+def _devices(platform, device_type=cl.device_type.ALL) -> list:
+    """``platform``'s devices of ``device_type``; none when the platform cannot list them (a
+    broken ICD beside a working PoCL must not stop the renderer)."""
+    try:
+        return platform.get_devices(device_type=device_type)
+    except cl.Error:
+        return []
+
+
 def _candidates(platforms) -> list:
-    """Every device of ``platforms`` in the order :func:`default_device` tries them: PoCL's,
-    then other platforms' CPUs, then the rest."""
-    pocl = [d for p in platforms if _POCL in p.name for d in p.get_devices()]
-    cpus = [d for p in platforms if _POCL not in p.name for d in p.get_devices(device_type=cl.device_type.CPU)]
-    rest = [d for p in platforms if _POCL not in p.name for d in p.get_devices() if d not in cpus]
-    return pocl + cpus + rest
+    """Every device of ``platforms`` in the order :func:`default_device` tries them: PoCL's
+    CPU devices, then other platforms' CPUs, then the rest."""
+    cpus = [d for p in platforms for d in _devices(p, cl.device_type.CPU)]
+    pocl = [d for d in cpus if _POCL in d.platform.name]
+    other = [d for d in cpus if _POCL not in d.platform.name]
+    ids = {d.int_ptr for d in cpus}
+    rest = [d for p in platforms for d in _devices(p) if d.int_ptr not in ids]
+    return pocl + other + rest
+
+
+def _label(dev: cl.Device) -> str:
+    """``PoCL 3.1+debian 'pthread-...'`` or ``<platform> '<device>'``, for messages."""
+    plat = " ".join(dev.platform.version.split()[2:4]) if _POCL in dev.platform.name else dev.platform.name
+    return f"{plat} {dev.name!r}"
 
 
 @functools.lru_cache(maxsize=None)
 def default_device() -> cl.Device:
-    """The device aic_cl renders on: the first PoCL device (in the ICD loader's platform order)
-    that compiles a kernel, else the first other CPU device that does, else any device that does.
+    """The device aic_cl renders on: the first PoCL CPU device (in the ICD loader's platform
+    order) that compiles a kernel, else the first other CPU device that does, else any device
+    that does.
 
     A device that fails the probe build is passed over: two PoCL installations can sit side by
     side (pip's and the system's), and one may not know the CPU.  Raises :class:`AicError`
@@ -108,23 +126,23 @@ def default_device() -> cl.Device:
     except cl.Error as exc:  # no ICD loader / no platform
         raise AicError(f"no OpenCL platform found ({exc}); install PoCL with `pip install pyopencl[pocl]`") from None
     failures = []
-    for dev in _candidates(platforms):
-        why = _probe_failure(dev)
-        if why is None:
-            if failures:
-                _log.debug("passed over %s", "; ".join(failures))
-            return dev
-        failures.append(f"{' '.join(dev.platform.version.split()[2:4]) if _POCL in dev.platform.name else dev.platform.name} "
-                        f"{dev.name!r}: {why}")
+    with _lock:  # the probe swaps file descriptor 2: one thread at a time
+        for dev in _candidates(platforms):
+            why = _probe_failure(dev)
+            if why is None:
+                if failures:
+                    _log.debug("passed over %s", "; ".join(failures))
+                return dev
+            failures.append(f"{_label(dev)}: {why}")
     if not failures:
         raise AicError("no OpenCL device found; install PoCL with `pip install pyopencl[pocl]`")
     raise AicError("no OpenCL device here can compile kernels (" + "; ".join(failures) + "): " + _NO_COMPILER_HINT)
 
 
 def pyopencl_test_selector() -> str:
-    """``PYOPENCL_TEST``'s form (``"platform:device"``, as indices) of :func:`default_device`,
-    so that pyopencl's test fixtures run the kernel tests on the device the renderer uses."""
-    dev = default_device()
+    """``PYOPENCL_TEST``'s form (``"platform:device"``, as indices) of the renderer's device
+    (:func:`get_context`'s), so that pyopencl's test fixtures run the kernel tests there."""
+    dev = get_context().devices[0]
     platforms = cl.get_platforms()
     pi = next(i for i, p in enumerate(platforms) if p.int_ptr == dev.platform.int_ptr)
     di = next(i for i, d in enumerate(platforms[pi].get_devices()) if d.int_ptr == dev.int_ptr)
@@ -133,10 +151,21 @@ def pyopencl_test_selector() -> str:
 
 @functools.lru_cache(maxsize=None)
 def get_context() -> cl.Context:
-    """The process-wide OpenCL context: :func:`default_device` unless ``PYOPENCL_CTX`` says otherwise."""
-    if os.environ.get("PYOPENCL_CTX"):
-        return cl.create_some_context(interactive=False)
-    return cl.Context([default_device()])
+    """The process-wide OpenCL context: :func:`default_device` unless ``PYOPENCL_CTX`` names
+    another device (as in pyopencl), which must then compile the probe kernel too."""
+    choice = os.environ.get("PYOPENCL_CTX")
+    if not choice:
+        return cl.Context([default_device()])
+    try:
+        ctx = cl.create_some_context(interactive=False)
+    except (cl.Error, RuntimeError, ValueError, IndexError) as exc:
+        raise AicError(f"PYOPENCL_CTX={choice!r} names no usable OpenCL device ({exc})") from None
+    with _lock:
+        why = _probe_failure(ctx.devices[0])
+    if why is not None:
+        raise AicError(f"PYOPENCL_CTX={choice!r}: {_label(ctx.devices[0])} cannot compile kernels ({why}); "
+                       + _NO_COMPILER_HINT.replace(", or name a device with PYOPENCL_CTX", ""))
+    return ctx
 
 
 @functools.lru_cache(maxsize=None)

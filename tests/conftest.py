@@ -9,7 +9,7 @@ def _pyopencl_test_device() -> str:
     try:
         from aic_cl.opencl import pyopencl_test_selector
         return pyopencl_test_selector()
-    except Exception:  # noqa: BLE001 - no usable device: the kernel tests fail with aic_cl's message
+    except Exception:  # noqa: BLE001 - no usable device: the first PoCL platform, whose kernel tests fail
         return "portable"
 
 

@@ -352,13 +352,14 @@ def test_glossy_scene_builds_glossy_kernels_and_says_so(glossy_reference):
 def test_sampled_methods_are_unbiased_on_a_glossy_scene(glossy_reference, method):
     """As test_methods.test_sampled_methods_are_unbiased, on the glossy scene: the mean of 16
     independent 64-spp renders matches the all-VPL reference per 4x4 block and channel and in
-    the image mean (the t test of tests/_stats.py: a false alarm with probability 1e-3).
+    the image mean (the t test of tests/_stats.py: a false alarm with probability at most 1e-3 for
+    normal block means).
 
     Lobes make the per-render block means heavy-tailed (lobe-only VPLs and sharp
-    highlights are drawn rarely and weigh much), so the z-test needs more samples than on
+    highlights are drawn rarely and weigh much), so the test needs more samples than on
     the diffuse scene: at 16 spp a block's median render sits 25 % under the mean and
-    |z| reached 8 although 8192 spp agree with the reference.  Exponent 8 (metal 16) at
-    64 spp gave max |z| <= 2.8 over 3 methods x 2 seed sets (exponent 20: up to 5.2)."""
+    |t| reached 8 although 8192 spp agree with the reference.  Exponent 8 (metal 16) at
+    64 spp gave max |t| <= 2.8 over 3 methods x 2 seed sets (exponent 20: up to 5.2)."""
     scene, ref = glossy_reference
     imgs = np.stack([aic_cl.render(scene, method=method, vpls=400, cache_points=24, spp=64, seed=s).image
                      for s in range(16)])

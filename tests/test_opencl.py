@@ -157,7 +157,8 @@ _REAL_PROBE = opencl._probe_failure
 
 def _fresh_default_device(monkeypatch, failing):
     """:func:`opencl.default_device` computed again with the probe build failing on ``failing``
-    (a predicate of the device); the memo is restored afterwards by monkeypatch."""
+    (a predicate of the device); its memo is cleared again afterwards, so the next call probes
+    the real devices."""
     real = _REAL_PROBE
     monkeypatch.setattr(opencl, "_probe_failure",
                         lambda dev: "error: unknown target CPU 'generic'" if failing(dev) else real(dev))
@@ -191,15 +192,27 @@ def test_no_device_that_compiles_is_one_clear_error(monkeypatch):
     assert "pocl-opencl-icd" in text and "PYOPENCL_CTX" in text
 
 
-def test_the_probe_reports_the_compilers_reason():
+def test_the_probe_reports_the_compilers_reason(monkeypatch):
     dev = opencl.default_device()
     assert opencl._probe_failure(dev) is None
-    ctx = cl.Context([dev])
-    with pytest.raises(cl.Error):
-        cl.Program(ctx, "__kernel void f(__global float *a) { a[0] = undeclared; }").build()
+    monkeypatch.setattr(opencl, "_PROBE", "__kernel void f(__global float *a) { a[0] = undeclared; }")
+    why = opencl._probe_failure(dev)
+    assert why and "undeclared" in why and "error" in why.lower()
+
+
+def test_pyopencl_ctx_naming_no_device_is_one_clear_error(monkeypatch):
+    monkeypatch.setenv("PYOPENCL_CTX", "97")
+    monkeypatch.delenv("PYOPENCL_TEST", raising=False)  # pyopencl lets it override PYOPENCL_CTX
+    opencl.get_context.cache_clear()
+    try:
+        with pytest.raises(aic_cl.AicError, match="PYOPENCL_CTX=.97."):
+            opencl.get_context()
+    finally:
+        opencl.get_context.cache_clear()
 
 
 def test_kernel_tests_run_on_the_renderers_device():
     # conftest sets PYOPENCL_TEST from the renderer's choice, so the twins are tested where the renderer runs
-    pi, di = (int(x) for x in os.environ["PYOPENCL_TEST"].split(":"))
-    assert cl.get_platforms()[pi].get_devices()[di].int_ptr == opencl.default_device().int_ptr
+    from pyopencl.tools import get_test_platforms_and_devices
+    [(_, devs)] = get_test_platforms_and_devices()
+    assert [d.int_ptr for d in devs] == [opencl.get_context().devices[0].int_ptr]
