@@ -28,13 +28,15 @@ the renderer's defaults.  ``--maps`` writes, per row, the per-pixel MSE of the m
 ``ic``'s over the seeds (:func:`aic_cl.protocol.mse_difference`; negative where the method
 wins) as ``DIR/<clamp>_<method>_<setting>_minus_ic.npy``.  ``--reference-cache`` keeps each
 reference in ``DIR`` (a ``.npy`` with a ``.json`` holding its key: the scene file, its size and
-modification time, the resolution, the VPL count and the clamp), so an equal-samples run and an
+modification time, the resolution, the VPL count, the clamp, and aic_cl's version with a
+digest of its sources), so an equal-samples run and an
 equal-time run of the same scene render it once; a file whose key differs is rendered again.
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
 import sys
@@ -78,13 +80,29 @@ def mse(image, reference) -> float:
     return float(np.mean((np.asarray(image, np.float64) - reference) ** 2))
 
 
+def renderer_hash(aic_cl) -> str:
+    """The version and a digest of the package's Python and kernel sources: a reference made
+    by other code is not reused."""
+    root = os.path.dirname(os.path.abspath(aic_cl.__file__))
+    h = hashlib.sha256(aic_cl.__version__.encode())
+    for folder in (root, aic_cl.opencl.cl_dir()):
+        for dirpath, dirnames, files in os.walk(folder):
+            dirnames[:] = sorted(d for d in dirnames if d != "__pycache__")
+            for f in sorted(files):
+                if f.endswith((".py", ".cl", ".h")):
+                    with open(os.path.join(dirpath, f), "rb") as fh:
+                        h.update(f.encode() + fh.read())
+    return h.hexdigest()[:16]
+
+
 def reference(aic_cl, scene, args, base, clamp) -> tuple[np.ndarray, float]:
     """The all-VPL reference of ``scene`` at ``base`` and ``clamp`` (float64), and the seconds it
     took to render (read from ``--reference-cache`` when a file there has the same key)."""
     path = scene_file(args.scene)
     st = os.stat(path)
     key = dict(scene=os.path.abspath(path), size=st.st_size, mtime=st.st_mtime, width=args.width or scene.camera.width,
-               height=args.height or scene.camera.height, vpls=args.vpls, clamp=clamp["clamp"])
+               height=args.height or scene.camera.height, vpls=args.vpls, clamp=clamp["clamp"],
+               renderer=renderer_hash(aic_cl))
     if args.reference_cache:
         stem = os.path.join(args.reference_cache, "reference-%s-%dx%d-%s-%.6g" % (
             os.path.basename(os.path.dirname(path)), key["width"], key["height"], args.vpls or "default", clamp["clamp"]))
@@ -93,7 +111,7 @@ def reference(aic_cl, scene, args, base, clamp) -> tuple[np.ndarray, float]:
                 doc = json.load(fh)
             if doc["key"] == key:
                 return np.load(stem + ".npy").astype(np.float64), float(doc["seconds"])
-        except (OSError, ValueError, KeyError):
+        except (OSError, ValueError, KeyError, EOFError):
             pass  # absent, unreadable or stale: render it
     t0 = time.perf_counter()
     ref = aic_cl.render(scene, method="reference", **base, **clamp).image.astype(np.float32)
