@@ -179,7 +179,7 @@ class AdaptiveImportanceCaching(ImportanceCaching):
         stats = dict(aic_initial=int((~inserted).sum()), aic_inserted=int(inserted.sum()), aic_rounds=rounds,
                      aic_delta=delta, aic_clusters=int(labels.max()) + 1 if n else 0)
         with frame.stage("cache_points"):
-            return Placement(self.make_cache_points(frame, idx, inserted), fu=(f, u), stats=stats)
+            return Placement(self.make_cache_points(frame, idx, inserted), fu=(f, u), stats=stats, pdf=pdf)
 
 
 class AicInsertOnly(AdaptiveImportanceCaching):
@@ -209,7 +209,9 @@ class AicPlus(AdaptiveImportanceCaching):
         with frame.stage("weights"):
             if len(cp) > 1 and f is not None and f.shape[1]:
                 nb, nw = self._neighbour_weights(frame, cp.receivers)
-                d = interpolation_l1(frame.queue, _normalise_rows(f), nb, nw)
+                # the insertion's normalised rows on the device, else F normalised here (the same rows)
+                pdf = placed.pdf if placed.pdf is not None else _normalise_rows(f)
+                d = interpolation_l1(frame.queue, pdf, nb, nw)
             else:  # one cache point (or none): nothing to disagree with
                 d = np.zeros(len(cp), np.float32)
         cp = dataclasses.replace(cp, disagreement=np.asarray(d, np.float32))

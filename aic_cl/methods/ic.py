@@ -34,11 +34,14 @@ __all__ = ["ImportanceCaching", "Placement"]
 class Placement:
     """Where a method put its cache points: ``cache_points``; ``fu`` the cache points' ``(F, U)`` when the
     placement computed them already (adaptive insertion does), so the table reuses them;
-    ``stats`` the sidecar entries of the placement."""
+    ``stats`` the sidecar entries of the placement; ``pdf`` the device rows of F normalised
+    per cache point when the placement has them (at least as many rows as cache points, in
+    their order), so a method that reads them again need not normalise and upload F again."""
 
     cache_points: CachePoints
     fu: tuple | None = None
     stats: dict = field(default_factory=dict)
+    pdf: object = None
 
 
 class ImportanceCaching(SampledMethod):
