@@ -45,8 +45,8 @@ import pyopencl.array as cla
 
 from .errors import AicError, KernelBuildError
 
-__all__ = ["cl_dir", "default_device", "pyopencl_test_selector", "get_context", "get_queue", "build_program", "build_log", "kernel", "flags_from_features",
-           "launch", "run", "upload", "device_args", "columns"]
+__all__ = ["cl_dir", "default_device", "pyopencl_test_selector", "get_context", "get_queue", "build_program",
+           "build_log", "kernel", "flags_from_features", "launch", "run", "upload", "device_args", "columns"]
 
 _POCL = "Portable Computing Language"
 _lock = threading.Lock()
@@ -75,13 +75,9 @@ _NO_COMPILER_HINT = (
 def _probe_failure(dev: cl.Device) -> str | None:
     """None when ``dev`` builds :data:`_PROBE`, else the compiler's reason (its first line that
     says ``error``, or the exception's last line)."""
-    with _stderr_captured() as chatter, warnings.catch_warnings():
-        warnings.simplefilter("ignore", cl.CompilerWarning)
-        try:
-            cl.Program(cl.Context([dev]), _PROBE).build()
-            return None
-        except cl.Error as exc:
-            text = f"{exc}\n{chatter()}"
+    _, text, _ = _quiet_build(cl.Context([dev]), _PROBE)
+    if text is None:
+        return None
     lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
     return next((ln for ln in lines if "error" in ln.lower() and "clBuildProgram" not in ln), lines[-1] if lines else "")
 
@@ -211,6 +207,20 @@ def _stderr_captured():
             os.close(saved)
 
 
+def _quiet_build(ctx: cl.Context, src: str, options=()) -> tuple:
+    """Build ``src`` on ``ctx`` with pyopencl's ``CompilerWarning`` silenced and what the compiler
+    prints on fd 2 captured: ``(program, None, printed)``, or ``(None, failure text, printed)``
+    when it fails (the error and the compiler's output)."""
+    with _stderr_captured() as chatter, warnings.catch_warnings():
+        warnings.simplefilter("ignore", cl.CompilerWarning)
+        try:
+            prg = cl.Program(ctx, src).build(options=list(options))
+        except cl.Error as exc:
+            printed = chatter()
+            return None, f"{exc}\n{printed}", printed
+        return prg, None, chatter()
+
+
 def _program_log(prg: cl.Program) -> str:
     logs = []
     for dev in prg.get_info(cl.program_info.DEVICES):
@@ -234,16 +244,9 @@ def build_program(ctx: cl.Context, stem: str, flags: tuple[str, ...] = ()) -> cl
                 src = fh.read()
             # argument info (types, qualifiers) for run(); it adds metadata, not code
             options = ["-I", cl_dir(), "-cl-kernel-arg-info", *flags]
-            with _stderr_captured() as chatter, warnings.catch_warnings():
-                warnings.simplefilter("ignore", cl.CompilerWarning)
-                failure = None
-                try:
-                    prg = cl.Program(ctx, src).build(options=options)
-                except cl.Error as exc:  # raised below, without pyopencl's error as context (unpicklable)
-                    failure = KernelBuildError(path, tuple(flags), f"{exc}\n{chatter()}".strip())
-                printed = chatter()
-            if failure is not None:
-                raise failure
+            prg, failed, printed = _quiet_build(ctx, src, options)
+            if failed is not None:  # raised here, without pyopencl's error as context (unpicklable)
+                raise KernelBuildError(path, tuple(flags), failed.strip())
             log = "\n".join(t for t in (_program_log(prg), printed.strip()) if t)
             if log:
                 _log.debug("build log of %s (%s):\n%s", path, " ".join(flags) or "no flags", log)
