@@ -98,12 +98,12 @@ def renderer_hash(aic_cl) -> str:
 def reference(aic_cl, scene, args, base, clamp) -> tuple[np.ndarray, float]:
     """The all-VPL reference of ``scene`` at ``base`` and ``clamp`` (float64), and the seconds it
     took to render (read from ``--reference-cache`` when a file there has the same key)."""
-    path = scene_file(args.scene)
-    st = os.stat(path)
-    key = dict(scene=os.path.abspath(path), size=st.st_size, mtime=st.st_mtime, width=args.width or scene.camera.width,
-               height=args.height or scene.camera.height, vpls=args.vpls, clamp=clamp["clamp"],
-               renderer=renderer_hash(aic_cl))
     if args.reference_cache:
+        path = scene_file(args.scene)
+        st = os.stat(path)
+        key = dict(scene=os.path.abspath(path), size=st.st_size, mtime=st.st_mtime,
+                   width=args.width or scene.camera.width, height=args.height or scene.camera.height, vpls=args.vpls,
+                   clamp=clamp["clamp"], renderer=renderer_hash(aic_cl))
         stem = os.path.join(args.reference_cache, "reference-%s-%dx%d-%s-%.6g" % (
             os.path.basename(os.path.dirname(path)), key["width"], key["height"], args.vpls or "default", clamp["clamp"]))
         try:

@@ -13,5 +13,6 @@ def _pyopencl_test_device() -> str:
         return "portable"
 
 
-os.environ.setdefault("PYOPENCL_TEST", _pyopencl_test_device())
+if "PYOPENCL_TEST" not in os.environ:  # probe the devices only when no choice is given
+    os.environ["PYOPENCL_TEST"] = _pyopencl_test_device()
 sys.path.insert(0, os.path.dirname(__file__))
