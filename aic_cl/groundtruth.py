@@ -526,7 +526,8 @@ def compare(aic: np.ndarray, mit: np.ndarray, var: np.ndarray, keep: np.ndarray,
     ``block``, at least half kept) the same with ``K_BLOCK`` and its luminance: Mitsuba's
     block s.e. from the per-pixel variances, the VPL s.d. from the seeds' block ratios.
     ``model_allowance`` widens every window on both sides by a material model's measured
-    error against Mitsuba's own ``bsdf.eval`` (0 where the model is exact).  Returns the numbers and ``failures``, a list of readable reasons (empty: it passes)."""
+    error against Mitsuba's own ``bsdf.eval`` (0 where the model is exact).  Returns the
+    numbers and ``failures``, a list of readable reasons (empty: it passes)."""
     aic = np.asarray(aic, np.float64)
     s = aic.shape[0]
     if s < 2:

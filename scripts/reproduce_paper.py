@@ -85,7 +85,7 @@ def _mean(values):
     return sum(values) / len(values) if values else None
 
 
-def _spread_mean(spread, key="mean"):
+def _spread_stat(spread, key="mean"):
     """The ``key`` (mean, max, ...) of a summary's spread entry (None when absent)."""
     return spread.get(key) if isinstance(spread, dict) else None
 
@@ -224,8 +224,8 @@ def _table(rows, args, res, methods) -> str:
             ci = f"{q['ratio']:.3f} [{q['lo']:.3f}, {q['hi']:.3f}]" if q else "–"
             lines.append(f"| {r['name']} | {r['at']:g} | {m} | {_g(_mean(x.get('mse_values')))} | {ci} | "
                          f"{('yes' if q.get('decided') else 'no') if m != 'ic' else ''} | "
-                         f"{_g(_spread_mean(x.get('tail_share')), 2)} | {_g(_spread_mean(x.get('max_sample_weight'), 'max'), 3)} | "
-                         f"{_g(_spread_mean(x.get('spp')), 3)} |")
+                         f"{_g(_spread_stat(x.get('tail_share')), 2)} | {_g(_spread_stat(x.get('max_sample_weight'), 'max'), 3)} | "
+                         f"{_g(_spread_stat(x.get('spp')), 3)} |")
     lines += ["", "Ratio RMSE(ours) / RMSE(IC) at every budget (here):", "",
               "| scene | " + " | ".join("budget s: ratio" for _ in range(1)) + " |", "|---|---|"]
     for r in rows:

@@ -19,8 +19,8 @@ def assert_mean_matches_reference(imgs, ref, block=4, min_lit=30):
     """The mean of independent renders ``imgs`` (k, H, W, 3) against the ``ref`` image (H, W, 3):
     per ``block`` x ``block`` pixel block and channel, |mean - ref| / standard error under the
     Student-t threshold of k - 1 degrees of freedom that all the lit blocks pass together with
-    probability at least 1 - ALPHA / 2 for normal block means (single pixels are too heavy-tailed for this test at small sample
-    counts), over at least ``min_lit`` blocks with a spread; and the image mean within its own
+    probability at least 1 - ALPHA / 2 for normal block means (single pixels are too
+    heavy-tailed for this test at small sample counts), over at least ``min_lit`` blocks with a spread; and the image mean within its own
     t threshold (at most ALPHA / 2); blocks without a spread (every render the same) must equal
     the reference.  The statistics are t, not z: with 16 renders, a
     z-threshold of 4.5 over 48 block-channels fails an unbiased estimator in 2 % of calls, so a

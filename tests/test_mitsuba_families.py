@@ -27,8 +27,8 @@ Tolerance, derived from both renderers' noise measured in the same run:
   about 1.5 pixels wide (the edge test traces the panel's plane, not its opacity), and the
   floor behind it is lit in stripes.  With centre samples it measured +1.0 / -1.8 / -3.1 %
   (R, G, B) and blocks up to 10 % off; with the 4 passes the test renders +0.04 / +0.07 /
-  +0.14 %, blocks 0.980-1.015 (16 passes: +0.11 / +0.13 / +0.14 %).  Each seed's jitter has its own camera seed, so the seeds' spread holds the
-  jitter's noise too.
+  +0.14 %, blocks 0.980-1.015 (16 passes: +0.11 / +0.13 / +0.14 %).  Each seed's jitter has
+  its own camera seed, so the seeds' spread holds the jitter's noise too.
 * Blocks: the same with 4 sigma per block (16 blocks a scene; Mitsuba's block s.e. from the
   per-pixel variances of luminance, the VPL noise from the seeds' block ratios).
 * Where a material model is not exact, its measured error is added on both sides
